@@ -1,0 +1,245 @@
+"""Scenario files (YAML or JSON) loaded and validated into frozen models.
+
+The scenario is the operator's whole statement of the problem: vehicles, targets and
+their motion, no-fly zones, and settings for the planner, the mission translator and
+the supervisor. Validation is strict (unknown keys, wrong types, NaN, impossible
+targets are all refused) and every refusal is one line naming the field.
+"""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, Strict, ValidationError, model_validator
+
+from .geodesy import Origin
+
+Finite = Annotated[float, Strict(), Field(allow_inf_nan=False)]
+Positive = Annotated[float, Strict(), Field(allow_inf_nan=False, gt=0)]
+NonNegative = Annotated[float, Strict(), Field(allow_inf_nan=False, ge=0)]
+Point = tuple[Finite, Finite]
+Ident = Annotated[str, Strict(), Field(min_length=1)]
+SysId = Annotated[int, Strict(), Field(ge=1, le=254)]
+
+
+class ScenarioError(ValueError):
+    """Bad input: the message is one line naming the field and the problem."""
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
+
+
+class OriginModel(_Model):
+    """Geodetic anchor of the local frame."""
+
+    lat: Annotated[float, Strict(), Field(allow_inf_nan=False, ge=-90, le=90)]
+    lon: Annotated[float, Strict(), Field(allow_inf_nan=False, ge=-180, le=180)]
+    alt: Finite = 0.0
+
+    def anchor(self) -> Origin:
+        return Origin(self.lat, self.lon, self.alt)
+
+
+class Vehicle(_Model):
+    """A UAV: constant cruise speed, where and when it starts, where it returns."""
+
+    id: Ident
+    sysid: SysId | None = None
+    speed_mps: Positive = Field(alias="speed")
+    start: Point = (0.0, 0.0)
+    home: Point | None = None
+    start_time_s: NonNegative = Field(0.0, alias="start_time")
+    altitude_m: Positive = Field(30.0, alias="altitude")
+    autopilot: Literal["ardupilot", "px4"] = "ardupilot"
+    airborne: bool = False
+    connect: Annotated[str, Strict()] | None = None
+
+    @property
+    def home_point(self) -> Point:
+        return self.home if self.home is not None else self.start
+
+
+class Target(_Model):
+    """A target moving at constant velocity; `position` is where it is at t = 0."""
+
+    id: Ident
+    position: Point
+    velocity: Point = (0.0, 0.0)
+    sysid: SysId | None = None
+
+    @property
+    def speed_mps(self) -> float:
+        return math.hypot(*self.velocity)
+
+    def at(self, t_s: float) -> tuple[float, float]:
+        """Predicted position at time t_s."""
+        return (self.position[0] + self.velocity[0] * t_s, self.position[1] + self.velocity[1] * t_s)
+
+
+class Obstacle(_Model):
+    """A polygonal no-fly zone in local metres (vehicles may not enter, targets may)."""
+
+    id: Ident
+    polygon: list[Point]
+
+
+class PlannerConfig(_Model):
+    """How to plan: method, solver and its limits (kept apart from the model, as in OR-Tools)."""
+
+    method: Literal["auto", "exact", "milp", "paper", "heuristic"] = "auto"
+    time_limit_s: Positive = Field(30.0, alias="time_limit")
+    solver: Literal["highs", "cbc"] = "highs"
+    breakpoints: Annotated[int, Strict(), Field(ge=2, le=64)] = 6
+    use_all_vehicles: bool = False
+    seed: Annotated[int, Strict()] = 0
+    gap: Annotated[float, Strict(), Field(allow_inf_nan=False, ge=0, lt=1)] = 1e-6
+    obstacle_margin_m: NonNegative = Field(0.0, alias="obstacle_margin")
+    horizon_s: Positive | None = Field(None, alias="horizon")
+
+
+class MissionConfig(_Model):
+    """How plans become MAVLink missions."""
+
+    capture_radius_m: Positive = Field(2.0, alias="capture_radius")
+    finish: Literal["rtl", "land", "loiter"] = "rtl"
+    altitude_step_m: NonNegative = Field(0.0, alias="altitude_step")
+    max_items: Annotated[int, Strict(), Field(ge=3, le=65535)] = 500
+
+
+class SupervisorConfig(_Model):
+    """When and how the closed loop re-plans."""
+
+    replan_budget_s: Positive = Field(1.0, alias="replan_budget")
+    drift_threshold_m: Positive = Field(5.0, alias="drift_threshold")
+    target_timeout_s: Positive = Field(10.0, alias="target_timeout")
+    on_target_timeout: Literal["drop", "flag"] = "drop"
+    link_timeout_s: Positive = Field(5.0, alias="link_timeout")
+
+
+class Scenario(_Model):
+    """The whole problem statement."""
+
+    name: Ident = "scenario"
+    objective: Literal["makespan", "total"] = "makespan"
+    origin: OriginModel | None = None
+    vehicles: list[Vehicle]
+    targets: list[Target]
+    obstacles: list[Obstacle] = []
+    planner: PlannerConfig = PlannerConfig()
+    mission: MissionConfig = MissionConfig()
+    supervisor: SupervisorConfig = SupervisorConfig()
+    sim: dict[str, Any] | None = None
+
+    @model_validator(mode="after")
+    def _check(self) -> "Scenario":
+        if not self.vehicles:
+            raise ValueError("vehicles: at least one vehicle is needed")
+        if not self.targets:
+            raise ValueError("targets: at least one target is needed")
+        _unique("vehicles", [v.id for v in self.vehicles])
+        _unique("targets", [t.id for t in self.targets])
+        _unique("obstacles", [o.id for o in self.obstacles])
+        _check_sysids(self)
+        for j, t in enumerate(self.targets):
+            for v in self.vehicles:
+                if t.speed_mps >= v.speed_mps:
+                    raise ValueError(
+                        f"targets[{j}].velocity: target {t.id} moves at {t.speed_mps:g} m/s, not below "
+                        f"vehicle {v.id}'s {v.speed_mps:g} m/s, so {v.id} can never catch it"
+                    )
+        for j, o in enumerate(self.obstacles):
+            if len(o.polygon) < 3:
+                raise ValueError(f"obstacles[{j}].polygon: obstacle {o.id} has {len(o.polygon)} corners, needs at least 3")
+        return self
+
+    @property
+    def anchor(self) -> Origin | None:
+        return self.origin.anchor() if self.origin is not None else None
+
+    def vehicle(self, vehicle_id: str) -> Vehicle:
+        return next(v for v in self.vehicles if v.id == vehicle_id)
+
+    def target(self, target_id: str) -> Target:
+        return next(t for t in self.targets if t.id == target_id)
+
+
+def _unique(field: str, ids: list[str]) -> None:
+    seen: set[str] = set()
+    for i, ident in enumerate(ids):
+        if ident in seen:
+            raise ValueError(f"{field}[{i}].id: duplicate id {ident!r}")
+        seen.add(ident)
+
+
+def _check_sysids(s: Scenario) -> None:
+    seen: dict[int, str] = {}
+    for field, items in (("vehicles", s.vehicles), ("targets", s.targets)):
+        for i, item in enumerate(items):
+            if item.sysid is None:
+                continue
+            if item.sysid in seen:
+                raise ValueError(f"{field}[{i}].sysid: sysid {item.sysid} already used by {seen[item.sysid]}")
+            seen[item.sysid] = item.id
+
+
+def _with_default_sysids(s: Scenario) -> Scenario:
+    """Give vehicles without a sysid the lowest free ones (vehicles count up from 1)."""
+    used = {x.sysid for x in (*s.vehicles, *s.targets) if x.sysid is not None}
+    free = (n for n in range(1, 255) if n not in used)
+    vehicles = [v if v.sysid is not None else v.model_copy(update={"sysid": next(free)}) for v in s.vehicles]
+    return s.model_copy(update={"vehicles": vehicles})
+
+
+def _loc(loc: tuple[Any, ...]) -> str:
+    out = ""
+    for part in loc:
+        if isinstance(part, int):
+            out += f"[{part}]"
+        elif part in ("function-after", "tagged-union") or str(part).startswith("function-"):
+            continue
+        else:
+            out += ("." if out else "") + str(part)
+    return out
+
+
+def _describe(err: dict[str, Any]) -> str:
+    kind, loc, msg = err["type"], _loc(err["loc"]), err["msg"]
+    if kind == "extra_forbidden":
+        return f"{loc}: unknown key"
+    if kind == "missing":
+        return f"{loc}: missing required field"
+    if kind == "value_error":
+        text = msg.removeprefix("Value error, ")
+        return f"{loc}: {text}" if loc else text
+    got = err.get("input")
+    shown = repr(got) if not isinstance(got, (dict, list)) else type(got).__name__
+    return f"{loc}: {msg[0].lower() + msg[1:]} (got {shown})"
+
+
+def scenario_from_dict(data: Any, source: str = "scenario") -> Scenario:
+    """Validate a parsed document; raise ScenarioError with one line on the first problem."""
+    if not isinstance(data, dict):
+        raise ScenarioError(f"{source}: the document must be a mapping of keys, got {type(data).__name__}")
+    try:
+        return _with_default_sysids(Scenario.model_validate(data))
+    except ValidationError as exc:
+        raise ScenarioError(f"{source}: {_describe(exc.errors()[0])}") from None
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read a YAML or JSON scenario file."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ScenarioError(f"{p}: cannot read scenario file ({exc.strerror})") from None
+    try:
+        data = json.loads(text) if p.suffix.lower() == ".json" else yaml.safe_load(text)
+    except (yaml.YAMLError, json.JSONDecodeError) as exc:
+        first = str(exc).strip().splitlines()[0]
+        raise ScenarioError(f"{p}: not valid {'JSON' if p.suffix.lower() == '.json' else 'YAML'}: {first}") from None
+    return scenario_from_dict(data, str(p))

@@ -1,0 +1,97 @@
+"""The numeric form of a scenario that every planner works on, with its exact timing model.
+
+A Problem is arrays (targets' positions and velocities, vehicles' speeds, starts, start
+times and homes) plus two timing functions, `catch` and `go_home`, that every planner and
+the evaluator share, so that no two parts of the program can disagree about a time.
+No-fly zones plug in here: when the scenario has zones, the timing functions route
+around them.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .intercept import catch_time, travel_time
+from .scenario import Scenario
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True, eq=False)
+class Problem:
+    """Targets 0..n-1 and vehicles 0..K-1 as arrays; times are absolute seconds."""
+
+    name: str
+    objective: str
+    target_ids: tuple[str, ...]
+    tpos: Array          # (n, 2) target position at t = 0, metres east/north
+    tvel: Array          # (n, 2) target velocity, m/s
+    vehicle_ids: tuple[str, ...]
+    speed: Array         # (K,) m/s
+    start: Array         # (K, 2)
+    start_time: Array    # (K,) s
+    home: Array          # (K, 2)
+    use_all_vehicles: bool = False
+    zones: Any = None    # a zones.FreeSpace when the scenario has no-fly zones
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def n(self) -> int:
+        return len(self.target_ids)
+
+    @property
+    def k(self) -> int:
+        return len(self.vehicle_ids)
+
+    def target_at(self, j: int, t: ArrayLike) -> tuple[Array, Array]:
+        """Target j's position at absolute time t."""
+        t = np.asarray(t, dtype=np.float64)
+        return self.tpos[j, 0] + self.tvel[j, 0] * t, self.tpos[j, 1] + self.tvel[j, 1] * t
+
+    def catch(self, k: int, j: int, px: ArrayLike, py: ArrayLike, t: ArrayLike) -> Array:
+        """Earliest time vehicle k, at (px, py) at time t, can catch target j (vectorised)."""
+        if self.zones is not None:
+            return self.zones.catch(self, k, j, px, py, t)
+        return catch_time(px, py, t, self.tpos[j, 0], self.tpos[j, 1], self.tvel[j, 0], self.tvel[j, 1],
+                          self.speed[k])
+
+    def go_home(self, k: int, px: ArrayLike, py: ArrayLike, t: ArrayLike) -> Array:
+        """Time vehicle k, at (px, py) at time t, reaches its home (vectorised)."""
+        if self.zones is not None:
+            return self.zones.go_home(self, k, px, py, t)
+        return np.asarray(t, dtype=np.float64) + travel_time(px, py, self.home[k, 0], self.home[k, 1], self.speed[k])
+
+    def corners(self, k: int, p: Sequence[float], t0: float, q: Sequence[float], t1: float) -> list[tuple[float, float, float]]:
+        """Zone corners (east, north, time) that vehicle k turns at between p at t0 and q at t1."""
+        if self.zones is None:
+            return []
+        return self.zones.corners(self, k, p, t0, q, t1)
+
+    def same_vehicle(self, a: int, b: int) -> bool:
+        """Whether vehicles a and b are interchangeable (same speed, start, start time, home)."""
+        return bool(self.speed[a] == self.speed[b] and self.start_time[a] == self.start_time[b]
+                    and np.array_equal(self.start[a], self.start[b]) and np.array_equal(self.home[a], self.home[b]))
+
+
+def problem_from_scenario(s: Scenario) -> Problem:
+    """Build the numeric problem of a validated scenario (zones included when present)."""
+    p = Problem(
+        name=s.name,
+        objective=s.objective,
+        target_ids=tuple(t.id for t in s.targets),
+        tpos=np.array([t.position for t in s.targets], dtype=np.float64).reshape(-1, 2),
+        tvel=np.array([t.velocity for t in s.targets], dtype=np.float64).reshape(-1, 2),
+        vehicle_ids=tuple(v.id for v in s.vehicles),
+        speed=np.array([v.speed_mps for v in s.vehicles], dtype=np.float64),
+        start=np.array([v.start for v in s.vehicles], dtype=np.float64).reshape(-1, 2),
+        start_time=np.array([v.start_time_s for v in s.vehicles], dtype=np.float64),
+        home=np.array([v.home_point for v in s.vehicles], dtype=np.float64).reshape(-1, 2),
+        use_all_vehicles=s.planner.use_all_vehicles,
+    )
+    if s.obstacles:
+        from .zones import attach_zones  # no-fly geometry only when the scenario has zones
+        p = attach_zones(p, s)
+    return p

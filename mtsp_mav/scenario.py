@@ -212,6 +212,8 @@ def _describe(err: dict[str, Any]) -> str:
         return f"{loc}: unknown key"
     if kind == "missing":
         return f"{loc}: missing required field"
+    if kind in ("too_long", "too_short") and isinstance(err.get("input"), (list, tuple)):
+        return f"{loc}: expected two numbers [east, north], got {len(err['input'])}"
     if kind == "value_error":
         text = msg.removeprefix("Value error, ")
         return f"{loc}: {text}" if loc else text

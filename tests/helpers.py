@@ -1,0 +1,84 @@
+"""Shared test helpers: random scenarios and an independent brute-force planner."""
+from __future__ import annotations
+
+import itertools
+import math
+from functools import lru_cache
+from typing import Any
+
+import numpy as np
+
+from mtsp_mav.scenario import Scenario, scenario_from_dict
+
+
+def random_scenario_dict(rng: np.random.Generator, n: int, k: int, *, objective: str = "makespan",
+                         mixed: bool = True, area: float = 200.0, speed_ratio: tuple[float, float] = (0.1, 0.6),
+                         use_all: bool = False) -> dict[str, Any]:
+    """Random vehicles (mixed speeds, starts, start times, homes) and constant-velocity targets."""
+    vehicles = []
+    for i in range(k):
+        speed = float(rng.uniform(8, 15)) if mixed else 10.0
+        start = [float(x) for x in rng.uniform(-area / 4, area / 4, 2)] if mixed else [0.0, 0.0]
+        v: dict[str, Any] = {"id": f"v{i}", "speed": speed, "start": start}
+        if mixed:
+            v["start_time"] = float(rng.uniform(0, 5))
+            if rng.random() < 0.5:
+                v["home"] = [float(x) for x in rng.uniform(-area / 4, area / 4, 2)]
+        vehicles.append(v)
+    slowest = min(v["speed"] for v in vehicles)
+    targets = []
+    for j in range(n):
+        spd = float(rng.uniform(*speed_ratio)) * slowest
+        ang = float(rng.uniform(0, 2 * math.pi))
+        targets.append({"id": f"t{j}", "position": [float(x) for x in rng.uniform(-area, area, 2)],
+                        "velocity": [spd * math.cos(ang), spd * math.sin(ang)]})
+    return {"name": "random", "objective": objective, "vehicles": vehicles, "targets": targets,
+            "planner": {"use_all_vehicles": use_all}}
+
+
+def random_scenario(rng: np.random.Generator, n: int, k: int, **kw: Any) -> Scenario:
+    return scenario_from_dict(random_scenario_dict(rng, n, k, **kw))
+
+
+def scalar_catch(p: tuple[float, float], t: float, q0: tuple[float, float], v: tuple[float, float],
+                 s: float) -> float:
+    """Closed-form catch written independently of mtsp_mav.intercept (plain quadratic formula)."""
+    dx = q0[0] + v[0] * t - p[0]
+    dy = q0[1] + v[1] * t - p[1]
+    a = s * s - v[0] ** 2 - v[1] ** 2
+    b = dx * v[0] + dy * v[1]
+    c = dx * dx + dy * dy
+    return t + (b + math.sqrt(b * b + a * c)) / a
+
+
+def brute_force(s: Scenario) -> tuple[float, dict[str, list[str]]]:
+    """Optimum by enumerating every assignment of targets to vehicles and every visiting order."""
+    vs, ts = s.vehicles, s.targets
+
+    @lru_cache(maxsize=None)
+    def best_route(k: int, subset: frozenset[int]) -> tuple[float, tuple[int, ...]]:
+        v = vs[k]
+        best = (math.inf, ())
+        for perm in itertools.permutations(sorted(subset)):
+            p, t = v.start, v.start_time_s
+            for j in perm:
+                t = scalar_catch(p, t, ts[j].position, ts[j].velocity, v.speed_mps)
+                p = ts[j].at(t)
+            h = v.home_point
+            t += math.hypot(h[0] - p[0], h[1] - p[1]) / v.speed_mps
+            if t < best[0]:
+                best = (t, perm)
+        return best
+
+    best_val, best_orders = math.inf, {}
+    for assign in itertools.product(range(len(vs)), repeat=len(ts)):
+        groups = [frozenset(j for j, a in enumerate(assign) if a == k) for k in range(len(vs))]
+        if s.planner.use_all_vehicles and any(not g for g in groups):
+            continue
+        routes = [best_route(k, g) for k, g in enumerate(groups)]
+        times = [r[0] for r in routes]
+        val = max(times) if s.objective == "makespan" else sum(times)
+        if val < best_val - 1e-12:
+            best_val = val
+            best_orders = {vs[k].id: [ts[j].id for j in r[1]] for k, r in enumerate(routes)}
+    return best_val, best_orders

@@ -1,0 +1,41 @@
+"""`mtsp-mav plan`: the JSON document, the table and the plot."""
+import json
+import math
+
+from PIL import Image
+
+from mtsp_mav.cli import main
+from mtsp_mav.plan import plan_from_dict, plan_to_dict
+
+from helpers import brute_force
+from mtsp_mav.scenario import load_scenario
+
+
+def test_plan_json_document(capsys):
+    assert main(["plan", "configs/paper_single_uav.yaml", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["scenario"] == "paper-single-uav" and doc["objective"] == "makespan"
+    assert doc["status"] == "optimal" and doc["method"] == "exact"
+    assert math.isclose(doc["value"], brute_force(load_scenario("configs/paper_single_uav.yaml"))[0], rel_tol=1e-12)
+    assert doc["lower_bound"] == doc["value"]
+    (route,) = doc["routes"]
+    assert [v["target"] for v in route["visits"]] == ["B", "C", "A"]
+    assert route["path"][0] == [0.0, 0.0, 0.0] and route["path"][-1][:2] == [0.0, 0.0]
+    assert route["path"][-1][2] == route["return_time"] == doc["value"]
+    assert [p[2] for p in route["path"][1:-1]] == [v["time"] for v in route["visits"]]
+    # the document reads back to the same plan
+    assert plan_to_dict(plan_from_dict(doc)) == doc
+
+
+def test_plan_table_and_plot(tmp_path, capsys):
+    png = tmp_path / "two.png"
+    assert main(["plan", "configs/paper_two_uav.yaml", "--plot", str(png)]) == 0
+    out = capsys.readouterr().out
+    assert "O - C - A - O" in out and "O - B - O" in out and "optimal" in out
+    with Image.open(png) as im:
+        assert im.size[0] > 300 and im.size[1] > 300
+
+
+def test_plot_bad_path_is_refused_before_planning(tmp_path, capsys):
+    assert main(["plan", "configs/paper_two_uav.yaml", "--plot", str(tmp_path / "nodir" / "x.png")]) == 2
+    assert "--plot" in capsys.readouterr().err

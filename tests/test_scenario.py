@@ -1,0 +1,119 @@
+"""Bad input: one clear line naming the field and the problem, exit status 2, never a traceback."""
+import copy
+import json
+import subprocess
+import sys
+
+import pytest
+import yaml
+
+from mtsp_mav.cli import main
+from mtsp_mav.scenario import load_scenario
+
+BASE = {
+    "name": "t", "objective": "makespan",
+    "vehicles": [{"id": "uav1", "sysid": 1, "speed": 10.0, "start": [0, 0]},
+                 {"id": "uav2", "sysid": 2, "speed": 12.0, "start": [5, 0]}],
+    "targets": [{"id": "A", "position": [35, 12], "velocity": [-0.8, -4.5]},
+                {"id": "B", "position": [-30, 20], "velocity": [1, 2.4]}],
+}
+
+
+def _mutate(path, value):
+    doc = copy.deepcopy(BASE)
+    node = doc
+    for key in path[:-1]:
+        node = node[key]
+    if value is KeyError:
+        del node[path[-1]]
+    else:
+        node[path[-1]] = value
+    return doc
+
+
+BAD = [
+    ("unknown top key", _mutate(["colour"], "red"), ["colour", "unknown key"]),
+    ("unknown vehicle key", _mutate(["vehicles", 0, "sped"], 3.0), ["vehicles[0].sped", "unknown key"]),
+    ("missing speed", _mutate(["vehicles", 1, "speed"], KeyError), ["vehicles[1].speed", "missing"]),
+    ("missing targets", _mutate(["targets"], KeyError), ["targets", "missing"]),
+    ("missing position", _mutate(["targets", 1, "position"], KeyError), ["targets[1].position", "missing"]),
+    ("speed is a string", _mutate(["vehicles", 0, "speed"], "fast"), ["vehicles[0].speed", "number", "fast"]),
+    ("position wrong shape", _mutate(["targets", 0, "position"], [1, 2, 3]), ["targets[0].position"]),
+    ("position of strings", _mutate(["targets", 0, "position"], ["a", 2]), ["targets[0].position[0]", "number"]),
+    ("objective unknown", _mutate(["objective"], "fastest"), ["objective", "makespan", "total"]),
+    ("duplicate vehicle id", _mutate(["vehicles", 1, "id"], "uav1"), ["vehicles[1].id", "duplicate", "uav1"]),
+    ("duplicate target id", _mutate(["targets", 1, "id"], "A"), ["targets[1].id", "duplicate", "'A'"]),
+    ("duplicate sysid", _mutate(["vehicles", 1, "sysid"], 1), ["vehicles[1].sysid", "sysid 1", "uav1"]),
+    ("zero speed", _mutate(["vehicles", 0, "speed"], 0.0), ["vehicles[0].speed", "greater than 0"]),
+    ("negative speed", _mutate(["vehicles", 1, "speed"], -3.0), ["vehicles[1].speed", "greater than 0"]),
+    ("target too fast", _mutate(["targets", 1, "velocity"], [10.0, 0.0]),
+     ["targets[1].velocity", "B", "uav1", "never catch"]),
+    ("target as fast as vehicle", _mutate(["targets", 0, "velocity"], [6.0, 8.0]), ["targets[0].velocity", "A", "uav1"]),
+    ("empty targets", _mutate(["targets"], []), ["targets", "at least one target"]),
+    ("empty vehicles", _mutate(["vehicles"], []), ["vehicles", "at least one vehicle"]),
+    ("nan speed", _mutate(["vehicles", 0, "speed"], float("nan")), ["vehicles[0].speed", "finite"]),
+    ("inf position", _mutate(["targets", 0, "position"], [float("inf"), 0.0]), ["targets[0].position[0]", "finite"]),
+    ("negative start time", _mutate(["vehicles", 0, "start_time"], -1.0), ["vehicles[0].start_time"]),
+    ("bool as speed", _mutate(["vehicles", 0, "speed"], True), ["vehicles[0].speed", "number"]),
+    ("bad planner method", _mutate(["planner"], {"method": "magic"}), ["planner.method"]),
+    ("bad time limit", _mutate(["planner"], {"time_limit": -1.0}), ["planner.time_limit"]),
+    ("origin latitude", _mutate(["origin"], {"lat": 95.0, "lon": 8.0}), ["origin.lat"]),
+]
+
+
+def _run(tmp_path, doc, capsys, suffix=".yaml"):
+    f = tmp_path / f"s{suffix}"
+    f.write_text(json.dumps(doc) if suffix == ".json" else yaml.safe_dump(doc))
+    code = main(["plan", str(f)])
+    return code, capsys.readouterr()
+
+
+@pytest.mark.parametrize("label,doc,needles", BAD, ids=[b[0] for b in BAD])
+def test_bad_input_one_line_exit_2(tmp_path, capsys, label, doc, needles):
+    code, out = _run(tmp_path, doc, capsys)
+    assert code == 2
+    assert out.out == ""
+    lines = out.err.strip().splitlines()
+    assert len(lines) == 1, out.err
+    for needle in needles:
+        assert needle in lines[0], (needle, lines[0])
+
+
+def test_json_scenarios_are_accepted_and_checked(tmp_path, capsys):
+    code, out = _run(tmp_path, BASE, capsys, suffix=".json")
+    assert code == 0 and "uav1" in out.out
+    code, out = _run(tmp_path, _mutate(["vehicles", 0, "speed"], -1.0), capsys, suffix=".json")
+    assert code == 2 and "vehicles[0].speed" in out.err
+
+
+def test_defaults_home_start_time_and_sysids(tmp_path):
+    doc = copy.deepcopy(BASE)
+    del doc["vehicles"][1]["sysid"]
+    doc["targets"][0]["sysid"] = 2
+    f = tmp_path / "s.yaml"
+    f.write_text(yaml.safe_dump(doc))
+    s = load_scenario(f)
+    assert s.vehicles[0].home_point == (0.0, 0.0) and s.vehicles[1].home_point == (5.0, 0.0)
+    assert s.vehicles[0].start_time_s == 0.0
+    assert s.vehicles[1].sysid == 3   # lowest sysid not taken by a vehicle or target
+
+
+@pytest.mark.parametrize("text,needle", [("vehicles: [\n  - {id: a", "not valid YAML"), ("- 1\n- 2\n", "mapping")])
+def test_unparsable_files(tmp_path, capsys, text, needle):
+    f = tmp_path / "bad.yaml"
+    f.write_text(text)
+    assert main(["plan", str(f)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and needle in err[0]
+
+
+def test_subprocess_no_traceback(tmp_path):
+    """The installed entry point, end to end: exit 2, one line, no traceback, nothing on stdout."""
+    f = tmp_path / "s.yaml"
+    f.write_text(yaml.safe_dump(_mutate(["targets", 0, "velocity"], [20.0, 0.0])))
+    proc = subprocess.run([sys.executable, "-m", "mtsp_mav", "plan", str(f)], capture_output=True, text=True)
+    assert proc.returncode == 2 and proc.stdout == ""
+    assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+    proc = subprocess.run([sys.executable, "-m", "mtsp_mav", "plan", str(f), "--time-limit", "-3"],
+                          capture_output=True, text=True)
+    assert proc.returncode == 2 and "--time-limit" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1

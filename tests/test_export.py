@@ -1,0 +1,178 @@
+"""QGC .plan and WPL 110 files: exact degE7 round trips, pymavlink's own loader, QGC's format rules."""
+import json
+import math
+import random
+from dataclasses import replace
+
+import pytest
+from pymavlink import mavwp
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from mtsp_mav.export import (MissionFileError, fence_from_plan, plan_dict, plan_dumps, plan_loads, render_files,
+                             write_atomic, wpl_dumps, wpl_loads)
+from mtsp_mav.mission import MissionItem, build_missions, same_items
+
+from test_mission import hand_plan, scenario
+
+M = mavlink
+
+
+def missions(autopilot, finish="rtl"):
+    return build_missions(scenario(autopilot, finish=finish), hand_plan())["a"]
+
+
+def random_mission(rng, autopilot):
+    """A mission whose positions are random degE7 values all over the globe (edges included)."""
+    m = missions(autopilot, "land")
+    items = []
+    for it in m.items:
+        if it.x_lat_e7 or it.y_lon_e7:
+            p2 = 0.0 if it.seq == 0 and autopilot == "ardupilot" else rng.uniform(0.0, 10.0)   # home: canonical
+            it = replace(it, x_lat_e7=rng.choice([rng.randint(-900000000, 900000000), 900000000, -900000000, -1, 1]),
+                         y_lon_e7=rng.choice([rng.randint(-1800000000, 1800000000), 1800000000, -1800000000, -7]),
+                         z_alt_m=rng.uniform(0.1, 500.0), param2=p2)
+        items.append(it)
+    return replace(m, items=tuple(items), home_lat_e7=items[0].x_lat_e7 if autopilot == "ardupilot" else 123456789,
+                   home_lon_e7=items[0].y_lon_e7 if autopilot == "ardupilot" else -987654321,
+                   home_alt_amsl_m=items[0].z_alt_m if autopilot == "ardupilot" else 12.5)
+
+
+@pytest.mark.parametrize("autopilot", ["ardupilot", "px4"])
+def test_plan_round_trip_is_exact(autopilot):
+    rng = random.Random(7)
+    for _ in range(50):
+        m = random_mission(rng, autopilot)
+        back = plan_loads(plan_dumps(m))
+        assert back.autopilot == autopilot and same_items(back.items, m.items)
+        assert (back.home_lat_e7, back.home_lon_e7, back.home_alt_amsl_m) == (
+            m.home_lat_e7, m.home_lon_e7, m.home_alt_amsl_m)
+
+
+@pytest.mark.parametrize("autopilot", ["ardupilot", "px4"])
+def test_wpl_round_trip_is_exact(autopilot):
+    rng = random.Random(11)
+    for _ in range(50):
+        m = random_mission(rng, autopilot)
+        back = wpl_loads(wpl_dumps(m), autopilot)
+        assert same_items(back.items, m.items)
+        assert (back.home_lat_e7, back.home_lon_e7, back.home_alt_amsl_m) == (
+            m.home_lat_e7, m.home_lon_e7, m.home_alt_amsl_m)
+
+
+def test_plan_document_follows_qgc_format():
+    m = missions("ardupilot")
+    doc = json.loads(plan_dumps(m, fence=[((47.0, 8.0), (47.1, 8.0), (47.1, 8.1))]))
+    assert set(doc) >= {"fileType", "version", "groundStation", "mission", "geoFence", "rallyPoints"}
+    assert (doc["fileType"], doc["version"]) == ("Plan", 1)
+    mis = doc["mission"]
+    assert (mis["version"], mis["firmwareType"], mis["vehicleType"]) == (2, 3, 2)
+    assert mis["cruiseSpeed"] == mis["hoverSpeed"] == 10.0
+    assert mis["plannedHomePosition"] == [47.397742, 8.545594, 488.0]
+    # ArduPilot's seq 0 home lives in plannedHomePosition, the items start at the takeoff
+    assert [i["command"] for i in mis["items"]] == [it.command for it in m.items[1:]]
+    assert [i["doJumpId"] for i in mis["items"]] == list(range(1, len(m.items)))
+    for entry, it in zip(mis["items"], m.items[1:]):
+        assert entry["type"] == "SimpleItem" and len(entry["params"]) == 7 and entry["autoContinue"] is True
+        assert entry["frame"] == {M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT: M.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                                  M.MAV_FRAME_MISSION: M.MAV_FRAME_MISSION}[it.frame]
+        assert round(entry["params"][4] * 1e7) == it.x_lat_e7 and round(entry["params"][5] * 1e7) == it.y_lon_e7
+    assert doc["geoFence"]["polygons"] == [{"version": 1, "inclusion": False,
+                                           "polygon": [[47.0, 8.0], [47.1, 8.0], [47.1, 8.1]]}]
+    assert doc["geoFence"]["version"] == 2 and doc["rallyPoints"] == {"version": 2, "points": []}
+    assert fence_from_plan(plan_dumps(m, fence=[((47.0, 8.0), (47.1, 8.0), (47.1, 8.1))])) == [
+        [(47.0, 8.0), (47.1, 8.0), (47.1, 8.1)]]
+
+
+def test_plan_nan_is_written_as_null_and_json_stays_valid():
+    m = missions("px4")
+    text = plan_dumps(m)
+    assert "NaN" not in text
+    doc = json.loads(text, parse_constant=lambda c: pytest.fail(f"non-JSON constant {c}"))
+    assert doc["mission"]["firmwareType"] == 12
+    assert len(doc["mission"]["items"]) == len(m.items)            # PX4: no home item
+    wp = next(i for i in doc["mission"]["items"] if i["command"] == M.MAV_CMD_NAV_WAYPOINT)
+    assert wp["params"][3] is None
+    assert all(math.isnan(it.param4) for it in plan_loads(text).items if it.command == M.MAV_CMD_NAV_WAYPOINT)
+
+
+def test_wpl_text_format():
+    m = missions("ardupilot")
+    lines = wpl_dumps(m).splitlines()
+    assert lines[0] == "QGC WPL 110" and len(lines) == 1 + len(m.items)
+    for i, line in enumerate(lines[1:]):
+        fields = line.split("\t")
+        assert len(fields) == 12 and fields[0] == str(i)
+        assert len(fields[8].split(".")[1]) >= 8 and len(fields[9].split(".")[1]) >= 8
+    assert lines[1].split("\t")[8:11] == ["47.39774200", "8.54559400", "488.0"]
+
+
+@pytest.mark.parametrize("autopilot", ["ardupilot", "px4"])
+def test_pymavlink_loader_reads_our_wpl(tmp_path, autopilot):
+    m = missions(autopilot, "land")
+    path = tmp_path / "m.waypoints"
+    path.write_text(wpl_dumps(m))
+    loader = mavwp.MAVWPLoader()
+    n = loader.load(str(path))
+    rows = [loader.wp(i) for i in range(n)]
+    items = list(m.items) if autopilot == "ardupilot" else m.items
+    offset = 0 if autopilot == "ardupilot" else 1       # PX4 files carry a home row in front (QGC's convention)
+    assert n == len(items) + offset
+    home = rows[0]
+    assert (round(home.x * 1e7), round(home.y * 1e7), home.z) == (m.home_lat_e7, m.home_lon_e7, m.home_alt_amsl_m)
+    for it, w in zip(items, rows[offset:]):
+        assert w.command == it.command and w.seq == it.seq + offset
+        assert (round(w.x * 1e7), round(w.y * 1e7)) == (it.x_lat_e7, it.y_lon_e7)
+        assert w.z == it.z_alt_m and w.param2 == it.param2 and w.autocontinue == it.autocontinue
+        assert w.frame == {M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT: M.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                           M.MAV_FRAME_GLOBAL_INT: M.MAV_FRAME_GLOBAL, M.MAV_FRAME_MISSION: M.MAV_FRAME_MISSION}[it.frame]
+
+
+def test_pymavlink_written_wpl_reads_back(tmp_path):
+    """A file saved by pymavlink itself (6 decimals) is read by ours to the same commands."""
+    loader = mavwp.MAVWPLoader()
+    loader.add(M.MAVLink_mission_item_message(1, 1, 0, 0, 16, 0, 1, 0, 0, 0, 0, 47.397742, 8.545594, 488.0))
+    loader.add(M.MAVLink_mission_item_message(1, 1, 1, 3, 22, 0, 1, 0, 0, 0, 0, 0, 0, 30.0))
+    p = tmp_path / "x.waypoints"
+    loader.save(str(p))
+    back = wpl_loads(p.read_text())
+    assert [it.command for it in back.items] == [16, 22]
+    assert back.items[1].frame == M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT and back.home_lat_e7 == 473977420
+
+
+def test_bad_files_are_refused_in_one_line():
+    m = missions("ardupilot")
+    cases = [
+        ("{", "not valid JSON"),
+        (json.dumps({"fileType": "Mission"}), "not a QGroundControl plan"),
+        (json.dumps({**plan_dict(m), "mission": {**plan_dict(m)["mission"], "firmwareType": 0}}), "firmwareType"),
+        (plan_dumps(m).replace('"type": "SimpleItem"', '"type": "ComplexItem"', 1), "only SimpleItem"),
+    ]
+    for text, pattern in cases:
+        with pytest.raises(MissionFileError, match=pattern) as info:
+            plan_loads(text)
+        assert "\n" not in str(info.value)
+    with pytest.raises(MissionFileError, match="line 1"):
+        wpl_loads("QGC WPL 120\n")
+    with pytest.raises(MissionFileError, match="line 3: 11 fields"):
+        wpl_loads("QGC WPL 110\n" + wpl_dumps(m).splitlines()[1] + "\n1\t0\t3\t16\t0\t0\t0\t0\t1\t1\t1\n")
+
+
+def test_render_and_atomic_write(tmp_path):
+    files = render_files("paper", {"a": missions("ardupilot")}, ("plan", "wpl"))
+    assert set(files) == {"paper-a.plan", "paper-a.waypoints"}
+    p = write_atomic(tmp_path / "paper-a.plan", files["paper-a.plan"])
+    assert p.read_text() == files["paper-a.plan"] and [x.name for x in tmp_path.iterdir()] == ["paper-a.plan"]
+    with pytest.raises(ValueError, match="not a plain file name"):
+        render_files("x", {"../evil": missions("ardupilot")}, ("plan",))
+
+
+def test_plan_refuses_a_home_item_it_cannot_carry():
+    m = missions("ardupilot")
+    odd = replace(m, items=(replace(m.items[0], param1=3.0), *m.items[1:]))
+    with pytest.raises(MissionFileError, match="vehicle a, item 0"):
+        plan_dumps(odd)
+
+
+def test_item_fields_and_type():
+    it = missions("ardupilot").items[3]
+    assert isinstance(it, MissionItem) and isinstance(it.x_lat_e7, int) and it.mission_type == 0

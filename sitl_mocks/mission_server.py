@@ -1,0 +1,299 @@
+"""Vehicle side of the MAVLink mission protocol, as one explicit state machine.
+
+``MissionServer.handle(msg, now)`` takes a decoded message and the wall time and
+returns the messages to send back; ``poll(now)`` runs the retransmission and give-up
+timers. No sockets, no clocks: the caller owns both, which keeps this testable.
+
+Behaviour follows the real autopilots (see /work/shared/MAVLINK_NOTES.md):
+
+* upload: MISSION_COUNT -> MISSION_REQUEST_INT(0..n-1) -> MISSION_ACK(opaque id);
+  accepts MISSION_ITEM_INT and legacy MISSION_ITEM; an item out of sequence is dropped
+  (a duplicate of an earlier one silently, or with a MISSION_ACK INVALID_SEQUENCE on
+  ArduPilot; a later one re-requests the expected item); the expected item is
+  re-requested after ``rerequest_s`` of silence and the upload is cancelled
+  (OPERATION_CANCELLED) after ``upload_timeout_s``. The new mission replaces the stored
+  one only when complete; an error keeps the old one.
+* a resent last item after the final ACK: PX4 re-ACKs ACCEPTED, ArduPilot answers ERROR.
+* download: MISSION_REQUEST_LIST -> MISSION_COUNT(opaque id); MISSION_REQUEST_INT is
+  answered with MISSION_ITEM_INT and legacy MISSION_REQUEST with MISSION_ITEM.
+* MISSION_CLEAR_ALL -> MISSION_ACK (ArduPilot refuses, ERROR, while flying AUTO).
+* dialects: ArduPilot stores HOME at seq 0 (overwritten by the vehicle), returns frames
+  3/0/10 for 6/5/11 and keeps only param1 (whole seconds) of NAV_WAYPOINT; PX4 stores
+  items as sent.
+"""
+from __future__ import annotations
+
+import math
+import struct
+import zlib
+from dataclasses import dataclass, field, replace
+from typing import Callable, Literal
+
+from .wire import mavlink, mission_ack, mission_count
+
+Dialect = Literal["ardupilot", "px4"]
+M = mavlink
+
+GLOBAL_FRAMES = {0, 3, 5, 6, 10, 11}
+SUPPORTED_FRAMES = GLOBAL_FRAMES | {2}
+ARDUPILOT_FRAME_MAP = {5: 0, 6: 3, 11: 10}
+NAN_P4_COMMANDS = {16, 21, 22}
+
+
+@dataclass(frozen=True)
+class Item:
+    """One stored mission item, in MISSION_ITEM_INT form (x, y degE7 for global frames)."""
+
+    seq: int
+    frame: int
+    command: int
+    current: int
+    autocontinue: int
+    param1: float
+    param2: float
+    param3: float
+    param4: float
+    x: int
+    y: int
+    z: float
+    mission_type: int = 0
+
+    @classmethod
+    def from_msg(cls, msg: M.MAVLink_message) -> "Item":
+        """From MISSION_ITEM_INT, or legacy MISSION_ITEM (float degrees -> degE7)."""
+        if msg.get_type() == "MISSION_ITEM" and msg.frame in GLOBAL_FRAMES:
+            x, y = int(round(msg.x * 1e7)), int(round(msg.y * 1e7))
+        else:
+            x, y = int(round(msg.x)), int(round(msg.y))
+        return cls(msg.seq, msg.frame, msg.command, msg.current, msg.autocontinue, float(msg.param1),
+                   float(msg.param2), float(msg.param3), float(msg.param4), x, y, float(msg.z),
+                   getattr(msg, "mission_type", 0))
+
+    def to_int_msg(self, ts: int, tc: int) -> M.MAVLink_message:
+        return M.MAVLink_mission_item_int_message(ts, tc, self.seq, self.frame, self.command, self.current,
+                                                  self.autocontinue, self.param1, self.param2, self.param3,
+                                                  self.param4, self.x, self.y, self.z, self.mission_type)
+
+    def to_float_msg(self, ts: int, tc: int) -> M.MAVLink_message:
+        scale = 1e-7 if self.frame in GLOBAL_FRAMES else 1.0
+        return M.MAVLink_mission_item_message(ts, tc, self.seq, self.frame, self.command, self.current,
+                                              self.autocontinue, self.param1, self.param2, self.param3,
+                                              self.param4, self.x * scale, self.y * scale, self.z, self.mission_type)
+
+    def packed(self) -> bytes:
+        """Canonical bytes of the content (not seq/current), for the opaque id."""
+        return struct.pack("<BHBffffiif", self.frame, self.command, self.autocontinue, self.param1, self.param2,
+                           self.param3, self.param4, self.x, self.y, self.z)
+
+
+@dataclass
+class _Upload:
+    partner: tuple[int, int]
+    mission_type: int
+    count: int
+    started: float
+    items: list[Item] = field(default_factory=list)
+    last_rx: float = 0.0
+    last_tx: float = 0.0
+
+    @property
+    def expected(self) -> int:
+        return len(self.items)
+
+
+@dataclass(frozen=True)
+class _Completed:
+    partner: tuple[int, int]
+    mission_type: int
+    count: int
+    at: float
+
+
+class MissionServer:
+    """Mission storage and the vehicle side of upload/download/clear."""
+
+    def __init__(self, sysid: int, compid: int, dialect: Dialect, *, max_items: int = 500,
+                 home_item: Callable[[], Item] | None = None, can_clear: Callable[[int], bool] | None = None,
+                 on_replaced: Callable[[int, tuple[Item, ...]], None] | None = None,
+                 rerequest_s: float = 0.25, upload_timeout_s: float = 8.0) -> None:
+        self.sysid, self.compid, self.dialect = sysid, compid, dialect
+        self.max_items = max_items
+        self.home_item = home_item or (lambda: Item(0, 0, 16, 0, 1, 0, 0, 0, 0, 0, 0, 0.0))
+        self.can_clear = can_clear or (lambda mission_type: True)
+        self.on_replaced = on_replaced or (lambda mission_type, items: None)
+        self.rerequest_s, self.upload_timeout_s = rerequest_s, upload_timeout_s
+        self._stored: dict[int, tuple[Item, ...]] = {0: (), 1: (), 2: ()}
+        self._upload: _Upload | None = None
+        self._completed: _Completed | None = None
+        self.reject_next: int | None = None
+        self.log: list[str] = []
+
+    # -- state -------------------------------------------------------------------------
+    @property
+    def has_home_item(self) -> bool:
+        return self.dialect == "ardupilot"
+
+    def items(self, mission_type: int = 0) -> tuple[Item, ...]:
+        """Items as a download returns them (ArduPilot: seq 0 is the current home)."""
+        stored = self._stored[mission_type]
+        if mission_type == 0 and self.has_home_item:
+            return (replace(self.home_item(), seq=0, mission_type=0),) + stored[1:]
+        return stored
+
+    def count(self, mission_type: int = 0) -> int:
+        return len(self.items(mission_type))
+
+    def opaque_id(self, mission_type: int = 0) -> int:
+        """Changes whenever the stored plan changes (CRC32 of the items, never 0)."""
+        stored = self._stored[mission_type]
+        body = stored[1:] if mission_type == 0 and self.has_home_item else stored
+        crc = zlib.crc32(bytes([mission_type, len(body) & 0xFF]) + b"".join(i.packed() for i in body))
+        return crc or 1
+
+    @property
+    def uploading(self) -> bool:
+        return self._upload is not None
+
+    # -- protocol ------------------------------------------------------------------------
+    def handle(self, msg: M.MAVLink_message, now: float) -> list[M.MAVLink_message]:
+        kind = msg.get_type()
+        partner = (msg.get_srcSystem(), msg.get_srcComponent())
+        handler = getattr(self, "_on_" + kind.lower(), None)
+        return handler(msg, partner, now) if handler else []
+
+    def poll(self, now: float) -> list[M.MAVLink_message]:
+        up = self._upload
+        if up is None:
+            return []
+        if now - up.last_rx > self.upload_timeout_s:
+            self._upload = None
+            self.log.append(f"upload cancelled after {self.upload_timeout_s:g} s of silence")
+            return [self._ack(up.partner, M.MAV_MISSION_OPERATION_CANCELLED, up.mission_type)]
+        if now - max(up.last_rx, up.last_tx) >= self.rerequest_s:
+            return [self._request(up, now)]
+        return []
+
+    def _ack(self, partner: tuple[int, int], result: int, mission_type: int, opaque: int = 0) -> M.MAVLink_message:
+        return mission_ack(partner[0], partner[1], result, mission_type, opaque)
+
+    def _request(self, up: _Upload, now: float) -> M.MAVLink_message:
+        up.last_tx = now
+        return M.MAVLink_mission_request_int_message(up.partner[0], up.partner[1], up.expected, up.mission_type)
+
+    def _on_mission_count(self, msg, partner, now):
+        mtype = getattr(msg, "mission_type", 0)
+        if mtype not in self._stored:
+            return [self._ack(partner, M.MAV_MISSION_UNSUPPORTED, mtype)]
+        up = self._upload
+        if up is not None and now - up.last_rx <= self.upload_timeout_s:
+            if up.partner != partner:
+                return [self._ack(partner, M.MAV_MISSION_DENIED, mtype)]
+            if up.count == msg.count and up.mission_type == mtype:
+                up.last_rx = now  # a repeated COUNT: carry on with the expected item
+                return [self._request(up, now)]
+        self._upload = None
+        if self.reject_next is not None:
+            result, self.reject_next = self.reject_next, None
+            self.log.append(f"upload rejected by fault injection ({result})")
+            return [self._ack(partner, result, mtype)]
+        if msg.count == 0:
+            return self._store(partner, mtype, (), now)
+        if msg.count > self.max_items:
+            return [self._ack(partner, M.MAV_MISSION_NO_SPACE, mtype)]
+        self._upload = _Upload(partner, mtype, msg.count, now, last_rx=now)
+        return [self._request(self._upload, now)]
+
+    def _on_mission_item_int(self, msg, partner, now):
+        up = self._upload
+        mtype = getattr(msg, "mission_type", 0)
+        if up is None or up.partner != partner or up.mission_type != mtype:
+            done = self._completed
+            if done and done.partner == partner and done.mission_type == mtype and msg.seq == done.count - 1:
+                if self.dialect == "px4" and now - done.at < self.upload_timeout_s:
+                    return [self._ack(partner, M.MAV_MISSION_ACCEPTED, mtype, self.opaque_id(mtype))]
+                return [self._ack(partner, M.MAV_MISSION_ERROR, mtype)]
+            return [self._ack(partner, M.MAV_MISSION_ERROR, mtype)] if self.dialect == "ardupilot" else []
+        up.last_rx = now
+        if msg.seq != up.expected:
+            out = [self._ack(partner, M.MAV_MISSION_INVALID_SEQUENCE, mtype)] if self.dialect == "ardupilot" else []
+            if msg.seq > up.expected:
+                out.append(self._request(up, now))
+            return out
+        item = Item.from_msg(msg)
+        problem = self._check(item)
+        if problem is not None:
+            self._upload = None
+            self.log.append(f"upload refused at seq {item.seq}: result {problem}")
+            return [self._ack(partner, problem, mtype)]
+        up.items.append(replace(item, mission_type=mtype))
+        if up.expected < up.count:
+            return [self._request(up, now)]
+        self._upload = None
+        return self._store(partner, mtype, tuple(up.items), now)
+
+    _on_mission_item = _on_mission_item_int
+
+    def _check(self, item: Item) -> int | None:
+        if item.frame not in SUPPORTED_FRAMES:
+            return M.MAV_MISSION_UNSUPPORTED_FRAME
+        if self.dialect == "ardupilot":
+            params = (item.param1, item.param2, item.param3, item.param4)
+            for n, value in enumerate(params, start=1):
+                if math.isnan(value) and not (n == 4 and item.command in NAN_P4_COMMANDS):
+                    return M.MAV_MISSION_INVALID_PARAM1 + n - 1
+        return None
+
+    def _store(self, partner, mtype, items: tuple[Item, ...], now) -> list[M.MAVLink_message]:
+        if self.dialect == "ardupilot" and mtype == 0:
+            items = tuple(self._ardupilot_form(i) for i in items)
+        self._stored[mtype] = items
+        self._completed = _Completed(partner, mtype, len(items), now)
+        self.log.append(f"mission type {mtype} stored: {len(items)} items")
+        self.on_replaced(mtype, self.items(mtype))
+        return [self._ack(partner, M.MAV_MISSION_ACCEPTED, mtype, self.opaque_id(mtype))]
+
+    @staticmethod
+    def _ardupilot_form(item: Item) -> Item:
+        """How ArduPilot stores an item: home at 0, compact NAV_WAYPOINT, frames 3/0/10."""
+        frame = ARDUPILOT_FRAME_MAP.get(item.frame, item.frame)
+        item = replace(item, frame=frame, current=0)
+        if item.command == M.MAV_CMD_NAV_WAYPOINT:
+            hold = float(int(max(0.0, min(item.param1, 255.0)))) if not math.isnan(item.param1) else 0.0
+            item = replace(item, param1=hold, param2=0.0, param3=0.0, param4=0.0)
+        return item
+
+    def _on_mission_request_list(self, msg, partner, now):
+        mtype = getattr(msg, "mission_type", 0)
+        if mtype not in self._stored:
+            return [self._ack(partner, M.MAV_MISSION_UNSUPPORTED, mtype)]
+        return [mission_count(partner[0], partner[1], self.count(mtype), mtype, self.opaque_id(mtype))]
+
+    def _item_for(self, msg, partner):
+        mtype = getattr(msg, "mission_type", 0)
+        if mtype not in self._stored:
+            return None, self._ack(partner, M.MAV_MISSION_UNSUPPORTED, mtype)
+        items = self.items(mtype)
+        if not 0 <= msg.seq < len(items):
+            return None, self._ack(partner, M.MAV_MISSION_INVALID_SEQUENCE, mtype)
+        return items[msg.seq], None
+
+    def _on_mission_request_int(self, msg, partner, now):
+        item, err = self._item_for(msg, partner)
+        return [err] if item is None else [item.to_int_msg(*partner)]
+
+    def _on_mission_request(self, msg, partner, now):
+        item, err = self._item_for(msg, partner)
+        return [err] if item is None else [item.to_float_msg(*partner)]
+
+    def _on_mission_clear_all(self, msg, partner, now):
+        mtype = getattr(msg, "mission_type", 0)
+        types = list(self._stored) if mtype == M.MAV_MISSION_TYPE_ALL else [mtype]
+        if any(t not in self._stored for t in types):
+            return [self._ack(partner, M.MAV_MISSION_UNSUPPORTED, mtype)]
+        if not all(self.can_clear(t) for t in types):
+            return [self._ack(partner, M.MAV_MISSION_ERROR, mtype)]
+        self._upload = None
+        for t in types:
+            self._stored[t] = ()
+            self.on_replaced(t, self.items(t))
+        return [self._ack(partner, M.MAV_MISSION_ACCEPTED, mtype, self.opaque_id(types[0]))]

@@ -1,0 +1,563 @@
+"""Mock autopilot logic: modes, arming, commands, mission execution and telemetry.
+
+``VehicleSim`` is pure: ``handle(msg, now, wall)`` answers a decoded message with the
+messages to send, ``step(dt, now)`` integrates the point mass one fixed step and
+returns the events it produced (MISSION_ITEM_REACHED), and ``heartbeat()``,
+``global_position_int()``, ``mission_current()`` build telemetry. The endpoint
+(``endpoint.py``) connects it to the clock and a UDP socket.
+
+Dialects (ArduPilot Copter vs PX4) differ where the real ones do: custom modes and
+MAV_AUTOPILOT, the home item at seq 0, refusals (ArduPilot: FAILED, e.g. AUTO with no
+mission or "Missing Takeoff Cmd", arming in AUTO; PX4: DENIED), and what a mission
+uploaded in flight does: ArduPilot keeps flying the command it was executing until
+the current item is set again (or AUTO is re-entered); PX4 resets its index to 0 and
+starts over with the new mission at once.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+from mtsp_mav.geodesy import Origin
+
+from .kinematics import PointMass
+from .mission_server import Item, MissionServer
+from .wire import mavlink, mission_current
+
+M = mavlink
+Dialect = Literal["ardupilot", "px4"]
+
+# name -> (ArduPilot Copter custom_mode, PX4 (main, sub))
+MODES: dict[str, tuple[int | None, tuple[int, int] | None]] = {
+    "MANUAL": (0, (1, 0)),  # ArduPilot STABILIZE, PX4 MANUAL
+    "GUIDED": (4, (4, 3)),  # PX4 AUTO.LOITER (hold) plays GUIDED
+    "AUTO": (3, (4, 4)),  # PX4 AUTO.MISSION
+    "RTL": (6, (4, 5)),
+    "LAND": (9, (4, 6)),
+    "LOITER": (5, None),
+    "POSCTL": (None, (3, 0)),
+    "TAKEOFF": (None, (4, 2)),
+}
+HOLD_MODES = {"MANUAL", "GUIDED", "LOITER", "POSCTL"}
+NAV_COMMANDS = {16, 17, 19, 20, 21, 22, 93}
+FORCE_DISARM = 21196
+
+
+def px4_custom_mode(main: int, sub: int) -> int:
+    return (main << 16) | (sub << 24)
+
+
+@dataclass(frozen=True)
+class VehicleParams:
+    """Tunables of a mock vehicle (all from the sim: section, with these defaults)."""
+
+    max_speed: float = 20.0
+    climb_rate: float = 3.0
+    descent_rate: float = 1.5
+    acceptance_radius: float = 2.0
+    rtl_altitude: float = 15.0
+    takeoff_altitude: float = 10.0
+    max_items: int = 500
+    telemetry_hz: float = 5.0
+    rerequest_s: float = 0.25
+    upload_timeout_s: float = 8.0
+
+
+@dataclass(frozen=True)
+class VehicleState:
+    """Read-only snapshot of a mock vehicle's true state (for tests and the supervisor)."""
+
+    id: str
+    sysid: int
+    t: float
+    position: tuple[float, float, float]
+    velocity: tuple[float, float, float]
+    armed: bool
+    mode: str
+    current_seq: int
+    mission_state: int
+    items: tuple[Item, ...]
+    opaque_id: int
+    speed: float
+    reached: tuple[tuple[int, float], ...]
+    home: tuple[float, float]
+    landed: bool
+
+
+@dataclass
+class _Active:
+    """The command being executed (a copy: ArduPilot keeps flying it after a re-upload)."""
+
+    seq: int
+    item: Item
+    arrived: bool = False
+    hold_until: float | None = None
+    phase: int = 0
+
+
+@dataclass
+class VehicleSim:
+    """One mock autopilot's state and protocol logic (no I/O)."""
+
+    id: str
+    sysid: int
+    dialect: Dialect
+    origin: Origin
+    home_en: tuple[float, float]
+    start_en: tuple[float, float]
+    cruise_speed: float
+    altitude: float = 30.0
+    airborne: bool = False
+    params: VehicleParams = field(default_factory=VehicleParams)
+    compid: int = 1
+
+    def __post_init__(self) -> None:
+        self.body = PointMass(self.start_en[0], self.start_en[1], self.altitude if self.airborne else 0.0)
+        self.armed = self.airborne
+        self.mode = "GUIDED" if self.airborne else "MANUAL"
+        self.speed = min(self.cruise_speed, self.params.max_speed)
+        self.current_seq = 1 if self.dialect == "ardupilot" else 0
+        self.active: _Active | None = None
+        self.complete = False
+        self.started = False
+        self.reached: list[tuple[int, float]] = []
+        self.hold_point = (self.body.e, self.body.n, self.body.u)
+        self.rtl_phase = 0
+        self.now = 0.0
+        self.outbox: list[M.MAVLink_message] = []
+        self.mission = MissionServer(
+            self.sysid, self.compid, self.dialect, max_items=self.params.max_items,
+            home_item=self._home_item, can_clear=self._can_clear, on_replaced=self._on_replaced,
+            rerequest_s=self.params.rerequest_s, upload_timeout_s=self.params.upload_timeout_s)
+
+    # -- geometry --------------------------------------------------------------------
+    @property
+    def home_amsl(self) -> float:
+        return self.origin.alt
+
+    def _home_item(self) -> Item:
+        lat, lon, _ = self.origin.to_geodetic(self.home_en[0], self.home_en[1], 0.0)
+        return Item(0, 0, M.MAV_CMD_NAV_WAYPOINT, 0, 1, 0.0, 0.0, 0.0, 0.0, round(lat * 1e7), round(lon * 1e7),
+                    self.home_amsl)
+
+    def _goal_of(self, item: Item) -> tuple[float, float, float]:
+        """Local (e, n, up above home) of a global item; lat = lon = 0 means here."""
+        if item.x == 0 and item.y == 0:
+            e, n = self.body.e, self.body.n
+        else:
+            e, n, _ = self.origin.to_local(item.x / 1e7, item.y / 1e7)
+        up = item.z - self.home_amsl if item.frame in (0, 5) else item.z
+        return e, n, up
+
+    @property
+    def landed(self) -> bool:
+        return self.body.u <= 0.01
+
+    def _can_clear(self, mission_type: int) -> bool:
+        return not (self.dialect == "ardupilot" and mission_type == 0 and self.mode == "AUTO" and self.armed
+                    and not self.landed)
+
+    # -- mission bookkeeping ------------------------------------------------------------
+    @property
+    def items(self) -> tuple[Item, ...]:
+        return self.mission.items(0)
+
+    @property
+    def first_seq(self) -> int:
+        return 1 if self.dialect == "ardupilot" else 0
+
+    @property
+    def real_count(self) -> int:
+        return max(0, len(self.items) - self.first_seq)
+
+    def mission_state(self) -> int:
+        if self.real_count == 0:
+            return M.MISSION_STATE_NO_MISSION
+        if self.complete:
+            return M.MISSION_STATE_COMPLETE
+        if not self.started:
+            return M.MISSION_STATE_NOT_STARTED
+        return M.MISSION_STATE_ACTIVE if self.mode == "AUTO" else M.MISSION_STATE_PAUSED
+
+    def _on_replaced(self, mission_type: int, items: tuple[Item, ...]) -> None:
+        if mission_type != 0:
+            return
+        if self.dialect == "ardupilot":
+            # Keeps flying the active command copy; the index stays until set again.
+            self.complete = False if self.real_count else self.complete
+            return
+        # PX4 resets its index on every completed upload.
+        self.current_seq = 0
+        self.complete = False
+        if self.mode == "AUTO" and self.armed:
+            self._start_item(0)
+        else:
+            self.active = None
+
+    def _start_item(self, seq: int) -> None:
+        """Make items[seq] the active command; run DO commands at once until a NAV command."""
+        items = self.items
+        for _ in range(len(items) + 1):
+            if seq >= len(items):
+                self.active = None
+                self.complete = True
+                self.current_seq = max(self.first_seq, len(items) - 1)
+                self.hold_point = (self.body.e, self.body.n, self.body.u)
+                return
+            item = items[seq]
+            self.current_seq = seq
+            self.started = True
+            if item.command in NAV_COMMANDS:
+                self.active = _Active(seq, item)
+                return
+            self._do_command(item)
+            self._item_reached(seq)
+            seq += 1
+
+    def _do_command(self, item: Item) -> None:
+        if item.command == M.MAV_CMD_DO_CHANGE_SPEED and item.param2 > 0:
+            self.speed = min(item.param2, self.params.max_speed)
+
+    def _item_reached(self, seq: int) -> None:
+        self.reached.append((seq, self.now))
+        self.outbox.append(M.MAVLink_mission_item_reached_message(seq))
+
+    # -- physics ---------------------------------------------------------------------------
+    def step(self, dt: float, now: float) -> list[M.MAVLink_message]:
+        """Integrate one fixed step ending at sim time ``now``; returns events to send."""
+        self.now = now
+        p = self.params
+        if not self.armed:
+            self.body.hold()
+        elif self.mode == "AUTO":
+            self._step_auto(dt)
+        elif self.mode == "RTL":
+            if self._step_rtl(dt):
+                self._landed_disarm()
+        elif self.mode == "LAND":
+            if self.body.step_toward((self.body.e, self.body.n, 0.0), self.speed, p.climb_rate, p.descent_rate, dt):
+                self._landed_disarm()
+        elif self.mode == "TAKEOFF":
+            goal = (self.hold_point[0], self.hold_point[1], self.hold_point[2])
+            if self.body.step_toward(goal, self.speed, p.climb_rate, p.descent_rate, dt):
+                self.mode = "GUIDED"
+        else:  # hold modes (and GUIDED takeoff)
+            if self.landed and self.hold_point[2] <= 0.01:
+                self.body.hold()
+            else:
+                self.body.step_toward(self.hold_point, self.speed, p.climb_rate, p.descent_rate, dt)
+        out, self.outbox = self.outbox, []
+        return out
+
+    def _landed_disarm(self) -> None:
+        self.armed = False
+        self.body.hold()
+        self.hold_point = (self.body.e, self.body.n, 0.0)
+
+    def _step_rtl(self, dt: float) -> bool:
+        """Climb to RTL altitude, fly home, descend; True once landed."""
+        p, b = self.params, self.body
+        alt = max(self.hold_point[2], p.rtl_altitude)
+        if self.rtl_phase == 0:
+            if b.step_toward((b.e, b.n, max(b.u, alt)), self.speed, p.climb_rate, p.descent_rate, dt):
+                self.rtl_phase = 1
+            return False
+        if self.rtl_phase == 1:
+            if b.step_toward((self.home_en[0], self.home_en[1], b.u), self.speed, p.climb_rate, p.descent_rate, dt):
+                self.rtl_phase = 2
+            return False
+        return b.step_toward((self.home_en[0], self.home_en[1], 0.0), self.speed, p.climb_rate, p.descent_rate, dt)
+
+    def _step_auto(self, dt: float) -> None:
+        p, b = self.params, self.body
+        act = self.active
+        if act is None:
+            if not self.complete and self.real_count:
+                self._start_item(max(self.current_seq, self.first_seq))
+                act = self.active
+            if act is None:
+                b.step_toward(self.hold_point, self.speed, p.climb_rate, p.descent_rate, dt)
+                return
+        item = act.item
+        cmd = item.command
+        done = False
+        if cmd == M.MAV_CMD_NAV_TAKEOFF:
+            target = item.z if item.z > 0 else p.takeoff_altitude
+            done = b.u >= target - 1e-6 or b.step_toward((b.e, b.n, target), self.speed, p.climb_rate,
+                                                         p.descent_rate, dt)
+        elif cmd in (M.MAV_CMD_NAV_WAYPOINT, M.MAV_CMD_NAV_LOITER_UNLIM, M.MAV_CMD_NAV_LOITER_TIME):
+            goal = self._goal_of(item)
+            b.step_toward(goal, self.speed, p.climb_rate, p.descent_rate, dt)
+            radius = item.param2 if (cmd == 16 and item.param2 > 0) else p.acceptance_radius
+            if not act.arrived and b.distance_to(goal) <= radius:
+                act.arrived = True
+                hold = 0.0 if cmd == 17 else max(item.param1, 0.0) if not math.isnan(item.param1) else 0.0
+                act.hold_until = self.now + hold
+                if cmd == 16:
+                    self._item_reached(act.seq)
+            if act.arrived and cmd != 17 and act.hold_until is not None and self.now >= act.hold_until - 1e-9:
+                if cmd == 19:
+                    self._item_reached(act.seq)
+                self._advance(act.seq, reached_sent=True)
+                return
+            return
+        elif cmd == M.MAV_CMD_NAV_DELAY:
+            b.hold()
+            if act.hold_until is None:
+                act.hold_until = self.now + max(item.param1, 0.0)
+            done = self.now >= act.hold_until - 1e-9
+        elif cmd == M.MAV_CMD_NAV_LAND:
+            goal = self._goal_of(item)
+            if act.phase == 0:
+                if b.step_toward((goal[0], goal[1], b.u), self.speed, p.climb_rate, p.descent_rate, dt):
+                    act.phase = 1
+            else:
+                done = b.step_toward((goal[0], goal[1], 0.0), self.speed, p.climb_rate, p.descent_rate, dt)
+            if done:
+                self._item_reached(act.seq)
+                self._landed_disarm()
+                self.active, self.complete = None, True
+                return
+        elif cmd == M.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+            self.hold_point = (b.e, b.n, b.u) if act.phase == 0 else self.hold_point
+            act.phase = 1
+            if self._step_rtl(dt):
+                self._item_reached(act.seq)
+                self._landed_disarm()
+                self.active, self.complete = None, True
+            return
+        if done:
+            self._advance(act.seq)
+
+    def _advance(self, seq: int, reached_sent: bool = False) -> None:
+        if not reached_sent:
+            self._item_reached(seq)
+        self._start_item(seq + 1)
+
+    # -- commands ----------------------------------------------------------------------------
+    def _refuse(self) -> int:
+        return M.MAV_RESULT_FAILED if self.dialect == "ardupilot" else M.MAV_RESULT_DENIED
+
+    def set_mode(self, name: str) -> int:
+        """Enter a mode by name; returns a MAV_RESULT."""
+        if name not in MODES or MODES[name][0 if self.dialect == "ardupilot" else 1] is None:
+            return M.MAV_RESULT_FAILED if self.dialect == "ardupilot" else M.MAV_RESULT_UNSUPPORTED
+        if name == "AUTO":
+            if self.real_count == 0:
+                return self._refuse()
+            if self.dialect == "ardupilot" and self.armed and self.landed and self.items[1].command != 22:
+                return M.MAV_RESULT_FAILED  # "Auto: Missing Takeoff Cmd"
+            if self.mode != "AUTO" or self.active is None:
+                if self.complete:
+                    self.complete = False
+                    self.current_seq = self.first_seq
+                self.mode = "AUTO"
+                if self.armed:
+                    self._start_item(max(self.current_seq, self.first_seq))
+            return M.MAV_RESULT_ACCEPTED
+        if name in ("RTL", "LAND") and not self.armed:
+            return self._refuse()
+        self.mode = name
+        self.hold_point = (self.body.e, self.body.n, self.body.u)
+        self.rtl_phase = 0
+        if name == "TAKEOFF":
+            self.hold_point = (self.body.e, self.body.n, max(self.body.u, self.params.takeoff_altitude))
+        return M.MAV_RESULT_ACCEPTED
+
+    def mode_from_custom(self, custom_mode: int, main: int | None = None, sub: int | None = None) -> str | None:
+        for name, (ardu, px4) in MODES.items():
+            if self.dialect == "ardupilot" and ardu == custom_mode:
+                return name
+            if self.dialect == "px4" and px4 is not None:
+                if main is not None and (main, sub or 0) == px4:
+                    return name
+                if main is None and px4_custom_mode(*px4) == custom_mode:
+                    return name
+        return None
+
+    def custom_mode(self) -> int:
+        ardu, px4 = MODES[self.mode]
+        return (ardu or 0) if self.dialect == "ardupilot" else px4_custom_mode(*(px4 or (0, 0)))
+
+    def set_current(self, seq: int) -> bool:
+        """MAV_CMD_DO_SET_MISSION_CURRENT: never changes the mode."""
+        if self.dialect == "ardupilot" and seq == 0:
+            seq = 1
+        if not 0 <= seq < len(self.items) or self.real_count == 0:
+            return False
+        self.complete = False
+        self.current_seq = seq
+        if self.mode == "AUTO" and self.armed:
+            self._start_item(seq)
+        else:
+            self.active = None
+        return True
+
+    def command(self, cmd: int, p: list[float]) -> int:
+        """Execute a COMMAND_LONG / COMMAND_INT; returns the MAV_RESULT for its ACK."""
+        if cmd == M.MAV_CMD_COMPONENT_ARM_DISARM:
+            if p[0] >= 0.5:
+                if self.armed:
+                    return M.MAV_RESULT_ACCEPTED
+                if self.dialect == "ardupilot" and self.mode == "AUTO":
+                    return M.MAV_RESULT_FAILED  # arming in AUTO needs an option bit
+                self.armed = True
+                self.hold_point = (self.body.e, self.body.n, self.body.u)
+                return M.MAV_RESULT_ACCEPTED
+            if not self.landed and int(p[1]) != FORCE_DISARM:
+                return M.MAV_RESULT_FAILED
+            self._landed_disarm() if self.landed else setattr(self, "armed", False)
+            return M.MAV_RESULT_ACCEPTED
+        if cmd == M.MAV_CMD_DO_SET_MODE:
+            if not int(p[0]) & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+                return M.MAV_RESULT_UNSUPPORTED
+            if self.dialect == "px4" and p[1] < 256:
+                name = self.mode_from_custom(0, int(p[1]), int(p[2]))
+            else:
+                name = self.mode_from_custom(int(p[1]))
+            if name is None:
+                return M.MAV_RESULT_FAILED if self.dialect == "ardupilot" else M.MAV_RESULT_UNSUPPORTED
+            return self.set_mode(name)
+        if cmd == M.MAV_CMD_MISSION_START:
+            if self.real_count == 0:
+                return self._refuse()
+            if self.dialect == "px4":
+                if not self.armed:
+                    return M.MAV_RESULT_DENIED
+                if p[0] >= 0 and int(p[0]) < len(self.items):
+                    self.current_seq = int(p[0])
+                    self.complete = False
+                    self.active = None
+            result = self.set_mode("AUTO")
+            if result == M.MAV_RESULT_ACCEPTED and self.armed and self.active is None and not self.complete:
+                self._start_item(max(self.current_seq, self.first_seq))
+            return result
+        if cmd == M.MAV_CMD_NAV_TAKEOFF:
+            if not self.armed:
+                return self._refuse()
+            alt = p[6] if p[6] > 0 else self.params.takeoff_altitude
+            if self.dialect == "ardupilot":
+                if self.mode != "GUIDED" or not self.landed:
+                    return M.MAV_RESULT_FAILED
+                self.hold_point = (self.body.e, self.body.n, alt)
+                return M.MAV_RESULT_ACCEPTED
+            self.mode = "TAKEOFF"
+            self.hold_point = (self.body.e, self.body.n, max(alt, self.body.u))
+            return M.MAV_RESULT_ACCEPTED
+        if cmd == M.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+            return self.set_mode("RTL")
+        if cmd == M.MAV_CMD_NAV_LAND:
+            return self.set_mode("LAND")
+        if cmd == M.MAV_CMD_DO_CHANGE_SPEED:
+            if p[1] > 0:
+                self.speed = min(p[1], self.params.max_speed)
+            return M.MAV_RESULT_ACCEPTED
+        if cmd == M.MAV_CMD_DO_SET_MISSION_CURRENT:
+            return M.MAV_RESULT_ACCEPTED if self.set_current(int(p[0])) else M.MAV_RESULT_FAILED
+        return M.MAV_RESULT_UNSUPPORTED
+
+    # -- messages ------------------------------------------------------------------------------
+    def handle(self, msg: M.MAVLink_message, now: float, wall: float) -> list[M.MAVLink_message]:
+        """Answer one decoded message addressed to this vehicle (or broadcast)."""
+        self.now = now
+        kind = msg.get_type()
+        ts = getattr(msg, "target_system", None)
+        if ts is not None and ts not in (0, self.sysid):
+            return []
+        tc = getattr(msg, "target_component", None)
+        if tc is not None and tc not in (0, self.compid):
+            return []
+        src = (msg.get_srcSystem(), msg.get_srcComponent())
+        if kind.startswith("MISSION_") and kind not in ("MISSION_SET_CURRENT",):
+            out = self.mission.handle(msg, wall)
+            if self.dialect == "ardupilot" and any(
+                    o.get_type() == "MISSION_ACK" and o.type == 0 and kind.startswith("MISSION_ITEM") for o in out):
+                out.append(M.MAVLink_statustext_message(M.MAV_SEVERITY_INFO, b"Flight plan received"))
+            return out + self._drain()
+        if kind == "MISSION_SET_CURRENT":
+            self.set_current(msg.seq)
+            return [self.mission_current()] + self._drain()
+        if kind in ("COMMAND_LONG", "COMMAND_INT"):
+            if kind == "COMMAND_LONG":
+                params = [msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7]
+            else:
+                params = [msg.param1, msg.param2, msg.param3, msg.param4, msg.x / 1e7, msg.y / 1e7, msg.z]
+            params = [0.0 if (isinstance(v, float) and math.isnan(v)) else v for v in params]
+            extra, result = self._special_command(msg.command, params)
+            if result is None:
+                result = self.command(msg.command, params)
+            ack = M.MAVLink_command_ack_message(msg.command, result, 0, 0, src[0], src[1])
+            return [ack] + extra + self._drain()
+        if kind == "SET_MODE":
+            if msg.target_system != self.sysid:
+                return []
+            name = self.mode_from_custom(msg.custom_mode)
+            if name is not None:
+                self.set_mode(name)
+            return self._drain()
+        return []
+
+    def _drain(self) -> list[M.MAVLink_message]:
+        out, self.outbox = self.outbox, []
+        return out
+
+    def _special_command(self, cmd: int, p: list[float]) -> tuple[list[M.MAVLink_message], int | None]:
+        """Message requests and rates; (messages to send, result) or ([], None) if not one of them."""
+        if cmd == M.MAV_CMD_GET_HOME_POSITION:
+            return [self.home_position()], M.MAV_RESULT_ACCEPTED
+        if cmd == M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
+            return [self.autopilot_version()], M.MAV_RESULT_ACCEPTED
+        if cmd == M.MAV_CMD_REQUEST_MESSAGE:
+            builders = {M.MAVLINK_MSG_ID_HOME_POSITION: self.home_position,
+                        M.MAVLINK_MSG_ID_AUTOPILOT_VERSION: self.autopilot_version,
+                        M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: self.global_position_int,
+                        M.MAVLINK_MSG_ID_MISSION_CURRENT: self.mission_current,
+                        M.MAVLINK_MSG_ID_HEARTBEAT: self.heartbeat}
+            build = builders.get(int(p[0]))
+            return ([build()], M.MAV_RESULT_ACCEPTED) if build else ([], M.MAV_RESULT_UNSUPPORTED)
+        if cmd == M.MAV_CMD_SET_MESSAGE_INTERVAL:
+            if int(p[0]) == M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT and p[1] > 0:
+                self.telemetry_interval_us = p[1]
+            return [], M.MAV_RESULT_ACCEPTED
+        return [], None
+
+    telemetry_interval_us: float | None = None
+
+    def heartbeat(self) -> M.MAVLink_message:
+        base = M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (M.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0)
+        autopilot = M.MAV_AUTOPILOT_ARDUPILOTMEGA if self.dialect == "ardupilot" else M.MAV_AUTOPILOT_PX4
+        status = M.MAV_STATE_ACTIVE if self.armed else M.MAV_STATE_STANDBY
+        return M.MAVLink_heartbeat_message(M.MAV_TYPE_QUADROTOR, autopilot, base, self.custom_mode(), status, 3)
+
+    def global_position_int(self) -> M.MAVLink_message:
+        b = self.body
+        lat, lon, alt = self.origin.to_geodetic(b.e, b.n, b.u)
+        hdg = int(round(b.heading_deg * 100)) % 36000
+        return M.MAVLink_global_position_int_message(
+            int(self.now * 1000) & 0xFFFFFFFF, round(lat * 1e7), round(lon * 1e7), round(alt * 1000),
+            round(b.u * 1000), round(b.vn * 100), round(b.ve * 100), round(-b.vu * 100), hdg)
+
+    def mission_current(self) -> M.MAVLink_message:
+        total = self.real_count
+        return mission_current(self.current_seq, total, self.mission_state(), int(self.mode == "AUTO"),
+                               self.mission.opaque_id(0), self.mission.opaque_id(1), self.mission.opaque_id(2))
+
+    def home_position(self) -> M.MAVLink_message:
+        lat, lon, alt = self.origin.to_geodetic(self.home_en[0], self.home_en[1], 0.0)
+        return M.MAVLink_home_position_message(round(lat * 1e7), round(lon * 1e7), round(alt * 1000),
+                                               self.home_en[1], self.home_en[0], 0.0, [1.0, 0.0, 0.0, 0.0],
+                                               0.0, 0.0, 0.0, int(self.now * 1e6))
+
+    def autopilot_version(self) -> M.MAVLink_message:
+        caps = (M.MAV_PROTOCOL_CAPABILITY_MISSION_INT | M.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+                | M.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | M.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
+                | M.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT)
+        return M.MAVLink_autopilot_version_message(caps, 0, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, self.sysid,
+                                                   [0] * 18)
+
+    def snapshot(self) -> VehicleState:
+        b = self.body
+        return VehicleState(self.id, self.sysid, self.now, (b.e, b.n, b.u), (b.ve, b.vn, b.vu), self.armed, self.mode,
+                            self.current_seq, self.mission_state(), self.items, self.mission.opaque_id(0), self.speed,
+                            tuple(self.reached), self.home_en, self.landed)

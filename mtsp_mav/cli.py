@@ -77,6 +77,65 @@ def _check_writable(path: str, suffix: str, flag: str) -> None:
         raise UsageError(f"{flag}: directory {p.parent} does not exist")
 
 
+def _cmd_export(args: argparse.Namespace) -> int:
+    """Plan (when given a scenario) and write per-vehicle QGC .plan and/or WPL files."""
+    import json
+
+    from .export import render_files, write_files
+    from .mission import MissionError, build_missions, fence_polygons
+    from .plan import plan_from_dict
+
+    source = Path(args.input)
+    doc = None
+    if source.suffix.lower() == ".json":
+        try:
+            doc = json.loads(source.read_text(encoding="utf-8"))
+        except OSError as exc:
+            raise UsageError(f"{source}: cannot read ({exc.strerror})") from None
+        except json.JSONDecodeError as exc:
+            raise UsageError(f"{source}: not valid JSON: {exc.msg} (line {exc.lineno})") from None
+    if isinstance(doc, dict) and "routes" in doc:      # a plan document (`mtsp-mav plan --json`)
+        if args.scenario is None:
+            raise UsageError(f"export: {source} is a plan; give its scenario with --scenario FILE "
+                             f"(for the origin and the vehicles)")
+        scenario = load_scenario(args.scenario)
+        try:
+            plan = plan_from_dict(doc)
+        except (KeyError, TypeError, ValueError, IndexError) as exc:
+            raise UsageError(f"{source}: not a valid plan document ({type(exc).__name__}: {exc})") from None
+    else:
+        if args.scenario is not None:
+            raise UsageError(f"export: --scenario is only for a plan JSON; {source} is a scenario")
+        from .planners import PlannerError, params_from_scenario, solve
+        from .problem import problem_from_scenario
+        scenario = load_scenario(source)
+        if scenario.anchor is None:     # refuse before spending time planning
+            raise UsageError(f"scenario {scenario.name}: no origin, so its local plan cannot become a mission "
+                             f"(add origin: {{lat: .., lon: .., alt: ..}})")
+        try:
+            plan = solve(problem_from_scenario(scenario), params_from_scenario(scenario))
+        except PlannerError as exc:
+            raise UsageError(str(exc)) from None
+    formats = ("plan", "wpl") if args.format == "both" else (args.format,)
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out: {out} exists and is not a directory")
+    try:
+        missions = build_missions(scenario, plan)       # every mission validated before anything is written
+        files = render_files(scenario.name, missions, formats, fence_polygons(scenario))
+    except MissionError as exc:
+        raise UsageError(str(exc)) from None
+    if not files:
+        raise UsageError("export: plan gives no vehicle anything to fly; nothing to write")
+    try:
+        written = write_files(out, files)
+    except OSError as exc:
+        raise UsageError(f"--out: cannot write into {out} ({exc.strerror or exc})") from None
+    for p in written:
+        print(f"wrote {p}")
+    return 0
+
+
 def _cmd_demo(args: argparse.Namespace) -> int:
     """Until the supervisor exists: plan the paper's two-UAV case and print the plan."""
     args.scenario = str(_default_config("paper_two_uav.yaml"))
@@ -107,6 +166,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print the plan document as JSON on stdout")
     p.add_argument("--plot", default=None, metavar="FILE.png", help="draw the plan")
     p.set_defaults(func=_cmd_plan)
+
+    e = sub.add_parser("export", help="write per-vehicle QGC .plan and WPL mission files")
+    e.add_argument("input", metavar="SCENARIO_OR_PLAN", help="scenario (planned first) or plan JSON (needs --scenario)")
+    e.add_argument("--scenario", default=None, metavar="FILE", help="the scenario of a plan JSON")
+    e.add_argument("--format", choices=("plan", "wpl", "both"), default="both", help="file format (default both)")
+    e.add_argument("--out", default=".", metavar="DIR", help="output directory (created if missing)")
+    e.set_defaults(func=_cmd_export)
 
     d = sub.add_parser("demo", help="the main job on an embedded default scenario")
     d.add_argument("--plot", default=None, metavar="FILE.png")

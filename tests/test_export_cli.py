@@ -1,0 +1,104 @@
+"""`mtsp-mav export`: files per vehicle from a scenario or a plan JSON; bad input is one line, exit 2, no files."""
+import json
+
+import pytest
+import yaml
+from pymavlink import mavwp
+
+from mtsp_mav.cli import main
+from mtsp_mav.export import plan_loads, wpl_loads
+
+TWO = "configs/paper_two_uav.yaml"
+
+
+def test_export_scenario_writes_both_formats(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["export", TWO, "--format", "both", "--out", str(out)]) == 0
+    names = sorted(p.name for p in out.iterdir())
+    assert names == ["paper-two-uav-uav1.plan", "paper-two-uav-uav1.waypoints",
+                     "paper-two-uav-uav2.plan", "paper-two-uav-uav2.waypoints"]
+    printed = capsys.readouterr().out.splitlines()
+    assert sorted(printed) == sorted(f"wrote {out / n}" for n in names)
+    plan = plan_loads((out / "paper-two-uav-uav1.plan").read_text())
+    wpl = wpl_loads((out / "paper-two-uav-uav1.waypoints").read_text())
+    assert [it.command for it in plan.items] == [it.command for it in wpl.items]
+    assert [(it.x_lat_e7, it.y_lon_e7) for it in plan.items] == [(it.x_lat_e7, it.y_lon_e7) for it in wpl.items]
+    loader = mavwp.MAVWPLoader()
+    assert loader.load(str(out / "paper-two-uav-uav2.waypoints")) == len(wpl_loads(
+        (out / "paper-two-uav-uav2.waypoints").read_text()).items)
+
+
+def test_export_plan_json_with_scenario(tmp_path, capsys):
+    assert main(["plan", TWO, "--json"]) == 0
+    plan_file = tmp_path / "plan.json"
+    plan_file.write_text(capsys.readouterr().out)
+    assert main(["export", str(plan_file), "--scenario", TWO, "--format", "wpl", "--out", str(tmp_path)]) == 0
+    assert sorted(p.name for p in tmp_path.glob("*.waypoints")) == ["paper-two-uav-uav1.waypoints",
+                                                                    "paper-two-uav-uav2.waypoints"]
+    assert not list(tmp_path.glob("*.plan"))
+
+
+def _one_line_error(capsys):
+    err = capsys.readouterr().err
+    assert err.startswith("mtsp-mav: error: ") and err.count("\n") == 1
+    return err
+
+
+def test_plan_json_without_scenario_is_refused(tmp_path, capsys):
+    plan_file = tmp_path / "plan.json"
+    plan_file.write_text(json.dumps({"scenario": "x", "routes": []}))
+    out = tmp_path / "out"
+    assert main(["export", str(plan_file), "--out", str(out)]) == 2
+    assert "--scenario" in _one_line_error(capsys)
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("edit, message", [
+    (lambda d: d.pop("origin"), "no origin"),
+    (lambda d: d["mission"].update(max_items=4), "vehicle uav1: mission has 6 items, more than mission.max_items 4"),
+])
+def test_bad_scenario_exits_2_and_writes_nothing(tmp_path, capsys, edit, message):
+    doc = yaml.safe_load(open(TWO))
+    edit(doc)
+    scen = tmp_path / "s.yaml"
+    scen.write_text(yaml.safe_dump(doc))
+    out = tmp_path / "out"
+    assert main(["export", str(scen), "--out", str(out)]) == 2
+    assert message in _one_line_error(capsys)
+    assert not out.exists()
+
+
+def test_one_bad_vehicle_blocks_every_file(tmp_path, capsys):
+    """uav2's mission (5 items) fits, uav1's (6) does not: no file is written for either."""
+    doc = yaml.safe_load(open(TWO))
+    doc["mission"]["max_items"] = 5            # uav2 needs 5 items, uav1 needs 6
+    scen = tmp_path / "s.yaml"
+    scen.write_text(yaml.safe_dump(doc))
+    assert main(["export", str(scen), "--out", str(tmp_path)]) == 2
+    assert "vehicle uav1" in _one_line_error(capsys)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.yaml"]
+
+
+def test_bad_arguments(tmp_path, capsys):
+    assert main(["export", TWO, "--format", "kml", "--out", str(tmp_path)]) == 2
+    _one_line_error(capsys)
+    assert main(["export", TWO, "--scenario", TWO, "--out", str(tmp_path)]) == 2
+    assert "only for a plan JSON" in _one_line_error(capsys)
+    f = tmp_path / "file"
+    f.write_text("")
+    assert main(["export", TWO, "--out", str(f)]) == 2
+    assert "not a directory" in _one_line_error(capsys)
+    broken = tmp_path / "broken.json"
+    broken.write_text("{")
+    assert main(["export", str(broken), "--out", str(tmp_path)]) == 2
+    assert "not valid JSON" in _one_line_error(capsys)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["broken.json", "file"]
+
+
+def test_plan_of_another_scenario_is_refused(tmp_path, capsys):
+    assert main(["plan", "configs/paper_single_uav.yaml", "--json"]) == 0
+    plan_file = tmp_path / "plan.json"
+    plan_file.write_text(capsys.readouterr().out)
+    assert main(["export", str(plan_file), "--scenario", TWO, "--out", str(tmp_path / "o")]) == 2
+    assert "made for scenario 'paper-single-uav'" in _one_line_error(capsys)
+    assert not (tmp_path / "o").exists()

@@ -1,0 +1,121 @@
+"""Command micro-service: COMMAND_LONG answered by COMMAND_ACK, and the usual commands.
+
+A command without an ACK is resent with `confirmation` incremented; IN_PROGRESS means
+the vehicle is working on it, so the ground station waits longer instead of resending.
+Flight modes are encoded per dialect: ArduPilot Copter custom modes, PX4 main/sub modes.
+"""
+from __future__ import annotations
+
+import asyncio
+from typing import Sequence
+
+from .connection import mavlink
+from .station import GroundStation, VehicleState
+
+COPTER_MODES = {"STABILIZE": 0, "GUIDED": 4, "AUTO": 3, "LOITER": 5, "RTL": 6, "LAND": 9, "BRAKE": 17}
+PX4_MAIN = {"MANUAL": 1, "ALTCTL": 2, "POSCTL": 3, "AUTO": 4, "ACRO": 5, "OFFBOARD": 6, "STABILIZED": 7}
+PX4_AUTO_SUB = {"READY": 1, "TAKEOFF": 2, "LOITER": 3, "MISSION": 4, "RTL": 5, "LAND": 6}
+# Generic mode names -> PX4 (main, sub)
+PX4_MODES = {"AUTO": (4, 4), "MISSION": (4, 4), "GUIDED": (4, 3), "LOITER": (4, 3), "HOLD": (4, 3),
+             "RTL": (4, 5), "LAND": (4, 6), "TAKEOFF": (4, 2), "POSCTL": (3, 0), "OFFBOARD": (6, 0)}
+
+
+def result_name(code: int | None) -> str:
+    if code is None:
+        return "no COMMAND_ACK"
+    entry = mavlink.enums["MAV_RESULT"].get(code)
+    return entry.name if entry is not None else f"MAV_RESULT_{code}"
+
+
+def command_name(cmd: int) -> str:
+    entry = mavlink.enums["MAV_CMD"].get(cmd)
+    return entry.name if entry is not None else f"MAV_CMD_{cmd}"
+
+
+class CommandError(RuntimeError):
+    """A command the vehicle refused (`result` set) or never acknowledged (`result` None)."""
+
+    def __init__(self, vehicle: str, cmd: int, result: int | None) -> None:
+        self.reason = f"{command_name(cmd)} {'refused: ' if result is not None else ''}{result_name(result)}"
+        super().__init__(f"vehicle {vehicle}: {self.reason}")
+        self.vehicle, self.command, self.result = vehicle, cmd, result
+
+
+async def command(gs: GroundStation, sysid: int, cmd: int, params: Sequence[float] = (0, 0, 0, 0, 0, 0, 0), *,
+                  vehicle: str | None = None, compid: int = 1, timeout_s: float = 1.5, retries: int = 5,
+                  in_progress_timeout_s: float = 30.0) -> int:
+    """Send COMMAND_LONG and return MAV_RESULT_ACCEPTED; raise CommandError otherwise."""
+    name = vehicle or f"sysid {sysid}"
+    p = [float(x) for x in params] + [0.0] * (7 - len(params))
+    mav = gs.mav(sysid)
+    with gs.listen(sysid, "COMMAND_ACK") as q:
+        for confirmation in range(retries + 1):
+            gs.send(sysid, mav.command_long_encode(sysid, compid, cmd, confirmation, *p))
+            wait = timeout_s
+            while True:
+                try:
+                    ack = await asyncio.wait_for(q.get(), wait)
+                except asyncio.TimeoutError:
+                    break
+                if ack.command != cmd:
+                    continue
+                if ack.result == mavlink.MAV_RESULT_IN_PROGRESS:
+                    wait = in_progress_timeout_s
+                    continue
+                if ack.result == mavlink.MAV_RESULT_ACCEPTED:
+                    return ack.result
+                raise CommandError(name, cmd, ack.result)
+    raise CommandError(name, cmd, None)
+
+
+def mode_params(v: VehicleState, mode: str) -> tuple[float, float, float]:
+    """DO_SET_MODE params 1-3 for a generic mode name in the vehicle's dialect."""
+    mode = mode.upper()
+    flag = float(mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED)
+    if v.autopilot == mavlink.MAV_AUTOPILOT_PX4:
+        if mode not in PX4_MODES:
+            raise ValueError(f"mode {mode!r} unknown for PX4 (known: {', '.join(PX4_MODES)})")
+        main, sub = PX4_MODES[mode]
+        return flag, float(main), float(sub)
+    if mode not in COPTER_MODES:
+        raise ValueError(f"mode {mode!r} unknown for ArduPilot Copter (known: {', '.join(COPTER_MODES)})")
+    return flag, float(COPTER_MODES[mode]), 0.0
+
+
+def mode_name(v: VehicleState) -> str:
+    """The vehicle's current mode as a name, decoded from its heartbeat's custom_mode."""
+    if v.autopilot == mavlink.MAV_AUTOPILOT_PX4:
+        main, sub = (v.custom_mode >> 16) & 0xFF, (v.custom_mode >> 24) & 0xFF
+        for name, (m, s) in PX4_MODES.items():
+            if (m, s) == (main, sub) or (m == main and s == 0 and main != 4):
+                return name
+        return f"PX4({main},{sub})"
+    for name, value in COPTER_MODES.items():
+        if value == v.custom_mode:
+            return name
+    return f"MODE({v.custom_mode})"
+
+
+async def set_mode(gs: GroundStation, sysid: int, mode: str, **kw) -> int:
+    v = gs.vehicles[sysid]
+    return await command(gs, sysid, mavlink.MAV_CMD_DO_SET_MODE, mode_params(v, mode), **kw)
+
+
+async def arm(gs: GroundStation, sysid: int, armed: bool = True, **kw) -> int:
+    return await command(gs, sysid, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1.0 if armed else 0.0,), **kw)
+
+
+async def mission_start(gs: GroundStation, sysid: int, first: int = 0, last: int = 0, **kw) -> int:
+    return await command(gs, sysid, mavlink.MAV_CMD_MISSION_START, (float(first), float(last)), **kw)
+
+
+async def takeoff(gs: GroundStation, sysid: int, altitude_m: float, **kw) -> int:
+    return await command(gs, sysid, mavlink.MAV_CMD_NAV_TAKEOFF, (0, 0, 0, float("nan"), 0, 0, altitude_m), **kw)
+
+
+async def return_to_launch(gs: GroundStation, sysid: int, **kw) -> int:
+    return await command(gs, sysid, mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH, (), **kw)
+
+
+async def land(gs: GroundStation, sysid: int, **kw) -> int:
+    return await command(gs, sysid, mavlink.MAV_CMD_NAV_LAND, (0, 0, 0, float("nan"), 0, 0, 0), **kw)

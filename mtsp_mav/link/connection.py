@@ -1,0 +1,97 @@
+"""One MAVLink connection from a URL, read by the asyncio event loop without polling.
+
+URLs are pymavlink's: `udpin:HOST:PORT` (listen; answer whoever sends), `udpout:HOST:PORT`
+(send first), `tcp:HOST:PORT`, `tcpin:HOST:PORT`, or a serial device `/dev/ttyUSB0:57600`.
+MAVLink 2 is forced (extension fields such as mission_type and signing need it).
+"""
+from __future__ import annotations
+
+import asyncio
+import os
+from typing import Any, Callable
+
+os.environ["MAVLINK20"] = "1"   # before pymavlink is imported anywhere: MAVLink 2 framing
+
+from pymavlink import mavutil  # noqa: E402
+
+from .signing import Signing  # noqa: E402
+
+mavlink = mavutil.mavlink
+
+MessageHandler = Callable[["Link", Any], None]
+
+
+class LinkError(OSError):
+    """A connection that cannot be opened: one line naming the URL."""
+
+
+def _pymavlink_url(url: str) -> tuple[str, int]:
+    """Split `/dev/ttyUSB0:57600` into device and baud; other URLs pass through."""
+    if url.startswith("/dev/") and ":" in url:
+        dev, baud = url.rsplit(":", 1)
+        if baud.isdigit():
+            return dev, int(baud)
+    return url, 115200
+
+
+class Link:
+    """A pymavlink connection whose socket the event loop watches; every message goes to `on_message`."""
+
+    def __init__(self, url: str, *, source_system: int = 255, source_component: int = 190,
+                 signing: Signing | None = None, on_message: MessageHandler | None = None) -> None:
+        device, baud = _pymavlink_url(url)
+        try:
+            self.conn = mavutil.mavlink_connection(device, baud=baud, source_system=source_system,
+                                                   source_component=source_component, autoreconnect=False)
+        except Exception as exc:  # pymavlink raises assorted OSError/ValueError/SerialException types
+            raise LinkError(f"{url}: cannot open MAVLink connection ({exc})") from None
+        self.url = url
+        self.conn.WIRE_PROTOCOL_VERSION = "2.0"
+        self.on_message = on_message
+        self.signing = signing
+        if signing is not None:
+            self.conn.setup_signing(signing.key, sign_outgoing=True, link_id=signing.link_id,
+                                    allow_unsigned_callback=(lambda *_: True) if signing.accept_unsigned else None)
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self.received = 0
+        self.rejected = 0
+
+    @property
+    def mav(self) -> Any:
+        return self.conn.mav
+
+    def start(self, loop: asyncio.AbstractEventLoop) -> None:
+        """Register the socket with the loop; messages then arrive as they come."""
+        self._loop = loop
+        loop.add_reader(self.conn.fd, self._readable)
+
+    def _readable(self) -> None:
+        while True:
+            try:
+                msg = self.conn.recv_msg()
+            except (OSError, ConnectionError):
+                return
+            if msg is None:
+                return
+            if msg.get_type() == "BAD_DATA":
+                self.rejected += 1
+                continue
+            self.received += 1
+            if self.on_message is not None:
+                self.on_message(self, msg)
+
+    def send(self, msg: Any) -> None:
+        """Pack (and sign, if configured) and send one message."""
+        try:
+            self.conn.mav.send(msg)
+        except OSError:
+            pass   # a send to a peer that is gone is like a lost packet: the protocols retry
+
+    def close(self) -> None:
+        if self._loop is not None:
+            try:
+                self._loop.remove_reader(self.conn.fd)
+            except (ValueError, OSError):
+                pass
+            self._loop = None
+        self.conn.close()

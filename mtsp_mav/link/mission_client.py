@@ -1,0 +1,319 @@
+"""Mission micro-service, ground-station side: upload, download, clear, set current.
+
+Follows the MAVLink mission protocol: MISSION_COUNT, then the vehicle pulls each item with
+MISSION_REQUEST_INT (legacy MISSION_REQUEST is answered with MISSION_ITEM_INT too), then
+MISSION_ACK. Duplicate and out-of-order requests are answered as asked; silence is met by
+resending the last message with the spec's timeouts (1.5 s per step, 250 ms per item, at
+most 5 resends in a row without an answer), shortened to a few round-trip times on fast
+links; every refusal becomes a MissionResultError naming the vehicle and the result. A
+lost final ACK is settled by downloading the mission and comparing, not by guessing.
+"""
+from __future__ import annotations
+
+import asyncio
+import math
+import time
+from dataclasses import dataclass
+from typing import Any, Mapping, Sequence
+
+from .commands import CommandError, command
+from .connection import mavlink
+from .station import GroundStation
+
+ITEM_FIELDS = ("seq", "frame", "command", "current", "autocontinue", "param1", "param2", "param3", "param4",
+               "x", "y", "z", "mission_type")
+
+
+def result_name(code: int) -> str:
+    entry = mavlink.enums["MAV_MISSION_RESULT"].get(code)
+    return entry.name if entry is not None else f"MAV_MISSION_RESULT_{code}"
+
+
+class MissionError(RuntimeError):
+    """A mission transfer that did not complete; the vehicle keeps its previous mission."""
+
+    def __init__(self, vehicle: str, message: str) -> None:
+        super().__init__(f"vehicle {vehicle}: {message}")
+        self.vehicle = vehicle
+
+
+class MissionResultError(MissionError):
+    """The vehicle refused with a MAV_MISSION_RESULT other than ACCEPTED."""
+
+    def __init__(self, vehicle: str, operation: str, result: int) -> None:
+        super().__init__(vehicle, f"mission {operation} refused: {result_name(result)} ({result})")
+        self.result = result
+
+
+class MissionTimeout(MissionError, TimeoutError):
+    """The vehicle stopped answering and the retries ran out."""
+
+
+@dataclass(frozen=True)
+class Timeouts:
+    """Protocol timing (MAVLink defaults); `adaptive` shortens item waits to a few round-trips."""
+
+    step_s: float = 1.5
+    item_s: float = 0.25
+    retries: int = 5
+    adaptive: bool = True
+    min_item_s: float = 0.02
+
+
+@dataclass(frozen=True)
+class UploadReport:
+    """What an upload achieved: the vehicle's opaque mission id (0 if unsupported) and how."""
+
+    vehicle: str
+    count: int
+    opaque_id: int
+    seconds: float
+    resends: int
+    verified_by_download: bool = False
+
+
+def item_fields(item: Any) -> dict[str, Any]:
+    """MISSION_ITEM_INT fields of an item given as a mapping or an object with `mavlink_fields()`."""
+    if hasattr(item, "mavlink_fields"):
+        item = item.mavlink_fields()
+    if not isinstance(item, Mapping):
+        raise TypeError(f"mission item must be a mapping of MISSION_ITEM_INT fields, got {type(item).__name__}")
+    out = {k: item[k] for k in ITEM_FIELDS if k in item}
+    out.setdefault("mission_type", 0)
+    return out
+
+
+def same_items(sent: Sequence[Mapping[str, Any]], got: Sequence[Mapping[str, Any]]) -> bool:
+    """Item-for-item equality as stored by a vehicle: integers exact, params at float32 precision."""
+    if len(sent) != len(got):
+        return False
+    for a, b in zip(sent, got):
+        for k in ("seq", "frame", "command", "autocontinue", "x", "y"):
+            if int(a[k]) != int(b[k]):
+                return False
+        for k in ("param1", "param2", "param3", "param4", "z"):
+            x, y = float(a[k]), float(b[k])
+            if not ((math.isnan(x) and math.isnan(y)) or math.isclose(x, y, rel_tol=1e-6, abs_tol=1e-6)):
+                return False
+    return True
+
+
+class _Pacer:
+    """Wait times: the spec's, or a few smoothed round-trips, doubling on each silent retry."""
+
+    def __init__(self, t: Timeouts) -> None:
+        self.t = t
+        self.srtt: float | None = None
+
+    def observe(self, rtt: float) -> None:
+        self.srtt = rtt if self.srtt is None else 0.8 * self.srtt + 0.2 * rtt
+
+    def item_wait(self, silent: int) -> float:
+        base = self.t.item_s
+        if self.t.adaptive and self.srtt is not None:
+            base = min(self.t.item_s, max(self.t.min_item_s, 4 * self.srtt + 0.005))
+        return min(self.t.step_s, base * (2 ** silent))
+
+
+async def _next(q: asyncio.Queue, timeout: float) -> Any | None:
+    try:
+        return await asyncio.wait_for(q.get(), timeout)
+    except asyncio.TimeoutError:
+        return None
+
+
+def _name(gs: GroundStation, sysid: int, vehicle: str | None) -> str:
+    return vehicle or f"sysid {sysid}"
+
+
+async def upload(gs: GroundStation, sysid: int, items: Sequence[Any], *, mission_type: int = 0,
+                 timeouts: Timeouts = Timeouts(), vehicle: str | None = None, compid: int = 1) -> UploadReport:
+    """Upload `items` (MISSION_ITEM_INT fields) to vehicle `sysid`; raises MissionError on failure."""
+    name = _name(gs, sysid, vehicle)
+    fields = [{**item_fields(it), "seq": i, "mission_type": mission_type} for i, it in enumerate(items)]
+    count = len(fields)
+    mav = gs.mav(sysid)
+    pacer = _Pacer(timeouts)
+    started = time.monotonic()
+    resends = silent = 0
+    last: int | None = None          # None: the COUNT is the last thing sent; else the seq of the last item sent
+    sent_at = started
+    last_item_sent = count == 0
+
+    def send_count() -> None:
+        gs.send(sysid, mav.mission_count_encode(sysid, compid, count, mission_type))
+
+    def send_item(seq: int) -> None:
+        f = fields[seq]
+        gs.send(sysid, mav.mission_item_int_encode(sysid, compid, f["seq"], f["frame"], f["command"], f["current"],
+                                                   f["autocontinue"], f["param1"], f["param2"], f["param3"],
+                                                   f["param4"], f["x"], f["y"], f["z"], mission_type))
+
+    with gs.listen(sysid, "MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK") as q:
+        send_count()
+        while True:
+            waiting_for_ack = last_item_sent and (last is None or last == count - 1)
+            wait = timeouts.step_s if (last is None or waiting_for_ack) else pacer.item_wait(silent)
+            msg = await _next(q, wait)
+            if msg is None:
+                silent += 1
+                if silent > timeouts.retries:
+                    if last_item_sent and count > 0:
+                        return await _verify(gs, sysid, fields, name, mission_type, timeouts, started, resends)
+                    raise MissionTimeout(name, f"mission upload timed out after {resends} resends "
+                                               f"({'waiting for the first request' if last is None else f'after item {last}'})")
+                resends += 1
+                send_count() if last is None else send_item(last)
+                sent_at = time.monotonic()
+                continue
+            if getattr(msg, "mission_type", 0) != mission_type:
+                continue
+            if msg.get_type() == "MISSION_ACK":
+                if msg.type == mavlink.MAV_MISSION_ACCEPTED:
+                    if last_item_sent:
+                        return UploadReport(name, count, int(getattr(msg, "opaque_id", 0) or 0),
+                                            time.monotonic() - started, resends)
+                    continue   # a stale ACK from an earlier transfer
+                if msg.type == mavlink.MAV_MISSION_INVALID_SEQUENCE:
+                    continue   # ArduPilot's NACK for a duplicate item; it re-requests what it wants
+                if last_item_sent and count > 0 and msg.type == mavlink.MAV_MISSION_ERROR and last == count - 1:
+                    # ArduPilot answers a resent last item with ERROR once it has the mission: check
+                    return await _verify(gs, sysid, fields, name, mission_type, timeouts, started, resends)
+                raise MissionResultError(name, "upload", msg.type)
+            seq = msg.seq
+            if not 0 <= seq < count:
+                continue
+            silent = 0
+            if last is not None and seq == last + 1:
+                pacer.observe(time.monotonic() - sent_at)
+            send_item(seq)
+            sent_at = time.monotonic()
+            last = seq
+            if seq == count - 1:
+                last_item_sent = True
+
+
+async def _verify(gs: GroundStation, sysid: int, fields: list[dict[str, Any]], name: str, mission_type: int,
+                  timeouts: Timeouts, started: float, resends: int) -> UploadReport:
+    """The final ACK never came: download and compare, so a stored mission is not taken for a failure."""
+    try:
+        got, opaque = await download_with_id(gs, sysid, mission_type=mission_type, timeouts=timeouts, vehicle=name)
+    except MissionError as exc:
+        raise MissionTimeout(name, f"no final MISSION_ACK, and the check by download failed: {exc}") from None
+    if not same_items(fields, got):
+        raise MissionTimeout(name, "no final MISSION_ACK, and the vehicle's mission differs from the one sent")
+    return UploadReport(name, len(fields), opaque, time.monotonic() - started, resends, verified_by_download=True)
+
+
+async def download(gs: GroundStation, sysid: int, *, mission_type: int = 0, timeouts: Timeouts = Timeouts(),
+                   vehicle: str | None = None, compid: int = 1) -> list[dict[str, Any]]:
+    """The vehicle's stored mission as MISSION_ITEM_INT field dicts."""
+    items, _ = await download_with_id(gs, sysid, mission_type=mission_type, timeouts=timeouts, vehicle=vehicle,
+                                      compid=compid)
+    return items
+
+
+async def download_with_id(gs: GroundStation, sysid: int, *, mission_type: int = 0, timeouts: Timeouts = Timeouts(),
+                           vehicle: str | None = None, compid: int = 1) -> tuple[list[dict[str, Any]], int]:
+    """Download, also returning the opaque mission id the vehicle sent with its MISSION_COUNT."""
+    name = _name(gs, sysid, vehicle)
+    mav = gs.mav(sysid)
+    pacer = _Pacer(timeouts)
+    with gs.listen(sysid, "MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_ACK") as q:
+        count_msg = await _exchange(
+            q, lambda: gs.send(sysid, mav.mission_request_list_encode(sysid, compid, mission_type)),
+            lambda m: m.get_type() == "MISSION_COUNT" and getattr(m, "mission_type", 0) == mission_type,
+            lambda s: timeouts.step_s, timeouts, name, "download (MISSION_COUNT)")
+        items: list[dict[str, Any]] = []
+        for seq in range(count_msg.count):
+            t0 = time.monotonic()
+            msg = await _exchange(
+                q, lambda: gs.send(sysid, mav.mission_request_int_encode(sysid, compid, seq, mission_type)),
+                lambda m, seq=seq: m.get_type() in ("MISSION_ITEM_INT", "MISSION_ITEM") and m.seq == seq
+                and getattr(m, "mission_type", 0) == mission_type,
+                pacer.item_wait, timeouts, name, f"download (item {seq})")
+            pacer.observe(time.monotonic() - t0)
+            items.append(_item_dict(msg))
+        gs.send(sysid, mav.mission_ack_encode(sysid, compid, mavlink.MAV_MISSION_ACCEPTED, mission_type))
+    return items, int(getattr(count_msg, "opaque_id", 0) or 0)
+
+
+def _item_dict(msg: Any) -> dict[str, Any]:
+    d = {k: getattr(msg, k) for k in ITEM_FIELDS if hasattr(msg, k)}
+    if msg.get_type() == "MISSION_ITEM":   # legacy float item: bring lat/lon to degE7
+        d["x"], d["y"] = int(round(msg.x * 1e7)), int(round(msg.y * 1e7))
+    return d
+
+
+async def _exchange(q: asyncio.Queue, send, accept, wait_for_silent, timeouts: Timeouts, name: str, what: str) -> Any:
+    """Send, wait for an accepted answer, resend on silence; a refusing MISSION_ACK raises."""
+    send()
+    silent = 0
+    while True:
+        msg = await _next(q, wait_for_silent(silent))
+        if msg is None:
+            silent += 1
+            if silent > timeouts.retries:
+                raise MissionTimeout(name, f"mission {what} timed out after {timeouts.retries} resends")
+            send()
+            continue
+        if accept(msg):
+            return msg
+        if msg.get_type() == "MISSION_ACK" and msg.type not in (mavlink.MAV_MISSION_ACCEPTED,
+                                                                 mavlink.MAV_MISSION_INVALID_SEQUENCE):
+            raise MissionResultError(name, what.split(" ")[0], msg.type)
+
+
+async def clear(gs: GroundStation, sysid: int, *, mission_type: int = 0, timeouts: Timeouts = Timeouts(),
+                vehicle: str | None = None, compid: int = 1) -> None:
+    """MISSION_CLEAR_ALL, answered by MISSION_ACK."""
+    name = _name(gs, sysid, vehicle)
+    mav = gs.mav(sysid)
+    with gs.listen(sysid, "MISSION_ACK") as q:
+        ack = await _exchange(q, lambda: gs.send(sysid, mav.mission_clear_all_encode(sysid, compid, mission_type)),
+                              lambda m: getattr(m, "mission_type", 0) == mission_type,
+                              lambda s: timeouts.step_s, timeouts, name, "clear")
+    if ack.type != mavlink.MAV_MISSION_ACCEPTED:
+        raise MissionResultError(name, "clear", ack.type)
+
+
+async def set_current(gs: GroundStation, sysid: int, seq: int, *, confirm: bool = True,
+                      timeouts: Timeouts = Timeouts(), vehicle: str | None = None, compid: int = 1) -> None:
+    """Point the vehicle at item `seq`: MAV_CMD_DO_SET_MISSION_CURRENT, else MISSION_SET_CURRENT;
+    with `confirm`, wait until MISSION_CURRENT reports it."""
+    name = _name(gs, sysid, vehicle)
+    mav = gs.mav(sysid)
+    with gs.listen(sysid, "MISSION_CURRENT") as q:
+        try:
+            await command(gs, sysid, mavlink.MAV_CMD_DO_SET_MISSION_CURRENT, (float(seq), 0, 0, 0, 0, 0, 0),
+                          vehicle=name, compid=compid, timeout_s=timeouts.step_s, retries=timeouts.retries)
+            fallback = False
+        except CommandError as exc:
+            if exc.result not in (mavlink.MAV_RESULT_UNSUPPORTED, None):
+                raise MissionError(name, f"cannot set current mission item {seq}: {exc.reason}") from None
+            fallback = True
+        if not (confirm or fallback):
+            return
+        deadline = time.monotonic() + (timeouts.retries + 1) * timeouts.step_s
+        while time.monotonic() < deadline:
+            if fallback:
+                gs.send(sysid, mav.mission_set_current_encode(sysid, compid, seq))
+            msg = await _next(q, min(timeouts.step_s, max(0.0, deadline - time.monotonic())))
+            if msg is not None and msg.seq == seq:
+                return
+        raise MissionTimeout(name, f"MISSION_CURRENT never confirmed item {seq}")
+
+
+async def upload_all(gs: GroundStation, missions: Mapping[int, Sequence[Any]], *, timeouts: Timeouts = Timeouts(),
+                     names: Mapping[int, str] | None = None) -> dict[int, UploadReport | MissionError]:
+    """Upload to several vehicles in parallel; each vehicle's outcome is its report or its error."""
+    names = names or {}
+
+    async def one(sysid: int, items: Sequence[Any]) -> UploadReport | MissionError:
+        try:
+            return await upload(gs, sysid, items, timeouts=timeouts, vehicle=names.get(sysid))
+        except MissionError as exc:
+            return exc
+
+    results = await asyncio.gather(*(one(s, it) for s, it in missions.items()))
+    return dict(zip(missions.keys(), results))

@@ -1,0 +1,293 @@
+"""The ground station: links, its own heartbeat, vehicle discovery and state, target reports.
+
+Vehicles are discovered from HEARTBEAT (any autopilot but MAV_AUTOPILOT_INVALID, so generic
+autopilots such as MAVSDK's count) and told apart by the packet's source sysid, whichever
+link they arrive on. Protocol clients (missions, commands) listen for one vehicle's
+messages through `listen()`, which hands them an asyncio queue: no polling anywhere.
+"""
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable, Iterable, Iterator
+
+from ..geodesy import Origin
+from .connection import Link, mavlink
+from .signing import Signing
+
+Clock = Callable[[], float]
+
+
+@dataclass
+class VehicleState:
+    """What the ground station currently knows about one vehicle (kept current by the reader)."""
+
+    sysid: int
+    compid: int
+    autopilot: int
+    mav_type: int
+    link: Link
+    base_mode: int = 0
+    custom_mode: int = 0
+    system_status: int = 0
+    last_heartbeat_s: float = 0.0
+    lat_e7: int | None = None
+    lon_e7: int | None = None
+    relative_alt_m: float | None = None
+    east_m: float | None = None
+    north_m: float | None = None
+    vel_north_mps: float = 0.0
+    vel_east_mps: float = 0.0
+    position_time_s: float | None = None
+    mission_seq: int | None = None
+    mission_total: int | None = None
+    mission_state: int | None = None
+    mission_id: int | None = None
+    reached: list[tuple[int, float]] = field(default_factory=list)   # (seq, time) of MISSION_ITEM_REACHED
+    lost: bool = False
+
+    @property
+    def armed(self) -> bool:
+        return bool(self.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+
+    @property
+    def dialect(self) -> str:
+        return {mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA: "ardupilot", mavlink.MAV_AUTOPILOT_PX4: "px4"}.get(
+            self.autopilot, "generic")
+
+
+@dataclass(frozen=True)
+class TargetReport:
+    """A target's position (and velocity when the message has one) in the local frame, timestamped."""
+
+    target: str
+    sysid: int
+    t_s: float
+    east_m: float
+    north_m: float
+    vel_east_mps: float | None
+    vel_north_mps: float | None
+    source: str
+
+
+@dataclass
+class _Listener:
+    sysid: int | None
+    types: frozenset[str]
+    queue: asyncio.Queue
+
+
+class GroundStation:
+    """Links to vehicles and targets, with discovery, state, heartbeats and message listeners."""
+
+    def __init__(self, urls: Iterable[str], *, sysid: int = 255, compid: int = 190, signing: Signing | None = None,
+                 origin: Origin | None = None, target_sysids: dict[int, str] | None = None,
+                 link_timeout_s: float = 5.0, clock: Clock = time.monotonic, heartbeat_period_s: float = 1.0,
+                 real_seconds_per_clock_second: float = 1.0) -> None:
+        self.urls = list(urls)
+        self.sysid, self.compid = sysid, compid
+        self.signing = signing
+        self.origin = origin
+        self.target_sysids = dict(target_sysids or {})
+        self.link_timeout_s = link_timeout_s
+        self.clock = clock
+        self.heartbeat_period_s = heartbeat_period_s
+        self.time_scale = real_seconds_per_clock_second   # timers run in real time; the clock may be faster
+        self._lost_timers: dict[int, asyncio.TimerHandle] = {}
+        self.links: list[Link] = []
+        self.vehicles: dict[int, VehicleState] = {}
+        self.target_reports: asyncio.Queue[TargetReport] = asyncio.Queue()
+        self.last_report: dict[str, TargetReport] = {}
+        self._listeners: list[_Listener] = []
+        self._changed = asyncio.Event()
+        self._tasks: list[asyncio.Task] = []
+
+    # -- lifecycle -------------------------------------------------------------------------------
+    async def __aenter__(self) -> "GroundStation":
+        await self.start()
+        return self
+
+    async def __aexit__(self, *exc: object) -> None:
+        await self.close()
+
+    async def start(self) -> None:
+        """Open every link and start the heartbeat and link watchdog tasks (owned by the station)."""
+        loop = asyncio.get_running_loop()
+        try:
+            for url in self.urls:
+                link = Link(url, source_system=self.sysid, source_component=self.compid,
+                            signing=self.signing, on_message=self._on_message)
+                self.links.append(link)
+                link.start(loop)
+        except Exception:
+            await self.close()
+            raise
+        self._tasks = [asyncio.create_task(self._heartbeat(), name="gcs-heartbeat")]
+
+    async def close(self) -> None:
+        for task in self._tasks:
+            task.cancel()
+        for task in self._tasks:
+            with contextlib.suppress(asyncio.CancelledError):
+                await task
+        self._tasks = []
+        for timer in self._lost_timers.values():
+            timer.cancel()
+        self._lost_timers.clear()
+        for link in self.links:
+            link.close()
+        self.links = []
+
+    async def _heartbeat(self) -> None:
+        while True:
+            for link in self.links:
+                link.send(link.mav.heartbeat_encode(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
+                                                    mavlink.MAV_STATE_ACTIVE))
+            await asyncio.sleep(self.heartbeat_period_s * self.time_scale)
+
+    def _arm_lost_timer(self, v: VehicleState) -> None:
+        """(Re)start the timer that declares the link lost after `link_timeout_s` without a heartbeat."""
+        old = self._lost_timers.pop(v.sysid, None)
+        if old is not None:
+            old.cancel()
+        self._lost_timers[v.sysid] = asyncio.get_running_loop().call_later(
+            self.link_timeout_s * self.time_scale, self._mark_lost, v)
+
+    def _mark_lost(self, v: VehicleState) -> None:
+        v.lost = True
+        self._notify()
+
+    # -- sending ---------------------------------------------------------------------------------
+    def send(self, sysid: int, msg: Any) -> None:
+        """Send to the link the vehicle was last heard on (all links before it is known)."""
+        v = self.vehicles.get(sysid)
+        for link in ([v.link] if v is not None else self.links):
+            link.send(msg)
+
+    def mav(self, sysid: int) -> Any:
+        """The pymavlink encoder of the link that reaches `sysid`."""
+        v = self.vehicles.get(sysid)
+        return (v.link if v is not None else self.links[0]).mav
+
+    # -- listening -------------------------------------------------------------------------------
+    @contextlib.contextmanager
+    def listen(self, sysid: int | None, *types: str) -> Iterator[asyncio.Queue]:
+        """A queue receiving `types` messages from `sysid` (None: any) for the duration of the block."""
+        listener = _Listener(sysid, frozenset(types), asyncio.Queue())
+        self._listeners.append(listener)
+        try:
+            yield listener.queue
+        finally:
+            self._listeners.remove(listener)
+
+    async def wait_vehicle(self, sysid: int, timeout_s: float = 10.0) -> VehicleState:
+        """Wait until a heartbeat from `sysid` has been seen."""
+        async def seen() -> VehicleState:
+            while sysid not in self.vehicles:
+                await self._wait_change()
+            return self.vehicles[sysid]
+        try:
+            return await asyncio.wait_for(seen(), timeout_s)
+        except asyncio.TimeoutError:
+            raise TimeoutError(f"vehicle sysid {sysid}: no heartbeat within {timeout_s:g} s") from None
+
+    async def wait_for(self, predicate: Callable[[], bool], timeout_s: float) -> bool:
+        """Wait until `predicate()` holds after some state change; False on timeout."""
+        async def until() -> None:
+            while not predicate():
+                await self._wait_change()
+        try:
+            await asyncio.wait_for(until(), timeout_s)
+            return True
+        except asyncio.TimeoutError:
+            return False
+
+    async def _wait_change(self) -> None:
+        self._changed.clear()
+        await self._changed.wait()
+
+    def _notify(self) -> None:
+        self._changed.set()
+
+    # -- reading ---------------------------------------------------------------------------------
+    def _on_message(self, link: Link, msg: Any) -> None:
+        src = msg.get_srcSystem()
+        kind = msg.get_type()
+        if src in self.target_sysids:
+            self._target_message(src, kind, msg)
+        elif kind == "HEARTBEAT":
+            self._heartbeat_message(link, msg)
+        elif src in self.vehicles:
+            self._vehicle_message(self.vehicles[src], kind, msg)
+        for listener in self._listeners:
+            if (listener.sysid is None or listener.sysid == src) and kind in listener.types:
+                listener.queue.put_nowait(msg)
+
+    def _heartbeat_message(self, link: Link, msg: Any) -> None:
+        if msg.autopilot == mavlink.MAV_AUTOPILOT_INVALID or msg.type == mavlink.MAV_TYPE_GCS:
+            return   # ground stations, companions and other non-autopilot components
+        src = msg.get_srcSystem()
+        v = self.vehicles.get(src)
+        if v is None:
+            v = self.vehicles[src] = VehicleState(src, msg.get_srcComponent(), msg.autopilot, msg.type, link)
+        v.link = link
+        v.autopilot, v.mav_type = msg.autopilot, msg.type
+        v.base_mode, v.custom_mode, v.system_status = msg.base_mode, msg.custom_mode, msg.system_status
+        v.last_heartbeat_s = self.clock()
+        v.lost = False
+        self._arm_lost_timer(v)
+        self._notify()
+
+    def _vehicle_message(self, v: VehicleState, kind: str, msg: Any) -> None:
+        if kind == "GLOBAL_POSITION_INT":
+            v.lat_e7, v.lon_e7 = msg.lat, msg.lon
+            v.relative_alt_m = msg.relative_alt / 1000.0
+            v.vel_north_mps, v.vel_east_mps = msg.vx / 100.0, msg.vy / 100.0
+            v.position_time_s = self.clock()
+            if self.origin is not None:
+                v.east_m, v.north_m, _ = self.origin.to_local(msg.lat / 1e7, msg.lon / 1e7)
+        elif kind == "MISSION_CURRENT":
+            v.mission_seq, v.mission_total = msg.seq, getattr(msg, "total", None)
+            v.mission_state, v.mission_id = getattr(msg, "mission_state", None), getattr(msg, "mission_id", None)
+        elif kind == "MISSION_ITEM_REACHED":
+            v.reached.append((msg.seq, self.clock()))
+        else:
+            return
+        self._notify()
+
+    def _target_message(self, src: int, kind: str, msg: Any) -> None:
+        report = target_report(self.target_sysids[src], src, kind, msg, self.origin, self.clock())
+        if report is not None:
+            self.last_report[report.target] = report
+            self.target_reports.put_nowait(report)
+            self._notify()
+
+
+def target_report(target: str, sysid: int, kind: str, msg: Any, origin: Origin | None, t_s: float) -> TargetReport | None:
+    """Turn ADSB_VEHICLE, FOLLOW_TARGET or GLOBAL_POSITION_INT into a local-frame report (None if unusable)."""
+    if origin is None:
+        return None
+    vel: tuple[float | None, float | None] = (None, None)
+    if kind == "ADSB_VEHICLE":
+        if not msg.flags & mavlink.ADSB_FLAGS_VALID_COORDS:
+            return None
+        lat, lon = msg.lat / 1e7, msg.lon / 1e7
+        if msg.flags & mavlink.ADSB_FLAGS_VALID_VELOCITY and msg.flags & mavlink.ADSB_FLAGS_VALID_HEADING:
+            speed, hdg = msg.hor_velocity / 100.0, math.radians(msg.heading / 100.0)
+            vel = (speed * math.sin(hdg), speed * math.cos(hdg))
+    elif kind == "FOLLOW_TARGET":
+        if not msg.est_capabilities & 1:
+            return None
+        lat, lon = msg.lat / 1e7, msg.lon / 1e7
+        if msg.est_capabilities & 2:
+            vel = (float(msg.vel[1]), float(msg.vel[0]))   # vel is north, east, down
+    elif kind == "GLOBAL_POSITION_INT":
+        lat, lon = msg.lat / 1e7, msg.lon / 1e7
+        vel = (msg.vy / 100.0, msg.vx / 100.0)
+    else:
+        return None
+    east, north, _ = origin.to_local(lat, lon)
+    return TargetReport(target, sysid, t_s, east, north, vel[0], vel[1], kind)

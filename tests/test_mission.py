@@ -214,3 +214,26 @@ def test_fence_polygons_are_the_obstacles_in_wgs84():
     (poly,) = fence_polygons(scenario_from_dict(doc))
     lat, lon, _ = pymap3d.enu2geodetic(20.0, 10.0, 0.0, ORIGIN["lat"], ORIGIN["lon"], ORIGIN["alt"])
     assert len(poly) == 3 and poly[1] == pytest.approx((float(lat), float(lon)), abs=1e-12)
+
+
+def test_last_catch_at_home_and_airborne_vehicle_with_nothing_to_do():
+    visits = (Visit("T1", 6.0, (50.0, 0.0)), Visit("T2", 14.0, (0.0, 0.0)))
+    path = ((0.0, 0.0, 0.0), (50.0, 0.0, 6.0), (0.0, 0.0, 14.0))       # evaluate.py adds no extra home point here
+    b_path = ((5.0, 5.0, 0.0), (0.0, 0.0, 0.7))
+    plan = Plan("t", "makespan", 14.0, 14.0, "optimal", "hand", 0.0,
+                (Route("a", visits, 14.0, path), Route("b", (), 0.7, b_path)))
+    doc = scenario().model_dump(by_alias=True)
+    doc["vehicles"][1].update(airborne=True, home=[0.0, 0.0])
+    missions = build_missions(scenario_from_dict(doc), plan)
+    a = missions["a"]
+    assert cmds(a) == [WP, TAKEOFF, SPEED, WP, WP, RTL] and [t.seq for t in a.targets] == [3, 4]
+    b = missions["b"]                                    # airborne, nothing to catch: it is brought home
+    assert cmds(b) == [WP, SPEED, RTL] and b.targets == () and b.altitude_m == 25.0
+
+
+def test_catch_missing_from_the_path_is_refused():
+    plan = hand_plan()
+    a = plan.routes[0]
+    broken = replace(plan, routes=(replace(a, path=a.path[:2] + a.path[3:]), plan.routes[1]))
+    with pytest.raises(MissionError, match="vehicle a: the route's path does not pass its catch of T1"):
+        build_missions(scenario(), broken)

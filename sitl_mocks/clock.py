@@ -44,13 +44,15 @@ from typing import Callable
 class Timer:
     """Handle of a scheduled callback; ``cancel()`` stops it (also a periodic one)."""
 
-    __slots__ = ("when", "fn", "period", "cancelled")
+    __slots__ = ("when", "fn", "period", "cancelled", "first", "count")
 
     def __init__(self, when: float, fn: Callable[[], None], period: float | None) -> None:
         self.when = when
         self.fn = fn
         self.period = period
         self.cancelled = False
+        self.first = when  # periodic times are first + k * period: no drift from summing
+        self.count = 0
 
     def cancel(self) -> None:
         self.cancelled = True
@@ -121,13 +123,15 @@ class SimClock:
 
     def _fire_until(self, until: float) -> None:
         """Fire every due timer with when <= until, in order, then set now = until."""
-        while self._heap and self._heap[0][0] <= until:
+        until_eps = until + 1e-9
+        while self._heap and self._heap[0][0] <= until_eps:
             when, _, timer = heapq.heappop(self._heap)
             if timer.cancelled:
                 continue
             self._now = max(self._now, when)
             if timer.period is not None:
-                timer.when = when + timer.period
+                timer.count += 1
+                timer.when = timer.first + timer.count * timer.period
                 heapq.heappush(self._heap, (timer.when, next(self._order), timer))
             timer.fn()
         self._now = max(self._now, until)

@@ -115,6 +115,8 @@ class UdpLink(asyncio.DatagramProtocol):
         if self.lost():
             return
         addr = (addr[0], addr[1])
+        # Like a udpin socket (and ArduPilot's UDP driver), the reply address is learned
+        # from any datagram; signing then decides which messages are obeyed.
         if addr not in self.peers and len(self.peers) >= MAX_PEERS:
             self.peers.pop(next(iter(self.peers)))
         self.peers[addr] = time.monotonic()

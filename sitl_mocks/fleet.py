@@ -258,7 +258,11 @@ class MockFleet:
         return self._call(self.vehicles[vehicle_id].sim.snapshot)
 
     def stored_items(self, vehicle_id: str, mission_type: int = 0) -> tuple[Item, ...]:
-        return self._call(lambda: self.vehicles[vehicle_id].sim.mission.items(mission_type))
+        """The uploaded mission as the vehicle stores it (ArduPilot: home at 0); () if none.
+
+        A download still reports ArduPilot's home-only mission (count 1) when this is ().
+        """
+        return self._call(lambda: self.vehicles[vehicle_id].sim.mission.stored(mission_type))
 
     def target_position(self, target_id: str, t: float | None = None) -> tuple[float, float]:
         """True (noise-free) local position of a target at sim time t (default now)."""

@@ -140,6 +140,11 @@ class MissionServer:
             return (replace(self.home_item(), seq=0, mission_type=0),) + stored[1:]
         return stored
 
+    def stored(self, mission_type: int = 0) -> tuple[Item, ...]:
+        """The uploaded plan as stored (ArduPilot: seq 0 replaced by home); () if none."""
+        items = self._stored[mission_type]
+        return self.items(mission_type) if items else ()
+
     def count(self, mission_type: int = 0) -> int:
         return len(self.items(mission_type))
 

@@ -77,7 +77,7 @@ class VehicleState:
     mode: str
     current_seq: int
     mission_state: int
-    items: tuple[Item, ...]
+    items: tuple[Item, ...]  # as stored (ArduPilot: home at 0); () if nothing uploaded
     opaque_id: int
     speed: float
     reached: tuple[tuple[int, float], ...]
@@ -559,5 +559,5 @@ class VehicleSim:
     def snapshot(self) -> VehicleState:
         b = self.body
         return VehicleState(self.id, self.sysid, self.now, (b.e, b.n, b.u), (b.ve, b.vn, b.vu), self.armed, self.mode,
-                            self.current_seq, self.mission_state(), self.items, self.mission.opaque_id(0), self.speed,
+                            self.current_seq, self.mission_state(), self.mission.stored(0), self.mission.opaque_id(0), self.speed,
                             tuple(self.reached), self.home_en, self.landed)

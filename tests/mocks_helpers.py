@@ -114,6 +114,8 @@ class MiniGcs:
             if msg is None:
                 if not requested:
                     self.conn.mav.mission_count_send(self.ts, self.tc, len(items), mission_type)
+                elif last_sent == len(items) - 1:
+                    self.send(items[-1])  # the final ACK may be lost: resend the last item
                 continue
             if msg.get_type() == "MISSION_ACK":
                 if msg.type == M.MAV_MISSION_INVALID_SEQUENCE:

@@ -110,7 +110,7 @@ class MiniGcs:
         last_sent = None
         sends = 0
         while time.monotonic() < deadline:
-            msg = self.recv(("MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"), 0.4)
+            msg = self.recv(("MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"), 0.3)
             if msg is None:
                 if not requested:
                     self.conn.mav.mission_count_send(self.ts, self.tc, len(items), mission_type)
@@ -146,7 +146,7 @@ class MiniGcs:
             if time.monotonic() > deadline:
                 raise TimeoutError("no MISSION_COUNT")
             self.conn.mav.mission_request_list_send(self.ts, self.tc, mission_type)
-            count_msg = self.recv("MISSION_COUNT", 0.4)
+            count_msg = self.recv("MISSION_COUNT", 0.2)
         out = []
         for seq in range(count_msg.count):
             got = None
@@ -154,7 +154,7 @@ class MiniGcs:
                 if time.monotonic() > deadline:
                     raise TimeoutError(f"no MISSION_ITEM_INT {seq}")
                 self.conn.mav.mission_request_int_send(self.ts, self.tc, seq, mission_type)
-                got = self.recv("MISSION_ITEM_INT", 0.4, lambda m, s=seq: m.seq == s)
+                got = self.recv("MISSION_ITEM_INT", 0.2, lambda m, s=seq: m.seq == s)
             out.append(got)
         self.conn.mav.mission_ack_send(self.ts, self.tc, M.MAV_MISSION_ACCEPTED, mission_type)
         return out, extension_u32(count_msg)

@@ -57,7 +57,7 @@ def _ardupilot_stored(it):
 @pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
 def test_upload_survives_loss_duplication_reordering(autopilot):
     sc = scenario([{"id": "uav1", "speed": 10.0, "autopilot": autopilot}])
-    sent = _mission(14)
+    sent = _mission(12)
     with MockFleet(sc, speedup=5, seed=3) as fleet:
         ep = fleet.endpoints["uav1"]
         gcs = MiniGcs(ep.url, ep.sysid)

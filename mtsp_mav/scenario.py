@@ -154,6 +154,9 @@ class Scenario(_Model):
         for j, o in enumerate(self.obstacles):
             if len(o.polygon) < 3:
                 raise ValueError(f"obstacles[{j}].polygon: obstacle {o.id} has {len(o.polygon)} corners, needs at least 3")
+        if self.obstacles:
+            from .zones import validate_obstacles  # shapely only when there are zones
+            validate_obstacles(self.obstacles, self.vehicles, self.planner.obstacle_margin_m)
         return self
 
     @property

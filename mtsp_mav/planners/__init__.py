@@ -2,9 +2,15 @@
 
 The model (a Problem) is kept apart from the solve parameters (SolveParams), as in
 OR-Tools and HiGHS, so the same problem can be re-solved with other limits or methods.
+
+Methods: `exact` (subset DP, certified, up to 15 targets), `milp` (the paper's MILP over
+lazily added tangents: proven optimal or best found + proven bound), `paper` (the paper's
+fixed piecewise-linear MILP, solved once, routes timed exactly), `heuristic` (regret
+insertion + local search + LNS, anytime), `auto` (chosen by size, see `choose_method`).
 """
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 from typing import Callable
 
@@ -15,6 +21,9 @@ from .exact import MAX_TARGETS, solve_exact
 METHODS = ("auto", "exact", "milp", "paper", "heuristic")
 
 Progress = Callable[[str, float, float], None]   # (stage, incumbent value, proven lower bound)
+
+AUTO_EXACT_MAX = 12     # the DP is certified and takes ~0.1 s here
+AUTO_MILP_MAX = 25      # beyond this the tangent MILP rarely proves anything within a budget
 
 
 class PlannerError(ValueError):
@@ -45,8 +54,20 @@ def params_from_scenario(scenario, **overrides) -> SolveParams:
 
 
 def choose_method(problem: Problem) -> str:
-    """The method `auto` uses for this size."""
-    return "exact" if problem.n <= 12 else "unavailable"
+    """The method `auto` uses for this size: exact DP, MILP warm-started by the heuristic, or heuristic."""
+    if problem.n <= AUTO_EXACT_MAX:
+        return "exact"
+    if problem.n <= AUTO_MILP_MAX:
+        return "milp"
+    return "heuristic"
+
+
+def _warm_orders(problem: Problem, params: SolveParams):
+    if params.warm_start is None:
+        return None
+    from ..evaluate import orders_from_plan
+    from .heuristic import complete_orders
+    return complete_orders(problem, orders_from_plan(problem, params.warm_start))
 
 
 def solve(problem: Problem, params: SolveParams) -> Plan:
@@ -54,17 +75,45 @@ def solve(problem: Problem, params: SolveParams) -> Plan:
     method = params.method
     if method not in METHODS:
         raise PlannerError(f"planner.method: unknown method {method!r} (choose from {', '.join(METHODS)})")
+    if params.solver not in ("highs", "cbc"):
+        raise PlannerError(f"planner.solver: unknown solver {params.solver!r} (highs or cbc)")
+    if problem.use_all_vehicles and problem.n < problem.k:
+        raise PlannerError(f"planner.use_all_vehicles: {problem.k} vehicles cannot all be used with "
+                           f"{problem.n} targets")
     chosen = choose_method(problem) if method == "auto" else method
-    if chosen == "exact":
-        if problem.n > MAX_TARGETS:
-            raise PlannerError(f"--method exact: {problem.n} targets is beyond the exact solver's limit of {MAX_TARGETS}")
-        try:
+    t0 = time.perf_counter()
+    try:
+        if chosen == "exact":
+            if problem.n > MAX_TARGETS:
+                raise PlannerError(f"--method exact: {problem.n} targets is beyond the exact solver's limit of "
+                                   f"{MAX_TARGETS}; use --method milp or heuristic")
             plan = solve_exact(problem)
-        except ValueError as exc:
-            raise PlannerError(str(exc)) from None
-    else:
-        raise PlannerError(f"--method {chosen if method != 'auto' else 'auto'}: not available yet for "
-                           f"{problem.n} targets (only the exact solver, up to 12 targets under auto)")
+        elif chosen == "heuristic":
+            from .heuristic import solve_heuristic
+            plan = solve_heuristic(problem, params.time_limit_s, seed=params.seed,
+                                   warm_start=_warm_orders(problem, params), progress=params.progress)
+        elif chosen == "milp":
+            from .milp import solve_milp
+            warm = _warm_orders(problem, params)
+            if method == "auto":   # the heuristic's best plan is the MILP's start and horizon
+                from .heuristic import heuristic_orders
+                from ..evaluate import orders_value
+                warm, _ = heuristic_orders(problem, 0.2 * params.time_limit_s, seed=params.seed, initial=warm,
+                                           progress=params.progress)
+            plan = solve_milp(problem, time_limit_s=max(params.time_limit_s - (time.perf_counter() - t0), 0.1),
+                              solver=params.solver, gap=params.gap, warm_start=warm, progress=params.progress,
+                              seed=params.seed)
+        else:   # paper
+            from .paper import solve_paper
+            plan = solve_paper(problem, time_limit_s=params.time_limit_s, solver=params.solver,
+                               breakpoints=params.breakpoints, progress=params.progress, seed=params.seed)
+    except PlannerError:
+        raise
+    except ValueError as exc:
+        raise PlannerError(str(exc).splitlines()[0] if str(exc) else type(exc).__name__) from None
+    except RuntimeError as exc:   # MilpUnavailable and solver failures
+        raise PlannerError(f"--method {chosen}: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}") from None
     if method == "auto":
-        plan = Plan(**{**plan.__dict__, "extra": {**plan.extra, "auto": chosen}})
+        plan = Plan(**{**plan.__dict__, "solve_seconds": time.perf_counter() - t0,
+                       "extra": {**plan.extra, "auto": chosen}})
     return plan

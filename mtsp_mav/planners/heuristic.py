@@ -1,0 +1,461 @@
+"""Large-fleet heuristic: regret insertion, then local search and large-neighbourhood search.
+
+Every candidate is timed exactly (earliest catches chained as in evaluate.route_times),
+but many candidates at once: a batch of visiting orders for one vehicle is advanced one
+step at a time with numpy, and insertions reuse the route's prefix states so only
+suffixes are re-timed. Moves: relocate and swap between vehicles, or-opt (segments of
+1-3 targets moved anywhere) and 2-opt reversal inside a vehicle. The LNS removes random,
+related (close at their catch times) or worst-route targets and re-inserts them by regret.
+
+Objectives are compared lexicographically: the scenario's objective, then the sum of
+return times (for makespan) or the makespan (for total), so moves off the critical route
+still count. Deterministic for a given seed: the only clock-dependent decision is when to
+stop; `plan.extra` reports the iterations done.
+"""
+from __future__ import annotations
+
+import time
+from typing import Callable, Sequence
+
+import numpy as np
+
+from ..evaluate import build_plan, orders_value
+from ..plan import Plan
+from ..problem import Problem
+from .arcs import catch_many, simple_lower_bound
+
+EPS = 1e-9
+
+
+class Evaluator:
+    """Batched exact timing of candidate orders for one problem."""
+
+    def __init__(self, problem: Problem):
+        self.p = problem
+        self.tp = problem.tpos
+        self.tv = problem.tvel
+        self.qx, self.qy = problem.tpos[:, 0].copy(), problem.tpos[:, 1].copy()
+        self.vx, self.vy = problem.tvel[:, 0].copy(), problem.tvel[:, 1].copy()
+        v2 = self.vx ** 2 + self.vy ** 2
+        self.a = [float(s) ** 2 - v2 for s in problem.speed]
+
+    def _step(self, k, j, x, y, t):
+        """Advance states (x, y, t) by catching targets j (entries < 0 leave the state unchanged)."""
+        m = j >= 0
+        jj = np.where(m, j, 0)
+        vx, vy = self.vx[jj], self.vy[jj]
+        if self.p.zones is None:   # closed form of intercept.catch_delay, inlined for speed
+            dx = self.qx[jj] + vx * t - x
+            dy = self.qy[jj] + vy * t - y
+            a = self.a[k][jj]
+            b = dx * vx + dy * vy
+            dd = dx * dx + dy * dy
+            big = np.sqrt(b * b + a * dd) + np.abs(b)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                tau = np.where(b >= 0, big / a, dd / big)
+            tn = t + np.where(dd > 0, tau, 0.0)
+        else:
+            tn = catch_many(self.p, k, jj, x, y, t)
+        return (np.where(m, self.qx[jj] + vx * tn, x), np.where(m, self.qy[jj] + vy * tn, y),
+                np.where(m, tn, t))
+
+    def home(self, k, x, y, t):
+        return self.p.go_home(k, x, y, t)
+
+    def states(self, k: int, route: Sequence[int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(x, y, t) after 0..L targets of the route."""
+        L = len(route)
+        xs, ys, ts = np.empty(L + 1), np.empty(L + 1), np.empty(L + 1)
+        x, y, t = float(self.p.start[k, 0]), float(self.p.start[k, 1]), float(self.p.start_time[k])
+        xs[0], ys[0], ts[0] = x, y, t
+        for s, j in enumerate(route):
+            t = float(self.p.catch(k, j, x, y, t))
+            x, y = self.tp[j, 0] + self.tv[j, 0] * t, self.tp[j, 1] + self.tv[j, 1] * t
+            xs[s + 1], ys[s + 1], ts[s + 1] = x, y, t
+        return xs, ys, ts
+
+    def route_return(self, k: int, route: Sequence[int]) -> float:
+        xs, ys, ts = self.states(k, route)
+        return float(self.home(k, xs[-1], ys[-1], ts[-1]))
+
+    def batch(self, k: int, orders: np.ndarray) -> np.ndarray:
+        """Return times of a batch of orders (B, L) for vehicle k; -1 entries are skipped."""
+        B = orders.shape[0]
+        x = np.full(B, float(self.p.start[k, 0]))
+        y = np.full(B, float(self.p.start[k, 1]))
+        t = np.full(B, float(self.p.start_time[k]))
+        for s in range(orders.shape[1]):
+            x, y, t = self._step(k, orders[:, s], x, y, t)
+        return self.home(k, x, y, t)
+
+    def _suffix(self, k, route_pad, start_idx, x, y, t):
+        """Continue from states (x, y, t) with route[start_idx:], broadcasting over start_idx."""
+        L = len(route_pad) - 1   # route_pad has a trailing -1
+        if L <= 0:
+            return x, y, t
+        steps = L - int(np.min(start_idx)) if np.size(start_idx) else 0
+        for s in range(max(steps, 0)):
+            idx = np.minimum(start_idx + s, L)
+            j = route_pad[idx]
+            j = np.broadcast_to(j, np.broadcast_shapes(np.shape(j), np.shape(t)))
+            x, y, t = self._step(k, j, x, y, t)
+        return x, y, t
+
+    def insert_returns(self, k: int, route: Sequence[int], cands: np.ndarray,
+                       st: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+        """(len(cands), L+1): return time when inserting cands[c] before position p."""
+        L = len(route)
+        xs, ys, ts = st if st is not None else self.states(k, route)
+        c = np.asarray(cands, dtype=np.int64)[:, None]
+        shape = (len(cands), L + 1)
+        c = np.broadcast_to(c, shape)
+        t = catch_many(self.p, k, c, xs[None, :], ys[None, :], ts[None, :])
+        x = self.tp[c, 0] + self.tv[c, 0] * t
+        y = self.tp[c, 1] + self.tv[c, 1] * t
+        pad = np.append(np.asarray(route, dtype=np.int64), -1)
+        pos = np.broadcast_to(np.arange(L + 1)[None, :], shape)
+        x, y, t = self._suffix(k, pad, pos, x, y, t)
+        return self.home(k, x, y, t)
+
+    def remove_returns(self, k: int, route: Sequence[int],
+                       st: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+        """(L,): return time when removing the target at position p."""
+        L = len(route)
+        if L == 0:
+            return np.empty(0)
+        xs, ys, ts = st if st is not None else self.states(k, route)
+        pad = np.append(np.asarray(route, dtype=np.int64), -1)
+        pos = np.arange(L)
+        x, y, t = self._suffix(k, pad, pos + 1, xs[:-1].copy(), ys[:-1].copy(), ts[:-1].copy())
+        return self.home(k, x, y, t)
+
+
+class _State:
+    """Routes with their return times and cached prefix states."""
+
+    def __init__(self, ev: Evaluator, routes: list[list[int]]):
+        self.ev = ev
+        self.routes = [list(r) for r in routes]
+        self.st = [ev.states(k, r) for k, r in enumerate(self.routes)]
+        self.ret = np.array([float(ev.home(k, s[0][-1], s[1][-1], s[2][-1])) for k, s in enumerate(self.st)])
+
+    def set(self, k: int, route: list[int]) -> None:
+        self.routes[k] = list(route)
+        self.st[k] = self.ev.states(k, self.routes[k])
+        s = self.st[k]
+        self.ret[k] = float(self.ev.home(k, s[0][-1], s[1][-1], s[2][-1]))
+
+    def copy(self) -> "_State":
+        new = object.__new__(_State)
+        new.ev, new.routes, new.st, new.ret = self.ev, [list(r) for r in self.routes], list(self.st), self.ret.copy()
+        return new
+
+
+class Heuristic:
+    """Anytime construction + local search + LNS; see module docstring."""
+
+    def __init__(self, problem: Problem, seed: int = 0):
+        self.p = problem
+        self.ev = Evaluator(problem)
+        self.rng = np.random.default_rng(seed)
+        self.makespan = problem.objective == "makespan"
+        self.use_all = problem.use_all_vehicles
+        self.moves = 0
+
+    # ---- objective -------------------------------------------------------------
+    def key(self, ret: np.ndarray) -> tuple[float, float]:
+        return (float(ret.max()), float(ret.sum())) if self.makespan else (float(ret.sum()), float(ret.max()))
+
+    def _pair_keys(self, ret: np.ndarray, a: int, b: int, ra: np.ndarray, rb: np.ndarray):
+        """Lexicographic keys of candidates changing routes a and b (b may be -1) to returns ra, rb."""
+        others = np.delete(ret, [a] if b < 0 else [a, b])
+        omax = others.max() if len(others) else -np.inf
+        osum = others.sum()
+        mx = np.maximum(ra, omax) if b < 0 else np.maximum(np.maximum(ra, rb), omax)
+        sm = ra + osum if b < 0 else ra + rb + osum
+        return (mx, sm) if self.makespan else (sm, mx)
+
+    @staticmethod
+    def _better(p, s, cur):
+        return (p < cur[0] - EPS * max(1.0, abs(cur[0]))) | ((p <= cur[0] + 1e-12 * max(1.0, abs(cur[0])))
+                                                          & (s < cur[1] - EPS * max(1.0, abs(cur[1]))))
+
+    # ---- construction -----------------------------------------------------------
+    def insert_all(self, S: _State, cands: list[int], noise: float = 0.0) -> None:
+        """Regret-2 insertion of cands into S (fills empty vehicles first under use_all_vehicles)."""
+        K = self.p.k
+        cands = list(cands)
+        if not cands:
+            return
+        arr = np.array(cands, dtype=np.int64)
+        alive = np.ones(len(arr), dtype=bool)
+        # per vehicle: best new return and position for every candidate
+        best_val = np.full((K, len(arr)), np.inf)
+        best_pos = np.zeros((K, len(arr)), dtype=np.int64)
+
+        def refresh(k):
+            idx = np.flatnonzero(alive)
+            if len(idx) == 0:
+                return
+            R = self.ev.insert_returns(k, S.routes[k], arr[idx], S.st[k])
+            p = np.argmin(R, axis=1)
+            best_val[k, idx] = R[np.arange(len(idx)), p]
+            best_pos[k, idx] = p
+
+        for k in range(K):
+            refresh(k)
+        jitter = self.rng.uniform(-1.0, 1.0, size=(K, len(arr))) * noise if noise > 0 else None
+        while alive.any():
+            idx = np.flatnonzero(alive)
+            bv = best_val[:, idx]
+            if self.makespan:
+                cost = bv       # resulting return of that vehicle: balances the fleet
+            else:
+                cost = bv - S.ret[:, None]
+            if jitter is not None:   # randomised re-insertion (LNS): perturb by a share of the typical cost
+                scale = float(np.median(np.abs(cost[np.isfinite(cost)]))) if np.isfinite(cost).any() else 0.0
+                cost = cost + jitter[:, idx] * (scale + 1e-9)
+            empty = [k for k in range(K) if not S.routes[k]]
+            if self.use_all and empty and len(idx) >= 1:
+                sub = cost[empty]
+                e, c = np.unravel_index(np.argmin(sub), sub.shape)
+                k, ci = empty[int(e)], int(idx[int(c)])
+            else:
+                if K > 1:
+                    part = np.partition(cost, 1, axis=0)
+                    regret = part[1] - part[0]
+                    # regret, then cheapest: lexsort uses the last key as primary
+                    order = np.lexsort((part[0], -regret))
+                    c = int(order[0])
+                else:
+                    c = int(np.argmin(cost[0]))
+                ci = int(idx[c])
+                k = int(np.argmin(cost[:, c]))
+            pos = int(best_pos[k, ci])
+            route = S.routes[k][:pos] + [int(arr[ci])] + S.routes[k][pos:]
+            S.set(k, route)
+            alive[ci] = False
+            refresh(k)
+
+    # ---- local search --------------------------------------------------------------
+    def _intra_candidates(self, route: list[int]) -> np.ndarray:
+        L = len(route)
+        r = np.array(route, dtype=np.int64)
+        cands = []
+        for seg in (1, 2, 3):
+            for i in range(L - seg + 1):
+                block = r[i:i + seg]
+                rest = np.concatenate([r[:i], r[i + seg:]])
+                for p in range(len(rest) + 1):
+                    if p == i:
+                        continue
+                    cands.append(np.concatenate([rest[:p], block, rest[p:]]))
+                    if seg > 1:
+                        cands.append(np.concatenate([rest[:p], block[::-1], rest[p:]]))
+        for i in range(L - 1):
+            for j in range(i + 2, L + 1):
+                cands.append(np.concatenate([r[:i], r[i:j][::-1], r[j:]]))
+        if not cands:
+            return np.empty((0, L), dtype=np.int64)
+        return np.unique(np.array(cands, dtype=np.int64), axis=0)
+
+    def improve_intra(self, S: _State, k: int) -> bool:
+        if len(S.routes[k]) < 2:
+            return False
+        C = self._intra_candidates(S.routes[k])
+        if len(C) == 0:
+            return False
+        R = self.ev.batch(k, C)
+        i = int(np.argmin(R))
+        if R[i] < S.ret[k] - EPS * max(1.0, S.ret[k]):
+            S.set(k, [int(v) for v in C[i]])
+            self.moves += 1
+            return True
+        return False
+
+    def improve_pair(self, S: _State, a: int, b: int) -> bool:
+        """Best relocate a->b or swap between a and b, if it improves the lexicographic key."""
+        cur = self.key(S.ret)
+        ra_route, rb_route = S.routes[a], S.routes[b]
+        La, Lb = len(ra_route), len(rb_route)
+        best = None
+        if La > 0 and not (self.use_all and La == 1):
+            rem = self.ev.remove_returns(a, ra_route, S.st[a])                       # (La,)
+            ins = self.ev.insert_returns(b, rb_route, np.array(ra_route), S.st[b])  # (La, Lb+1)
+            P, Sm = self._pair_keys(S.ret, a, b, np.broadcast_to(rem[:, None], ins.shape), ins)
+            ok = self._better(P, Sm, cur)
+            if ok.any():
+                flat = np.flatnonzero(ok.ravel())
+                o = flat[np.lexsort((Sm.ravel()[flat], P.ravel()[flat]))[0]]
+                i, q = divmod(int(o), Lb + 1)
+                best = (P.ravel()[o], Sm.ravel()[o], "rel", i, q)
+        if La > 0 and Lb > 0:
+            A = np.array(ra_route, dtype=np.int64)
+            Bv = np.array(rb_route, dtype=np.int64)
+            ca = np.repeat(A[None, :], La * Lb, axis=0)
+            cb = np.repeat(Bv[None, :], La * Lb, axis=0)
+            ii, jj = np.divmod(np.arange(La * Lb), Lb)
+            ca[np.arange(La * Lb), ii] = Bv[jj]
+            cb[np.arange(La * Lb), jj] = A[ii]
+            P, Sm = self._pair_keys(S.ret, a, b, self.ev.batch(a, ca), self.ev.batch(b, cb))
+            ok = self._better(P, Sm, cur)
+            if ok.any():
+                flat = np.flatnonzero(ok)
+                o = int(flat[np.lexsort((Sm[flat], P[flat]))[0]])
+                if best is None or (P[o], Sm[o]) < (best[0], best[1]):
+                    best = (P[o], Sm[o], "swap", int(ii[o]), int(jj[o]))
+        if best is None:
+            return False
+        _, _, kind, i, q = best
+        if kind == "rel":
+            j = ra_route[i]
+            S.set(a, ra_route[:i] + ra_route[i + 1:])
+            S.set(b, rb_route[:q] + [j] + rb_route[q:])
+        else:
+            na, nb = list(ra_route), list(rb_route)
+            na[i], nb[q] = rb_route[q], ra_route[i]
+            S.set(a, na)
+            S.set(b, nb)
+        self.moves += 1
+        return True
+
+    def local_search(self, S: _State, deadline: float, max_rounds: int = 1000) -> None:
+        K = self.p.k
+        for _ in range(max_rounds):
+            if time.perf_counter() > deadline:
+                return
+            improved = False
+            order = list(np.argsort(-S.ret)) if self.makespan else list(range(K))
+            for a in order:
+                a = int(a)
+                while self.improve_intra(S, a):
+                    improved = True
+                if time.perf_counter() > deadline:
+                    return
+            for a in (list(np.argsort(-S.ret)) if self.makespan else list(range(K))):
+                a = int(a)
+                for b in range(K):
+                    if b != a and self.improve_pair(S, a, b):
+                        improved = True
+                if time.perf_counter() > deadline:
+                    return
+            if not improved:
+                return
+
+    # ---- LNS ------------------------------------------------------------------------
+    def ruin(self, S: _State) -> list[int]:
+        n = self.p.n
+        q = int(self.rng.integers(2, max(3, min(n, max(4, n // 5))) + 1))
+        q = min(q, n)
+        kind = int(self.rng.integers(3))
+        where = {j: (k, s) for k, r in enumerate(S.routes) for s, j in enumerate(r)}
+        if kind == 0:
+            removed = list(self.rng.choice(n, size=q, replace=False))
+        elif kind == 1:   # related: close to a seed target at their catch times
+            seed = int(self.rng.integers(n))
+            pos = np.empty((n, 2))
+            for j in range(n):
+                k, s = where[j]
+                pos[j] = (S.st[k][0][s + 1], S.st[k][1][s + 1])
+            d = np.hypot(*(pos - pos[seed]).T)
+            removed = list(np.argsort(d, kind="stable")[:q])
+        else:             # from the worst (or a random busy) vehicle, plus random
+            k = int(np.argmax(S.ret)) if self.makespan else int(self.rng.integers(self.p.k))
+            r = S.routes[k]
+            m = min(len(r), q)
+            start = int(self.rng.integers(0, len(r) - m + 1)) if r else 0
+            removed = list(r[start:start + m])
+            rest = [j for j in range(n) if j not in set(removed)]
+            extra = q - len(removed)
+            if extra > 0 and rest:
+                removed += list(self.rng.choice(rest, size=min(extra, len(rest)), replace=False))
+        removed = [int(j) for j in removed]
+        rs = set(removed)
+        for k in range(self.p.k):
+            if any(j in rs for j in S.routes[k]):
+                S.set(k, [j for j in S.routes[k] if j not in rs])
+        return removed
+
+    def run(self, time_limit_s: float, max_iterations: int | None = None,
+            initial: Sequence[Sequence[int]] | None = None,
+            progress: Callable[[str, float, float], None] | None = None,
+            bound: float = -np.inf) -> tuple[list[list[int]], dict]:
+        t0 = time.perf_counter()
+        deadline = t0 + time_limit_s
+        K = self.p.k
+        S = _State(self.ev, [[] for _ in range(K)])
+        self.insert_all(S, list(range(self.p.n)))
+        construct_value = orders_value(self.p, S.routes)
+        if initial is not None:
+            init = _State(self.ev, [list(r) for r in initial])
+            if orders_value(self.p, init.routes) < construct_value:
+                S = init
+        self.local_search(S, deadline)
+        best = S.copy()
+        best_key = self._key_of(best)
+        if progress:
+            progress("heuristic", orders_value(self.p, best.routes), bound)
+        it = 0
+        cur = S
+        cur_key = best_key
+        # record-to-record travel: accept candidates within a shrinking band above the best
+        while self.p.n >= 2 and (max_iterations is None or it < max_iterations):
+            if time.perf_counter() > deadline:
+                break
+            it += 1
+            cand = cur.copy()
+            removed = self.ruin(cand)
+            self.insert_all(cand, removed, noise=0.3 if it % 2 else 0.0)
+            self.local_search(cand, deadline, max_rounds=3)
+            ck = self._key_of(cand)
+            band = 0.01 * (1.0 - it / max_iterations) if max_iterations else 0.005
+            if ck < best_key:
+                best, best_key = cand.copy(), ck
+                if progress:
+                    progress("heuristic", orders_value(self.p, best.routes), bound)
+            if ck < cur_key or ck[0] <= best_key[0] * (1 + band):
+                cur, cur_key = cand, ck
+            else:
+                cur, cur_key = best.copy(), best_key
+        return [list(r) for r in best.routes], {"iterations": it, "moves": self.moves,
+                                               "construction_value": construct_value}
+
+    def _key_of(self, S: _State) -> tuple[float, float]:
+        return self.key(S.ret)
+
+
+def complete_orders(problem: Problem, orders: Sequence[Sequence[int]]) -> list[list[int]]:
+    """A warm start made valid: duplicates dropped, missing targets inserted by regret."""
+    seen: set[int] = set()
+    clean = []
+    for k in range(problem.k):
+        o = list(orders[k]) if k < len(orders) else []
+        clean.append([j for j in o if 0 <= j < problem.n and not (j in seen or seen.add(j))])
+    missing = [j for j in range(problem.n) if j not in seen]
+    h = Heuristic(problem)
+    S = _State(h.ev, clean)
+    h.insert_all(S, missing)
+    return [list(r) for r in S.routes]
+
+
+def heuristic_orders(problem: Problem, time_limit_s: float, seed: int = 0, max_iterations: int | None = None,
+                     initial: Sequence[Sequence[int]] | None = None,
+                     progress: Callable[[str, float, float], None] | None = None) -> tuple[list[list[int]], dict]:
+    """Best visiting orders found within the limit, and statistics."""
+    if problem.n == 0:
+        return [[] for _ in range(problem.k)], {"iterations": 0, "moves": 0}
+    return Heuristic(problem, seed).run(time_limit_s, max_iterations, initial, progress)
+
+
+def solve_heuristic(problem: Problem, time_limit_s: float = 10.0, seed: int = 0, max_iterations: int | None = None,
+                    warm_start: Sequence[Sequence[int]] | None = None,
+                    progress: Callable[[str, float, float], None] | None = None) -> Plan:
+    """Feasible plan by construction + local search + LNS, scored by the exact evaluator."""
+    if problem.use_all_vehicles and problem.n < problem.k:
+        raise ValueError(f"planner.use_all_vehicles: {problem.k} vehicles cannot all be used with "
+                         f"{problem.n} targets")
+    t0 = time.perf_counter()
+    orders, stats = heuristic_orders(problem, time_limit_s, seed, max_iterations, warm_start, progress)
+    lb = simple_lower_bound(problem)
+    return build_plan(problem, orders, method="heuristic", lower_bound=lb,
+                      solve_seconds=time.perf_counter() - t0, extra={**stats, "seed": seed})

@@ -185,52 +185,74 @@ def _edges(geom: Any) -> NDArray[np.float64]:
 
 
 def _convex_corners(geom: Any) -> NDArray[np.float64]:
-    """Corners where the obstacle's interior angle is below 180 degrees (the free space turns there)."""
+    """Corners where the obstacle's interior angle is below 180 degrees (the free space turns there).
+
+    Returns (N, 6): corner x, y, then its previous and next ring neighbours (for tangency tests).
+    """
     out = []
     for r in _rings(geom):      # oriented: interior on the left of every ring
-        e1 = r - np.roll(r, 1, axis=0)
-        e2 = np.roll(r, -1, axis=0) - r
+        prev, nxt = np.roll(r, 1, axis=0), np.roll(r, -1, axis=0)
+        e1, e2 = r - prev, nxt - r
         cross = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
         scale = np.hypot(*e1.T) * np.hypot(*e2.T)
-        out.append(r[cross > 1e-12 * scale])
-    return np.concatenate(out) if out else np.zeros((0, 2))
+        keep = cross > 1e-12 * scale
+        out.append(np.hstack([r, prev, nxt])[keep])
+    return np.concatenate(out) if out else np.zeros((0, 6))
 
 
-def segments_blocked(edges: NDArray[np.float64], ax: ArrayLike, ay: ArrayLike, bx: ArrayLike,
+class EdgeSet:
+    """Edges of a polygonal region grouped by connected part, each with its bounding box."""
+
+    def __init__(self, geom: Any):
+        self.groups = [(e, e[:, [0, 2]].min(), e[:, [0, 2]].max(), e[:, [1, 3]].min(), e[:, [1, 3]].max())
+                       for e in (_edges(p) for p in _polygons(geom)) if len(e)]
+        self.all = np.concatenate([g[0] for g in self.groups]) if self.groups else np.zeros((0, 4))
+
+
+def segments_blocked(edges: EdgeSet | NDArray[np.float64], ax: ArrayLike, ay: ArrayLike, bx: ArrayLike,
                      by: ArrayLike) -> NDArray[np.bool_]:
     """Whether each closed segment a-b meets any closed edge (vectorised, any broadcast shape).
 
-    With edges of a region R and one endpoint of each segment outside R, this is exactly
-    "the segment meets R".
+    With the edges of a region R and one endpoint of each segment outside R, this is exactly
+    "the segment meets R". Parts of R whose bounding box the segment misses are skipped.
     """
+    if not isinstance(edges, EdgeSet):
+        es = EdgeSet.__new__(EdgeSet)
+        e = np.asarray(edges, dtype=np.float64).reshape(-1, 4)
+        es.groups = [(e, e[:, [0, 2]].min(), e[:, [0, 2]].max(), e[:, [1, 3]].min(), e[:, [1, 3]].max())] if len(e) else []
+        edges = es
     ax, ay, bx, by = np.broadcast_arrays(*(np.asarray(a, dtype=np.float64) for a in (ax, ay, bx, by)))
     shape = ax.shape
     ax, ay, bx, by = (a.ravel() for a in (ax, ay, bx, by))
     out = np.zeros(ax.size, dtype=bool)
-    if len(edges) == 0 or ax.size == 0:
+    if ax.size == 0:
         return out.reshape(shape)
-    cx, cy, dx, dy = (edges[:, i][None, :] for i in range(4))
-    ex, ey = dx - cx, dy - cy
-    # bounding boxes of the edges, for a cheap reject
-    exlo, exhi = np.minimum(cx, dx), np.maximum(cx, dx)
-    eylo, eyhi = np.minimum(cy, dy), np.maximum(cy, dy)
-    step = max(1, _CHUNK // len(edges))
-    for lo in range(0, ax.size, step):
-        sl = slice(lo, lo + step)
-        sax, say, sbx, sby = (a[sl][:, None] for a in (ax, ay, bx, by))
-        box = ((np.minimum(sax, sbx) <= exhi) & (np.maximum(sax, sbx) >= exlo)
-               & (np.minimum(say, sby) <= eyhi) & (np.maximum(say, sby) >= eylo))
-        rows = np.flatnonzero(box.any(axis=1))
+    sxlo, sxhi = np.minimum(ax, bx), np.maximum(ax, bx)
+    sylo, syhi = np.minimum(ay, by), np.maximum(ay, by)
+    for e, xlo, xhi, ylo, yhi in edges.groups:
+        rows = np.flatnonzero(~out & (sxlo <= xhi) & (sxhi >= xlo) & (sylo <= yhi) & (syhi >= ylo))
         if rows.size == 0:
             continue
-        sax, say, sbx, sby, box = sax[rows], say[rows], sbx[rows], sby[rows], box[rows]
-        d1 = ex * (say - cy) - ey * (sax - cx)
-        d2 = ex * (sby - cy) - ey * (sbx - cx)
-        sx, sy = sbx - sax, sby - say
-        d3 = sx * (cy - say) - sy * (cx - sax)
-        d4 = sx * (dy - say) - sy * (dx - sax)
-        hit = box & (d1 * d2 <= 0) & (d3 * d4 <= 0)
-        out[lo + rows] = hit.any(axis=1)
+        cx, cy, dx, dy = (e[:, i][None, :] for i in range(4))
+        ex, ey = dx - cx, dy - cy
+        step = max(1, _CHUNK // len(e))
+        for lo in range(0, rows.size, step):
+            r = rows[lo:lo + step]
+            sax, say, sbx, sby = ax[r, None], ay[r, None], bx[r, None], by[r, None]
+            d1 = ex * (say - cy) - ey * (sax - cx)
+            d2 = ex * (sby - cy) - ey * (sbx - cx)
+            hit = d1 * d2 <= 0
+            sx, sy = sbx - sax, sby - say
+            d3 = sx * (cy - say) - sy * (cx - sax)
+            d4 = sx * (dy - say) - sy * (dx - sax)
+            hit &= d3 * d4 <= 0
+            # collinear pieces only meet if their extents overlap
+            col = (d1 == 0) & (d2 == 0)
+            if col.any():
+                over = ((np.minimum(sax, sbx) <= np.maximum(cx, dx)) & (np.maximum(sax, sbx) >= np.minimum(cx, dx))
+                        & (np.minimum(say, sby) <= np.maximum(cy, dy)) & (np.maximum(say, sby) >= np.minimum(cy, dy)))
+                hit &= ~col | over
+            out[r] = hit.any(axis=1)
     return out.reshape(shape)
 
 
@@ -251,13 +273,15 @@ class FreeSpace:
         self.horizon_s = float(horizon_s)
         core = self.union.buffer(-EPS_PLAN, join_style="mitre")
         core_path = self.union.buffer(-EPS_PATH, join_style="mitre")
-        self._edges = _edges(core)
-        self._path_edges = _edges(core_path)
+        self._edges = EdgeSet(core)
+        self._path_edges = EdgeSet(core_path)
         # event geometry is the zones' own boundary (not the shrunk one), so that event times put the
         # target on the zone boundary and the segment through zone corners, clear of the shrunk zones
         self._uedges = _edges(self.union)
         self._verts = self._uedges[:, :2].copy()
-        self.corners_xy = _convex_corners(self.union)
+        corners = _convex_corners(self.union)
+        self.corners_xy = corners[:, :2].copy()
+        self._nbr = corners[:, 2:]
         self._graph()
         self._point_cache: OrderedDict[tuple[float, float], Array] = OrderedDict()
         self._home_cache: dict[tuple[float, float], Array] = {}
@@ -293,12 +317,37 @@ class FreeSpace:
         return bool(self.union.contains(Point(x, y)))
 
     # -- distances ------------------------------------------------------------------------
+    def tangent(self, c: NDArray[np.int64], x: ArrayLike, y: ArrayLike) -> NDArray[np.bool_]:
+        """Whether the line from point x to corner c leaves both of c's edges on one side.
+
+        A shortest path only turns at a corner where it is tangent to the zone (otherwise the turn
+        can be cut on the free side), so first and last legs to non-tangent corners are skipped.
+        """
+        C, nb = self.corners_xy[c], self._nbr[c]
+        ux, uy = C[..., 0] - x, C[..., 1] - y
+        o1 = ux * (nb[..., 1] - C[..., 1]) - uy * (nb[..., 0] - C[..., 0])
+        o2 = ux * (nb[..., 3] - C[..., 1]) - uy * (nb[..., 2] - C[..., 0])
+        return o1 * o2 >= 0
+
+    def _sees(self, c: NDArray[np.int64], x: ArrayLike, y: ArrayLike, path: bool = False) -> NDArray[np.bool_]:
+        """Whether corner c is tangent from, and sees, point x (vectorised; tangency tested first)."""
+        c, x, y = np.broadcast_arrays(np.asarray(c), np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64))
+        ok = self.tangent(c, x, y)
+        idx = np.flatnonzero(ok)
+        if idx.size:
+            cf, xf, yf = c.ravel()[idx], x.ravel()[idx], y.ravel()[idx]
+            f = self._blocked_path if path else self.blocked
+            okf = ok.ravel()
+            okf[idx] = ~f(self.corners_xy[cf, 0], self.corners_xy[cf, 1], xf, yf)
+            ok = okf.reshape(c.shape)
+        return ok
+
     def _first_leg(self, px: Array, py: Array, path: bool = False) -> Array:
-        """(M, N) straight distance from each point to each corner it sees, inf if hidden."""
+        """(M, N) straight distance from each point to each corner it sees tangentially, else inf."""
         C = self.corners_xy
-        f = self._blocked_path if path else self.blocked
-        blk = f(px[:, None], py[:, None], C[None, :, 0], C[None, :, 1])
-        return np.where(blk, np.inf, np.hypot(C[None, :, 0] - px[:, None], C[None, :, 1] - py[:, None]))
+        N = len(C)
+        vis = self._sees(np.arange(N)[None, :], px[:, None], py[:, None], path)
+        return np.where(vis, np.hypot(C[None, :, 0] - px[:, None], C[None, :, 1] - py[:, None]), np.inf)
 
     def corner_distances(self, px: Array, py: Array) -> Array:
         """(M, N) shortest free distance from each point to each corner."""
@@ -325,8 +374,8 @@ class FreeSpace:
         key = (hx, hy)
         if key not in self._home_cache:
             C = self.corners_xy
-            blk = self.blocked(C[:, 0], C[:, 1], hx, hy)
-            last = np.where(blk, np.inf, np.hypot(C[:, 0] - hx, C[:, 1] - hy))
+            vis = self._sees(np.arange(len(C)), hx, hy)
+            last = np.where(vis, np.hypot(C[:, 0] - hx, C[:, 1] - hy), np.inf)
             self._home_cache[key] = np.min(self.G + last[None, :], axis=1) if len(C) else last
         return self._home_cache[key]
 
@@ -357,8 +406,8 @@ class FreeSpace:
         if len(C) == 0:
             return None
         a = self._first_leg(np.array([px]), np.array([py]), path=True)[0]
-        blk = self._blocked_path(C[:, 0], C[:, 1], qx, qy)
-        b = np.where(blk, np.inf, np.hypot(C[:, 0] - qx, C[:, 1] - qy))
+        vis = self._sees(np.arange(len(C)), qx, qy, path=True)
+        b = np.where(vis, np.hypot(C[:, 0] - qx, C[:, 1] - qy), np.inf)
         tot = a[:, None] + self.G + b[None, :]
         i, j = np.unravel_index(int(np.argmin(tot)), tot.shape)
         if not np.isfinite(tot[i, j]):
@@ -406,7 +455,7 @@ class FreeSpace:
             Tc = np.where(fin & (Tc <= self.horizon_s), Tc, np.inf)
             r, c = np.nonzero(np.isfinite(Tc))
             tc = Tc[r, c]
-            ok = ~self.blocked(C[c, 0], C[c, 1], q0x + vx * tc, q0y + vy * tc)
+            ok = self._sees(c, q0x + vx * tc, q0y + vy * tc)
             np.minimum.at(best, r[ok], tc[ok])
             hi = np.minimum(best, self.horizon_s)
             hard = ~ok & (tc < hi[r])
@@ -415,12 +464,13 @@ class FreeSpace:
             sy = np.concatenate([py, C[hc, 1]])
             lo = np.concatenate([T0, tc[hard]])
             rows = np.concatenate([np.arange(M), hr])
+            cid = np.concatenate([np.full(M, -1), hc])
         else:
-            sx, sy, lo, rows = px, py, T0, np.arange(M)
+            sx, sy, lo, rows, cid = px, py, T0, np.arange(M), np.full(M, -1)
         hi = np.minimum(best, self.horizon_s)[rows]
         keep = lo < hi
         if keep.any():
-            found = self._first_visible(sx[keep], sy[keep], lo[keep], hi[keep], tgt)
+            found = self._first_visible(sx[keep], sy[keep], lo[keep], hi[keep], tgt, cid[keep])
             np.minimum.at(best, rows[keep], found)
         return best
 
@@ -440,8 +490,12 @@ class FreeSpace:
         return ev
 
     def _first_visible(self, sx: Array, sy: Array, lo: Array, hi: Array,
-                       tgt: tuple[float, float, float, float]) -> Array:
-        """For each source c: first t' in [lo, hi) at which c sees the target (inf if none)."""
+                       tgt: tuple[float, float, float, float], cid: NDArray[np.int64]) -> Array:
+        """For each source: first t' in [lo, hi) at which it sees the target (inf if none).
+
+        Sources are corners (cid >= 0: they must also be tangent from the target) or the
+        vehicle's own point (cid = -1: direct segment).
+        """
         q0x, q0y, vx, vy = tgt
         W = self._verts
         te = self._events_of_target(tgt)
@@ -464,7 +518,12 @@ class FreeSpace:
             mid = np.where(np.isfinite(right), 0.5 * (B + right), B + 1.0)
             r, k = np.nonzero(live)
             tm = mid[r, k]
-            vis = ~self.blocked(sx[sl][r], sy[sl][r], q0x + vx * tm, q0y + vy * tm)
+            qx, qy = q0x + vx * tm, q0y + vy * tm
+            cr = cid[sl][r]
+            vis = np.empty(r.size, dtype=bool)
+            d = cr < 0
+            vis[d] = ~self.blocked(sx[sl][r[d]], sy[sl][r[d]], qx[d], qy[d])
+            vis[~d] = self._sees(cr[~d], qx[~d], qy[~d])
             first = np.full(len(B), np.inf)
             np.minimum.at(first, r[vis], B[r[vis], k[vis]])
             out[sl] = first

@@ -19,6 +19,10 @@ PX4_AUTO_SUB = {"READY": 1, "TAKEOFF": 2, "LOITER": 3, "MISSION": 4, "RTL": 5, "
 PX4_MODES = {"AUTO": (4, 4), "MISSION": (4, 4), "GUIDED": (4, 3), "LOITER": (4, 3), "HOLD": (4, 3),
              "RTL": (4, 5), "LAND": (4, 6), "TAKEOFF": (4, 2), "POSCTL": (3, 0), "OFFBOARD": (6, 0)}
 
+_PX4_NAMES = {(4, 4): "AUTO", (4, 3): "LOITER", (4, 5): "RTL", (4, 6): "LAND", (4, 2): "TAKEOFF", (4, 1): "READY",
+              (1, 0): "MANUAL", (2, 0): "ALTCTL", (3, 0): "POSCTL", (5, 0): "ACRO", (6, 0): "OFFBOARD",
+              (7, 0): "STABILIZED"}
+
 
 def result_name(code: int | None) -> str:
     if code is None:
@@ -86,10 +90,8 @@ def mode_name(v: VehicleState) -> str:
     """The vehicle's current mode as a name, decoded from its heartbeat's custom_mode."""
     if v.autopilot == mavlink.MAV_AUTOPILOT_PX4:
         main, sub = (v.custom_mode >> 16) & 0xFF, (v.custom_mode >> 24) & 0xFF
-        for name, (m, s) in PX4_MODES.items():
-            if (m, s) == (main, sub) or (m == main and s == 0 and main != 4):
-                return name
-        return f"PX4({main},{sub})"
+        name = _PX4_NAMES.get((main, sub if main == 4 else 0))
+        return name if name is not None else f"PX4({main},{sub})"
     for name, value in COPTER_MODES.items():
         if value == v.custom_mode:
             return name

@@ -21,6 +21,32 @@ mavlink = mavutil.mavlink
 MessageHandler = Callable[["Link", Any], None]
 
 
+def extension_u32(msg: Any, offset: int) -> int:
+    """A uint32 extension field at `offset` in the payload, read from the raw frame.
+
+    pymavlink 2.4's generated dialects predate the `opaque_id` / `mission_id` extensions of
+    MISSION_COUNT (offset 5), MISSION_ACK (offset 4) and MISSION_CURRENT (offset 6); MAVLink 2
+    trims trailing zero bytes, so a missing byte reads as 0.
+    """
+    if hasattr(msg, "opaque_id") and offset in (4, 5):
+        return int(msg.opaque_id)
+    if hasattr(msg, "mission_id") and offset == 6:
+        return int(msg.mission_id)
+    buf = bytes(getattr(msg, "_msgbuf", b"") or b"")
+    if len(buf) < 10 or buf[0] != 0xFD:
+        return 0
+    payload = buf[10:10 + buf[1]] + bytes(offset + 4)
+    return int.from_bytes(payload[offset:offset + 4], "little")
+
+
+OPAQUE_OFFSET = {"MISSION_ACK": 4, "MISSION_COUNT": 5, "MISSION_CURRENT": 6}
+
+
+def opaque_id(msg: Any) -> int:
+    """The opaque mission id of a MISSION_ACK, MISSION_COUNT or MISSION_CURRENT (0 = none)."""
+    return extension_u32(msg, OPAQUE_OFFSET[msg.get_type()])
+
+
 class LinkError(OSError):
     """A connection that cannot be opened: one line naming the URL."""
 

@@ -4,8 +4,10 @@ Follows the MAVLink mission protocol: MISSION_COUNT, then the vehicle pulls each
 MISSION_REQUEST_INT (legacy MISSION_REQUEST is answered with MISSION_ITEM_INT too), then
 MISSION_ACK. Duplicate and out-of-order requests are answered as asked; silence is met by
 resending the last message with the spec's timeouts (1.5 s per step, 250 ms per item, at
-most 5 resends in a row without an answer), shortened to a few round-trip times on fast
-links; every refusal becomes a MissionResultError naming the vehicle and the result. A
+most 5 resends in a row while the vehicle is silent), shortened to a few round-trip times on
+fast links. A vehicle that is alive (its other packets arrive) but whose answers are lost gets
+more patience (`patience` resends of one step), so a lossy link slows a transfer down
+instead of failing it, and a vehicle that never answers still ends in an error, not a hang; every refusal becomes a MissionResultError naming the vehicle and the result. A
 lost final ACK is settled by downloading the mission and comparing, not by guessing.
 """
 from __future__ import annotations
@@ -17,7 +19,7 @@ from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
 from .commands import CommandError, command
-from .connection import mavlink
+from .connection import mavlink, opaque_id
 from .station import GroundStation
 
 ITEM_FIELDS = ("seq", "frame", "command", "current", "autocontinue", "param1", "param2", "param3", "param4",
@@ -55,7 +57,8 @@ class Timeouts:
 
     step_s: float = 1.5
     item_s: float = 0.25
-    retries: int = 5
+    retries: int = 5          # resends in a row while nothing at all is heard from the vehicle
+    patience: int = 20        # resends of one step while the vehicle is alive but the answer is lost
     adaptive: bool = True
     min_item_s: float = 0.02
 
@@ -83,36 +86,85 @@ def item_fields(item: Any) -> dict[str, Any]:
     return out
 
 
-def same_items(sent: Sequence[Mapping[str, Any]], got: Sequence[Mapping[str, Any]]) -> bool:
-    """Item-for-item equality as stored by a vehicle: integers exact, params at float32 precision."""
+_AS_STORED_FRAME = {mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT: mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                    mavlink.MAV_FRAME_GLOBAL_INT: mavlink.MAV_FRAME_GLOBAL,
+                    mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT: mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT}
+
+
+def _canonical(item: Mapping[str, Any], dialect: str) -> tuple | None:
+    """An item as the vehicle would store it; None for what the vehicle overwrites (ArduPilot home)."""
+    frame = _AS_STORED_FRAME.get(int(item["frame"]), int(item["frame"]))
+    params = [float(item[f"param{i}"]) for i in range(1, 5)]
+    if dialect == "ardupilot":
+        if int(item["seq"]) == 0:
+            return None
+        if int(item["command"]) == mavlink.MAV_CMD_NAV_WAYPOINT:   # stored compactly: hold time in whole seconds
+            params = [float(int(max(0.0, min(params[0], 255.0)))) if not math.isnan(params[0]) else 0.0, 0, 0, 0]
+    return (int(item["seq"]), frame, int(item["command"]), int(item["autocontinue"]), int(item["x"]), int(item["y"]),
+            *params, float(item["z"]))
+
+
+def same_items(sent: Sequence[Mapping[str, Any]], got: Sequence[Mapping[str, Any]], dialect: str = "generic") -> bool:
+    """Item-for-item equality as the vehicle stores items: integers exact, floats at float32 precision.
+
+    ArduPilot overwrites its home item, reports INT frames as their float twins and keeps only
+    the hold time of a NAV_WAYPOINT; those differences are not differences of the mission.
+    """
     if len(sent) != len(got):
         return False
     for a, b in zip(sent, got):
-        for k in ("seq", "frame", "command", "autocontinue", "x", "y"):
-            if int(a[k]) != int(b[k]):
-                return False
-        for k in ("param1", "param2", "param3", "param4", "z"):
-            x, y = float(a[k]), float(b[k])
-            if not ((math.isnan(x) and math.isnan(y)) or math.isclose(x, y, rel_tol=1e-6, abs_tol=1e-6)):
+        ca, cb = _canonical(a, dialect), _canonical(b, dialect)
+        if ca is None or cb is None:
+            continue
+        for x, y in zip(ca, cb):
+            if isinstance(x, float) or isinstance(y, float):
+                x, y = float(x), float(y)
+                if not ((math.isnan(x) and math.isnan(y)) or math.isclose(x, y, rel_tol=1e-6, abs_tol=1e-6)):
+                    return False
+            elif x != y:
                 return False
     return True
 
 
 class _Pacer:
-    """Wait times: the spec's, or a few smoothed round-trips, doubling on each silent retry."""
+    """Item wait times: the spec's 250 ms, or on a fast link a few round-trips of the link itself
+    (the lower quartile of recent ones, so that delayed or reordered packets do not slow every
+    retry down; an early resend only costs a duplicate), doubling with each unanswered resend."""
 
     def __init__(self, t: Timeouts) -> None:
         self.t = t
-        self.srtt: float | None = None
+        self.rtts: list[float] = []
 
     def observe(self, rtt: float) -> None:
-        self.srtt = rtt if self.srtt is None else 0.8 * self.srtt + 0.2 * rtt
+        self.rtts = (self.rtts + [rtt])[-16:]
 
-    def item_wait(self, silent: int) -> float:
+    def item_wait(self, unanswered: int) -> float:
         base = self.t.item_s
-        if self.t.adaptive and self.srtt is not None:
-            base = min(self.t.item_s, max(self.t.min_item_s, 4 * self.srtt + 0.005))
-        return min(self.t.step_s, base * (2 ** silent))
+        if self.t.adaptive and len(self.rtts) >= 3:
+            typical = sorted(self.rtts)[len(self.rtts) // 4]
+            base = min(self.t.item_s, max(self.t.min_item_s, 3 * typical + 0.005))
+        return min(self.t.step_s, base * (2 ** unanswered))
+
+
+class _Patience:
+    """Counts unanswered resends of one protocol step, and which of them met total silence."""
+
+    def __init__(self, gs: GroundStation, sysid: int, t: Timeouts) -> None:
+        self.gs, self.sysid, self.t = gs, sysid, t
+        self.unanswered = self.silent = 0
+        self.since = time.monotonic()
+
+    def waiting(self) -> None:
+        self.since = time.monotonic()
+
+    def answered(self) -> None:
+        self.unanswered = self.silent = 0
+
+    def exhausted(self) -> bool:
+        """Record a timed-out wait; True when it is time to give up."""
+        self.unanswered += 1
+        self.silent = 0 if self.gs.heard_since(self.sysid, self.since) else self.silent + 1
+        return self.silent > self.t.retries or self.unanswered > self.t.patience
 
 
 async def _next(q: asyncio.Queue, timeout: float) -> Any | None:
@@ -135,7 +187,8 @@ async def upload(gs: GroundStation, sysid: int, items: Sequence[Any], *, mission
     mav = gs.mav(sysid)
     pacer = _Pacer(timeouts)
     started = time.monotonic()
-    resends = silent = 0
+    resends = 0
+    patience = _Patience(gs, sysid, timeouts)
     last: int | None = None          # None: the COUNT is the last thing sent; else the seq of the last item sent
     sent_at = started
     last_item_sent = count == 0
@@ -144,6 +197,8 @@ async def upload(gs: GroundStation, sysid: int, items: Sequence[Any], *, mission
         gs.send(sysid, mav.mission_count_encode(sysid, compid, count, mission_type))
 
     def send_item(seq: int) -> None:
+        nonlocal last_item_sent
+        last_item_sent = last_item_sent or seq == count - 1
         f = fields[seq]
         gs.send(sysid, mav.mission_item_int_encode(sysid, compid, f["seq"], f["frame"], f["command"], f["current"],
                                                    f["autocontinue"], f["param1"], f["param2"], f["param3"],
@@ -152,18 +207,26 @@ async def upload(gs: GroundStation, sysid: int, items: Sequence[Any], *, mission
     with gs.listen(sysid, "MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK") as q:
         send_count()
         while True:
-            waiting_for_ack = last_item_sent and (last is None or last == count - 1)
-            wait = timeouts.step_s if (last is None or waiting_for_ack) else pacer.item_wait(silent)
+            # a repeated COUNT is harmless (the vehicle carries on or restarts), so it is paced like items
+            wait = pacer.item_wait(patience.unanswered)
+            patience.waiting()
             msg = await _next(q, wait)
             if msg is None:
-                silent += 1
-                if silent > timeouts.retries:
+                if patience.exhausted():
                     if last_item_sent and count > 0:
                         return await _verify(gs, sysid, fields, name, mission_type, timeouts, started, resends)
                     raise MissionTimeout(name, f"mission upload timed out after {resends} resends "
                                                f"({'waiting for the first request' if last is None else f'after item {last}'})")
                 resends += 1
-                send_count() if last is None else send_item(last)
+                if last is None:
+                    send_count()
+                else:
+                    # Either our item or the vehicle's next request was lost. Resend the item and
+                    # offer the next one: a vehicle that already has `last` takes it at once
+                    # (instead of waiting out its own re-request timer); one that doesn't drops it.
+                    send_item(last)
+                    if last + 1 < count:
+                        send_item(last + 1)
                 sent_at = time.monotonic()
                 continue
             if getattr(msg, "mission_type", 0) != mission_type:
@@ -171,26 +234,24 @@ async def upload(gs: GroundStation, sysid: int, items: Sequence[Any], *, mission
             if msg.get_type() == "MISSION_ACK":
                 if msg.type == mavlink.MAV_MISSION_ACCEPTED:
                     if last_item_sent:
-                        return UploadReport(name, count, int(getattr(msg, "opaque_id", 0) or 0),
+                        return UploadReport(name, count, opaque_id(msg),
                                             time.monotonic() - started, resends)
                     continue   # a stale ACK from an earlier transfer
                 if msg.type == mavlink.MAV_MISSION_INVALID_SEQUENCE:
                     continue   # ArduPilot's NACK for a duplicate item; it re-requests what it wants
-                if last_item_sent and count > 0 and msg.type == mavlink.MAV_MISSION_ERROR and last == count - 1:
-                    # ArduPilot answers a resent last item with ERROR once it has the mission: check
+                if last_item_sent and count > 0 and msg.type == mavlink.MAV_MISSION_ERROR:
+                    # ArduPilot answers items resent after it stored the mission with ERROR: check
                     return await _verify(gs, sysid, fields, name, mission_type, timeouts, started, resends)
                 raise MissionResultError(name, "upload", msg.type)
             seq = msg.seq
             if not 0 <= seq < count:
                 continue
-            silent = 0
-            if last is not None and seq == last + 1:
+            patience.answered()
+            if (last is None and seq == 0 and resends == 0) or (last is not None and seq == last + 1):
                 pacer.observe(time.monotonic() - sent_at)
             send_item(seq)
             sent_at = time.monotonic()
             last = seq
-            if seq == count - 1:
-                last_item_sent = True
 
 
 async def _verify(gs: GroundStation, sysid: int, fields: list[dict[str, Any]], name: str, mission_type: int,
@@ -200,7 +261,8 @@ async def _verify(gs: GroundStation, sysid: int, fields: list[dict[str, Any]], n
         got, opaque = await download_with_id(gs, sysid, mission_type=mission_type, timeouts=timeouts, vehicle=name)
     except MissionError as exc:
         raise MissionTimeout(name, f"no final MISSION_ACK, and the check by download failed: {exc}") from None
-    if not same_items(fields, got):
+    v = gs.vehicles.get(sysid)
+    if not same_items(fields, got, v.dialect if v is not None else "generic"):
         raise MissionTimeout(name, "no final MISSION_ACK, and the vehicle's mission differs from the one sent")
     return UploadReport(name, len(fields), opaque, time.monotonic() - started, resends, verified_by_download=True)
 
@@ -221,21 +283,21 @@ async def download_with_id(gs: GroundStation, sysid: int, *, mission_type: int =
     pacer = _Pacer(timeouts)
     with gs.listen(sysid, "MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_ACK") as q:
         count_msg = await _exchange(
-            q, lambda: gs.send(sysid, mav.mission_request_list_encode(sysid, compid, mission_type)),
+            gs, sysid, q, lambda: gs.send(sysid, mav.mission_request_list_encode(sysid, compid, mission_type)),
             lambda m: m.get_type() == "MISSION_COUNT" and getattr(m, "mission_type", 0) == mission_type,
-            lambda s: timeouts.step_s, timeouts, name, "download (MISSION_COUNT)")
+            pacer.item_wait, timeouts, name, "download (MISSION_COUNT)")
         items: list[dict[str, Any]] = []
         for seq in range(count_msg.count):
             t0 = time.monotonic()
             msg = await _exchange(
-                q, lambda: gs.send(sysid, mav.mission_request_int_encode(sysid, compid, seq, mission_type)),
+                gs, sysid, q, lambda: gs.send(sysid, mav.mission_request_int_encode(sysid, compid, seq, mission_type)),
                 lambda m, seq=seq: m.get_type() in ("MISSION_ITEM_INT", "MISSION_ITEM") and m.seq == seq
                 and getattr(m, "mission_type", 0) == mission_type,
                 pacer.item_wait, timeouts, name, f"download (item {seq})")
             pacer.observe(time.monotonic() - t0)
             items.append(_item_dict(msg))
         gs.send(sysid, mav.mission_ack_encode(sysid, compid, mavlink.MAV_MISSION_ACCEPTED, mission_type))
-    return items, int(getattr(count_msg, "opaque_id", 0) or 0)
+    return items, opaque_id(count_msg)
 
 
 def _item_dict(msg: Any) -> dict[str, Any]:
@@ -245,16 +307,17 @@ def _item_dict(msg: Any) -> dict[str, Any]:
     return d
 
 
-async def _exchange(q: asyncio.Queue, send, accept, wait_for_silent, timeouts: Timeouts, name: str, what: str) -> Any:
+async def _exchange(gs: GroundStation, sysid: int, q: asyncio.Queue, send, accept, wait_for, timeouts: Timeouts,
+                    name: str, what: str) -> Any:
     """Send, wait for an accepted answer, resend on silence; a refusing MISSION_ACK raises."""
+    patience = _Patience(gs, sysid, timeouts)
     send()
-    silent = 0
     while True:
-        msg = await _next(q, wait_for_silent(silent))
+        patience.waiting()
+        msg = await _next(q, wait_for(patience.unanswered))
         if msg is None:
-            silent += 1
-            if silent > timeouts.retries:
-                raise MissionTimeout(name, f"mission {what} timed out after {timeouts.retries} resends")
+            if patience.exhausted():
+                raise MissionTimeout(name, f"mission {what} timed out after {patience.unanswered - 1} resends")
             send()
             continue
         if accept(msg):
@@ -270,7 +333,7 @@ async def clear(gs: GroundStation, sysid: int, *, mission_type: int = 0, timeout
     name = _name(gs, sysid, vehicle)
     mav = gs.mav(sysid)
     with gs.listen(sysid, "MISSION_ACK") as q:
-        ack = await _exchange(q, lambda: gs.send(sysid, mav.mission_clear_all_encode(sysid, compid, mission_type)),
+        ack = await _exchange(gs, sysid, q, lambda: gs.send(sysid, mav.mission_clear_all_encode(sysid, compid, mission_type)),
                               lambda m: getattr(m, "mission_type", 0) == mission_type,
                               lambda s: timeouts.step_s, timeouts, name, "clear")
     if ack.type != mavlink.MAV_MISSION_ACCEPTED:

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 from typing import Any, Callable, Iterable, Iterator
 
 from ..geodesy import Origin
-from .connection import Link, mavlink
+from .connection import Link, mavlink, opaque_id
 from .signing import Signing
 
 Clock = Callable[[], float]
@@ -101,6 +101,7 @@ class GroundStation:
         self.vehicles: dict[int, VehicleState] = {}
         self.target_reports: asyncio.Queue[TargetReport] = asyncio.Queue()
         self.last_report: dict[str, TargetReport] = {}
+        self.last_heard: dict[int, float] = {}   # sysid -> time.monotonic() of its latest packet of any kind
         self._listeners: list[_Listener] = []
         self._changed = asyncio.Event()
         self._tasks: list[asyncio.Task] = []
@@ -167,6 +168,10 @@ class GroundStation:
         for link in ([v.link] if v is not None else self.links):
             link.send(msg)
 
+    def heard_since(self, sysid: int, t_monotonic: float) -> bool:
+        """Whether any packet from `sysid` arrived after `t_monotonic` (a sign of life)."""
+        return self.last_heard.get(sysid, -1.0) > t_monotonic
+
     def mav(self, sysid: int) -> Any:
         """The pymavlink encoder of the link that reaches `sysid`."""
         v = self.vehicles.get(sysid)
@@ -216,6 +221,7 @@ class GroundStation:
     def _on_message(self, link: Link, msg: Any) -> None:
         src = msg.get_srcSystem()
         kind = msg.get_type()
+        self.last_heard[src] = time.monotonic()
         if src in self.target_sysids:
             self._target_message(src, kind, msg)
         elif kind == "HEARTBEAT":
@@ -251,7 +257,7 @@ class GroundStation:
                 v.east_m, v.north_m, _ = self.origin.to_local(msg.lat / 1e7, msg.lon / 1e7)
         elif kind == "MISSION_CURRENT":
             v.mission_seq, v.mission_total = msg.seq, getattr(msg, "total", None)
-            v.mission_state, v.mission_id = getattr(msg, "mission_state", None), getattr(msg, "mission_id", None)
+            v.mission_state, v.mission_id = getattr(msg, "mission_state", None), opaque_id(msg)
         elif kind == "MISSION_ITEM_REACHED":
             v.reached.append((msg.seq, self.clock()))
         else:

@@ -31,7 +31,8 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     from .report import plan_table
 
     scenario = load_scenario(args.scenario)
-    params = params_from_scenario(scenario, method=args.method, time_limit_s=args.time_limit, solver=args.solver)
+    params = params_from_scenario(scenario, method=args.method, time_limit_s=args.time_limit, solver=args.solver,
+                                  breakpoints=getattr(args, "breakpoints", None), seed=getattr(args, "seed", None))
     if args.plot is not None:
         _check_writable(args.plot, ".png", "--plot")
     progress = None if args.json else _stderr_progress()
@@ -136,6 +137,16 @@ def _cmd_export(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_upload(args: argparse.Namespace) -> int:
+    from .link.cli_commands import cmd_upload
+    return cmd_upload(args)
+
+
+def _cmd_download(args: argparse.Namespace) -> int:
+    from .link.cli_commands import cmd_download
+    return cmd_download(args)
+
+
 def _cmd_demo(args: argparse.Namespace) -> int:
     """Until the supervisor exists: plan the paper's two-UAV case and print the plan."""
     args.scenario = str(_default_config("paper_two_uav.yaml"))
@@ -163,6 +174,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--method", choices=METHODS, default=None, help="planner (default: the scenario's, else auto)")
     p.add_argument("--time-limit", type=_positive_float, default=None, metavar="SECONDS")
     p.add_argument("--solver", choices=("highs", "cbc"), default=None, help="MILP solver")
+    p.add_argument("--breakpoints", type=_breakpoints, default=None, metavar="N",
+                   help="--method paper: piecewise-linear points per cost (2-64, default: the scenario's, else 6)")
+    p.add_argument("--seed", type=int, default=None, help="heuristic seed (default: the scenario's, else 0)")
     p.add_argument("--json", action="store_true", help="print the plan document as JSON on stdout")
     p.add_argument("--plot", default=None, metavar="FILE.png", help="draw the plan")
     p.set_defaults(func=_cmd_plan)
@@ -174,10 +188,32 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--out", default=".", metavar="DIR", help="output directory (created if missing)")
     e.set_defaults(func=_cmd_export)
 
+    from .link.cli_commands import add_connection_args
+    u = sub.add_parser("upload", help="upload a .plan or .waypoints mission file to one vehicle")
+    u.add_argument("file", metavar="FILE", help="QGC .plan or QGC WPL 110 .waypoints file")
+    add_connection_args(u)
+    u.add_argument("--no-verify", action="store_true", help="skip the check by downloading the mission back")
+    u.set_defaults(func=_cmd_upload)
+
+    w = sub.add_parser("download", help="download one vehicle's mission into a .plan or .waypoints file")
+    add_connection_args(w)
+    w.add_argument("--out", required=True, metavar="FILE", help="FILE.plan or FILE.waypoints (format from the suffix)")
+    w.set_defaults(func=_cmd_download)
+
     d = sub.add_parser("demo", help="the main job on an embedded default scenario")
     d.add_argument("--plot", default=None, metavar="FILE.png")
     d.set_defaults(func=_cmd_demo)
     return parser
+
+
+def _breakpoints(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if not 2 <= value <= 64:
+        raise argparse.ArgumentTypeError(f"must be between 2 and 64, got {text!r}")
+    return value
 
 
 def _positive_float(text: str) -> float:

@@ -127,3 +127,19 @@ def test_horizon_contains_the_optimal_catch_times():
             order = [p.target_ids.index(v.target) for v in r.visits]
             for j, t in zip(order, route_times(p, k, order)[0]):
                 assert hz.lo[j] - 1e-9 <= t <= hz.hi[j] + 1e-9
+
+
+def test_with_no_fly_zones_the_bound_stays_valid_and_auto_uses_the_dp():
+    from helpers import random_scenario_dict
+    from mtsp_mav.scenario import scenario_from_dict
+    d = random_scenario_dict(np.random.default_rng(3), 6, 2, mixed=False, speed_ratio=(0.1, 0.3))
+    d["obstacles"] = [{"id": "z1", "polygon": [[20, 20], [80, 20], [80, 80], [20, 80]]},
+                      {"id": "z2", "polygon": [[-90, -60], [-30, -60], [-30, -10], [-90, -10]]}]
+    p = problem_from_scenario(scenario_from_dict(d))
+    assert p.zones is not None
+    truth = solve_exact(p).value
+    plan = solve(p, SolveParams(method="milp", time_limit_s=2))
+    assert plan.status in ("optimal", "feasible")
+    assert plan.lower_bound <= truth * (1 + 1e-9) <= plan.value * (1 + 2e-9)
+    auto = solve(p, SolveParams(method="auto", time_limit_s=5))
+    assert auto.extra["auto"] == "exact" and auto.status == "optimal"

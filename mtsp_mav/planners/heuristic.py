@@ -399,8 +399,11 @@ class Heuristic:
         cur = S
         cur_key = best_key
         # record-to-record travel: accept candidates within a shrinking band above the best
+        proven = simple_lower_bound(self.p)
         while self.p.n >= 2 and (max_iterations is None or it < max_iterations):
             if time.perf_counter() > deadline:
+                break
+            if best_key[0] <= proven * (1 + 1e-12):   # already meets a proven bound: nothing to gain
                 break
             it += 1
             cand = cur.copy()

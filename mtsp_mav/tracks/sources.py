@@ -1,0 +1,200 @@
+"""Recorded target tracks -> time-sorted `TargetReport`s in the scenario's local frame.
+
+Two formats:
+
+* CSV with a header row: `time,target` and either `east,north` (local metres) or `lat,lon`
+  (degrees, converted through the scenario origin); optional velocity columns `ve,vn` or
+  `vel_east,vel_north` (m/s; empty cells mean "no velocity"). If both east/north and
+  lat/lon are present, east/north are used. Times are seconds of scenario time.
+* MAVLink telemetry logs (`.tlog`, as QGroundControl and MAVProxy write them: each message
+  preceded by its 8-byte big-endian microsecond Unix timestamp) holding ADSB_VEHICLE,
+  FOLLOW_TARGET or GLOBAL_POSITION_INT from target sysids (ADSB_VEHICLE may also be matched
+  by ICAO address). Report times are seconds since the log's first timestamp (of any
+  message), so a replay starting at scenario t = 0 starts with the log; pass `t0` to choose
+  another zero (e.g. `t0=0.0` for absolute Unix seconds).
+
+Every problem raises `TrackFileError` with one line naming the file, line and column.
+"""
+from __future__ import annotations
+
+import csv
+import math
+import struct
+from pathlib import Path
+from typing import Any, Iterable, Mapping
+
+from ..geodesy import Origin
+from ..link.connection import mavlink, mavutil
+from ..link.station import TargetReport, target_report
+
+TARGET_MESSAGES = ("ADSB_VEHICLE", "FOLLOW_TARGET", "GLOBAL_POSITION_INT")
+_VELOCITY_COLUMNS = (("ve", "vn"), ("vel_east", "vel_north"))
+
+
+class TrackFileError(ValueError):
+    """A recorded track file that cannot be used: one line naming file, line and column."""
+
+
+def _sorted(reports: list[TargetReport]) -> list[TargetReport]:
+    return sorted(reports, key=lambda r: r.t_s)   # stable: equal times keep file order
+
+
+# -- CSV -------------------------------------------------------------------------------------
+
+def read_tracks_csv(path: str | Path, origin: Origin | None = None,
+                    sysids: Mapping[str, int] | None = None) -> list[TargetReport]:
+    """Reports from a CSV track file (see the module docstring); `sysids` maps target -> sysid (else 0)."""
+    p = Path(path)
+    try:
+        with open(p, newline="", encoding="utf-8") as fh:
+            return _sorted(list(_csv_reports(p, csv.reader(fh), origin, dict(sysids or {}))))
+    except OSError as exc:
+        raise TrackFileError(f"{p}: cannot read track file ({exc.strerror})") from None
+    except UnicodeDecodeError:
+        raise TrackFileError(f"{p}: not a UTF-8 text file") from None
+    except csv.Error as exc:
+        raise TrackFileError(f"{p}: not valid CSV ({exc})") from None
+
+
+def _csv_reports(p: Path, reader: Any, origin: Origin | None, sysids: dict[str, int]) -> Iterable[TargetReport]:
+    header = next(reader, None)
+    if header is None:
+        raise TrackFileError(f"{p}: empty file (expected a header time,target,east,north or time,target,lat,lon)")
+    cols = {name.strip().lower(): i for i, name in enumerate(header)}
+    if {"east", "north"} <= cols.keys():
+        pos, geo = ("east", "north"), False
+    elif {"lat", "lon"} <= cols.keys():
+        pos, geo = ("lat", "lon"), True
+    else:
+        raise TrackFileError(f"{p}: line 1: header needs time,target and east,north or lat,lon "
+                             f"(got {','.join(header)})")
+    for need in ("time", "target"):
+        if need not in cols:
+            raise TrackFileError(f"{p}: line 1: header has no {need!r} column")
+    if geo and origin is None:
+        raise TrackFileError(f"{p}: lat/lon tracks need the scenario's origin, and it has none")
+    vel = next((pair for pair in _VELOCITY_COLUMNS if set(pair) <= cols.keys()), None)
+    count = 0
+    for row in reader:
+        line = reader.line_num
+        if not row or all(not c.strip() for c in row):
+            continue
+        if len(row) != len(header):
+            raise TrackFileError(f"{p}: line {line}: {len(row)} columns, the header has {len(header)}")
+
+        def num(name: str, lo: float = -math.inf, hi: float = math.inf) -> float:
+            text = row[cols[name]].strip()
+            try:
+                value = float(text)
+            except ValueError:
+                raise TrackFileError(f"{p}: line {line}: column {name!r}: not a number ({text!r})") from None
+            if not math.isfinite(value) or not lo <= value <= hi:
+                raise TrackFileError(f"{p}: line {line}: column {name!r}: {text} is out of range")
+            return value
+
+        target = row[cols["target"]].strip()
+        if not target:
+            raise TrackFileError(f"{p}: line {line}: column 'target': empty")
+        t = num("time")
+        if geo:
+            east, north, _ = origin.to_local(num("lat", -90, 90), num("lon", -180, 180))   # type: ignore[union-attr]
+        else:
+            east, north = num("east"), num("north")
+        ve = vn = None
+        if vel is not None and (row[cols[vel[0]]].strip() or row[cols[vel[1]]].strip()):
+            ve, vn = num(vel[0]), num(vel[1])
+        count += 1
+        yield TargetReport(target, sysids.get(target, 0), t, east, north, ve, vn, "csv")
+    if count == 0:
+        raise TrackFileError(f"{p}: no track rows after the header")
+
+
+# -- MAVLink telemetry logs ------------------------------------------------------------------
+
+def read_tlog(path: str | Path, origin: Origin | None, sysid_targets: Mapping[int, str], *,
+              icao_targets: Mapping[int, str] | None = None, t0: float | None = None) -> list[TargetReport]:
+    """Reports from a .tlog: target messages from `sysid_targets` sysids (or ADSB_VEHICLE with an
+    ICAO address in `icao_targets`); t_s = log timestamp - t0 (default: the log's first timestamp)."""
+    p = Path(path)
+    if origin is None:
+        raise TrackFileError(f"{p}: telemetry positions are lat/lon and need the scenario's origin, and it has none")
+    if not p.is_file():
+        raise TrackFileError(f"{p}: cannot read telemetry log (no such file)")
+    icao = dict(icao_targets or {})
+    try:
+        conn = mavutil.mavlink_connection(str(p), notimestamps=False, robust_parsing=True)
+    except OSError as exc:
+        raise TrackFileError(f"{p}: cannot read telemetry log ({exc.strerror or exc})") from None
+    reports: list[TargetReport] = []
+    first: float | None = None
+    seen = 0
+    try:
+        while (msg := conn.recv_match(blocking=False)) is not None:
+            kind = msg.get_type()
+            if kind == "BAD_DATA":
+                continue
+            seen += 1
+            stamp = float(msg._timestamp)
+            first = stamp if first is None else first
+            if kind not in TARGET_MESSAGES:
+                continue
+            src = msg.get_srcSystem()
+            target = icao.get(msg.ICAO_address) if kind == "ADSB_VEHICLE" else None
+            target = target or sysid_targets.get(src)
+            if target is None:
+                continue
+            report = target_report(target, src, kind, msg, origin, stamp - (first if t0 is None else t0))
+            if report is not None:
+                reports.append(report)
+    finally:
+        conn.close()
+    if seen == 0:
+        raise TrackFileError(f"{p}: no MAVLink messages (not a telemetry log?)")
+    if not reports:
+        wanted = ", ".join(f"{s}={t}" for s, t in sorted(sysid_targets.items())) or "none given"
+        raise TrackFileError(f"{p}: {seen} messages but no usable {'/'.join(TARGET_MESSAGES)} from target sysids "
+                             f"({wanted})")
+    return _sorted(reports)
+
+
+def write_tlog(path: str | Path, messages_with_times: Iterable[tuple[float, int, Any]], compid: int = 1) -> int:
+    """Write (unix time s, source sysid, pymavlink message) as a .tlog; returns the message count.
+
+    Framing is pymavlink's MAVLink 2 encoder with one sequence counter per source, each frame
+    preceded by its big-endian microsecond timestamp, as QGroundControl and MAVProxy write.
+    """
+    encoders: dict[int, Any] = {}
+    n = 0
+    with open(path, "wb") as fh:
+        for t, sysid, msg in messages_with_times:
+            mav = encoders.get(sysid)
+            if mav is None:
+                mav = encoders[sysid] = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=compid)
+            fh.write(struct.pack(">Q", int(round(t * 1e6))) + msg.pack(mav))
+            n += 1
+    return n
+
+
+# -- from a scenario -------------------------------------------------------------------------
+
+def target_sysids(scenario: Any) -> dict[int, str]:
+    """sysid -> target id for the scenario's targets that have one."""
+    return {t.sysid: t.id for t in scenario.targets if t.sysid is not None}
+
+
+def read_tracks(path: str | Path, scenario: Any, *, icao_targets: Mapping[int, str] | None = None,
+                t0: float | None = None) -> list[TargetReport]:
+    """Reports from a .csv or .tlog file, in `scenario`'s frame; reports for unknown targets are refused."""
+    p = Path(path)
+    suffix = p.suffix.lower()
+    if suffix == ".csv":
+        reports = read_tracks_csv(p, scenario.anchor, {t: s for s, t in target_sysids(scenario).items()})
+    elif suffix == ".tlog":
+        reports = read_tlog(p, scenario.anchor, target_sysids(scenario), icao_targets=icao_targets, t0=t0)
+    else:
+        raise TrackFileError(f"{p}: unknown track file type {suffix or '(none)'} (expected .csv or .tlog)")
+    known = {t.id for t in scenario.targets}
+    unknown = sorted({r.target for r in reports} - known)
+    if unknown:
+        raise TrackFileError(f"{p}: target {unknown[0]!r} is not in scenario {scenario.name}")
+    return reports

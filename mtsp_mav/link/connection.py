@@ -51,6 +51,27 @@ class LinkError(OSError):
     """A connection that cannot be opened: one line naming the URL."""
 
 
+_NETWORK_SCHEMES = ("udpin", "udpout", "udp", "udpbcast", "tcp", "tcpin")
+
+
+def check_url(url: str) -> None:
+    """Refuse what is not a connection URL before pymavlink sees it (it would open any other
+    existing path as a log file to replay, and a mistyped device as a serial port)."""
+    scheme, sep, rest = url.partition(":")
+    if sep and scheme in _NETWORK_SCHEMES:
+        host, sep, port = rest.rpartition(":")
+        if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
+            raise LinkError(f"{url}: expected {scheme}:HOST:PORT with a port from 1 to 65535")
+        return
+    if url.startswith("/dev/") or (url.upper().startswith("COM") and url[3:].split(":")[0].isdigit()):
+        dev, _ = _pymavlink_url(url)
+        if url.startswith("/dev/") and not os.path.exists(dev):
+            raise LinkError(f"{url}: no such serial device {dev}")
+        return
+    raise LinkError(f"{url}: not a connection URL (expected udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, "
+                    f"tcpin:HOST:PORT or /dev/DEVICE:BAUD)")
+
+
 def _pymavlink_url(url: str) -> tuple[str, int]:
     """Split `/dev/ttyUSB0:57600` into device and baud; other URLs pass through."""
     if url.startswith("/dev/") and ":" in url:
@@ -65,6 +86,7 @@ class Link:
 
     def __init__(self, url: str, *, source_system: int = 255, source_component: int = 190,
                  signing: Signing | None = None, on_message: MessageHandler | None = None) -> None:
+        check_url(url)
         device, baud = _pymavlink_url(url)
         try:
             self.conn = mavutil.mavlink_connection(device, baud=baud, source_system=source_system,

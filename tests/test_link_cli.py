@@ -1,0 +1,174 @@
+"""`mtsp-mav upload` / `download` against mock autopilots over real UDP: files written by export.py
+go up, come back down, and match what the vehicle really stores; bad input is one line, exit 2."""
+import dataclasses
+
+import pytest
+
+from mtsp_mav.cli import main
+from mtsp_mav.export import _home_item, plan_dumps, plan_loads, wpl_dumps, wpl_loads
+from mtsp_mav.link.mission_client import same_items
+from mtsp_mav.mission import Mission, MissionItem, mavlink_fields
+from mtsp_mav.scenario import scenario_from_dict
+from sitl_mocks.fleet import MockFleet
+
+from link_helpers import sample_items
+
+SCENARIO = scenario_from_dict({
+    "name": "cli-link-test",
+    "origin": {"lat": 47.397742, "lon": 8.545594, "alt": 488.0},
+    "vehicles": [{"id": "ap", "sysid": 1, "speed": 10.0, "autopilot": "ardupilot"},
+                 {"id": "px", "sysid": 2, "speed": 10.0, "start": [10.0, 0.0], "autopilot": "px4"}],
+    "targets": [{"id": "T", "position": [100.0, 0.0], "velocity": [0.0, 1.0], "sysid": 50}],
+})
+HOME = (473977420, 85455940, 488.0)
+
+
+def mission(autopilot: str, n: int) -> Mission:
+    raw = sample_items(n)
+    items = [MissionItem(i, d["frame"], d["command"], 0, 1, d["param1"], d["param2"], d["param3"], d["param4"],
+                         d["x"], d["y"], d["z"]) for i, d in enumerate(raw)]
+    if autopilot == "ardupilot":
+        items[0] = _home_item(*HOME)
+    else:
+        items = [dataclasses.replace(it, seq=i) for i, it in enumerate(items[1:])]
+    return Mission("v", None, autopilot, tuple(items), (), 0, *HOME, 30.0, 10.0)
+
+
+def fields(items, sysid):
+    return [mavlink_fields(it, sysid) for it in items]
+
+
+def stored(fleet, vid):
+    return [dataclasses.asdict(i) for i in fleet.stored_items(vid)]
+
+
+def conn(fleet, vid, *extra):
+    return ["--connect", fleet.endpoints[vid].url, "--sysid", str(fleet.endpoints[vid].sysid), *extra]
+
+
+def one_line_error(capsys):
+    captured = capsys.readouterr()
+    assert captured.err.startswith("mtsp-mav: error: ") and captured.err.count("\n") == 1, captured.err
+    assert "Traceback" not in captured.err
+    return captured.err
+
+
+@pytest.fixture(scope="module")
+def fleet():
+    with MockFleet(SCENARIO, speedup=1.0, seed=3) as f:
+        yield f
+
+
+def test_plan_file_up_and_down_ardupilot(fleet, tmp_path, capsys):
+    m = mission("ardupilot", 25)
+    src = tmp_path / "ap.plan"
+    src.write_text(plan_dumps(m))
+    assert main(["upload", str(src), *conn(fleet, "ap")]) == 0
+    line = capsys.readouterr().out
+    assert line.count("\n") == 1 and "25 items" in line and "verified by download" in line and "opaque id 0x" in line
+    sent = fields(m.items, 1)
+    assert same_items(sent, stored(fleet, "ap"), "ardupilot")            # the vehicle's own truth
+
+    out = tmp_path / "back.plan"
+    assert main(["download", *conn(fleet, "ap"), "--out", str(out)]) == 0
+    assert "25 items" in capsys.readouterr().out
+    back = plan_loads(out.read_text())
+    assert back.autopilot == "ardupilot"
+    assert same_items(sent, fields(back.items, 1), "ardupilot")
+
+
+def test_waypoints_file_up_and_down_px4(fleet, tmp_path, capsys):
+    m = mission("px4", 30)
+    src = tmp_path / "px.waypoints"
+    src.write_text(wpl_dumps(m))                     # row 0 is the home row; not a PX4 mission item
+    assert main(["upload", str(src), *conn(fleet, "px"), "--no-verify"]) == 0
+    line = capsys.readouterr().out
+    assert "29 items" in line and "verified" not in line
+    sent = fields(m.items, 2)
+    assert same_items(sent, stored(fleet, "px"), "px4")
+
+    out = tmp_path / "back.waypoints"
+    assert main(["download", *conn(fleet, "px"), "--out", str(out)]) == 0
+    capsys.readouterr()
+    back = wpl_loads(out.read_text(), "px4")
+    assert same_items(sent, fields(back.items, 2), "px4")
+    assert not list(tmp_path.glob(".*.tmp"))          # written atomically, no leftovers
+
+
+def test_waypoints_file_to_ardupilot_keeps_home_row(fleet, tmp_path, capsys):
+    m = mission("ardupilot", 12)
+    src = tmp_path / "ap.waypoints"
+    src.write_text(wpl_dumps(m))
+    assert main(["upload", str(src), *conn(fleet, "ap")]) == 0
+    assert "12 items" in capsys.readouterr().out
+    assert same_items(fields(m.items, 1), stored(fleet, "ap"), "ardupilot")
+
+
+def _bad_cases(tmp_path, fleet):
+    good = tmp_path / "good.plan"
+    good.write_text(plan_dumps(mission("ardupilot", 6)))
+    px = tmp_path / "px.plan"
+    px.write_text(plan_dumps(mission("px4", 6)))
+    broken = tmp_path / "broken.plan"
+    broken.write_text("{not json")
+    short = tmp_path / "short.waypoints"
+    short.write_text("QGC WPL 110\n0\t1\t0\t16\n")
+    badkey = tmp_path / "key.bin"
+    badkey.write_bytes(b"too short")
+    return {
+        "missing file": (["upload", str(tmp_path / "nope.plan"), *conn(fleet, "ap")], "nope.plan: cannot read"),
+        "invalid json": (["upload", str(broken), *conn(fleet, "ap")], "not valid JSON"),
+        "invalid wpl": (["upload", str(short), *conn(fleet, "ap")], "line 2: 4 fields, expected 12"),
+        "unknown suffix": (["upload", str(tmp_path / "m.txt"), *conn(fleet, "ap")], "expected .plan or .waypoints"),
+        "bad url": (["upload", str(good), "--connect", "udpout:127.0.0.1:notaport", "--sysid", "1"], "--connect"),
+        "not a url": (["download", "--connect", str(good), "--sysid", "1", "--out", str(tmp_path / "o.plan")],
+                      "not a connection URL"),
+        "sysid 0": (["upload", str(good), "--connect", fleet.endpoints["ap"].url, "--sysid", "0"], "--sysid"),
+        "no heartbeat": (["upload", str(good), "--connect", fleet.endpoints["ap"].url, "--sysid", "7",
+                          "--timeout", "1.5"], "no heartbeat from sysid 7 within 1.5 s (heard sysid 1 instead)"),
+        "dialect mismatch": (["upload", str(px), *conn(fleet, "ap")], "a px4 plan, but sysid 1 is ardupilot"),
+        "bad key": (["upload", str(good), *conn(fleet, "ap"), "--signing-key", str(badkey)], "--signing-key"),
+        "bad out suffix": (["download", *conn(fleet, "ap"), "--out", str(tmp_path / "x.json")], "must end in .plan"),
+        "out dir missing": (["download", *conn(fleet, "ap"), "--out", str(tmp_path / "no" / "x.plan")],
+                            "does not exist"),
+    }
+
+
+BAD = ["missing file", "invalid json", "invalid wpl", "unknown suffix", "bad url", "not a url", "sysid 0",
+       "no heartbeat", "dialect mismatch", "bad key", "bad out suffix", "out dir missing"]
+
+
+@pytest.mark.parametrize("case", BAD)
+def test_bad_input_is_one_line_exit_2(fleet, tmp_path, capsys, case):
+    before = stored(fleet, "ap")
+    argv, message = _bad_cases(tmp_path, fleet)[case]
+    assert main(argv) == 2
+    assert message in one_line_error(capsys)
+    assert stored(fleet, "ap") == before                  # nothing reached the vehicle
+    assert not (tmp_path / "o.plan").exists()
+
+
+def test_refused_upload_exit_2_and_old_mission_kept(fleet, tmp_path, capsys):
+    first, second = tmp_path / "a.plan", tmp_path / "b.plan"
+    first.write_text(plan_dumps(mission("ardupilot", 8)))
+    second.write_text(plan_dumps(mission("ardupilot", 14)))
+    assert main(["upload", str(first), *conn(fleet, "ap"), "--no-verify"]) == 0
+    capsys.readouterr()
+    kept = stored(fleet, "ap")
+    fleet.reject_next_upload("ap", 4)   # MAV_MISSION_NO_SPACE
+    assert main(["upload", str(second), *conn(fleet, "ap")]) == 2
+    err = one_line_error(capsys)
+    assert "refused: MAV_MISSION_NO_SPACE" in err and "sysid 1" in err
+    assert stored(fleet, "ap") == kept
+
+
+def test_signed_upload_with_key_from_environment(tmp_path, capsys, monkeypatch):
+    key = bytes(range(100, 132))
+    with MockFleet(SCENARIO, speedup=1.0, seed=4, signing_keys={"ap": key}) as fleet:
+        src = tmp_path / "ap.plan"
+        m = mission("ardupilot", 10)
+        src.write_text(plan_dumps(m))
+        monkeypatch.setenv("MTSP_MAV_SIGNING_KEY", key.hex())
+        assert main(["upload", str(src), *conn(fleet, "ap"), "--gcs-sysid", "250", "--gcs-compid", "191"]) == 0
+        assert "verified by download" in capsys.readouterr().out
+        assert same_items(fields(m.items, 1), stored(fleet, "ap"), "ardupilot")

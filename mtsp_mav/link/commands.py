@@ -1,13 +1,15 @@
-"""Command micro-service: COMMAND_LONG answered by COMMAND_ACK, and the usual commands.
+"""Command micro-service: COMMAND_LONG / COMMAND_INT answered by COMMAND_ACK, and the usual commands.
 
-A command without an ACK is resent with `confirmation` incremented; IN_PROGRESS means
+Commands that carry a position (DO_REPOSITION) go as COMMAND_INT, so lat/lon stay exact degE7
+integers instead of float32 degrees. A command without an ACK is resent (COMMAND_LONG with
+`confirmation` incremented); IN_PROGRESS means
 the vehicle is working on it, so the ground station waits longer instead of resending.
 Flight modes are encoded per dialect: ArduPilot Copter custom modes, PX4 main/sub modes.
 """
 from __future__ import annotations
 
 import asyncio
-from typing import Sequence
+from typing import Any, Callable, Sequence
 
 from .connection import mavlink
 from .station import GroundStation, VehicleState
@@ -49,12 +51,34 @@ async def command(gs: GroundStation, sysid: int, cmd: int, params: Sequence[floa
                   vehicle: str | None = None, compid: int = 1, timeout_s: float = 1.5, retries: int = 5,
                   in_progress_timeout_s: float = 30.0) -> int:
     """Send COMMAND_LONG and return MAV_RESULT_ACCEPTED; raise CommandError otherwise."""
-    name = vehicle or f"sysid {sysid}"
     p = [float(x) for x in params] + [0.0] * (7 - len(params))
     mav = gs.mav(sysid)
+    return await _send_until_ack(gs, sysid, cmd, lambda confirmation: mav.command_long_encode(
+        sysid, compid, cmd, confirmation, *p), vehicle, timeout_s, retries, in_progress_timeout_s)
+
+
+async def command_int(gs: GroundStation, sysid: int, cmd: int, params: Sequence[float] = (0, 0, 0, 0), *,
+                      lat_e7: int = 0, lon_e7: int = 0, alt_m: float = 0.0,
+                      frame: int = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, vehicle: str | None = None,
+                      compid: int = 1, timeout_s: float = 1.5, retries: int = 5,
+                      in_progress_timeout_s: float = 30.0) -> int:
+    """Send COMMAND_INT (params 1-4, a position as degE7 integers and an altitude in `frame`) and
+    return MAV_RESULT_ACCEPTED; raise CommandError otherwise. Same ACK and retry rules as `command`
+    (COMMAND_INT has no confirmation field, so a resend is the same message)."""
+    p = [float(x) for x in params] + [0.0] * (4 - len(params))
+    mav = gs.mav(sysid)
+    return await _send_until_ack(gs, sysid, cmd, lambda _confirmation: mav.command_int_encode(
+        sysid, compid, frame, cmd, 0, 0, *p, int(lat_e7), int(lon_e7), float(alt_m)),
+        vehicle, timeout_s, retries, in_progress_timeout_s)
+
+
+async def _send_until_ack(gs: GroundStation, sysid: int, cmd: int, encode: Callable[[int], Any],
+                          vehicle: str | None, timeout_s: float, retries: int, in_progress_timeout_s: float) -> int:
+    """Send `encode(confirmation)` until a COMMAND_ACK for `cmd` settles it (IN_PROGRESS: wait longer)."""
+    name = vehicle or f"sysid {sysid}"
     with gs.listen(sysid, "COMMAND_ACK") as q:
         for confirmation in range(retries + 1):
-            gs.send(sysid, mav.command_long_encode(sysid, compid, cmd, confirmation, *p))
+            gs.send(sysid, encode(min(confirmation, 255)))
             wait = timeout_s
             while True:
                 try:
@@ -121,3 +145,12 @@ async def return_to_launch(gs: GroundStation, sysid: int, **kw) -> int:
 
 async def land(gs: GroundStation, sysid: int, **kw) -> int:
     return await command(gs, sysid, mavlink.MAV_CMD_NAV_LAND, (0, 0, 0, float("nan"), 0, 0, 0), **kw)
+
+
+async def reposition(gs: GroundStation, sysid: int, lat_e7: int, lon_e7: int, alt_m: float, *,
+                     speed_mps: float = -1.0, **kw) -> int:
+    """Fly to a point now (MAV_CMD_DO_REPOSITION as COMMAND_INT, switching to a guided mode;
+    speed -1 = the vehicle's default; yaw left to the vehicle)."""
+    return await command_int(gs, sysid, mavlink.MAV_CMD_DO_REPOSITION,
+                             (speed_mps, float(mavlink.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE), 0.0, float("nan")),
+                             lat_e7=lat_e7, lon_e7=lon_e7, alt_m=alt_m, **kw)

@@ -163,6 +163,32 @@ def _default_config(name: str) -> Path:
     raise UsageError(f"demo: default scenario {name} not found")
 
 
+def _cmd_report(args: argparse.Namespace) -> int:
+    """Summarise a run journal: tables (or the summary JSON with --json) and a PNG of the run."""
+    import json
+
+    from .journal import JournalError, read_journal
+    from .runreport import plot_run, print_summary, summary_from_journal
+
+    png = args.png if args.png is not None else str(Path(args.journal).with_suffix(".png"))
+    _check_writable(png, ".png", "--png")
+    try:
+        records = read_journal(args.journal)
+    except JournalError as exc:
+        raise UsageError(str(exc)) from None
+    if not records:
+        raise UsageError(f"{args.journal}: no events in the journal")
+    summary = summary_from_journal(records)
+    if args.json:
+        print(json.dumps(summary, indent=2, allow_nan=False))
+    else:
+        print_summary(summary)
+    plot_run(records, png)
+    if not args.json:
+        print(f"wrote {png}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from .planners import METHODS
 
@@ -203,6 +229,12 @@ def build_parser() -> argparse.ArgumentParser:
     d = sub.add_parser("demo", help="the main job on an embedded default scenario")
     d.add_argument("--plot", default=None, metavar="FILE.png")
     d.set_defaults(func=_cmd_demo)
+
+    r = sub.add_parser("report", help="summarise a run journal: tables and a picture of the run")
+    r.add_argument("journal", metavar="JOURNAL", help="run journal (JSON lines written by run/replay/demo)")
+    r.add_argument("--png", default=None, metavar="FILE.png", help="picture of the run (default: JOURNAL.png)")
+    r.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
+    r.set_defaults(func=_cmd_report)
     return parser
 
 

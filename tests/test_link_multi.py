@@ -188,3 +188,27 @@ def test_command_int_against_mock_autopilot():
         speed = fleet.vehicle("a").speed
     assert ok == mavlink.MAV_RESULT_ACCEPTED and refused == mavlink.MAV_RESULT_UNSUPPORTED
     assert speed == pytest.approx(12.0)                          # the mock really took the new speed
+
+
+def test_lost_final_acks_are_settled_by_download_under_loss():
+    """At 30% loss some final ACKs are lost: ArduPilot answers the resent last item with ERROR (as
+    it does after storing), and the check by download (itself under loss, with those stale ERRORs
+    still arriving) must settle every such upload as stored, never as a failure."""
+    with MockFleet(AP, speedup=1.0, seed=12) as fleet:
+        async def go():
+            out = []
+            async with GroundStation([fleet.endpoints["a"].url]) as gs:
+                await gs.wait_vehicle(3, 10)
+                for k in range(40):
+                    mission = sample_items(4 + k % 3)
+                    fleet.set_link_faults("a", loss=0.3)
+                    report = await upload(gs, 3, mission)
+                    fleet.clear_faults("a")
+                    out.append((report, same_items(mission, stored(fleet, "a"), "ardupilot")))
+                    if sum(r.verified_by_download for r, _ in out) >= 2:
+                        break
+            return out
+
+        results = run(go(), timeout=90)
+    assert all(ok for _, ok in results)
+    assert sum(r.verified_by_download for r, _ in results) >= 2, [r.verified_by_download for r, _ in results]

@@ -129,7 +129,11 @@ def same_items(sent: Sequence[Mapping[str, Any]], got: Sequence[Mapping[str, Any
 class _Pacer:
     """Item wait times: the spec's 250 ms, or on a fast link a few round-trips of the link itself
     (the lower quartile of recent ones, so that delayed or reordered packets do not slow every
-    retry down; an early resend only costs a duplicate), doubling with each unanswered resend."""
+    retry down; an early resend only costs a duplicate). The wait doubles with each unanswered
+    resend only while the vehicle is silent; while it is heard (`alive`: any packet within the
+    last item timeout), an unanswered resend means a lost packet, not a slow vehicle, and
+    backing off would only add idle time (at 20% loss each way, doubling cost 2-3x the upload
+    time). Giving up is `_Patience`'s business either way."""
 
     def __init__(self, t: Timeouts) -> None:
         self.t = t
@@ -138,8 +142,10 @@ class _Pacer:
     def observe(self, rtt: float) -> None:
         self.rtts = (self.rtts + [rtt])[-16:]
 
-    def item_wait(self, unanswered: int) -> float:
+    def item_wait(self, unanswered: int, alive: bool = False) -> float:
         base = self.t.item_s
+        if alive:
+            unanswered = 0
         if self.t.adaptive and len(self.rtts) >= 3:
             typical = sorted(self.rtts)[len(self.rtts) // 4]
             base = min(self.t.item_s, max(self.t.min_item_s, 3 * typical + 0.005))
@@ -147,24 +153,36 @@ class _Pacer:
 
 
 class _Patience:
-    """Counts unanswered resends of one protocol step, and which of them met total silence."""
+    """Counts unanswered resends of one protocol step, and which of them met total silence.
+
+    Gives up after `retries` resends in a row with the vehicle silent (nothing heard during the
+    wait nor within the last item timeout), or after `patience` unanswered resends of one step
+    that have also taken `patience` item timeouts of time (resends paced at a few round trips
+    of a fast link must not exhaust in a fraction of a second a vehicle that is merely slow)."""
 
     def __init__(self, gs: GroundStation, sysid: int, t: Timeouts) -> None:
         self.gs, self.sysid, self.t = gs, sysid, t
         self.unanswered = self.silent = 0
-        self.since = time.monotonic()
+        self.since = self.step_since = time.monotonic()
 
     def waiting(self) -> None:
         self.since = time.monotonic()
 
+    def alive(self) -> bool:
+        """Whether the vehicle was heard within the last item timeout (its link works, if lossily)."""
+        return self.gs.heard_since(self.sysid, time.monotonic() - self.t.item_s)
+
     def answered(self) -> None:
         self.unanswered = self.silent = 0
+        self.step_since = time.monotonic()
 
     def exhausted(self) -> bool:
         """Record a timed-out wait; True when it is time to give up."""
         self.unanswered += 1
-        self.silent = 0 if self.gs.heard_since(self.sysid, self.since) else self.silent + 1
-        return self.silent > self.t.retries or self.unanswered > self.t.patience
+        heard = self.gs.heard_since(self.sysid, self.since) or self.alive()
+        self.silent = 0 if heard else self.silent + 1
+        stuck = time.monotonic() - self.step_since >= self.t.patience * self.t.item_s
+        return self.silent > self.t.retries or (self.unanswered > self.t.patience and stuck)
 
 
 async def _next(q: asyncio.Queue, timeout: float) -> Any | None:
@@ -191,6 +209,7 @@ async def upload(gs: GroundStation, sysid: int, items: Sequence[Any], *, mission
     patience = _Patience(gs, sysid, timeouts)
     last: int | None = None          # None: the COUNT is the last thing sent; else the seq of the last item sent
     sent_at = started
+    ahead = -1                       # the highest seq offered unasked since the vehicle's last request
     last_item_sent = count == 0
 
     def send_count() -> None:
@@ -208,25 +227,28 @@ async def upload(gs: GroundStation, sysid: int, items: Sequence[Any], *, mission
         send_count()
         while True:
             # a repeated COUNT is harmless (the vehicle carries on or restarts), so it is paced like items
-            wait = pacer.item_wait(patience.unanswered)
+            wait = pacer.item_wait(patience.unanswered, patience.alive())
             patience.waiting()
             msg = await _next(q, wait)
             if msg is None:
                 if patience.exhausted():
                     if last_item_sent and count > 0:
-                        return await _verify(gs, sysid, fields, name, mission_type, timeouts, started, resends)
+                        return await _verify(gs, sysid, fields, name, mission_type, timeouts, started, resends,
+                                             pacer)
                     raise MissionTimeout(name, f"mission upload timed out after {resends} resends "
                                                f"({'waiting for the first request' if last is None else f'after item {last}'})")
                 resends += 1
                 if last is None:
                     send_count()
                 else:
-                    # Either our item or the vehicle's next request was lost. Resend the item and
-                    # offer the next one: a vehicle that already has `last` takes it at once
-                    # (instead of waiting out its own re-request timer); one that doesn't drops it.
-                    send_item(last)
-                    if last + 1 < count:
-                        send_item(last + 1)
+                    # Our item or the vehicle's next request was lost: the vehicle expects some seq
+                    # in last..ahead+1 (it may have taken items offered earlier and had its request
+                    # for the one after lost). Resend that range, one further each unanswered round:
+                    # a vehicle that has `last` takes the next at once instead of waiting out its own
+                    # re-request timer (which our resends keep resetting); duplicates are dropped.
+                    ahead = min(count - 1, max(ahead, last) + 1)
+                    for s in range(last, ahead + 1):
+                        send_item(s)
                 sent_at = time.monotonic()
                 continue
             if getattr(msg, "mission_type", 0) != mission_type:
@@ -241,7 +263,7 @@ async def upload(gs: GroundStation, sysid: int, items: Sequence[Any], *, mission
                     continue   # ArduPilot's NACK for a duplicate item; it re-requests what it wants
                 if last_item_sent and count > 0 and msg.type == mavlink.MAV_MISSION_ERROR:
                     # ArduPilot answers items resent after it stored the mission with ERROR: check
-                    return await _verify(gs, sysid, fields, name, mission_type, timeouts, started, resends)
+                    return await _verify(gs, sysid, fields, name, mission_type, timeouts, started, resends, pacer)
                 raise MissionResultError(name, "upload", msg.type)
             seq = msg.seq
             if not 0 <= seq < count:
@@ -251,14 +273,15 @@ async def upload(gs: GroundStation, sysid: int, items: Sequence[Any], *, mission
                 pacer.observe(time.monotonic() - sent_at)
             send_item(seq)
             sent_at = time.monotonic()
-            last = seq
+            last = ahead = seq
 
 
 async def _verify(gs: GroundStation, sysid: int, fields: list[dict[str, Any]], name: str, mission_type: int,
-                  timeouts: Timeouts, started: float, resends: int) -> UploadReport:
+                  timeouts: Timeouts, started: float, resends: int, pacer: "_Pacer | None" = None) -> UploadReport:
     """The final ACK never came: download and compare, so a stored mission is not taken for a failure."""
     try:
-        got, opaque = await download_with_id(gs, sysid, mission_type=mission_type, timeouts=timeouts, vehicle=name)
+        got, opaque = await download_with_id(gs, sysid, mission_type=mission_type, timeouts=timeouts, vehicle=name,
+                                             _pacer=pacer, _stale_errors=True)
     except MissionError as exc:
         raise MissionTimeout(name, f"no final MISSION_ACK, and the check by download failed: {exc}") from None
     v = gs.vehicles.get(sysid)
@@ -276,16 +299,21 @@ async def download(gs: GroundStation, sysid: int, *, mission_type: int = 0, time
 
 
 async def download_with_id(gs: GroundStation, sysid: int, *, mission_type: int = 0, timeouts: Timeouts = Timeouts(),
-                           vehicle: str | None = None, compid: int = 1) -> tuple[list[dict[str, Any]], int]:
-    """Download, also returning the opaque mission id the vehicle sent with its MISSION_COUNT."""
+                           vehicle: str | None = None, compid: int = 1,
+                           _pacer: _Pacer | None = None, _stale_errors: bool = False) -> tuple[list[dict[str, Any]], int]:
+    """Download, also returning the opaque mission id the vehicle sent with its MISSION_COUNT.
+    (`_pacer`: round trips already measured, e.g. by the upload this download checks;
+    `_stale_errors`: ignore MISSION_ACK(ERROR), which ArduPilot sends for every final item resent
+    after it stored the upload, and which may still be arriving when the check starts.)"""
     name = _name(gs, sysid, vehicle)
     mav = gs.mav(sysid)
-    pacer = _Pacer(timeouts)
+    pacer = _pacer or _Pacer(timeouts)
+    ignore = (mavlink.MAV_MISSION_ERROR,) if _stale_errors else ()
     with gs.listen(sysid, "MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_ACK") as q:
         count_msg = await _exchange(
             gs, sysid, q, lambda: gs.send(sysid, mav.mission_request_list_encode(sysid, compid, mission_type)),
             lambda m: m.get_type() == "MISSION_COUNT" and getattr(m, "mission_type", 0) == mission_type,
-            pacer.item_wait, timeouts, name, "download (MISSION_COUNT)")
+            pacer.item_wait, timeouts, name, "download (MISSION_COUNT)", ignore)
         items: list[dict[str, Any]] = []
         for seq in range(count_msg.count):
             t0 = time.monotonic()
@@ -293,7 +321,7 @@ async def download_with_id(gs: GroundStation, sysid: int, *, mission_type: int =
                 gs, sysid, q, lambda: gs.send(sysid, mav.mission_request_int_encode(sysid, compid, seq, mission_type)),
                 lambda m, seq=seq: m.get_type() in ("MISSION_ITEM_INT", "MISSION_ITEM") and m.seq == seq
                 and getattr(m, "mission_type", 0) == mission_type,
-                pacer.item_wait, timeouts, name, f"download (item {seq})")
+                pacer.item_wait, timeouts, name, f"download (item {seq})", ignore)
             pacer.observe(time.monotonic() - t0)
             items.append(_item_dict(msg))
         gs.send(sysid, mav.mission_ack_encode(sysid, compid, mavlink.MAV_MISSION_ACCEPTED, mission_type))
@@ -308,13 +336,13 @@ def _item_dict(msg: Any) -> dict[str, Any]:
 
 
 async def _exchange(gs: GroundStation, sysid: int, q: asyncio.Queue, send, accept, wait_for, timeouts: Timeouts,
-                    name: str, what: str) -> Any:
+                    name: str, what: str, ignore: tuple[int, ...] = ()) -> Any:
     """Send, wait for an accepted answer, resend on silence; a refusing MISSION_ACK raises."""
     patience = _Patience(gs, sysid, timeouts)
     send()
     while True:
         patience.waiting()
-        msg = await _next(q, wait_for(patience.unanswered))
+        msg = await _next(q, wait_for(patience.unanswered, patience.alive()))
         if msg is None:
             if patience.exhausted():
                 raise MissionTimeout(name, f"mission {what} timed out after {patience.unanswered - 1} resends")
@@ -323,7 +351,7 @@ async def _exchange(gs: GroundStation, sysid: int, q: asyncio.Queue, send, accep
         if accept(msg):
             return msg
         if msg.get_type() == "MISSION_ACK" and msg.type not in (mavlink.MAV_MISSION_ACCEPTED,
-                                                                 mavlink.MAV_MISSION_INVALID_SEQUENCE):
+                                                                 mavlink.MAV_MISSION_INVALID_SEQUENCE, *ignore):
             raise MissionResultError(name, what.split(" ")[0], msg.type)
 
 
@@ -335,7 +363,7 @@ async def clear(gs: GroundStation, sysid: int, *, mission_type: int = 0, timeout
     with gs.listen(sysid, "MISSION_ACK") as q:
         ack = await _exchange(gs, sysid, q, lambda: gs.send(sysid, mav.mission_clear_all_encode(sysid, compid, mission_type)),
                               lambda m: getattr(m, "mission_type", 0) == mission_type,
-                              lambda s: timeouts.step_s, timeouts, name, "clear")
+                              lambda *_: timeouts.step_s, timeouts, name, "clear")
     if ack.type != mavlink.MAV_MISSION_ACCEPTED:
         raise MissionResultError(name, "clear", ack.type)
 

@@ -147,22 +147,6 @@ def _cmd_download(args: argparse.Namespace) -> int:
     return cmd_download(args)
 
 
-def _cmd_demo(args: argparse.Namespace) -> int:
-    """Until the supervisor exists: plan the paper's two-UAV case and print the plan."""
-    args.scenario = str(_default_config("paper_two_uav.yaml"))
-    args.method, args.time_limit, args.solver, args.json = None, None, None, False
-    args.plot = args.plot
-    return _cmd_plan(args)
-
-
-def _default_config(name: str) -> Path:
-    here = Path(__file__).resolve().parent
-    for candidate in (here / "data" / name, here.parent / "configs" / name):
-        if candidate.exists():
-            return candidate
-    raise UsageError(f"demo: default scenario {name} not found")
-
-
 def _cmd_report(args: argparse.Namespace) -> int:
     """Summarise a run journal: tables (or the summary JSON with --json) and a PNG of the run."""
     import json
@@ -226,9 +210,8 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--out", required=True, metavar="FILE", help="FILE.plan or FILE.waypoints (format from the suffix)")
     w.set_defaults(func=_cmd_download)
 
-    d = sub.add_parser("demo", help="the main job on an embedded default scenario")
-    d.add_argument("--plot", default=None, metavar="FILE.png")
-    d.set_defaults(func=_cmd_demo)
+    from .run_cli import add_run_commands
+    add_run_commands(sub)
 
     r = sub.add_parser("report", help="summarise a run journal: tables and a picture of the run")
     r.add_argument("journal", metavar="JOURNAL", help="run journal (JSON lines written by run/replay/demo)")

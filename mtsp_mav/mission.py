@@ -249,7 +249,7 @@ def build_route_mission(scenario: Any, route: Route, *, origin: Origin | None = 
         add(MAV_CMD_NAV_TAKEOFF, FRAME_RELATIVE_ALT_INT, p4=yaw, en=start_en, z=alt)
     add(MAV_CMD_DO_CHANGE_SPEED, FRAME_MISSION, SPEED_TYPE_GROUND, vehicle.speed_mps, _NO_THROTTLE_CHANGE, 0.0)
 
-    radius = cfg.capture_radius_m
+    radius = cfg.acceptance_radius_m if cfg.acceptance_radius_m is not None else cfg.capture_radius_m
     side: list[ItemTarget] = []
     visits = list(route.visits)
     points = list(route.path[1:])

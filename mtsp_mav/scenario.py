@@ -105,6 +105,7 @@ class MissionConfig(_Model):
     """How plans become MAVLink missions."""
 
     capture_radius_m: Positive = Field(2.0, alias="capture_radius")
+    acceptance_radius_m: Positive | None = Field(None, alias="acceptance_radius")   # waypoint radius; default capture_radius
     finish: Literal["rtl", "land", "loiter"] = "rtl"
     altitude_step_m: NonNegative = Field(0.0, alias="altitude_step")
     max_items: Annotated[int, Strict(), Field(ge=3, le=65535)] = 500
@@ -118,6 +119,10 @@ class SupervisorConfig(_Model):
     target_timeout_s: Positive = Field(10.0, alias="target_timeout")
     on_target_timeout: Literal["drop", "flag"] = "drop"
     link_timeout_s: Positive = Field(5.0, alias="link_timeout")
+    climb_rate_mps: Positive = Field(2.5, alias="climb_rate")          # to estimate when a vehicle on the ground is up
+    min_replan_interval_s: NonNegative = Field(1.0, alias="min_replan_interval")
+    step_s: Positive = Field(0.2, alias="step")                         # how often the loop looks (mission seconds)
+    max_duration_s: Positive | None = Field(None, alias="max_duration")  # give up after this long (default: from the plan)
 
 
 class Scenario(_Model):

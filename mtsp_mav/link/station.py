@@ -42,6 +42,7 @@ class VehicleState:
     vel_north_mps: float = 0.0
     vel_east_mps: float = 0.0
     position_time_s: float | None = None
+    position_boot_ms: int | None = None   # the vehicle's own time_boot_ms of its latest position
     mission_seq: int | None = None
     mission_total: int | None = None
     mission_state: int | None = None
@@ -253,6 +254,7 @@ class GroundStation:
             v.relative_alt_m = msg.relative_alt / 1000.0
             v.vel_north_mps, v.vel_east_mps = msg.vx / 100.0, msg.vy / 100.0
             v.position_time_s = self.clock()
+            v.position_boot_ms = msg.time_boot_ms
             if self.origin is not None:
                 v.east_m, v.north_m, _ = self.origin.to_local(msg.lat / 1e7, msg.lon / 1e7)
         elif kind == "MISSION_CURRENT":

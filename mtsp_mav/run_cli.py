@@ -1,0 +1,135 @@
+"""`mtsp-mav demo | replay | run`: the closed loop from the command line, with its summary and picture."""
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+from pathlib import Path
+from typing import Any
+
+from .cli import UsageError
+from .scenario import load_scenario
+
+DEMO_SCENARIO = Path(__file__).resolve().parent / "data" / "demo.yaml"
+
+
+def add_run_commands(sub: Any) -> None:
+    """Register demo, replay and run on the CLI's sub-parsers."""
+
+    d = sub.add_parser("demo", help="the main job: mock fleet and targets in-process, re-planning to the end")
+    d.add_argument("--scenario", default=str(DEMO_SCENARIO), help="scenario with a sim: section (default: embedded)")
+    _outputs(d)
+    d.set_defaults(func=cmd_demo)
+
+    r = sub.add_parser("replay", help="drive the loop from recorded target tracks (CSV or .tlog)")
+    r.add_argument("tracks", metavar="TRACKS", help="CSV (time,target,lat,lon or time,target,east,north) or .tlog")
+    r.add_argument("--scenario", required=True, metavar="FILE")
+    r.add_argument("--vehicle", action="append", default=[], metavar="SYSID=URL",
+                   help="a real vehicle endpoint instead of the in-process mocks (repeatable)")
+    _outputs(r)
+    r.set_defaults(func=cmd_replay)
+
+    u = sub.add_parser("run", help="fly a scenario with real vehicles over MAVLink")
+    u.add_argument("scenario", metavar="SCENARIO")
+    u.add_argument("--vehicle", action="append", default=[], metavar="SYSID=URL",
+                   help="vehicle endpoint, e.g. 1=udpin:0.0.0.0:14550 (default: vehicles[].connect)")
+    u.add_argument("--signing-key", default=None, metavar="FILE", help="MAVLink 2 signing key (or $MTSP_MAV_SIGNING_KEY)")
+    _outputs(u)
+    u.set_defaults(func=cmd_run)
+
+
+def _outputs(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--journal", default=None, metavar="FILE.jsonl", help="run journal (default runs/<scenario>.jsonl)")
+    p.add_argument("--png", default=None, metavar="FILE.png", help="picture of the run (default: journal's name)")
+    p.add_argument("--json", action="store_true", help="print the summary as one JSON document on stdout")
+    p.add_argument("--seed", type=int, default=None, help="seed of the mock fleet (noise, faults)")
+    p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+
+
+def _paths(args: argparse.Namespace, name: str) -> tuple[Path, Path]:
+    journal = Path(args.journal) if args.journal else Path("runs") / f"{name}.jsonl"
+    png = Path(args.png) if args.png else journal.with_suffix(".png")
+    if journal.suffix != ".jsonl":
+        raise UsageError(f"--journal: {journal} must end in .jsonl")
+    if png.suffix.lower() != ".png":
+        raise UsageError(f"--png: {png} must end in .png")
+    for p, flag in ((journal, "--journal"), (png, "--png")):
+        if p.parent.exists() and not p.parent.is_dir():
+            raise UsageError(f"{flag}: {p.parent} is not a directory")
+    journal.parent.mkdir(parents=True, exist_ok=True)
+    png.parent.mkdir(parents=True, exist_ok=True)
+    if journal.exists():
+        journal.unlink()   # a journal is one run; it is appended to as the run goes
+    return journal, png
+
+
+def _vehicle_urls(specs: list[str], scenario) -> dict[int, str]:
+    urls: dict[int, str] = {}
+    for spec in specs:
+        sysid, sep, url = spec.partition("=")
+        if not sep or not sysid.isdigit() or not url:
+            raise UsageError(f"--vehicle: expected SYSID=URL, got {spec!r}")
+        urls[int(sysid)] = url
+    for v in scenario.vehicles:
+        if v.sysid not in urls and v.connect:
+            urls[v.sysid] = v.connect
+    return urls
+
+
+def _finish(summary: dict[str, Any], journal: Path, png: Path, as_json: bool) -> int:
+    from .journal import read_journal
+    from .runreport import plot_run, print_summary
+    summary = {k: v for k, v in summary.items() if k != "truth"}
+    plot_run(read_journal(journal), png)
+    if as_json:
+        print(json.dumps({**summary, "png": str(png)}, indent=2, allow_nan=False))
+    else:
+        print_summary(summary)
+        print(f"journal {journal}\npicture {png}")
+    return 0
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    from .runner import RunOptions, run_with_mocks
+    scenario = load_scenario(args.scenario)
+    if scenario.anchor is None:
+        raise UsageError(f"{args.scenario}: the demo needs an origin (mock vehicles report WGS84 positions)")
+    journal, png = _paths(args, scenario.name)
+    opts = RunOptions("demo", journal, seed=args.seed, quiet=args.quiet)
+    summary = asyncio.run(run_with_mocks(scenario, opts))
+    return _finish(summary, journal, png, args.json)
+
+
+def cmd_replay(args: argparse.Namespace) -> int:
+    from .runner import RunOptions, run_live, run_with_mocks
+    from .tracks.sources import TrackFileError, read_tracks
+    scenario = load_scenario(args.scenario)
+    try:
+        reports = read_tracks(args.tracks, scenario)
+    except (TrackFileError, OSError) as exc:
+        raise UsageError(str(exc).splitlines()[0]) from None
+    if not reports:
+        raise UsageError(f"{args.tracks}: no target reports in the file")
+    journal, png = _paths(args, scenario.name + "-replay")
+    urls = _vehicle_urls(args.vehicle, scenario)
+    opts = RunOptions("replay", journal, vehicle_urls=urls, recorded=reports, seed=args.seed, quiet=args.quiet)
+    summary = asyncio.run(run_live(scenario, opts) if args.vehicle else run_with_mocks(scenario, opts))
+    return _finish(summary, journal, png, args.json)
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from .link.signing import Signing, SigningKeyError, load_key
+    from .runner import RunOptions, run_live
+    scenario = load_scenario(args.scenario)
+    urls = _vehicle_urls(args.vehicle, scenario)
+    missing = [v.id for v in scenario.vehicles if v.sysid not in urls]
+    if missing:
+        raise UsageError(f"run: no endpoint for vehicle {missing[0]} (give --vehicle SYSID=URL or vehicles[].connect)")
+    try:
+        key = load_key(args.signing_key)
+    except SigningKeyError as exc:
+        raise UsageError(str(exc)) from None
+    journal, png = _paths(args, scenario.name)
+    opts = RunOptions("run", journal, vehicle_urls=urls, signing=Signing(key) if key else None, quiet=args.quiet)
+    summary = asyncio.run(run_live(scenario, opts))
+    return _finish(summary, journal, png, args.json)

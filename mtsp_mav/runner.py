@@ -1,0 +1,112 @@
+"""Wiring for `mtsp-mav demo | replay | run`: ground station, vehicles (mock or real), journal, supervisor.
+
+With mock vehicles (`demo`, and `replay` by default) the fleet runs in this process on a
+stepped simulation clock that the supervisor advances, so a run is as fast as the machine
+allows and the same inputs give the same journal. With real endpoints (`run`, or `replay
+--vehicle`), mission time is wall time since the start.
+"""
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import signal
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Sequence
+
+from .journal import Journal
+from .link.signing import Signing
+from .link.station import GroundStation, TargetReport
+from .scenario import Scenario
+from .supervisor import LiveReports, RealTimeDriver, RecordedReports, SteppedDriver, Supervisor
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    """What to run against and where to write."""
+
+    mode: str                                        # demo | replay | run
+    journal_path: Path
+    vehicle_urls: dict[int, str] = field(default_factory=dict)   # sysid -> URL (real endpoints)
+    recorded: Sequence[TargetReport] | None = None   # replay: the recorded target reports
+    signing: Signing | None = None
+    seed: int | None = None
+    quiet: bool = False
+    live_view: bool = False
+    fleet_faults: dict[str, dict[str, Any]] = field(default_factory=dict)   # tests: per-id fault settings
+
+
+def _log(opts: RunOptions):
+    if opts.quiet:
+        return lambda _msg: None
+    return lambda msg: print(msg, file=sys.stderr, flush=True)
+
+
+async def run_with_mocks(scenario: Scenario, opts: RunOptions, *, prepare=None) -> dict[str, Any]:
+    """The supervisor against an in-process mock fleet on a stepped clock (demo, replay)."""
+    from sitl_mocks.fleet import MockFleet
+
+    async with MockFleet(scenario, stepped=True, seed=opts.seed) as fleet:
+        if prepare is not None:
+            prepare(fleet)
+        vehicle_ids = [v.id for v in scenario.vehicles]
+        target_ids = [t.id for t in scenario.targets]
+        urls = [fleet.endpoints[v].url for v in vehicle_ids]
+        live_targets = opts.recorded is None
+        if live_targets:
+            urls += [fleet.endpoints[t].url for t in target_ids]
+        target_sysids = {fleet.target_sysid(t): t for t in target_ids} if live_targets else {}
+        gs = GroundStation(urls, origin=scenario.anchor or fleet.origin, target_sysids=target_sysids,
+                           link_timeout_s=scenario.supervisor.link_timeout_s, clock=fleet.clock.now,
+                           signing=opts.signing)
+        async with gs:
+            sysids = {v: fleet.endpoints[v].sysid for v in vehicle_ids}
+            driver = SteppedDriver(fleet.clock, gs, list(sysids.values()), scenario.supervisor.step_s)
+            # let heartbeats and first reports through before planning
+            await _warm_up(driver, gs, sysids.values())
+            reports = LiveReports(gs) if live_targets else RecordedReports(opts.recorded or [])
+            with Journal(opts.journal_path) as journal:
+                sup = Supervisor(scenario, gs, driver, reports, journal, mode=opts.mode, sysids=sysids,
+                                 log=_log(opts))
+                summary = await sup.run()
+                summary["truth"] = {t: fleet.target_position(t) for t in target_ids} if live_targets else {}
+                return summary
+
+
+async def _warm_up(driver: SteppedDriver, gs: GroundStation, sysids) -> None:
+    """Step the clock until every vehicle has been heard (a heartbeat is sent once a simulated second)."""
+    for _ in range(50):
+        if all(s in gs.vehicles for s in sysids):
+            return
+        await driver.tick()
+        await asyncio.sleep(0)
+
+
+async def run_live(scenario: Scenario, opts: RunOptions) -> dict[str, Any]:
+    """The supervisor against real endpoints, with wall-clock mission time."""
+    urls = sorted(set(opts.vehicle_urls.values()))
+    target_sysids = {t.sysid: t.id for t in scenario.targets if t.sysid is not None}
+    driver = RealTimeDriver(scenario.supervisor.step_s)
+    gs = GroundStation(urls, origin=scenario.anchor, target_sysids=target_sysids if opts.recorded is None else {},
+                       link_timeout_s=scenario.supervisor.link_timeout_s, clock=driver.now, signing=opts.signing)
+    async with gs:
+        reports = LiveReports(gs) if opts.recorded is None else RecordedReports(opts.recorded)
+        with Journal(opts.journal_path) as journal:
+            sup = Supervisor(scenario, gs, driver, reports, journal, mode=opts.mode, log=_log(opts))
+            task = asyncio.create_task(sup.run())
+            stop = asyncio.Event()
+            loop = asyncio.get_running_loop()
+            with contextlib.suppress(NotImplementedError, RuntimeError):
+                loop.add_signal_handler(signal.SIGINT, stop.set)
+            stopper = asyncio.create_task(stop.wait())
+            done, _ = await asyncio.wait({task, stopper}, return_when=asyncio.FIRST_COMPLETED)
+            if task in done:
+                stopper.cancel()
+                return task.result()
+            task.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await task
+            print("interrupted: commanding RTL for every vehicle", file=sys.stderr)
+            await sup.return_all()
+            return sup._summary()

@@ -1,0 +1,589 @@
+"""The mission executor: observe, plan from the present, act, confirm, and re-plan when the world drifts.
+
+One asyncio task owns the loop. Each tick it (1) reads vehicle telemetry and target reports
+(live over MAVLink, or from a recorded source) and updates the target estimates; (2) confirms
+catches, misses, lost links and silent targets; (3) decides whether to re-plan (drift of a
+predicted intercept, a vehicle running late, a new target, a lost link, a silent target, a
+failed upload), saying why; (4) when it re-plans, plans from the present within the budget,
+keeps the flying plan unless the new one is better, uploads only the missions that changed
+and points each flying vehicle at the right item, confirmed through MISSION_CURRENT.
+
+Time is mission time: the simulation clock with mock vehicles (stepped by the supervisor, so a
+run is deterministic), or seconds since the start with real ones. Everything goes to the
+journal as it happens.
+"""
+from __future__ import annotations
+
+import asyncio
+import math
+import time
+from dataclasses import dataclass, field, replace
+from typing import Any, Callable, Protocol, Sequence
+
+from .evaluate import build_plan, orders_from_plan
+from .journal import Journal
+from .link import commands
+from .link.commands import CommandError
+from .link.mission_client import MissionError, set_current, upload_all
+from .link.station import GroundStation, TargetReport, VehicleState
+from .mission import Mission, MissionError as TranslateError, build_route_mission, mavlink_fields
+from .plan import Plan, Route
+from .planners import PlannerError, SolveParams, params_from_scenario, solve
+from .problem import problem_from_scenario
+from .replan import (TargetNow, VehicleNow, closest_approach, drifted, present_scenario, remaining_orders,
+                     route_changed)
+from .scenario import Scenario
+from .tracks.estimate import TrackEstimator
+
+HOME_RADIUS_M = 3.0
+MISS_GRACE_S = 1.0        # after reaching an intercept point, how long a catch may still come
+OVERDUE_S = 2.0           # a planned catch this far in the past without a catch calls for a new plan
+LATE_S = 0.5              # a vehicle this far off its planned time is late (else it is the target that drifted)
+CONFIRM_CURRENT_S = 3.0   # mission seconds to wait for MISSION_CURRENT (about 1 Hz) before setting it again
+
+
+class Driver(Protocol):
+    """Moves mission time on: the supervisor's only notion of time."""
+
+    def now(self) -> float: ...
+
+    async def tick(self) -> float: ...
+
+
+class RealTimeDriver:
+    """Wall-clock ticks for real vehicles: mission time is seconds since the start."""
+
+    def __init__(self, step_s: float) -> None:
+        self.step_s = step_s
+        self.t0 = time.monotonic()
+
+    def now(self) -> float:
+        return time.monotonic() - self.t0
+
+    async def tick(self) -> float:
+        await asyncio.sleep(self.step_s)
+        return self.now()
+
+
+class SteppedDriver:
+    """Mock vehicles on a stepped simulation clock: advance one step, then wait until every
+    responsive vehicle has reported its position from within that step (a barrier; the step
+    is the telemetry period), so a run does not depend on how fast the machine is."""
+
+    def __init__(self, clock: Any, gs: GroundStation, sysids: Sequence[int], step_s: float,
+                 barrier_s: float = 1.0) -> None:
+        self.clock, self.gs, self.sysids, self.step_s, self.barrier_s = clock, gs, list(sysids), step_s, barrier_s
+        self.unresponsive: set[int] = set()
+
+    def now(self) -> float:
+        return self.clock.now()
+
+    async def tick(self) -> float:
+        t = round(self.clock.now() + self.step_s, 9)
+        self.clock.advance_to(t)
+        want = int(round((t - self.step_s) * 1000)) + 1   # the position report due within this step
+        waiting = [s for s in self.sysids if s not in self.unresponsive]
+
+        def reported(s: int) -> bool:
+            v = self.gs.vehicles.get(s)
+            return v is not None and v.position_boot_ms is not None and v.position_boot_ms >= want
+        await self.gs.wait_for(lambda: all(reported(s) for s in waiting), self.barrier_s)
+        for s in self.sysids:   # a vehicle that misses a barrier is not waited for again until it reports
+            (self.unresponsive.discard if reported(s) else self.unresponsive.add)(s)
+        return t
+
+
+class ReportSource(Protocol):
+    def take(self, now_s: float) -> list[TargetReport]: ...
+
+
+class LiveReports:
+    """Target reports as they arrive at the ground station."""
+
+    def __init__(self, gs: GroundStation) -> None:
+        self.gs = gs
+
+    def take(self, now_s: float) -> list[TargetReport]:
+        out = []
+        while not self.gs.target_reports.empty():
+            out.append(self.gs.target_reports.get_nowait())
+        return out
+
+
+class RecordedReports:
+    """Recorded reports (CSV or .tlog) released when mission time reaches them."""
+
+    def __init__(self, reports: Sequence[TargetReport]) -> None:
+        self.pending = sorted(reports, key=lambda r: r.t_s)
+        self.i = 0
+
+    def take(self, now_s: float) -> list[TargetReport]:
+        j = self.i
+        while j < len(self.pending) and self.pending[j].t_s <= now_s:
+            j += 1
+        out, self.i = self.pending[self.i:j], j
+        return out
+
+    @property
+    def exhausted(self) -> bool:
+        return self.i >= len(self.pending)
+
+
+@dataclass
+class Flying:
+    """What one vehicle is doing, as the supervisor tracks it."""
+
+    id: str
+    sysid: int
+    route: Route | None = None
+    mission: Mission | None = None
+    lost: bool = False
+    started: bool = False
+    home_time: float | None = None
+    last_pos: tuple[float, float] | None = None
+    reached_seen: int = 0
+    upload_failed_at: float | None = None
+    mission_id: int = 0                 # the vehicle's opaque id of the mission we uploaded
+    expect_seq: int | None = None       # current item set after an upload, not yet confirmed by MISSION_CURRENT
+    expect_since: float = 0.0
+    reached_at: dict[str, float] = field(default_factory=dict)   # intercept item reached, catch not yet seen
+
+
+@dataclass
+class Outcome:
+    """The run as the summary reports it."""
+
+    caught: dict[str, tuple[str, float]] = field(default_factory=dict)
+    dropped: dict[str, float] = field(default_factory=dict)
+    flagged: dict[str, float] = field(default_factory=dict)
+    replans: list[dict[str, Any]] = field(default_factory=list)
+    makespan_planned: float | None = None
+
+
+class Supervisor:
+    """The closed loop over one ground station, one report source and one driver."""
+
+    def __init__(self, scenario: Scenario, gs: GroundStation, driver: Driver, reports: ReportSource,
+                 journal: Journal, *, mode: str, sysids: dict[str, int] | None = None,
+                 on_tick: Callable[["Supervisor"], None] | None = None, log: Callable[[str], None] | None = None) -> None:
+        self.scenario = scenario
+        self.cfg = scenario.supervisor
+        self.gs, self.driver, self.reports, self.journal, self.mode = gs, driver, reports, journal, mode
+        ids = sysids or {v.id: v.sysid for v in scenario.vehicles}
+        self.fly = {v.id: Flying(v.id, ids[v.id]) for v in scenario.vehicles}
+        self.estimator = TrackEstimator()
+        self.known_targets: list[str] = [t.id for t in scenario.targets]
+        self.last_report: dict[str, float] = {}
+        self.plan: Plan | None = None
+        self.out = Outcome()
+        self.pending: list[str] = []
+        self.last_replan_t = -math.inf
+        self.on_tick = on_tick
+        self.log = log or (lambda _msg: None)
+        self.t = 0.0
+
+    # -- the loop ----------------------------------------------------------------------------------
+    async def run(self) -> dict[str, Any]:
+        """Run to completion (every target caught or dropped, every vehicle home or lost); the summary."""
+        self.t = self.driver.now()
+        self._journal_start()
+        for f in self.fly.values():
+            await self.gs.wait_vehicle(f.sysid, timeout_s=15.0)
+        self._observe()
+        await self._replan(["initial plan"])
+        self.out.makespan_planned = self.plan.value if self.plan else None
+        await self._start_vehicles()
+        deadline = self.t + (self.cfg.max_duration_s or 3.0 * (self.out.makespan_planned or 60.0) + 120.0)
+        while not self._finished():
+            self.t = await self.driver.tick()
+            self._observe()
+            self._confirm()
+            await self._confirm_current()
+            reasons = self._triggers()
+            if reasons:
+                await self._replan(reasons)
+            if self.on_tick is not None:
+                self.on_tick(self)
+            if self.t > deadline:
+                self.log(f"stopping: mission time {self.t:.0f} s passed the limit {deadline:.0f} s")
+                break
+        return self._summary()
+
+    # -- observe -----------------------------------------------------------------------------------
+    def _state(self, f: Flying) -> VehicleState | None:
+        return self.gs.vehicles.get(f.sysid)
+
+    def _observe(self) -> None:
+        for r in self.reports.take(self.t):
+            if r.target in self.out.caught or r.target in self.out.dropped:
+                continue
+            if r.target not in self.known_targets:
+                self.known_targets.append(r.target)
+                self.pending.append(f"new target {r.target}")
+            est = self.estimator.update(r)
+            self.last_report[r.target] = r.t_s
+            self.journal.write("report", self.t, target=r.target, east=r.east_m, north=r.north_m,
+                               vel=None if r.vel_east_mps is None else [r.vel_east_mps, r.vel_north_mps],
+                               source=r.source)
+            self.journal.write("estimate", self.t, target=est.target, east=est.east_m, north=est.north_m,
+                               vel=[est.vel_east_mps, est.vel_north_mps], sigma_m=est.pos_sigma_m)
+        whole_second = abs(self.t - round(self.t)) < 1e-6
+        for f in self.fly.values():
+            v = self._state(f)
+            if v is None or v.east_m is None or f.lost:
+                continue
+            if whole_second:
+                self.journal.write("vehicle", self.t, vehicle=f.id, east=v.east_m, north=v.north_m,
+                                   alt=v.relative_alt_m, mode=commands.mode_name(v), armed=v.armed, seq=v.mission_seq)
+
+    def _targets_now(self) -> dict[str, TargetNow]:
+        """Every target still to catch, at its estimate (or the scenario's prior before any report)."""
+        out: dict[str, TargetNow] = {}
+        for tid in self.known_targets:
+            if tid in self.out.caught or tid in self.out.dropped:
+                continue
+            est = self.estimator.estimate(tid, self.t)
+            if est is not None:
+                out[tid] = TargetNow(tid, self.t, est.east_m, est.north_m, est.vel_east_mps, est.vel_north_mps)
+            else:
+                prior = next((t for t in self.scenario.targets if t.id == tid), None)
+                if prior is not None:
+                    e, n = prior.at(self.t)
+                    out[tid] = TargetNow(tid, self.t, e, n, *prior.velocity)
+        return out
+
+    def _vehicles_now(self) -> list[VehicleNow]:
+        out = []
+        for f in self.fly.values():
+            v = self._state(f)
+            if f.lost or v is None or v.east_m is None:
+                continue
+            out.append(VehicleNow(f.id, v.east_m, v.north_m, f.started))   # once started, missions skip takeoff
+        return out
+
+    # -- confirm -----------------------------------------------------------------------------------
+    def _confirm(self) -> None:
+        targets = self._targets_now()
+        radius = self.scenario.mission.capture_radius_m
+        for f in self.fly.values():
+            v = self._state(f)
+            if v is None or v.east_m is None:
+                continue
+            if not f.lost and self.t - v.last_heartbeat_s > self.cfg.link_timeout_s:
+                f.lost = True
+                self.journal.write("link_lost", self.t, vehicle=f.id)
+                self.pending.append(f"link to {f.id} lost")
+                continue
+            if f.lost:
+                continue
+            pos = (v.east_m, v.north_m)
+            prev = f.last_pos or pos
+            f.last_pos = pos
+            for tid, est in targets.items():
+                if tid in self.out.caught:
+                    continue
+                d = closest_approach(prev, pos, est.at(self.t - self.driver_step()), est.at(self.t))
+                if d <= radius and f.started:
+                    self.out.caught[tid] = (f.id, self.t)
+                    self.journal.write("catch", self.t, target=tid, vehicle=f.id, distance_m=d)
+                    self.log(f"t={self.t:7.1f}s  {f.id} caught {tid}")
+                    planned = next((r.vehicle for r in (self.plan.routes if self.plan else ())
+                                    if any(x.target == tid for x in r.visits)), f.id)
+                    if planned != f.id:
+                        self.pending.append(f"{tid} caught by {f.id} instead of {planned}")
+            self._check_reached(f, v, targets, radius)
+            self._check_home(f, pos)
+        self._check_silent_targets()
+
+    def driver_step(self) -> float:
+        return getattr(self.driver, "step_s", self.cfg.step_s)
+
+    def _check_reached(self, f: Flying, v: VehicleState, targets: dict[str, TargetNow], radius: float) -> None:
+        """An intercept item reached with no catch is a miss: the target goes back into the plan."""
+        new = v.reached[f.reached_seen:]
+        f.reached_seen = len(v.reached)
+        if f.mission is None:
+            return
+        for seq, _t in new:
+            row = f.mission.target_of(seq)
+            if row is not None and row.target_id not in self.out.caught and row.target_id in targets:
+                f.reached_at[row.target_id] = self.t
+        for tid, at in list(f.reached_at.items()):
+            if tid in self.out.caught or tid not in targets:
+                del f.reached_at[tid]
+            elif self.t - at >= MISS_GRACE_S:   # it passed the point and the target was not there
+                del f.reached_at[tid]
+                self.journal.write("miss", self.t, target=tid, vehicle=f.id)
+                self.pending.append(f"{f.id} missed {tid}")
+
+    def _check_home(self, f: Flying, pos: tuple[float, float]) -> None:
+        """Home: nothing left to catch on its route, and back within a few metres of its home point."""
+        if f.home_time is not None or not f.started:
+            return
+        remaining = set(self._remaining_targets())
+        if any(v.target in remaining for v in (f.route.visits if f.route else ())):
+            return
+        if math.dist(pos, self.scenario.vehicle(f.id).home_point) <= HOME_RADIUS_M:
+            f.home_time = self.t
+            self.journal.write("home", self.t, vehicle=f.id)
+            self.log(f"t={self.t:7.1f}s  {f.id} home")
+
+    def _check_silent_targets(self) -> None:
+        for tid in list(self._remaining_targets()):
+            last = self.last_report.get(tid)
+            if last is None or tid in self.out.flagged:
+                continue
+            if self.t - last > self.cfg.target_timeout_s:
+                action = self.cfg.on_target_timeout
+                self.journal.write("target_timeout", self.t, target=tid, action=action)
+                if action == "drop":
+                    self.out.dropped[tid] = self.t
+                    self.pending.append(f"target {tid} silent for {self.t - last:.1f} s: dropped")
+                else:
+                    self.out.flagged[tid] = self.t
+
+    def _remaining_targets(self) -> list[str]:
+        return [t for t in self.known_targets if t not in self.out.caught and t not in self.out.dropped]
+
+    # -- decide ------------------------------------------------------------------------------------
+    def _triggers(self) -> list[str]:
+        reasons, self.pending = self.pending, []
+        if self.plan is not None and self.t - self.last_replan_t >= self.cfg.min_replan_interval_s:
+            targets = self._targets_now()
+            for tid, d in drifted(self.plan, targets, self.cfg.drift_threshold_m, self.t):
+                reasons.append(f"intercept of {tid} drifted {d:.1f} m")
+            for r in self.plan.routes:
+                for x in r.visits:
+                    if x.target in targets and x.time_s < self.t - OVERDUE_S and not self.fly[r.vehicle].lost:
+                        reasons.append(f"{x.target} not caught at its planned {x.time_s:.1f} s")
+            reasons += self._late_vehicles(targets)
+        if any(f.upload_failed_at is not None for f in self.fly.values()) and \
+                self.t - self.last_replan_t >= self.cfg.min_replan_interval_s:
+            reasons.append("retry failed upload")
+        return reasons
+
+    def _late_vehicles(self, targets: dict[str, TargetNow]) -> list[str]:
+        """A vehicle whose arrival at its next intercept point would miss the target by more than the threshold."""
+        out = []
+        for f in self.fly.values():
+            v = self._state(f)
+            if f.lost or f.route is None or v is None or v.east_m is None or not f.started:
+                continue
+            if (v.relative_alt_m or 0.0) < 0.8 * (f.mission.altitude_m if f.mission else 0.0):
+                continue   # still climbing: its horizontal flight has not begun
+            nxt = next((x for x in f.route.visits if x.target not in self.out.caught and x.time_s >= self.t), None)
+            if nxt is None or nxt.target not in targets:
+                continue
+            pts = [p for p in f.route.path if p[2] >= self.t and p[2] <= nxt.time_s]
+            dist, here = 0.0, (v.east_m, v.north_m)
+            for p in pts:
+                dist += math.dist(here, p[:2])
+                here = p[:2]
+            eta = self.t + dist / self.scenario.vehicle(f.id).speed_mps
+            e, n = targets[nxt.target].at(eta)
+            miss = math.hypot(e - nxt.position[0], n - nxt.position[1])
+            if miss > self.cfg.drift_threshold_m and abs(eta - nxt.time_s) > LATE_S:
+                out.append(f"{f.id} would reach {nxt.target}'s intercept {eta - nxt.time_s:+.1f} s off plan "
+                           f"({miss:.1f} m)")
+        return out
+
+    # -- plan from the present ---------------------------------------------------------------------
+    async def _replan(self, reasons: list[str]) -> None:
+        self.last_replan_t = self.t
+        self.journal.write("replan", self.t, reasons=reasons)
+        self.out.replans.append({"t": self.t, "reasons": reasons})
+        self.log(f"t={self.t:7.1f}s  re-plan: {'; '.join(reasons)}")
+        vehicles = self._vehicles_now()
+        targets = list(self._targets_now().values())
+        if not vehicles or not targets:
+            await self._send_home_all(vehicles)
+            return
+        ground = self.scenario.vehicles[0].altitude_m / self.cfg.climb_rate_mps
+        now_scn = present_scenario(self.scenario, self.t, vehicles, targets, ground_delay_s=ground)
+        problem = problem_from_scenario(now_scn)
+        candidate = self._solve(problem, now_scn)
+        current = self._current_from_present(problem)
+        forced = any(r.startswith(("link to", "new target", "target ", "retry")) or "missed" in r
+                     or "instead of" in r or r == "initial plan" for r in reasons)
+        chosen = candidate
+        if candidate is None or (current is not None and not forced and current.value <= candidate.value * (1 + 1e-9)):
+            chosen = current if current is not None else candidate
+        if chosen is None:
+            self.log("no plan could be made; vehicles keep their missions")
+            return
+        self.journal.write("plan", self.t, method=chosen.extra.get("auto", chosen.method), status=chosen.status,
+                           value=chosen.value, lower_bound=chosen.lower_bound,
+                           kept=chosen is current and chosen is not candidate,
+                           routes=[{"vehicle": r.vehicle,
+                                    "visits": [{"target": x.target, "time": x.time_s, "position": list(x.position)}
+                                               for x in r.visits],
+                                    "path": [list(p) for p in r.path]} for r in chosen.routes])
+        await self._act(now_scn, chosen)
+        self.plan = chosen
+
+    def _solve(self, problem, now_scn: Scenario) -> Plan | None:
+        params = params_from_scenario(now_scn)
+        budget = self.cfg.replan_budget_s
+        method = params.method
+        if method == "auto" and problem.n > 12:
+            method = "heuristic"   # the budget is short: anytime search warm-started from the flying plan
+        params = replace(params, method=method, time_limit_s=budget, warm_start=self.plan)
+        try:
+            return solve(problem, params)
+        except PlannerError as exc:
+            self.log(f"planner failed: {exc}")
+            return None
+
+    def _current_from_present(self, problem) -> Plan | None:
+        """The flying plan, re-timed exactly from the present (None if it no longer covers the problem)."""
+        if self.plan is None:
+            return None
+        orders = remaining_orders(self.plan, problem.vehicle_ids, problem.target_ids)
+        covered = {t for o in orders.values() for t in o}
+        if covered != set(problem.target_ids):
+            return None
+        index = {t: j for j, t in enumerate(problem.target_ids)}
+        return build_plan(problem, [[index[t] for t in orders[v]] for v in problem.vehicle_ids],
+                          method="kept", lower_bound=-math.inf, solve_seconds=0.0, status="feasible")
+
+    # -- act ---------------------------------------------------------------------------------------
+    async def _act(self, now_scn: Scenario, plan: Plan) -> None:
+        """Upload the missions that changed and point flying vehicles at their first new item."""
+        tol = max(0.5, self.scenario.mission.capture_radius_m / 2)
+        changed: dict[str, Mission] = {}
+        routes: dict[str, Route] = {}
+        for r in plan.routes:
+            f = self.fly[r.vehicle]
+            if not r.visits and not f.started:
+                f.route = r
+                continue
+            if not route_changed(f.route, r, tol) and f.upload_failed_at is None and f.mission is not None:
+                f.route = r
+                continue
+            try:
+                changed[r.vehicle] = build_route_mission(now_scn, r)
+                routes[r.vehicle] = r
+            except TranslateError as exc:
+                self.journal.write("upload", self.t, vehicle=r.vehicle, items=0, ok=False, error=str(exc))
+        if not changed:
+            return
+        results = await upload_all(self.gs, {self.fly[v].sysid: [mavlink_fields(it, self.fly[v].sysid) for it in m.items]
+                                             for v, m in changed.items()},
+                                   names={self.fly[v].sysid: v for v in changed})
+        for vid, m in changed.items():
+            f = self.fly[vid]
+            res = results[f.sysid]
+            ok = not isinstance(res, Exception)
+            self.journal.write("upload", self.t, vehicle=vid, items=m.count, ok=ok, error=None if ok else str(res))
+            if not ok:
+                f.upload_failed_at = self.t
+                self.log(f"t={self.t:7.1f}s  upload to {vid} failed: {res}")
+                continue
+            f.upload_failed_at = None
+            f.mission, f.route = m, routes[vid]
+            if f.route.visits:
+                f.home_time = None
+            f.reached_seen = len(self.gs.vehicles[f.sysid].reached) if f.sysid in self.gs.vehicles else 0
+            f.mission_id = res.opaque_id
+            if f.started:
+                await self._point_at_first_item(f)
+
+    async def _point_at_first_item(self, f: Flying) -> None:
+        """After an upload to a flying vehicle: set the current item (neither ArduPilot nor PX4 does the
+        right thing alone) and leave its confirmation through MISSION_CURRENT to the following ticks."""
+        m = f.mission
+        assert m is not None
+        f.expect_seq, f.expect_since = m.first_seq, self.t
+        await self._command(f, f"set current {m.first_seq}",
+                            lambda: set_current(self.gs, f.sysid, m.first_seq, vehicle=f.id, confirm=False))
+        if commands.mode_name(self.gs.vehicles[f.sysid]) != "AUTO":
+            await self._command(f, "mode AUTO", lambda: commands.set_mode(self.gs, f.sysid, "AUTO", vehicle=f.id))
+
+    async def _confirm_current(self) -> None:
+        """MISSION_CURRENT must show the new mission at (or past) its first item; else set it again."""
+        for f in self.fly.values():
+            if f.expect_seq is None or f.lost:
+                continue
+            v = self.gs.vehicles.get(f.sysid)
+            if v is None:
+                continue
+            same_mission = not f.mission_id or not v.mission_id or v.mission_id == f.mission_id
+            if same_mission and v.mission_seq is not None and v.mission_seq >= f.expect_seq:
+                self.journal.write("command", self.t, vehicle=f.id, command=f"confirmed current {f.expect_seq}",
+                                   ok=True, error=None)
+                f.expect_seq = None
+            elif self.t - f.expect_since > CONFIRM_CURRENT_S:
+                await self._point_at_first_item(f)
+
+    async def _command(self, f: Flying, what: str, fn) -> bool:
+        try:
+            await fn()
+            self.journal.write("command", self.t, vehicle=f.id, command=what, ok=True, error=None)
+            return True
+        except (CommandError, MissionError, ValueError) as exc:
+            self.journal.write("command", self.t, vehicle=f.id, command=what, ok=False, error=str(exc))
+            self.log(f"t={self.t:7.1f}s  {f.id}: {what} failed: {exc}")
+            return False
+
+    async def _start_vehicles(self) -> None:
+        """Arm, take off and start the mission of every vehicle that has one (GUIDED, arm, MISSION_START)."""
+        for f in self.fly.values():
+            if f.mission is None or f.lost:
+                continue
+            v = self.gs.vehicles[f.sysid]
+            if not v.armed:
+                ok = await self._command(f, "mode GUIDED", lambda: commands.set_mode(self.gs, f.sysid, "GUIDED",
+                                                                                      vehicle=f.id))
+                ok = ok and await self._command(f, "arm", lambda: commands.arm(self.gs, f.sysid, vehicle=f.id))
+            else:
+                ok = True
+            ok = ok and await self._command(f, "mission start",
+                                            lambda: commands.mission_start(self.gs, f.sysid, vehicle=f.id))
+            f.started = ok
+
+    async def _send_home_all(self, vehicles: Sequence[VehicleNow]) -> None:
+        for v in vehicles:
+            f = self.fly[v.id]
+            if f.started and f.home_time is None and f.route is not None and f.route.visits:
+                f.route = Route(f.id, (), f.route.return_time_s, ())
+                await self._command(f, "RTL", lambda: commands.return_to_launch(self.gs, f.sysid, vehicle=f.id))
+
+    async def return_all(self) -> None:
+        """RTL for every vehicle (Ctrl-C)."""
+        for f in self.fly.values():
+            if not f.lost and f.sysid in self.gs.vehicles:
+                await self._command(f, "RTL", lambda: commands.return_to_launch(self.gs, f.sysid, vehicle=f.id,
+                                                                                 retries=2))
+
+    # -- finish ------------------------------------------------------------------------------------
+    def _finished(self) -> bool:
+        if self._remaining_targets() and any(not f.lost for f in self.fly.values()):
+            return False
+        return all(f.lost or f.home_time is not None or not f.started for f in self.fly.values())
+
+    def _journal_start(self) -> None:
+        origin = self.scenario.origin
+        self.journal.write(
+            "start", self.t, scenario=self.scenario.name, mode=self.mode,
+            origin=None if origin is None else {"lat": origin.lat, "lon": origin.lon, "alt": origin.alt},
+            vehicles=[{"id": v.id, "sysid": self.fly[v.id].sysid, "home": list(v.home_point)} for v in self.scenario.vehicles],
+            targets=list(self.known_targets),
+            obstacles=[{"id": o.id, "polygon": [list(p) for p in o.polygon]} for o in self.scenario.obstacles],
+            objective=self.scenario.objective)
+
+    def _summary(self) -> dict[str, Any]:
+        homes = [f.home_time for f in self.fly.values() if f.home_time is not None]
+        summary = {
+            "targets": [{"id": t, "caught_by": self.out.caught[t][0] if t in self.out.caught else None,
+                         "time": self.out.caught[t][1] if t in self.out.caught else None,
+                         **({"dropped_at": self.out.dropped[t]} if t in self.out.dropped else {}),
+                         **({"flagged_at": self.out.flagged[t]} if t in self.out.flagged else {})}
+                        for t in self.known_targets],
+            "vehicles": [{"id": f.id, "home_time": f.home_time, "lost": f.lost} for f in self.fly.values()],
+            "replans": self.out.replans,
+            "makespan_planned": self.out.makespan_planned,
+            "makespan_realised": max(homes) if homes else None,
+            "journal": str(self.journal.path),
+        }
+        self.journal.write("summary", self.t, **summary)
+        return summary

@@ -4,7 +4,9 @@ A Problem is arrays (targets' positions and velocities, vehicles' speeds, starts
 times and homes) plus two timing functions, `catch` and `go_home`, that every planner and
 the evaluator share, so that no two parts of the program can disagree about a time.
 No-fly zones plug in here: when the scenario has zones, the timing functions route
-around them.
+around them. So do other target motions: when `motion` is set (e.g. a
+`piecewise.PiecewiseMotion`), its `catch` and `target_at` take precedence over the
+constant-velocity closed form (motion and zones are not combined).
 """
 from __future__ import annotations
 
@@ -37,6 +39,11 @@ class Problem:
     use_all_vehicles: bool = False
     zones: Any = None    # a zones.FreeSpace when the scenario has no-fly zones
     extra: dict[str, Any] = field(default_factory=dict)
+    motion: Any = None   # target motion other than constant velocity (piecewise.PiecewiseMotion)
+
+    def __post_init__(self) -> None:
+        if self.motion is not None and self.zones is not None:
+            raise ValueError("problem: a target motion cannot be combined with no-fly zones")
 
     @property
     def n(self) -> int:
@@ -48,11 +55,15 @@ class Problem:
 
     def target_at(self, j: int, t: ArrayLike) -> tuple[Array, Array]:
         """Target j's position at absolute time t."""
+        if self.motion is not None:
+            return self.motion.target_at(self, j, t)
         t = np.asarray(t, dtype=np.float64)
         return self.tpos[j, 0] + self.tvel[j, 0] * t, self.tpos[j, 1] + self.tvel[j, 1] * t
 
     def catch(self, k: int, j: int, px: ArrayLike, py: ArrayLike, t: ArrayLike) -> Array:
         """Earliest time vehicle k, at (px, py) at time t, can catch target j (vectorised)."""
+        if self.motion is not None:
+            return self.motion.catch(self, k, j, px, py, t)
         if self.zones is not None:
             return self.zones.catch(self, k, j, px, py, t)
         return catch_time(px, py, t, self.tpos[j, 0], self.tpos[j, 1], self.tvel[j, 0], self.tvel[j, 1],
@@ -60,6 +71,8 @@ class Problem:
 
     def go_home(self, k: int, px: ArrayLike, py: ArrayLike, t: ArrayLike) -> Array:
         """Time vehicle k, at (px, py) at time t, reaches its home (vectorised)."""
+        if self.motion is not None:
+            return self.motion.go_home(self, k, px, py, t)
         if self.zones is not None:
             return self.zones.go_home(self, k, px, py, t)
         return np.asarray(t, dtype=np.float64) + travel_time(px, py, self.home[k, 0], self.home[k, 1], self.speed[k])

@@ -105,7 +105,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
     from .tracks.sources import TrackFileError, read_tracks
     scenario = load_scenario(args.scenario)
     try:
-        reports = read_tracks(args.tracks, scenario)
+        reports = read_tracks(args.tracks, scenario, allow_new=True)
     except (TrackFileError, OSError) as exc:
         raise UsageError(str(exc).splitlines()[0]) from None
     if not reports:

@@ -13,7 +13,7 @@ import signal
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 from .journal import Journal
 from .link.signing import Signing
@@ -34,7 +34,7 @@ class RunOptions:
     seed: int | None = None
     quiet: bool = False
     live_view: bool = False
-    fleet_faults: dict[str, dict[str, Any]] = field(default_factory=dict)   # tests: per-id fault settings
+    on_tick: Callable[[Supervisor], None] | None = None   # called after every tick (tests, live view)
 
 
 def _log(opts: RunOptions):
@@ -68,7 +68,7 @@ async def run_with_mocks(scenario: Scenario, opts: RunOptions, *, prepare=None) 
             reports = LiveReports(gs) if live_targets else RecordedReports(opts.recorded or [])
             with Journal(opts.journal_path) as journal:
                 sup = Supervisor(scenario, gs, driver, reports, journal, mode=opts.mode, sysids=sysids,
-                                 log=_log(opts))
+                                 log=_log(opts), on_tick=opts.on_tick)
                 summary = await sup.run()
                 summary["truth"] = {t: fleet.target_position(t) for t in target_ids} if live_targets else {}
                 return summary
@@ -93,7 +93,8 @@ async def run_live(scenario: Scenario, opts: RunOptions) -> dict[str, Any]:
     async with gs:
         reports = LiveReports(gs) if opts.recorded is None else RecordedReports(opts.recorded)
         with Journal(opts.journal_path) as journal:
-            sup = Supervisor(scenario, gs, driver, reports, journal, mode=opts.mode, log=_log(opts))
+            sup = Supervisor(scenario, gs, driver, reports, journal, mode=opts.mode, log=_log(opts),
+                             on_tick=opts.on_tick)
             task = asyncio.create_task(sup.run())
             stop = asyncio.Event()
             loop = asyncio.get_running_loop()

@@ -28,7 +28,7 @@ from .link.mission_client import MissionError, set_current, upload_all
 from .link.station import GroundStation, TargetReport, VehicleState
 from .mission import Mission, MissionError as TranslateError, build_route_mission, mavlink_fields
 from .plan import Plan, Route
-from .planners import PlannerError, SolveParams, params_from_scenario, solve
+from .planners import AUTO_EXACT_MAX, PlannerError, SolveParams, params_from_scenario, solve
 from .problem import problem_from_scenario
 from .replan import (TargetNow, VehicleNow, closest_approach, drifted, present_scenario, remaining_orders,
                      route_changed)
@@ -91,6 +91,14 @@ class SteppedDriver:
         for s in self.sysids:   # a vehicle that misses a barrier is not waited for again until it reports
             (self.unresponsive.discard if reported(s) else self.unresponsive.add)(s)
         return t
+
+
+def _solve_quietly(problem, params: SolveParams) -> Plan | str:
+    """Run a planner; its one-line refusal comes back as a string (it runs in a worker thread)."""
+    try:
+        return solve(problem, params)
+    except PlannerError as exc:
+        return str(exc)
 
 
 class ReportSource(Protocol):
@@ -401,7 +409,8 @@ class Supervisor:
         ground = self.scenario.vehicles[0].altitude_m / self.cfg.climb_rate_mps
         now_scn = present_scenario(self.scenario, self.t, vehicles, targets, ground_delay_s=ground)
         problem = problem_from_scenario(now_scn)
-        candidate = self._solve(problem, now_scn)
+        first = self.plan is None
+        candidate = await self._solve(problem, now_scn, wait=first)
         current = self._current_from_present(problem)
         forced = any(r.startswith(("link to", "new target", "target ", "retry")) or "missed" in r
                      or "instead of" in r or r == "initial plan" for r in reasons)
@@ -421,18 +430,27 @@ class Supervisor:
         await self._act(now_scn, chosen)
         self.plan = chosen
 
-    def _solve(self, problem, now_scn: Scenario) -> Plan | None:
+    async def _solve(self, problem, now_scn: Scenario, *, wait: bool) -> Plan | None:
+        """Plan within the re-plan budget, in a worker thread so the loop keeps running; a solve that
+        overruns the budget is abandoned (None: the vehicles keep the plan they fly). The first
+        plan is waited for: there is nothing to fly without it."""
         params = params_from_scenario(now_scn)
         budget = self.cfg.replan_budget_s
         method = params.method
-        if method == "auto" and problem.n > 12:
+        if method == "auto" and problem.n > AUTO_EXACT_MAX:
             method = "heuristic"   # the budget is short: anytime search warm-started from the flying plan
-        params = replace(params, method=method, time_limit_s=budget, warm_start=self.plan)
+        params = replace(params, method=method, time_limit_s=max(budget, params.time_limit_s) if wait else budget,
+                         warm_start=self.plan)
+        work = asyncio.get_running_loop().run_in_executor(None, _solve_quietly, problem, params)
         try:
-            return solve(problem, params)
-        except PlannerError as exc:
-            self.log(f"planner failed: {exc}")
+            result = await (work if wait else asyncio.wait_for(asyncio.shield(work), budget))
+        except asyncio.TimeoutError:
+            self.log(f"t={self.t:7.1f}s  planner ran past its {budget:g} s budget; keeping the flying plan")
             return None
+        if isinstance(result, str):
+            self.log(f"planner failed: {result}")
+            return None
+        return result
 
     def _current_from_present(self, problem) -> Plan | None:
         """The flying plan, re-timed exactly from the present (None if it no longer covers the problem)."""
@@ -574,6 +592,7 @@ class Supervisor:
     def _summary(self) -> dict[str, Any]:
         homes = [f.home_time for f in self.fly.values() if f.home_time is not None]
         summary = {
+            "scenario": self.scenario.name,
             "targets": [{"id": t, "caught_by": self.out.caught[t][0] if t in self.out.caught else None,
                          "time": self.out.caught[t][1] if t in self.out.caught else None,
                          **({"dropped_at": self.out.dropped[t]} if t in self.out.dropped else {}),

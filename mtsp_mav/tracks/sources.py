@@ -183,8 +183,9 @@ def target_sysids(scenario: Any) -> dict[int, str]:
 
 
 def read_tracks(path: str | Path, scenario: Any, *, icao_targets: Mapping[int, str] | None = None,
-                t0: float | None = None) -> list[TargetReport]:
-    """Reports from a .csv or .tlog file, in `scenario`'s frame; reports for unknown targets are refused."""
+                t0: float | None = None, allow_new: bool = False) -> list[TargetReport]:
+    """Reports from a .csv or .tlog file, in `scenario`'s frame; reports for targets the scenario does
+    not list are refused, unless `allow_new` (a replay where new targets appear mid-mission)."""
     p = Path(path)
     suffix = p.suffix.lower()
     if suffix == ".csv":
@@ -195,6 +196,6 @@ def read_tracks(path: str | Path, scenario: Any, *, icao_targets: Mapping[int, s
         raise TrackFileError(f"{p}: unknown track file type {suffix or '(none)'} (expected .csv or .tlog)")
     known = {t.id for t in scenario.targets}
     unknown = sorted({r.target for r in reports} - known)
-    if unknown:
+    if unknown and not allow_new:
         raise TrackFileError(f"{p}: target {unknown[0]!r} is not in scenario {scenario.name}")
     return reports

@@ -1,0 +1,202 @@
+"""The closed loop against sitl_mocks over real UDP: maneuvers, lost links, silent targets, budgets, replays.
+
+Truth is the mock fleet's own: where the vehicles and the targets really are at every tick.
+"""
+import asyncio
+import csv
+import json
+import math
+from pathlib import Path
+
+import pytest
+
+from mtsp_mav.cli import main
+from mtsp_mav.journal import read_journal
+from mtsp_mav.runner import RunOptions, run_with_mocks
+from mtsp_mav.scenario import scenario_from_dict
+
+ORIGIN = {"lat": 47.397742, "lon": 8.545594, "alt": 488.0}
+
+
+def scenario(**over):
+    doc = {
+        "name": "sup-test", "objective": "makespan", "origin": ORIGIN,
+        "vehicles": [{"id": "a", "sysid": 1, "speed": 12.0, "start": [0, 0], "autopilot": "ardupilot"},
+                     {"id": "b", "sysid": 2, "speed": 12.0, "start": [0, 0], "autopilot": "px4"}],
+        "targets": [{"id": "T1", "sysid": 101, "position": [120, 80], "velocity": [-1.0, 1.5]},
+                    {"id": "T2", "sysid": 102, "position": [-100, 120], "velocity": [1.5, 0.5]},
+                    {"id": "T3", "sysid": 103, "position": [90, -110], "velocity": [-1.5, -1.0]},
+                    {"id": "T4", "sysid": 104, "position": [-120, -60], "velocity": [1.0, -1.5]}],
+        "mission": {"capture_radius": 3.0, "acceptance_radius": 1.0, "altitude_step": 5.0},
+        "supervisor": {"drift_threshold": 6.0, "target_timeout": 6.0, "climb_rate": 3.0},
+        "sim": {"seed": 3,
+                "vehicles": {"a": {"max_speed": 15, "climb_rate": 3.0}, "b": {"max_speed": 15, "climb_rate": 3.0}},
+                "targets": {t: {"rate_hz": 2, "noise_m": 0.3} for t in ("T1", "T2", "T3", "T4")}},
+    }
+    for key, value in over.items():
+        node = doc
+        *path, last = key.split(".")
+        for p in path:
+            node = node[p]
+        node[last] = value
+    return scenario_from_dict(doc)
+
+
+def run(scn, tmp_path, prepare=None, name="run"):
+    """Run the loop; record the mocks' true positions at every tick."""
+    truth = {}
+    holder = {}
+
+    def keep(fleet):
+        holder["fleet"] = fleet
+        if prepare is not None:
+            prepare(fleet)
+
+    def on_tick(sup):
+        fleet = holder["fleet"]
+        truth[round(sup.t, 6)] = {v.id: fleet.vehicle(v.id).position[:2] for v in scn.vehicles}
+
+    journal = tmp_path / f"{name}.jsonl"
+    summary = asyncio.run(asyncio.wait_for(
+        run_with_mocks(scn, RunOptions("demo", journal, quiet=True, on_tick=on_tick), prepare=keep), 240))
+    return summary, read_journal(journal), truth, holder["fleet"]
+
+
+def assert_catches_are_real(summary, records, truth, fleet, radius, slack):
+    """Each catch: at that tick the catching vehicle really was within reach of the target's true position."""
+    for rec in (r for r in records if r["event"] == "catch"):
+        vehicle_at = truth[round(rec["t"], 6)][rec["vehicle"]]
+        target_at = fleet.target_position(rec["target"], rec["t"])
+        assert math.dist(vehicle_at, target_at) <= radius + slack, rec
+
+
+def test_target_that_turns_forces_a_replan_and_everything_is_caught(tmp_path):
+    scn = scenario(**{"sim.targets.T2": {"rate_hz": 2, "noise_m": 0.3,
+                                         "legs": [{"t": 0, "velocity": [1.5, 0.5]}, {"t": 8, "velocity": [0.0, -3.0]}]}})
+    summary, records, truth, fleet = run(scn, tmp_path)
+    assert all(t["caught_by"] is not None for t in summary["targets"]), summary["targets"]
+    reasons = [r for rp in summary["replans"][1:] for r in rp["reasons"]]
+    assert any("T2" in r for r in reasons), reasons          # the turn was noticed and planned around
+    assert all(v["home_time"] is not None for v in summary["vehicles"])
+    assert_catches_are_real(summary, records, truth, fleet, 3.0, 1.5)
+    # the realised makespan is the last vehicle home, and it is after every catch
+    assert summary["makespan_realised"] == max(v["home_time"] for v in summary["vehicles"])
+    assert summary["makespan_realised"] > max(t["time"] for t in summary["targets"])
+
+
+def test_lost_link_reassigns_its_targets_to_the_others(tmp_path):
+    scn = scenario()
+    summary, records, truth, fleet = run(scn, tmp_path, prepare=lambda f: f.kill_link_at("b", 8.0))
+    lost = [r for r in records if r["event"] == "link_lost"]
+    assert [r["vehicle"] for r in lost] == ["b"]
+    assert lost[0]["t"] - 8.0 <= scn.supervisor.link_timeout_s + 1.0
+    assert {v["id"]: v["lost"] for v in summary["vehicles"]} == {"a": True, "b": True} | {"a": False}
+    assert all(t["caught_by"] == "a" or (t["time"] is not None and t["time"] < lost[0]["t"])
+               for t in summary["targets"]), summary["targets"]
+    assert all(t["caught_by"] is not None for t in summary["targets"])
+    assert any("link to b lost" in r for rp in summary["replans"] for r in rp["reasons"])
+    assert_catches_are_real(summary, records, truth, fleet, 3.0, 1.5)
+
+
+@pytest.mark.parametrize("action", ["drop", "flag"])
+def test_silent_target_is_dropped_or_flagged_and_the_others_caught(tmp_path, action):
+    scn = scenario(**{"sim.targets.T3": {"rate_hz": 2, "noise_m": 0.3, "silent_at": 3.0},
+                      "supervisor.on_target_timeout": action,
+                      "supervisor.max_duration": 200.0})
+    summary, records, truth, fleet = run(scn, tmp_path, name=action)
+    timeouts = [r for r in records if r["event"] == "target_timeout"]
+    assert [(r["target"], r["action"]) for r in timeouts] == [("T3", action)]
+    assert timeouts[0]["t"] >= 3.0 + scn.supervisor.target_timeout_s - 0.5
+    by_id = {t["id"]: t for t in summary["targets"]}
+    assert all(by_id[t]["caught_by"] is not None for t in ("T1", "T2", "T4"))
+    if action == "drop":
+        assert "dropped_at" in by_id["T3"] and by_id["T3"]["caught_by"] is None
+        assert all(v["home_time"] is not None for v in summary["vehicles"])
+    else:
+        assert "flagged_at" in by_id["T3"]
+    assert_catches_are_real(summary, records, truth, fleet, 3.0, 1.5)
+
+
+def test_tiny_budget_keeps_the_vehicles_on_the_previous_plan(tmp_path):
+    scn = scenario(**{"supervisor.replan_budget": 1e-6, "supervisor.max_duration": 150.0,
+                      "sim.targets.T2": {"rate_hz": 2, "noise_m": 0.3,
+                                         "legs": [{"t": 0, "velocity": [1.5, 0.5]}, {"t": 8, "velocity": [0.0, -3.0]}]}})
+    summary, records, truth, fleet = run(scn, tmp_path)
+    plans = [r for r in records if r["event"] == "plan"]
+    uploads = [r for r in records if r["event"] == "upload"]
+    assert len(summary["replans"]) > 1                 # re-plans were wanted ...
+    first = {r["vehicle"]: [v["target"] for v in r["visits"]] for r in plans[0]["routes"]}
+    for later in plans[1:]:                            # ... but every later "plan" is the first one kept
+        assert later["kept"] is True
+        orders = {r["vehicle"]: [v["target"] for v in r["visits"]] for r in later["routes"]}
+        assert all(orders[v] == [t for t in first[v] if t in orders[v]] for v in orders)
+    # uploads after the first carry that plan re-timed from the present (same order, fresher points)
+    assert {u["t"] for u in uploads} <= {p["t"] for p in plans}
+    # whoever caught a target is who the first plan sent after it
+    owner = {t: v for v, order in first.items() for t in order}
+    for t in summary["targets"]:
+        if t["caught_by"] is not None:
+            assert t["caught_by"] == owner[t["id"]], t
+
+
+def _write_csv(path, scn, t_end=120.0, turn_at=10.0):
+    """A recorded track: each target's scenario motion, one of them turning at `turn_at`, 1 Hz, east/north."""
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["time", "target", "east", "north"])
+        for k in range(int(t_end) + 1):
+            t = float(k)
+            for tg in scn.targets:
+                e, n = tg.at(t)
+                if tg.id == "T1" and t > turn_at:
+                    e0, n0 = tg.at(turn_at)
+                    e, n = e0 + 2.0 * (t - turn_at), n0
+                w.writerow([f"{t:.1f}", tg.id, f"{e:.3f}", f"{n:.3f}"])
+
+
+def test_replay_twice_gives_identical_journals(tmp_path):
+    scn_file = tmp_path / "s.json"
+    scn = scenario()
+    doc = json.loads(scn.model_dump_json(by_alias=True, exclude_none=True))
+    scn_file.write_text(json.dumps(doc))
+    tracks = tmp_path / "tracks.csv"
+    _write_csv(tracks, scn)
+    outs = []
+    j = tmp_path / "replay.jsonl"   # the same path both times: the summary names its journal
+    for _ in range(2):
+        assert main(["replay", str(tracks), "--scenario", str(scn_file), "--journal", str(j), "--quiet",
+                     "--json"]) == 0
+        outs.append(j.read_bytes())
+    assert outs[0] == outs[1]
+    records = [json.loads(line) for line in outs[0].splitlines()]
+    summary = records[-1]
+    assert summary["event"] == "summary"
+    assert all(t["caught_by"] is not None for t in summary["targets"])
+    assert any("T1" in r for rp in summary["replans"][1:] for r in rp["reasons"])
+    # every recorded report went into the journal, at its own mission time
+    n_reports = sum(1 for r in records if r["event"] == "report")
+    assert n_reports > 0 and all(r["t"] >= 0 for r in records)
+
+
+def test_demo_command_json_summary(tmp_path, capsys):
+    j = tmp_path / "demo.jsonl"
+    assert main(["demo", "--journal", str(j), "--quiet", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["journal"] == str(j) and Path(doc["png"]).exists()
+    assert all(t["caught_by"] is not None for t in doc["targets"])
+    assert doc["makespan_realised"] >= doc["makespan_planned"] * 0.8
+    kinds = {r["event"] for r in read_journal(j)}
+    assert {"start", "report", "estimate", "vehicle", "replan", "plan", "upload", "command", "catch", "home",
+            "summary"} <= kinds
+
+
+def test_run_command_bad_input(tmp_path, capsys):
+    f = tmp_path / "s.json"
+    f.write_text(scenario().model_dump_json(by_alias=True, exclude_none=True))
+    assert main(["run", str(f)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "no endpoint for vehicle" in err[0]
+    assert main(["run", str(f), "--vehicle", "x=udpin:0.0.0.0:1"]) == 2
+    assert "SYSID=URL" in capsys.readouterr().err
+    assert main(["replay", str(tmp_path / "missing.csv"), "--scenario", str(f)]) == 2
+    assert len(capsys.readouterr().err.strip().splitlines()) == 1

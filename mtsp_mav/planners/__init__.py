@@ -103,8 +103,11 @@ def solve(problem: Problem, params: SolveParams) -> Plan:
             plan = solve_milp(problem, time_limit_s=max(params.time_limit_s - (time.perf_counter() - t0), 0.1),
                               solver=params.solver, gap=params.gap, warm_start=warm, progress=params.progress,
                               seed=params.seed)
-        else:   # paper
-            from .paper import solve_paper
+        else:   # paper: section II, or with no-fly zones the paper's section III formulation
+            if problem.zones is not None:
+                from .paper_zones import solve_paper_zones as solve_paper
+            else:
+                from .paper import solve_paper
             plan = solve_paper(problem, time_limit_s=params.time_limit_s, solver=params.solver,
                                breakpoints=params.breakpoints, progress=params.progress, seed=params.seed)
     except PlannerError:

@@ -25,7 +25,8 @@ class VehicleNow:
     id: str
     east_m: float
     north_m: float
-    airborne: bool
+    airborne: bool          # at mission altitude: its missions skip takeoff
+    climb_s: float = 0.0    # not yet airborne: seconds until it is up (on the pad or climbing)
 
 
 @dataclass(frozen=True)
@@ -45,10 +46,10 @@ class TargetNow:
 
 
 def present_scenario(scenario: Scenario, now_s: float, vehicles: Sequence[VehicleNow],
-                     targets: Sequence[TargetNow], *, ground_delay_s: float = 0.0) -> Scenario:
+                     targets: Sequence[TargetNow]) -> Scenario:
     """The scenario as it stands at `now_s`: the given vehicles from where they are, the given targets.
 
-    Vehicles still on the ground start after `ground_delay_s` (the climb to altitude). Target
+    Vehicles not yet at altitude start after their `climb_s` (their missions keep the takeoff). Target
     velocities are clamped below the slowest vehicle's speed (a noisy estimate must not make a
     target uncatchable), and positions are projected back to t = 0 as the scenario format wants.
     """
@@ -61,7 +62,7 @@ def present_scenario(scenario: Scenario, now_s: float, vehicles: Sequence[Vehicl
             here = base.start   # still on its pad: position fixes jitter by centimetres
         new_vehicles.append(base.model_copy(update={
             "start": here, "home": base.home_point,
-            "start_time_s": now_s + (0.0 if v.airborne else ground_delay_s), "airborne": v.airborne}))
+            "start_time_s": now_s + (0.0 if v.airborne else v.climb_s), "airborne": v.airborne}))
     slowest = min((by_id[v.id].speed_mps for v in vehicles), default=math.inf)
     known = {t.id: t for t in scenario.targets}
     new_targets: list[Target] = []

@@ -4,10 +4,12 @@ from __future__ import annotations
 import argparse
 import asyncio
 import json
+import sys
 from pathlib import Path
 from typing import Any
 
 from .cli import UsageError
+from .liveview import LiveView
 from .scenario import load_scenario
 
 DEMO_SCENARIO = Path(__file__).resolve().parent / "data" / "demo.yaml"
@@ -130,6 +132,12 @@ def cmd_run(args: argparse.Namespace) -> int:
     except SigningKeyError as exc:
         raise UsageError(str(exc)) from None
     journal, png = _paths(args, scenario.name)
-    opts = RunOptions("run", journal, vehicle_urls=urls, signing=Signing(key) if key else None, quiet=args.quiet)
-    summary = asyncio.run(run_live(scenario, opts))
+    view = LiveView() if sys.stderr.isatty() and not (args.quiet or args.json) else None
+    opts = RunOptions("run", journal, vehicle_urls=urls, signing=Signing(key) if key else None,
+                      quiet=args.quiet or view is not None, on_tick=view)
+    try:
+        summary = asyncio.run(run_live(scenario, opts))
+    finally:
+        if view is not None:
+            view.close()
     return _finish(summary, journal, png, args.json)

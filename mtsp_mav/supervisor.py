@@ -26,7 +26,8 @@ from .link import commands
 from .link.commands import CommandError
 from .link.mission_client import MissionError, set_current, upload_all
 from .link.station import GroundStation, TargetReport, VehicleState
-from .mission import Mission, MissionError as TranslateError, build_route_mission, mavlink_fields
+from .mission import (MAV_CMD_NAV_TAKEOFF, Mission, MissionError as TranslateError, build_route_mission,
+                      mavlink_fields, vehicle_altitude)
 from .plan import Plan, Route
 from .planners import AUTO_EXACT_MAX, PlannerError, SolveParams, params_from_scenario, solve
 from .problem import problem_from_scenario
@@ -36,6 +37,7 @@ from .scenario import Scenario
 from .tracks.estimate import TrackEstimator
 
 HOME_RADIUS_M = 3.0
+AIRBORNE_FRACTION = 0.9   # a started vehicle this close to its mission altitude is airborne (missions skip takeoff)
 MISS_GRACE_S = 1.0        # after reaching an intercept point, how long a catch may still come
 OVERDUE_S = 2.0           # a planned catch this far in the past without a catch calls for a new plan
 LATE_S = 0.5              # a vehicle this far off its planned time is late (else it is the target that drifted)
@@ -197,10 +199,14 @@ class Supervisor:
         self._journal_start()
         for f in self.fly.values():
             await self.gs.wait_vehicle(f.sysid, timeout_s=15.0)
+        if not isinstance(self.driver, SteppedDriver):   # (stepped: the warm-up steps brought positions in)
+            await self.gs.wait_for(lambda: all(self.gs.vehicles[f.sysid].east_m is not None
+                                               for f in self.fly.values()), 15.0)
         self._observe()
         await self._replan(["initial plan"])
         self.out.makespan_planned = self.plan.value if self.plan else None
         await self._start_vehicles()
+        started = any(f.started for f in self.fly.values())
         deadline = self.t + (self.cfg.max_duration_s or 3.0 * (self.out.makespan_planned or 60.0) + 120.0)
         while not self._finished():
             self.t = await self.driver.tick()
@@ -210,6 +216,10 @@ class Supervisor:
             reasons = self._triggers()
             if reasons:
                 await self._replan(reasons)
+                if not started and self.plan is not None:
+                    self.out.makespan_planned = self.plan.value
+                    await self._start_vehicles()
+                    started = any(f.started for f in self.fly.values())
             if self.on_tick is not None:
                 self.on_tick(self)
             if self.t > deadline:
@@ -266,7 +276,10 @@ class Supervisor:
             v = self._state(f)
             if f.lost or v is None or v.east_m is None:
                 continue
-            out.append(VehicleNow(f.id, v.east_m, v.north_m, f.started))   # once started, missions skip takeoff
+            alt = vehicle_altitude(self.scenario, f.id)
+            up = f.started and (v.relative_alt_m or 0.0) >= AIRBORNE_FRACTION * alt
+            climb = 0.0 if up else max(0.0, alt - max(0.0, v.relative_alt_m or 0.0)) / self.cfg.climb_rate_mps
+            out.append(VehicleNow(f.id, v.east_m, v.north_m, up, climb))
         return out
 
     # -- confirm -----------------------------------------------------------------------------------
@@ -356,6 +369,8 @@ class Supervisor:
     # -- decide ------------------------------------------------------------------------------------
     def _triggers(self) -> list[str]:
         reasons, self.pending = self.pending, []
+        if self.plan is None and self.t - self.last_replan_t >= self.cfg.min_replan_interval_s:
+            reasons.append("no plan yet")
         if self.plan is not None and self.t - self.last_replan_t >= self.cfg.min_replan_interval_s:
             targets = self._targets_now()
             for tid, d in drifted(self.plan, targets, self.cfg.drift_threshold_m, self.t):
@@ -406,14 +421,13 @@ class Supervisor:
         if not vehicles or not targets:
             await self._send_home_all(vehicles)
             return
-        ground = self.scenario.vehicles[0].altitude_m / self.cfg.climb_rate_mps
-        now_scn = present_scenario(self.scenario, self.t, vehicles, targets, ground_delay_s=ground)
+        now_scn = present_scenario(self.scenario, self.t, vehicles, targets)
         problem = problem_from_scenario(now_scn)
         first = self.plan is None
         candidate = await self._solve(problem, now_scn, wait=first)
         current = self._current_from_present(problem)
         forced = any(r.startswith(("link to", "new target", "target ", "retry")) or "missed" in r
-                     or "instead of" in r or r == "initial plan" for r in reasons)
+                     or "instead of" in r or r in ("initial plan", "no plan yet") for r in reasons)
         chosen = candidate
         if candidate is None or (current is not None and not forced and current.value <= candidate.value * (1 + 1e-9)):
             chosen = current if current is not None else candidate
@@ -511,9 +525,11 @@ class Supervisor:
         right thing alone) and leave its confirmation through MISSION_CURRENT to the following ticks."""
         m = f.mission
         assert m is not None
-        f.expect_seq, f.expect_since = m.first_seq, self.t
-        await self._command(f, f"set current {m.first_seq}",
-                            lambda: set_current(self.gs, f.sysid, m.first_seq, vehicle=f.id, confirm=False))
+        # a vehicle still climbing goes on with the new mission's takeoff; one at altitude with its first waypoint
+        seq = next((it.seq for it in m.items if it.command == MAV_CMD_NAV_TAKEOFF), m.first_seq)
+        f.expect_seq, f.expect_since = seq, self.t
+        await self._command(f, f"set current {seq}",
+                            lambda: set_current(self.gs, f.sysid, seq, vehicle=f.id, confirm=False))
         if commands.mode_name(self.gs.vehicles[f.sysid]) != "AUTO":
             await self._command(f, "mode AUTO", lambda: commands.set_mode(self.gs, f.sysid, "AUTO", vehicle=f.id))
 

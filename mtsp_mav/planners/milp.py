@@ -417,8 +417,13 @@ def build_tangent_model(problem: Problem, upper: float) -> ArcModel:
 
 def solve_milp(problem: Problem, *, time_limit_s: float = 30.0, solver: str = "highs", gap: float = 1e-6,
                warm_start: Sequence[Sequence[int]] | None = None, progress: Progress | None = None,
-               seed: int = 0, method: str = "milp", max_rounds: int = 10_000) -> Plan:
-    """Proven-optimal plan (or the best found and the proven bound at the time limit)."""
+               seed: int = 0, method: str = "milp", max_rounds: int = 10_000, use_dp_bound: bool = True) -> Plan:
+    """Proven-optimal plan (or the best found and the proven bound at the time limit).
+
+    For makespan with at most bounds.DP_MAX_TARGETS targets, the per-vehicle subset DPs pruned
+    by the incumbent give the proven optimum (bound and plan) first; the tangent MILP runs
+    only if a gap is left (e.g. the DPs did not finish in time). `use_dp_bound=False` is
+    the MILP alone."""
     t0 = time.perf_counter()
     deadline = t0 + time_limit_s
     if problem.use_all_vehicles and problem.n < problem.k:
@@ -439,9 +444,25 @@ def solve_milp(problem: Problem, *, time_limit_s: float = 30.0, solver: str = "h
         progress(method, best, lb)
     rounds = 0
     status_note = ""
+    dp_note: dict = {}
+    if use_dp_bound and n >= 2 and best - lb > gap * max(1.0, abs(best)):
+        from .bounds import dp_makespan_bound
+        t_dp = time.perf_counter()
+        got = dp_makespan_bound(problem, best, deadline=deadline)
+        if got is not None:
+            dp_lb, dp_orders = got
+            lb = max(lb, dp_lb)
+            if dp_orders is not None:
+                v = orders_value(problem, dp_orders)
+                if v < best:
+                    best, best_orders = v, dp_orders
+            dp_note = {"dp_bound": float(dp_lb), "dp_seconds": round(time.perf_counter() - t_dp, 3)}
+            if progress:
+                progress(method, best, lb)
     if n == 0 or best - lb <= gap * max(1.0, abs(best)):
-        return build_plan(problem, best_orders, method=method, lower_bound=lb,
-                          solve_seconds=time.perf_counter() - t0, extra={"rounds": 0, "solver": solver})
+        return build_plan(problem, best_orders, method=method, lower_bound=min(lb, best),
+                          solve_seconds=time.perf_counter() - t0, rel_gap=gap,
+                          extra={"rounds": 0, "solver": solver, **dp_note})
     model = build_tangent_model(problem, best)
     best_times = {k: route_times(problem, k, o)[0] for k, o in enumerate(best_orders)}
     _add_route_tangents(model, problem, best_orders, best_times, None)
@@ -477,7 +498,7 @@ def solve_milp(problem: Problem, *, time_limit_s: float = 30.0, solver: str = "h
             break
     lb = min(lb, best)
     return build_plan(problem, best_orders, method=method, lower_bound=lb, solve_seconds=time.perf_counter() - t0,
-                      rel_gap=gap, extra={"rounds": rounds, "solver": solver, "cuts": model.n_cuts,
+                      rel_gap=gap, extra={"rounds": rounds, "solver": solver, "cuts": model.n_cuts, **dp_note,
                                           **({"stopped": status_note} if status_note else {})})
 
 

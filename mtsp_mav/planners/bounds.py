@@ -1,0 +1,233 @@
+"""Proven makespan bounds (and optimal plans) from per-vehicle subset DPs pruned by an incumbent.
+
+For every vehicle class, `pruned_table` runs the subset DP of `exact.py` (earliest catch
+of every target set ending with each target) but drops every partial route that can no
+longer get home by the incumbent's value U: from any state, flying straight home is the
+fastest way back, so such a state cannot be part of a route returning by U. Every set whose
+best return is <= U keeps its exact value; the others are >= U or infinite.
+
+`makespan_cover_bound` turns the tables into the exact makespan optimum (as a proven lower
+bound, and a plan reaching it): with D_k[S] = min over S' >= S of best_k[S'] (a route of a
+superset, restricted to S, returns no later), the families F_k(l) = {S : D_k[S] <= l} are
+down-closed, and the optimum is the least l for which one set per vehicle, set k in
+F_k(l), covers all targets. Whether they cover is counted exactly: the number of pairs
+(A, B), A in G, B in F, with A | B = S is the Moebius transform of zeta(G) * zeta(F), which
+is at most 4^n and so exact in uint64 arithmetic (n <= 31) even where intermediate sums
+wrap. l runs by bisection over the table values. The bound is valid for any tables that
+never overestimate a set's best return, which the pruning preserves for values <= U.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..evaluate import orders_value
+from ..problem import Problem
+from .arcs import vehicle_classes
+from .exact import VehicleTable, _layers
+
+DP_MAX_TARGETS = 20      # 2^20 x 20 states per vehicle class: ~0.5 GB of work arrays
+REL_SAFETY = 1e-9        # the bound is lowered by this relative amount against rounding
+
+
+def pruned_table(problem: Problem, k: int, upper: float, deadline: float = float("inf")) -> VehicleTable | None:
+    """Vehicle k's subset DP without the partial routes that cannot return by `upper` (None past deadline)."""
+    n = problem.n
+    size = 1 << n
+    cap = upper * (1 + 1e-9) + 1e-9
+    T = np.full((size, n), np.inf)
+    X = np.zeros((size, n))
+    Y = np.zeros((size, n))
+    pred = np.full((size, n), -1, dtype=np.int8)
+    sx, sy = (float(c) for c in problem.start[k])
+    t0 = float(problem.start_time[k])
+    for j in range(n):
+        m = 1 << j
+        tj = float(problem.catch(k, j, sx, sy, t0))
+        x, y = (float(c) for c in problem.target_at(j, tj))
+        if float(problem.go_home(k, x, y, tj)) <= cap:
+            T[m, j], X[m, j], Y[m, j] = tj, x, y
+    layers = _layers(n)
+    for c in range(2, n + 1):
+        if time.perf_counter() > deadline:
+            return None
+        layer = layers[c]
+        alive = False
+        for j in range(n):
+            ms = layer[((layer >> j) & 1) == 1]
+            prev = ms ^ (1 << j)
+            tp = T[prev]
+            ok = np.isfinite(tp)
+            rows = ok.any(axis=1)
+            if not rows.any():
+                continue
+            ms, prev, tp, ok = ms[rows], prev[rows], tp[rows], ok[rows]
+            r, i = np.nonzero(ok)
+            pr = prev[r]
+            cand = np.full(ok.shape, np.inf)
+            cand[r, i] = problem.catch(k, j, X[pr, i], Y[pr, i], tp[r, i])
+            best_i = np.argmin(cand, axis=1)
+            tj = cand[np.arange(len(ms)), best_i]
+            x, y = problem.target_at(j, tj)
+            keep = np.asarray(problem.go_home(k, x, y, tj)) <= cap
+            if keep.any():
+                alive = True
+                mk = ms[keep]
+                T[mk, j] = tj[keep]
+                X[mk, j] = np.asarray(x)[keep]
+                Y[mk, j] = np.asarray(y)[keep]
+                pred[mk, j] = best_i[keep]
+        if not alive:
+            break
+    home = np.full((size, n), np.inf)
+    for j in range(n):
+        f = np.isfinite(T[:, j])
+        home[f, j] = problem.go_home(k, X[f, j], Y[f, j], T[f, j])
+    last = np.argmin(home, axis=1).astype(np.int64)
+    best = home[np.arange(size), last]
+    best[0] = float(problem.go_home(k, sx, sy, t0))
+    last[0] = -1
+    last[~np.isfinite(best)] = -1
+    return VehicleTable(best, last, pred)
+
+
+def _superset_min(best: NDArray[np.float64], n: int) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """D[S] = min over supersets S' of best[S'], and an S' reaching it."""
+    D = best.copy()
+    src = np.arange(1 << n, dtype=np.int64)
+    for i in range(n):
+        d = D.reshape(-1, 2, 1 << i)
+        s = src.reshape(-1, 2, 1 << i)
+        better = d[:, 1, :] < d[:, 0, :]
+        d[:, 0, :] = np.where(better, d[:, 1, :], d[:, 0, :])
+        s[:, 0, :] = np.where(better, s[:, 1, :], s[:, 0, :])
+    return D, src
+
+
+def _zeta(a: NDArray[np.uint64], n: int) -> NDArray[np.uint64]:
+    a = a.copy()
+    for i in range(n):
+        v = a.reshape(-1, 2, 1 << i)
+        v[:, 1, :] += v[:, 0, :]
+    return a
+
+
+def _mobius(a: NDArray[np.uint64], n: int) -> NDArray[np.uint64]:
+    for i in range(n):
+        v = a.reshape(-1, 2, 1 << i)
+        v[:, 1, :] -= v[:, 0, :]
+    return a
+
+
+def _join(G: NDArray[np.bool_], F: NDArray[np.bool_], n: int) -> NDArray[np.bool_]:
+    """{A | B : A in G, B in F}, counted exactly (wrap-around uint64 arithmetic, true counts < 2^64)."""
+    with np.errstate(over="ignore"):
+        prod = _zeta(G.astype(np.uint64), n) * _zeta(F.astype(np.uint64), n)
+        return _mobius(prod, n) > 0
+
+
+def _covers(fams: list[NDArray[np.bool_]], n: int, keep: bool = False):
+    """Whether one set from each family (in order) covers all n targets; with keep, the joins too."""
+    full = (1 << n) - 1
+    joins = [fams[0]]
+    for F in fams[1:-1]:
+        joins.append(_join(joins[-1], F, n))
+    if len(fams) == 1:
+        ok = bool(fams[0][full])
+    else:
+        A = np.arange(1 << n)
+        ok = bool(np.any(fams[-1] & joins[-1][full ^ A]))
+    return (ok, joins) if keep else ok
+
+
+def makespan_cover_bound(problem: Problem, tables: list[VehicleTable], upper: float):
+    """(proven lower bound on the makespan, orders of a plan at that bound or None) from per-vehicle tables.
+
+    tables[k] is vehicle k's table (pruned at `upper` or not). Requires makespan.
+    """
+    n, K = problem.n, problem.k
+    cap = upper * (1 + 1e-9) + 1e-9
+    Ds, srcs = [], []
+    cache: dict[int, tuple] = {}
+    for tb in tables:
+        if id(tb) not in cache:
+            cache[id(tb)] = _superset_min(tb.best_return, n)
+        D, src = cache[id(tb)]
+        Ds.append(D)
+        srcs.append(src)
+    fam = _families(problem, Ds)
+    vals = np.unique(np.concatenate([D[np.isfinite(D) & (D <= cap)] for D in Ds]))
+    if len(vals) == 0 or not _covers(fam(vals[-1]), n):
+        return -np.inf, None    # cannot happen for tables that are exact up to a feasible `upper`
+    lo, hi = 0, len(vals) - 1   # vals[hi] covers; find the least covering value
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if _covers(fam(vals[mid]), n):
+            hi = mid
+        else:
+            lo = mid + 1
+    lam = float(vals[hi])
+    bound = lam - REL_SAFETY * max(1.0, abs(lam))
+    return bound, _recover(problem, tables, fam(lam), srcs)
+
+
+def _families(problem: Problem, Ds):
+    """l -> the vehicles' families F_k(l); without the empty set when every vehicle must be used."""
+    def fam(lam):
+        out = [D <= lam for D in Ds]
+        if problem.use_all_vehicles:
+            for F in out:
+                F[0] = False
+        return out
+    return fam
+
+
+def _recover(problem: Problem, tables, fams, srcs) -> list[list[int]] | None:
+    """One set per vehicle covering all targets (families at the optimal level), as exactly timed orders."""
+    n, K = problem.n, problem.k
+    ok, joins = _covers(fams, n, keep=True)
+    if not ok:
+        return None
+    A_all = np.arange(1 << n, dtype=np.int64)
+    S = (1 << n) - 1
+    sets = [0] * K
+    for k in range(K - 1, 0, -1):
+        sub = A_all[(A_all & ~S) == 0]
+        good = sub[fams[k][sub] & joins[k - 1][S ^ sub]]
+        if len(good) == 0:
+            return None
+        a = int(good[-1])
+        sets[k] = a
+        S ^= a
+    sets[0] = S
+    orders = []
+    for k in range(K):
+        a = sets[k]
+        full_order = tables[k].order(int(srcs[k][a]))
+        orders.append([j for j in full_order if (a >> j) & 1])
+    if sorted(j for o in orders for j in o) != list(range(n)):
+        return None
+    return orders
+
+
+def dp_makespan_bound(problem: Problem, upper: float, deadline: float = float("inf")):
+    """(bound, orders or None) for a makespan problem within DP_MAX_TARGETS targets; None past the deadline."""
+    if problem.objective != "makespan" or problem.n > DP_MAX_TARGETS or problem.n == 0 or problem.k == 0:
+        return None
+    by_class: dict[int, VehicleTable] = {}
+    tables = []
+    for cls in vehicle_classes(problem):
+        tb = pruned_table(problem, cls[0], upper, deadline)
+        if tb is None:
+            return None
+        for k in cls:
+            by_class[k] = tb
+    tables = [by_class[k] for k in range(problem.k)]
+    if time.perf_counter() > deadline:
+        return None
+    bound, orders = makespan_cover_bound(problem, tables, upper)
+    if orders is not None and not np.isfinite(orders_value(problem, orders)):
+        orders = None
+    return bound, orders

@@ -10,6 +10,7 @@ import sys
 from pathlib import Path
 from typing import NoReturn, Sequence
 
+from .argtypes import int_range, positive_float
 from .scenario import ScenarioError, load_scenario
 
 EXIT_BAD_INPUT = 2
@@ -182,9 +183,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("plan", help="plan a scenario and print the routes")
     p.add_argument("scenario", help="scenario file (YAML or JSON)")
     p.add_argument("--method", choices=METHODS, default=None, help="planner (default: the scenario's, else auto)")
-    p.add_argument("--time-limit", type=_positive_float, default=None, metavar="SECONDS")
+    p.add_argument("--time-limit", type=positive_float(), default=None, metavar="SECONDS")
     p.add_argument("--solver", choices=("highs", "cbc"), default=None, help="MILP solver")
-    p.add_argument("--breakpoints", type=_breakpoints, default=None, metavar="N",
+    p.add_argument("--breakpoints", type=int_range(2, 64), default=None, metavar="N",
                    help="--method paper: piecewise-linear points per cost (2-64, default: the scenario's, else 6)")
     p.add_argument("--seed", type=int, default=None, help="heuristic seed (default: the scenario's, else 0)")
     p.add_argument("--json", action="store_true", help="print the plan document as JSON on stdout")
@@ -219,26 +220,6 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
     r.set_defaults(func=_cmd_report)
     return parser
-
-
-def _breakpoints(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-    if not 2 <= value <= 64:
-        raise argparse.ArgumentTypeError(f"must be between 2 and 64, got {text!r}")
-    return value
-
-
-def _positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not value > 0 or value == float("inf"):
-        raise argparse.ArgumentTypeError(f"must be a positive number, got {text!r}")
-    return value
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -202,25 +202,31 @@ def _with_default_sysids(s: Scenario) -> Scenario:
     return s.model_copy(update={"vehicles": vehicles})
 
 
-def _loc(loc: tuple[Any, ...]) -> str:
-    out = ""
+_UNION_BRANCHES = ("int", "str", "float", "bool", "none")
+
+
+def _loc(loc: tuple[Any, ...], prefix: str = "") -> str:
+    """pydantic's error location as a field path (`vehicles[0].speed`), union branch tags left out."""
+    out = prefix
     for part in loc:
         if isinstance(part, int):
             out += f"[{part}]"
-        elif part in ("function-after", "tagged-union") or str(part).startswith("function-"):
+        elif part in _UNION_BRANCHES or str(part).startswith(("function-", "tagged-union", "literal[")):
             continue
         else:
             out += ("." if out else "") + str(part)
     return out
 
 
-def _describe(err: dict[str, Any]) -> str:
-    kind, loc, msg = err["type"], _loc(err["loc"]), err["msg"]
+def describe_error(err: dict[str, Any], prefix: str = "") -> str:
+    """One line naming the field and the problem, from one pydantic error (`prefix` roots the path)."""
+    kind, loc, msg = err["type"], _loc(err["loc"], prefix), err["msg"]
     if kind == "extra_forbidden":
         return f"{loc}: unknown key"
     if kind == "missing":
         return f"{loc}: missing required field"
-    if kind in ("too_long", "too_short") and isinstance(err.get("input"), (list, tuple)):
+    if kind in ("too_long", "too_short") and isinstance(err.get("input"), (list, tuple)) and \
+            any(str(part) in _POINT_FIELDS for part in err["loc"]):
         return f"{loc}: expected two numbers [east, north], got {len(err['input'])}"
     if kind == "value_error":
         text = msg.removeprefix("Value error, ")
@@ -230,6 +236,9 @@ def _describe(err: dict[str, Any]) -> str:
     return f"{loc}: {msg[0].lower() + msg[1:]} (got {shown})"
 
 
+_POINT_FIELDS = ("position", "velocity", "start", "home", "polygon")
+
+
 def scenario_from_dict(data: Any, source: str = "scenario") -> Scenario:
     """Validate a parsed document; raise ScenarioError with one line on the first problem."""
     if not isinstance(data, dict):
@@ -237,7 +246,7 @@ def scenario_from_dict(data: Any, source: str = "scenario") -> Scenario:
     try:
         return _with_default_sysids(Scenario.model_validate(data))
     except ValidationError as exc:
-        raise ScenarioError(f"{source}: {_describe(exc.errors()[0])}") from None
+        raise ScenarioError(f"{source}: {describe_error(exc.errors()[0])}") from None
 
 
 def load_scenario(path: str | Path) -> Scenario:

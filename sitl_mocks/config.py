@@ -12,7 +12,7 @@ import re
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from mtsp_mav.scenario import Scenario, ScenarioError
+from mtsp_mav.scenario import Scenario, ScenarioError, describe_error
 from pydantic import BaseModel, ConfigDict, Field, Strict, ValidationError, field_validator, model_validator
 
 Num = Annotated[float, Field(allow_inf_nan=False)]
@@ -135,38 +135,13 @@ class SimConfig(_Model):
         return self.targets.get(tid, TargetCfg())
 
 
-def _loc(loc: tuple[Any, ...]) -> str:
-    out = "sim"
-    for part in loc:
-        if isinstance(part, int):
-            out += f"[{part}]"
-        elif str(part).startswith(("function-", "literal[", "int", "str", "float", "tagged-union", "none")):
-            continue
-        else:
-            out += "." + str(part)
-    return out
-
-
-def _describe(err: dict[str, Any]) -> str:
-    kind, loc, msg = err["type"], _loc(err["loc"]), err["msg"]
-    if kind == "extra_forbidden":
-        return f"{loc}: unknown key"
-    if kind == "missing":
-        return f"{loc}: missing required field"
-    text = msg.removeprefix("Value error, ")
-    got = err.get("input")
-    if kind != "value_error" and not isinstance(got, (dict, list)):
-        text += f" (got {got!r})"
-    return f"{loc}: {text[0].lower() + text[1:]}"
-
-
 def sim_config(scenario: Scenario, source: str = "scenario", base_dir: str | Path | None = None) -> SimConfig:
     """Validate scenario.sim; raise ScenarioError with one line naming the field."""
     raw = scenario.sim or {}
     try:
         cfg = SimConfig.model_validate(raw)
     except ValidationError as exc:
-        raise ScenarioError(f"{source}: {_describe(exc.errors()[0])}") from None
+        raise ScenarioError(f"{source}: {describe_error(exc.errors()[0], 'sim')}") from None
     vids = {v.id for v in scenario.vehicles}
     tids = {t.id for t in scenario.targets}
     for vid in cfg.vehicles:

@@ -15,6 +15,7 @@ import time
 from pathlib import Path
 from typing import Any, Awaitable, Callable, TypeVar
 
+from ..argtypes import int_range, positive_float
 from ..export import (FIRMWARE_TYPE, MissionFile, MissionFileError, _home_item, item_frame, plan_dumps, plan_loads,
                       wpl_dumps, wpl_loads, write_atomic)
 from ..mission import Mission, MissionItem, mavlink_fields
@@ -35,40 +36,18 @@ def _usage(message: str) -> Exception:
 
 # -- argument types and parser blocks --------------------------------------------------------------
 
-def _int_range(lo: int, hi: int) -> Callable[[str], int]:
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-        if not lo <= value <= hi:
-            raise argparse.ArgumentTypeError(f"must be between {lo} and {hi}, got {text!r}")
-        return value
-    return parse
-
-
-def _seconds(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not 0 < value < 86400:
-        raise argparse.ArgumentTypeError(f"must be a positive number of seconds, got {text!r}")
-    return value
-
-
 def add_connection_args(p: argparse.ArgumentParser) -> None:
     """--connect, --sysid, --timeout, --signing-key, --gcs-sysid, --gcs-compid."""
     p.add_argument("--connect", required=True, metavar="URL",
                    help="udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, tcpin:HOST:PORT or /dev/DEVICE:BAUD")
-    p.add_argument("--sysid", required=True, type=_int_range(1, 255), metavar="N", help="the vehicle's system id")
-    p.add_argument("--timeout", type=_seconds, default=10.0, metavar="S",
+    p.add_argument("--sysid", required=True, type=int_range(1, 255), metavar="N", help="the vehicle's system id")
+    p.add_argument("--timeout", type=positive_float(86400, "a positive number of seconds"), default=10.0, metavar="S",
                    help="seconds to wait for the vehicle's heartbeat (default 10)")
     p.add_argument("--signing-key", default=None, metavar="FILE",
                    help=f"MAVLink 2 signing key (32 raw bytes or 64 hex digits; default ${ENV_VAR}, else unsigned)")
-    p.add_argument("--gcs-sysid", type=_int_range(1, 255), default=255, metavar="N",
+    p.add_argument("--gcs-sysid", type=int_range(1, 255), default=255, metavar="N",
                    help="our own system id (default 255)")
-    p.add_argument("--gcs-compid", type=_int_range(1, 255), default=190, metavar="N",
+    p.add_argument("--gcs-compid", type=int_range(1, 255), default=190, metavar="N",
                    help="our own component id (default 190, MAV_COMP_ID_MISSIONPLANNER)")
 
 

@@ -200,3 +200,49 @@ def test_run_command_bad_input(tmp_path, capsys):
     assert "SYSID=URL" in capsys.readouterr().err
     assert main(["replay", str(tmp_path / "missing.csv"), "--scenario", str(f)]) == 2
     assert len(capsys.readouterr().err.strip().splitlines()) == 1
+
+
+def test_replay_of_a_tlog_with_a_new_target(tmp_path, capsys):
+    """A ground station's .tlog (ADSB_VEHICLE from the targets' sysids) drives the loop; a target the
+    scenario does not list appears in a CSV replay mid-mission and is planned for and caught."""
+    from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+    from mtsp_mav.tracks.sources import write_tlog
+
+    scn = scenario()
+    scn_file = tmp_path / "s.json"
+    scn_file.write_text(scn.model_dump_json(by_alias=True, exclude_none=True))
+    origin = scn.anchor
+    t0 = 1_700_000_000.0
+    msgs = []
+    for k in range(0, 121):
+        for tg in scn.targets:
+            e, n = tg.at(float(k))
+            lat, lon, _ = origin.to_geodetic(e, n)
+            ve, vn = tg.velocity
+            hdg = (math.degrees(math.atan2(ve, vn)) % 360.0) * 100
+            msgs.append((t0 + k, tg.sysid, mavlink.MAVLink_adsb_vehicle_message(
+                tg.sysid, round(lat * 1e7), round(lon * 1e7), 0, 0, int(hdg), int(math.hypot(ve, vn) * 100), 0,
+                tg.id.encode(), 0, 1, 0b1011, 0)))
+    tlog = tmp_path / "tracks.tlog"
+    write_tlog(tlog, msgs)
+    j = tmp_path / "tlog.jsonl"
+    assert main(["replay", str(tlog), "--scenario", str(scn_file), "--journal", str(j), "--quiet", "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert all(t["caught_by"] is not None for t in summary["targets"]), summary["targets"]
+    sources = {r["source"] for r in read_journal(j) if r["event"] == "report"}
+    assert sources == {"ADSB_VEHICLE"}
+
+    csv_file = tmp_path / "new.csv"
+    _write_csv(csv_file, scn)
+    with open(csv_file, "a", newline="") as fh:   # T9 shows up at t = 6 s, 150 m east, moving west
+        w = csv.writer(fh)
+        for k in range(6, 121):
+            w.writerow([f"{k:.1f}", "T9", f"{150.0 - 1.0 * k:.3f}", "30.000"])
+    j2 = tmp_path / "new.jsonl"
+    assert main(["replay", str(csv_file), "--scenario", str(scn_file), "--journal", str(j2), "--quiet",
+                 "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    by_id = {t["id"]: t for t in summary["targets"]}
+    assert by_id["T9"]["caught_by"] is not None and by_id["T9"]["time"] > 6.0
+    assert any("new target T9" in r for rp in summary["replans"] for r in rp["reasons"])

@@ -29,7 +29,7 @@ def _problem(seed, n, k, objective, mixed, **kw):
 def test_milp_reaches_the_exact_optimum_with_a_valid_bound(seed, n, k, objective, mixed):
     p = _problem(seed, n, k, objective, mixed)
     truth = solve_exact(p).value
-    plan = solve_milp(p, time_limit_s=60)
+    plan = solve_milp(p, time_limit_s=60, use_dp_bound=False)   # the tangent MILP alone
     assert plan.status == "optimal", plan.extra
     assert math.isclose(plan.value, truth, rel_tol=1e-6)
     assert plan.lower_bound <= truth * (1 + 1e-9)
@@ -62,7 +62,7 @@ def test_cbc_gives_the_same_optimum():
 def test_time_limit_returns_a_feasible_plan_and_a_valid_bound():
     p = _problem(11, 12, 3, "makespan", True)
     truth = solve_exact(p).value
-    plan = solve_milp(p, time_limit_s=0.5)
+    plan = solve_milp(p, time_limit_s=0.5, use_dp_bound=False)
     assert plan.status in ("feasible", "optimal")
     assert sorted(t for o in plan.orders.values() for t in o) == sorted(p.target_ids)
     assert plan.value >= truth * (1 - 1e-9)

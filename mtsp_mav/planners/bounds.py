@@ -216,18 +216,108 @@ def dp_makespan_bound(problem: Problem, upper: float, deadline: float = float("i
     """(bound, orders or None) for a makespan problem within DP_MAX_TARGETS targets; None past the deadline."""
     if problem.objective != "makespan" or problem.n > DP_MAX_TARGETS or problem.n == 0 or problem.k == 0:
         return None
-    by_class: dict[int, VehicleTable] = {}
-    tables = []
-    for cls in vehicle_classes(problem):
-        tb = pruned_table(problem, cls[0], upper, deadline)
-        if tb is None:
-            return None
-        for k in cls:
-            by_class[k] = tb
-    tables = [by_class[k] for k in range(problem.k)]
-    if time.perf_counter() > deadline:
+    tables = _class_tables(problem, [upper] * problem.k, deadline)
+    if tables is None or time.perf_counter() > deadline:
         return None
     bound, orders = makespan_cover_bound(problem, tables, upper)
     if orders is not None and not np.isfinite(orders_value(problem, orders)):
         orders = None
     return bound, orders
+
+
+TOTAL_COMBINE_MAX = 14   # exact min-sum combination of the tables (3^n pairs) up to here; Lagrangian beyond
+
+
+def _class_tables(problem: Problem, caps: list[float], deadline: float) -> list[VehicleTable] | None:
+    by_class: dict[int, VehicleTable] = {}
+    for cls in vehicle_classes(problem):
+        tb = pruned_table(problem, cls[0], caps[cls[0]], deadline)
+        if tb is None:
+            return None
+        for k in cls:
+            by_class[k] = tb
+    return [by_class[k] for k in range(problem.k)]
+
+
+def lagrangian_total_bound(problem: Problem, tables: list[VehicleTable], upper: float, iters: int = 150,
+                           deadline: float = float("inf")) -> float:
+    """Set-partitioning Lagrangian bound on the total: sum mu_j + sum_k min_S (best_k[S] - mu(S)).
+
+    Valid for every mu (each vehicle's set is chosen freely, overlaps allowed), so the best
+    value over the subgradient iterations is a proven bound as long as every table is exact
+    on the sets of an optimal plan (pruned tables are, for plans no worse than `upper`).
+    """
+    n, K = problem.n, problem.k
+    bests = []
+    for tb in tables:
+        b = tb.best_return.copy()
+        if problem.use_all_vehicles:
+            b[0] = np.inf
+        bests.append(b)
+    bit = np.zeros((n, 1 << n), dtype=bool)
+    masks = np.arange(1 << n)
+    for j in range(n):
+        bit[j] = (masks >> j) & 1 == 1
+    mu = np.zeros(n)
+    best_L = -np.inf
+    theta = 1.0
+    stall = 0
+    for _ in range(iters):
+        if time.perf_counter() > deadline:
+            break
+        musum = np.zeros(1 << n)
+        for j in range(n):
+            v = musum.reshape(-1, 2, 1 << j)
+            v[:, 1, :] += mu[j]
+        L = float(mu.sum())
+        cover = np.zeros(n)
+        for b in bests:
+            red = b - musum
+            s = int(np.argmin(red))
+            L += float(red[s])
+            cover += bit[:, s]
+        if L > best_L + 1e-12 * max(1.0, abs(L)):
+            best_L, stall = L, 0
+        else:
+            stall += 1
+            if stall >= 5:
+                theta, stall = theta / 2, 0
+        g = 1.0 - cover
+        gg = float(g @ g)
+        if gg == 0 or not np.isfinite(L):
+            break
+        mu = mu + theta * (upper - L) / gg * g
+    return best_L - REL_SAFETY * max(1.0, abs(best_L))
+
+
+def dp_bound(problem: Problem, upper: float, deadline: float = float("inf")):
+    """(proven lower bound, orders of a plan or None) from pruned per-vehicle DPs, either objective.
+
+    None when the problem is too large for the DPs or the deadline passed. Makespan: the
+    exact optimum (cover bound). Total: the exact min-sum combination up to
+    TOTAL_COMBINE_MAX targets (or one vehicle), else the Lagrangian bound (no plan).
+    """
+    if problem.n > DP_MAX_TARGETS or problem.n == 0 or problem.k == 0:
+        return None
+    if problem.objective == "makespan":
+        return dp_makespan_bound(problem, upper, deadline)
+    from .exact import combine_tables
+    idle = np.array([float(problem.go_home(k, problem.start[k, 0], problem.start[k, 1], problem.start_time[k]))
+                     for k in range(problem.k)])
+    caps = [upper - (idle.sum() - idle[k]) for k in range(problem.k)]   # each return, in plans <= upper
+    tables = _class_tables(problem, caps, deadline)
+    if tables is None or time.perf_counter() > deadline:
+        return None
+    if problem.k == 1 or problem.n <= TOTAL_COMBINE_MAX:
+        bests = [tb.best_return.copy() for tb in tables]
+        if problem.use_all_vehicles:
+            for b in bests:
+                b[0] = np.inf
+        value, masks = combine_tables("total", bests, problem.n)
+        if not np.isfinite(value):
+            return None
+        orders = [tables[k].order(m) for k, m in enumerate(masks)]
+        if not np.isfinite(orders_value(problem, orders)):
+            orders = None
+        return value - REL_SAFETY * max(1.0, abs(value)), orders
+    return lagrangian_total_bound(problem, tables, upper, deadline=deadline), None

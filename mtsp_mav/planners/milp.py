@@ -420,10 +420,11 @@ def solve_milp(problem: Problem, *, time_limit_s: float = 30.0, solver: str = "h
                seed: int = 0, method: str = "milp", max_rounds: int = 10_000, use_dp_bound: bool = True) -> Plan:
     """Proven-optimal plan (or the best found and the proven bound at the time limit).
 
-    For makespan with at most bounds.DP_MAX_TARGETS targets, the per-vehicle subset DPs pruned
-    by the incumbent give the proven optimum (bound and plan) first; the tangent MILP runs
-    only if a gap is left (e.g. the DPs did not finish in time). `use_dp_bound=False` is
-    the MILP alone."""
+    With at most bounds.DP_MAX_TARGETS targets, the per-vehicle subset DPs pruned by the
+    incumbent come first: for makespan they give the proven optimum (bound and plan), for
+    total the exact combination (small n) or a Lagrangian bound; the tangent MILP runs only
+    if a gap is left (e.g. the DPs did not finish in time). `use_dp_bound=False` is the MILP
+    alone."""
     t0 = time.perf_counter()
     deadline = t0 + time_limit_s
     if problem.use_all_vehicles and problem.n < problem.k:
@@ -446,9 +447,9 @@ def solve_milp(problem: Problem, *, time_limit_s: float = 30.0, solver: str = "h
     status_note = ""
     dp_note: dict = {}
     if use_dp_bound and n >= 2 and best - lb > gap * max(1.0, abs(best)):
-        from .bounds import dp_makespan_bound
+        from .bounds import dp_bound
         t_dp = time.perf_counter()
-        got = dp_makespan_bound(problem, best, deadline=deadline)
+        got = dp_bound(problem, best, deadline=deadline)
         if got is not None:
             dp_lb, dp_orders = got
             lb = max(lb, dp_lb)

@@ -95,12 +95,14 @@ class SteppedDriver:
         return t
 
 
-def _solve_quietly(problem, params: SolveParams) -> Plan | str:
-    """Run a planner; its one-line refusal comes back as a string (it runs in a worker thread)."""
+def _solve_quietly(problem, params: SolveParams) -> tuple[Plan | str, float]:
+    """Run a planner in a worker thread: its plan (or one-line refusal) and the wall seconds it took."""
+    start = time.perf_counter()
     try:
-        return solve(problem, params)
+        result: Plan | str = solve(problem, params)
     except PlannerError as exc:
-        return str(exc)
+        result = str(exc)
+    return result, time.perf_counter() - start
 
 
 class ReportSource(Protocol):
@@ -457,8 +459,10 @@ class Supervisor:
                          warm_start=self.plan)
         work = asyncio.get_running_loop().run_in_executor(None, _solve_quietly, problem, params)
         try:
-            result = await (work if wait else asyncio.wait_for(asyncio.shield(work), budget))
+            result, took_s = await (work if wait else asyncio.wait_for(asyncio.shield(work), budget))
         except asyncio.TimeoutError:
+            took_s = math.inf
+        if not wait and took_s > budget:   # (a result that beat the event loop's timer but not the budget counts as late)
             self.log(f"t={self.t:7.1f}s  planner ran past its {budget:g} s budget; keeping the flying plan")
             return None
         if isinstance(result, str):

@@ -246,3 +246,36 @@ def test_replay_of_a_tlog_with_a_new_target(tmp_path, capsys):
     by_id = {t["id"]: t for t in summary["targets"]}
     assert by_id["T9"]["caught_by"] is not None and by_id["T9"]["time"] > 6.0
     assert any("new target T9" in r for rp in summary["replans"] for r in rp["reasons"])
+
+
+def test_ctrl_c_during_run_commands_rtl_for_every_vehicle(tmp_path):
+    """`mtsp-mav run` against mock vehicles over UDP: SIGINT mid-mission sends every vehicle home (RTL)."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from sitl_mocks.fleet import MockFleet
+
+    scn = scenario()
+    f = tmp_path / "s.json"
+    f.write_text(scn.model_dump_json(by_alias=True, exclude_none=True))
+    with MockFleet(scn, speedup=1.0, seed=1) as fleet:
+        args = [sys.executable, "-m", "mtsp_mav", "run", str(f), "--journal", str(tmp_path / "run.jsonl"), "--quiet"]
+        for v in scn.vehicles:
+            args += ["--vehicle", f"{fleet.endpoints[v.id].sysid}={fleet.endpoints[v.id].url}"]
+        proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        try:
+            deadline = time.monotonic() + 60
+            while time.monotonic() < deadline and not all(fleet.vehicle(v.id).mode == "AUTO" for v in scn.vehicles):
+                time.sleep(0.2)
+            assert all(fleet.vehicle(v.id).armed for v in scn.vehicles)
+            proc.send_signal(signal.SIGINT)
+            out, err = proc.communicate(timeout=60)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+        assert proc.returncode == 0, err
+        assert "Traceback" not in err
+        assert {v.id: fleet.vehicle(v.id).mode for v in scn.vehicles} == {v.id: "RTL" for v in scn.vehicles}
+    assert "caught by" in out or "target" in out   # the summary table is still printed

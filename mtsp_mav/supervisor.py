@@ -37,6 +37,7 @@ from .scenario import Scenario
 from .tracks.estimate import TrackEstimator
 
 HOME_RADIUS_M = 3.0
+VEHICLE_LOG_PERIOD_S = 1.0   # vehicle positions go to the journal about once a second
 AIRBORNE_FRACTION = 0.9   # a started vehicle this close to its mission altitude is airborne (missions skip takeoff)
 MISS_GRACE_S = 1.0        # after reaching an intercept point, how long a catch may still come
 OVERDUE_S = 2.0           # a planned catch this far in the past without a catch calls for a new plan
@@ -159,6 +160,7 @@ class Flying:
     expect_seq: int | None = None       # current item set after an upload, not yet confirmed by MISSION_CURRENT
     expect_since: float = 0.0
     reached_at: dict[str, float] = field(default_factory=dict)   # intercept item reached, catch not yet seen
+    logged_at: float = -math.inf        # when its position last went to the journal
 
 
 @dataclass
@@ -247,12 +249,12 @@ class Supervisor:
                                source=r.source)
             self.journal.write("estimate", self.t, target=est.target, east=est.east_m, north=est.north_m,
                                vel=[est.vel_east_mps, est.vel_north_mps], sigma_m=est.pos_sigma_m)
-        whole_second = abs(self.t - round(self.t)) < 1e-6
         for f in self.fly.values():
             v = self._state(f)
             if v is None or v.east_m is None or f.lost:
                 continue
-            if whole_second:
+            if self.t - f.logged_at >= VEHICLE_LOG_PERIOD_S - 1e-6:
+                f.logged_at = self.t
                 self.journal.write("vehicle", self.t, vehicle=f.id, east=v.east_m, north=v.north_m,
                                    alt=v.relative_alt_m, mode=commands.mode_name(v), armed=v.armed, seq=v.mission_seq)
 

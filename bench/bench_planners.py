@@ -103,6 +103,11 @@ def targets():
         print(f"| n=20 K=3 milp 60 s (seed {seed}) | {secs:.2f} | {plan.value:.3f} | {plan.lower_bound:.3f} | "
               f"{100 * plan.gap:.3f}% | {plan.status} |", flush=True)
     for seed in range(2):
+        p = instance(20, 3, seed, objective="total")
+        plan, secs = run(p, "milp", 60)
+        print(f"| n=20 K=3 milp 60 s, total (seed {seed}) | {secs:.2f} | {plan.value:.3f} | {plan.lower_bound:.3f} | "
+              f"{100 * plan.gap:.3f}% | {plan.status} |", flush=True)
+    for seed in range(2):
         p = instance(200, 10, seed)
         plan, secs = run(p, "heuristic", 10)
         print(f"| n=200 K=10 heuristic 10 s (seed {seed}) | {secs:.2f} | {plan.value:.3f} | "

@@ -78,6 +78,31 @@ def _vehicle_urls(specs: list[str], scenario) -> dict[int, str]:
     return urls
 
 
+def _run(coro) -> dict[str, Any]:
+    """Run the loop; a run that cannot start (no plan, no vehicle answering) is a one-line error."""
+    from .link.connection import LinkError
+    from .supervisor import SupervisorError
+    try:
+        return asyncio.run(coro)
+    except (SupervisorError, TimeoutError, LinkError) as exc:
+        raise UsageError(str(exc).splitlines()[0]) from None
+
+
+def _need_origin(scenario, what: str) -> None:
+    """Before any vehicle is touched: the scenario must be one that missions can be made from."""
+    from .planners import PlannerError
+    from .problem import problem_from_scenario
+    if scenario.anchor is None:
+        raise UsageError(f"{what}: scenario {scenario.name} has no origin, so no mission can be made "
+                         f"(add origin: {{lat: .., lon: .., alt: ..}})")
+    try:
+        problem = problem_from_scenario(scenario)   # zone geometry and reachability are checked here
+    except (ValueError, PlannerError) as exc:
+        raise UsageError(str(exc).splitlines()[0]) from None
+    if scenario.planner.use_all_vehicles and problem.n < problem.k:
+        raise UsageError(f"planner.use_all_vehicles: {problem.k} vehicles cannot all be used with {problem.n} targets")
+
+
 def _finish(summary: dict[str, Any], journal: Path, png: Path, as_json: bool) -> int:
     from .journal import read_journal
     from .runreport import plot_run, print_summary
@@ -94,11 +119,10 @@ def _finish(summary: dict[str, Any], journal: Path, png: Path, as_json: bool) ->
 def cmd_demo(args: argparse.Namespace) -> int:
     from .runner import RunOptions, run_with_mocks
     scenario = load_scenario(args.scenario)
-    if scenario.anchor is None:
-        raise UsageError(f"{args.scenario}: the demo needs an origin (mock vehicles report WGS84 positions)")
+    _need_origin(scenario, "demo")
     journal, png = _paths(args, scenario.name)
     opts = RunOptions("demo", journal, seed=args.seed, quiet=args.quiet)
-    summary = asyncio.run(run_with_mocks(scenario, opts))
+    summary = _run(run_with_mocks(scenario, opts))
     return _finish(summary, journal, png, args.json)
 
 
@@ -106,6 +130,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
     from .runner import RunOptions, run_live, run_with_mocks
     from .tracks.sources import TrackFileError, read_tracks
     scenario = load_scenario(args.scenario)
+    _need_origin(scenario, "replay")
     try:
         reports = read_tracks(args.tracks, scenario, allow_new=True)
     except (TrackFileError, OSError) as exc:
@@ -115,7 +140,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
     journal, png = _paths(args, scenario.name + "-replay")
     urls = _vehicle_urls(args.vehicle, scenario)
     opts = RunOptions("replay", journal, vehicle_urls=urls, recorded=reports, seed=args.seed, quiet=args.quiet)
-    summary = asyncio.run(run_live(scenario, opts) if args.vehicle else run_with_mocks(scenario, opts))
+    summary = _run(run_live(scenario, opts) if args.vehicle else run_with_mocks(scenario, opts))
     return _finish(summary, journal, png, args.json)
 
 
@@ -123,6 +148,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     from .link.signing import Signing, SigningKeyError, load_key
     from .runner import RunOptions, run_live
     scenario = load_scenario(args.scenario)
+    _need_origin(scenario, "run")
     urls = _vehicle_urls(args.vehicle, scenario)
     missing = [v.id for v in scenario.vehicles if v.sysid not in urls]
     if missing:
@@ -136,7 +162,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     opts = RunOptions("run", journal, vehicle_urls=urls, signing=Signing(key) if key else None,
                       quiet=args.quiet or view is not None, on_tick=view)
     try:
-        summary = asyncio.run(run_live(scenario, opts))
+        summary = _run(run_live(scenario, opts))
     finally:
         if view is not None:
             view.close()

@@ -45,6 +45,10 @@ LATE_S = 0.5              # a vehicle this far off its planned time is late (els
 CONFIRM_CURRENT_S = 3.0   # mission seconds to wait for MISSION_CURRENT (about 1 Hz) before setting it again
 
 
+class SupervisorError(RuntimeError):
+    """A run that cannot go on (no plan can be made at all): one line for the operator."""
+
+
 class Driver(Protocol):
     """Moves mission time on: the supervisor's only notion of time."""
 
@@ -189,6 +193,7 @@ class Supervisor:
         self.known_targets: list[str] = [t.id for t in scenario.targets]
         self.last_report: dict[str, float] = {}
         self.plan: Plan | None = None
+        self.plan_error: str | None = None
         self.out = Outcome()
         self.pending: list[str] = []
         self.last_replan_t = -math.inf
@@ -208,9 +213,10 @@ class Supervisor:
                                                for f in self.fly.values()), 15.0)
         self._observe()
         await self._replan(["initial plan"])
+        if self.plan is None and self.plan_error is not None:
+            raise SupervisorError(f"no plan can be made: {self.plan_error}")
         self.out.makespan_planned = self.plan.value if self.plan else None
         await self._start_vehicles()
-        started = any(f.started for f in self.fly.values())
         deadline = self.t + (self.cfg.max_duration_s or 3.0 * (self.out.makespan_planned or 60.0) + 120.0)
         while not self._finished():
             self.t = await self.driver.tick()
@@ -220,10 +226,9 @@ class Supervisor:
             reasons = self._triggers()
             if reasons:
                 await self._replan(reasons)
-                if not started and self.plan is not None:
+                if self.out.makespan_planned is None and self.plan is not None:
                     self.out.makespan_planned = self.plan.value
-                    await self._start_vehicles()
-                    started = any(f.started for f in self.fly.values())
+                await self._start_vehicles()   # a vehicle whose first upload failed starts once it has a mission
             if self.on_tick is not None:
                 self.on_tick(self)
             if self.t > deadline:
@@ -468,8 +473,10 @@ class Supervisor:
             self.log(f"t={self.t:7.1f}s  planner ran past its {budget:g} s budget; keeping the flying plan")
             return None
         if isinstance(result, str):
+            self.plan_error = result
             self.log(f"planner failed: {result}")
             return None
+        self.plan_error = None
         return result
 
     def _current_from_present(self, problem) -> Plan | None:
@@ -568,7 +575,7 @@ class Supervisor:
     async def _start_vehicles(self) -> None:
         """Arm, take off and start the mission of every vehicle that has one (GUIDED, arm, MISSION_START)."""
         for f in self.fly.values():
-            if f.mission is None or f.lost:
+            if f.mission is None or f.lost or f.started:
                 continue
             v = self.gs.vehicles[f.sysid]
             if not v.armed:

@@ -279,3 +279,32 @@ def test_ctrl_c_during_run_commands_rtl_for_every_vehicle(tmp_path):
         assert "Traceback" not in err
         assert {v.id: fleet.vehicle(v.id).mode for v in scn.vehicles} == {v.id: "RTL" for v in scn.vehicles}
     assert "caught by" in out or "target" in out   # the summary table is still printed
+
+
+def test_refused_first_upload_is_retried_and_that_vehicle_starts_late(tmp_path):
+    scn = scenario()
+    summary, records, truth, fleet = run(scn, tmp_path, prepare=lambda f: f.reject_next_upload("a", 4))
+    ups = [r for r in records if r["event"] == "upload" and r["vehicle"] == "a"]
+    assert ups[0]["ok"] is False and "MAV_MISSION_NO_SPACE" in ups[0]["error"]
+    assert any(u["ok"] for u in ups[1:])
+    assert any("retry failed upload" in r for rp in summary["replans"] for r in rp["reasons"])
+    starts = [r for r in records if r["event"] == "command" and r["vehicle"] == "a" and r["command"] == "mission start"]
+    assert starts and starts[0]["ok"] and starts[0]["t"] > ups[0]["t"]
+    assert all(t["caught_by"] is not None for t in summary["targets"])
+    assert_catches_are_real(summary, records, truth, fleet, 3.0, 1.5)
+
+
+def test_unplannable_scenario_is_refused_before_any_vehicle_moves(tmp_path, capsys):
+    doc = json.loads(scenario().model_dump_json(by_alias=True, exclude_none=True))
+    doc["planner"] = {"use_all_vehicles": True}
+    doc["targets"] = doc["targets"][:1]
+    f = tmp_path / "s.json"
+    f.write_text(json.dumps(doc))
+    assert main(["demo", "--scenario", str(f), "--journal", str(tmp_path / "j.jsonl"), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "use_all_vehicles" in err[0]
+    assert not (tmp_path / "j.jsonl").exists()
+    del doc["origin"]
+    f.write_text(json.dumps(doc))
+    assert main(["run", str(f), "--vehicle", "1=udpout:127.0.0.1:9", "--vehicle", "2=udpout:127.0.0.1:9"]) == 2
+    assert "no origin" in capsys.readouterr().err

@@ -166,13 +166,11 @@ def main() -> None:
         f"over {len(ratios)} scenarios. Against the no-climb bound: median "
         f"{np.median([r['realised'] / r['bound'] for r in rows if r['realised']]):.3f}.",
         "",
-        "Ratios below 1 are real, not an error in the baseline: the clairvoyant plan is flown the way the "
-        "product flies a first mission (vertical takeoff to the mission altitude, then horizontal legs), "
-        "while in the loop a re-plan that fires during the climb uploads missions without the takeoff "
-        "item and sets the current item past it, so the vehicle flies its legs at full horizontal speed "
-        "while still climbing (the mock moves horizontally and vertically at once); the departures above "
-        "show vehicles leaving up to ~6 s before their climb would end. The no-climb column bounds what "
-        "any plan can do on these mocks; realised / that is the honest gap of the loop.",
+        "Both sides fly the same way: a vertical takeoff to the mission altitude, then horizontal legs "
+        "(a vehicle re-planned while still climbing keeps its takeoff item). Ratios a few tenths of a "
+        "per cent below 1 come from how 'home' is counted in the loop: the first 0.2 s step at which "
+        "the vehicle is within 3 m of home, up to 0.25 s before it is there. The no-climb column bounds "
+        "what any plan can do on these mocks.",
     ])
     print(body)
     if not args.no_write:

@@ -58,7 +58,8 @@ class Problem:
         if self.motion is not None:
             return self.motion.target_at(self, j, t)
         t = np.asarray(t, dtype=np.float64)
-        return self.tpos[j, 0] + self.tvel[j, 0] * t, self.tpos[j, 1] + self.tvel[j, 1] * t
+        with np.errstate(invalid="ignore"):   # t = inf (never caught) with a zero velocity component: nan, not a warning
+            return self.tpos[j, 0] + self.tvel[j, 0] * t, self.tpos[j, 1] + self.tvel[j, 1] * t
 
     def catch(self, k: int, j: int, px: ArrayLike, py: ArrayLike, t: ArrayLike) -> Array:
         """Earliest time vehicle k, at (px, py) at time t, can catch target j (vectorised)."""

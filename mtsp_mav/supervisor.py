@@ -45,6 +45,15 @@ LATE_S = 0.5              # a vehicle this far off its planned time is late (els
 CONFIRM_CURRENT_S = 3.0   # mission seconds to wait for MISSION_CURRENT (about 1 Hz) before setting it again
 
 
+@dataclass(frozen=True)
+class Reason:
+    """Why a re-plan happens; `forced` events (the problem itself changed) adopt the new plan even if
+    the flying one, re-timed, looks as good: it no longer describes the world."""
+
+    text: str
+    forced: bool = False
+
+
 class SupervisorError(RuntimeError):
     """A run that cannot go on (no plan can be made at all): one line for the operator."""
 
@@ -195,7 +204,7 @@ class Supervisor:
         self.plan: Plan | None = None
         self.plan_error: str | None = None
         self.out = Outcome()
-        self.pending: list[str] = []
+        self.pending: list[Reason] = []
         self.last_replan_t = -math.inf
         self.on_tick = on_tick
         self.log = log or (lambda _msg: None)
@@ -212,7 +221,7 @@ class Supervisor:
             await self.gs.wait_for(lambda: all(self.gs.vehicles[f.sysid].east_m is not None
                                                for f in self.fly.values()), 15.0)
         self._observe()
-        await self._replan(["initial plan"])
+        await self._replan([Reason("initial plan", forced=True)])
         if self.plan is None and self.plan_error is not None:
             raise SupervisorError(f"no plan can be made: {self.plan_error}")
         self.out.makespan_planned = self.plan.value if self.plan else None
@@ -246,7 +255,7 @@ class Supervisor:
                 continue
             if r.target not in self.known_targets:
                 self.known_targets.append(r.target)
-                self.pending.append(f"new target {r.target}")
+                self.pending.append(Reason(f"new target {r.target}", forced=True))
             est = self.estimator.update(r)
             self.last_report[r.target] = r.t_s
             self.journal.write("report", self.t, target=r.target, east=r.east_m, north=r.north_m,
@@ -302,7 +311,7 @@ class Supervisor:
             if not f.lost and self.t - v.last_heartbeat_s > self.cfg.link_timeout_s:
                 f.lost = True
                 self.journal.write("link_lost", self.t, vehicle=f.id)
-                self.pending.append(f"link to {f.id} lost")
+                self.pending.append(Reason(f"link to {f.id} lost", forced=True))
                 continue
             if f.lost:
                 continue
@@ -320,7 +329,7 @@ class Supervisor:
                     planned = next((r.vehicle for r in (self.plan.routes if self.plan else ())
                                     if any(x.target == tid for x in r.visits)), f.id)
                     if planned != f.id:
-                        self.pending.append(f"{tid} caught by {f.id} instead of {planned}")
+                        self.pending.append(Reason(f"{tid} caught by {f.id} instead of {planned}", forced=True))
             self._check_reached(f, v, targets, radius)
             self._check_home(f, pos)
         self._check_silent_targets()
@@ -344,7 +353,7 @@ class Supervisor:
             elif self.t - at >= MISS_GRACE_S:   # it passed the point and the target was not there
                 del f.reached_at[tid]
                 self.journal.write("miss", self.t, target=tid, vehicle=f.id)
-                self.pending.append(f"{f.id} missed {tid}")
+                self.pending.append(Reason(f"{f.id} missed {tid}", forced=True))
 
     def _check_home(self, f: Flying, pos: tuple[float, float]) -> None:
         """Home: nothing left to catch on its route, and back within a few metres of its home point."""
@@ -368,7 +377,7 @@ class Supervisor:
                 self.journal.write("target_timeout", self.t, target=tid, action=action)
                 if action == "drop":
                     self.out.dropped[tid] = self.t
-                    self.pending.append(f"target {tid} silent for {self.t - last:.1f} s: dropped")
+                    self.pending.append(Reason(f"target {tid} silent for {self.t - last:.1f} s: dropped", forced=True))
                 else:
                     self.out.flagged[tid] = self.t
 
@@ -376,25 +385,25 @@ class Supervisor:
         return [t for t in self.known_targets if t not in self.out.caught and t not in self.out.dropped]
 
     # -- decide ------------------------------------------------------------------------------------
-    def _triggers(self) -> list[str]:
+    def _triggers(self) -> list[Reason]:
         reasons, self.pending = self.pending, []
         if self.plan is None and self.t - self.last_replan_t >= self.cfg.min_replan_interval_s:
-            reasons.append("no plan yet")
+            reasons.append(Reason("no plan yet", forced=True))
         if self.plan is not None and self.t - self.last_replan_t >= self.cfg.min_replan_interval_s:
             targets = self._targets_now()
             for tid, d in drifted(self.plan, targets, self.cfg.drift_threshold_m, self.t):
-                reasons.append(f"intercept of {tid} drifted {d:.1f} m")
+                reasons.append(Reason(f"intercept of {tid} drifted {d:.1f} m"))
             for r in self.plan.routes:
                 for x in r.visits:
                     if x.target in targets and x.time_s < self.t - OVERDUE_S and not self.fly[r.vehicle].lost:
-                        reasons.append(f"{x.target} not caught at its planned {x.time_s:.1f} s")
+                        reasons.append(Reason(f"{x.target} not caught at its planned {x.time_s:.1f} s"))
             reasons += self._late_vehicles(targets)
         if any(f.upload_failed_at is not None for f in self.fly.values()) and \
                 self.t - self.last_replan_t >= self.cfg.min_replan_interval_s:
-            reasons.append("retry failed upload")
+            reasons.append(Reason("retry failed upload", forced=True))
         return reasons
 
-    def _late_vehicles(self, targets: dict[str, TargetNow]) -> list[str]:
+    def _late_vehicles(self, targets: dict[str, TargetNow]) -> list[Reason]:
         """A vehicle whose arrival at its next intercept point would miss the target by more than the threshold."""
         out = []
         for f in self.fly.values():
@@ -415,16 +424,17 @@ class Supervisor:
             e, n = targets[nxt.target].at(eta)
             miss = math.hypot(e - nxt.position[0], n - nxt.position[1])
             if miss > self.cfg.drift_threshold_m and abs(eta - nxt.time_s) > LATE_S:
-                out.append(f"{f.id} would reach {nxt.target}'s intercept {eta - nxt.time_s:+.1f} s off plan "
-                           f"({miss:.1f} m)")
+                out.append(Reason(f"{f.id} would reach {nxt.target}'s intercept {eta - nxt.time_s:+.1f} s off "
+                                  f"plan ({miss:.1f} m)"))
         return out
 
     # -- plan from the present ---------------------------------------------------------------------
-    async def _replan(self, reasons: list[str]) -> None:
+    async def _replan(self, reasons: list[Reason]) -> None:
         self.last_replan_t = self.t
-        self.journal.write("replan", self.t, reasons=reasons)
-        self.out.replans.append({"t": self.t, "reasons": reasons})
-        self.log(f"t={self.t:7.1f}s  re-plan: {'; '.join(reasons)}")
+        texts = [r.text for r in reasons]
+        self.journal.write("replan", self.t, reasons=texts)
+        self.out.replans.append({"t": self.t, "reasons": texts})
+        self.log(f"t={self.t:7.1f}s  re-plan: {'; '.join(texts)}")
         vehicles = self._vehicles_now()
         targets = list(self._targets_now().values())
         if not vehicles or not targets:
@@ -435,8 +445,7 @@ class Supervisor:
         first = self.plan is None
         candidate = await self._solve(problem, now_scn, wait=first)
         current = self._current_from_present(problem)
-        forced = any(r.startswith(("link to", "new target", "target ", "retry")) or "missed" in r
-                     or "instead of" in r or r in ("initial plan", "no plan yet") for r in reasons)
+        forced = any(r.forced for r in reasons)
         chosen = candidate
         if candidate is None or (current is not None and not forced and current.value <= candidate.value * (1 + 1e-9)):
             chosen = current if current is not None else candidate

@@ -14,8 +14,9 @@ stop; `plan.extra` reports the iterations done.
 """
 from __future__ import annotations
 
+import math
 import time
-from typing import Callable, Sequence
+from typing import Callable, Iterator, Sequence
 
 import numpy as np
 
@@ -130,6 +131,9 @@ class Evaluator:
         return self.home(k, x, y, t)
 
 
+INTRA_CHUNK = 4096   # neighbour routes timed per batch by the intra-route local search
+
+
 class _State:
     """Routes with their return times and cached prefix states."""
 
@@ -238,10 +242,18 @@ class Heuristic:
             refresh(k)
 
     # ---- local search --------------------------------------------------------------
-    def _intra_candidates(self, route: list[int]) -> np.ndarray:
+    def _intra_candidates(self, route: list[int]) -> Iterator[np.ndarray]:
+        """Or-opt (blocks of 1-3, also reversed) and 2-opt neighbours of a route, in chunks of at most
+        INTRA_CHUNK routes: a long route has O(L^2) neighbours, too many to build or time at once."""
         L = len(route)
         r = np.array(route, dtype=np.int64)
-        cands = []
+        buf: list[np.ndarray] = []
+
+        def flush() -> Iterator[np.ndarray]:
+            if buf:
+                yield np.unique(np.array(buf, dtype=np.int64), axis=0)
+                buf.clear()
+
         for seg in (1, 2, 3):
             for i in range(L - seg + 1):
                 block = r[i:i + seg]
@@ -249,29 +261,35 @@ class Heuristic:
                 for p in range(len(rest) + 1):
                     if p == i:
                         continue
-                    cands.append(np.concatenate([rest[:p], block, rest[p:]]))
+                    buf.append(np.concatenate([rest[:p], block, rest[p:]]))
                     if seg > 1:
-                        cands.append(np.concatenate([rest[:p], block[::-1], rest[p:]]))
+                        buf.append(np.concatenate([rest[:p], block[::-1], rest[p:]]))
+                if len(buf) >= INTRA_CHUNK:
+                    yield from flush()
         for i in range(L - 1):
             for j in range(i + 2, L + 1):
-                cands.append(np.concatenate([r[:i], r[i:j][::-1], r[j:]]))
-        if not cands:
-            return np.empty((0, L), dtype=np.int64)
-        return np.unique(np.array(cands, dtype=np.int64), axis=0)
+                buf.append(np.concatenate([r[:i], r[i:j][::-1], r[j:]]))
+            if len(buf) >= INTRA_CHUNK:
+                yield from flush()
+        yield from flush()
 
-    def improve_intra(self, S: _State, k: int) -> bool:
+    def improve_intra(self, S: _State, k: int, deadline: float = math.inf) -> bool:
+        """Best improving or-opt / 2-opt move of route k (the best seen so far if the deadline comes first)."""
         if len(S.routes[k]) < 2:
             return False
-        C = self._intra_candidates(S.routes[k])
-        if len(C) == 0:
+        best_r, best_c = S.ret[k] - EPS * max(1.0, S.ret[k]), None
+        for C in self._intra_candidates(S.routes[k]):
+            R = self.ev.batch(k, C)
+            i = int(np.argmin(R))
+            if R[i] < best_r:
+                best_r, best_c = float(R[i]), C[i]
+            if time.perf_counter() > deadline:
+                break
+        if best_c is None:
             return False
-        R = self.ev.batch(k, C)
-        i = int(np.argmin(R))
-        if R[i] < S.ret[k] - EPS * max(1.0, S.ret[k]):
-            S.set(k, [int(v) for v in C[i]])
-            self.moves += 1
-            return True
-        return False
+        S.set(k, [int(v) for v in best_c])
+        self.moves += 1
+        return True
 
     def improve_pair(self, S: _State, a: int, b: int) -> bool:
         """Best relocate a->b or swap between a and b, if it improves the lexicographic key."""
@@ -328,7 +346,7 @@ class Heuristic:
             order = list(np.argsort(-S.ret)) if self.makespan else list(range(K))
             for a in order:
                 a = int(a)
-                while self.improve_intra(S, a):
+                while time.perf_counter() <= deadline and self.improve_intra(S, a, deadline):
                     improved = True
                 if time.perf_counter() > deadline:
                     return

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 import time
+from functools import lru_cache
 from typing import Callable, Iterator, Sequence
 
 import numpy as np
@@ -89,6 +90,18 @@ class Evaluator:
             x, y, t = self._step(k, orders[:, s], x, y, t)
         return self.home(k, x, y, t)
 
+    def batch_from(self, k: int, orders: np.ndarray, first: np.ndarray,
+                   st: tuple[np.ndarray, np.ndarray, np.ndarray]) -> np.ndarray:
+        """Return times of orders (B, L) that agree with the route of prefix states `st` before
+        position first[b]: each is timed only from there on."""
+        xs, ys, ts = st
+        x, y, t = xs[first].copy(), ys[first].copy(), ts[first].copy()
+        cols = np.arange(orders.shape[1])
+        todo = np.where(cols[None, :] >= first[:, None], orders, -1)   # -1: already timed in the prefix
+        for s in range(int(first.min()) if len(first) else orders.shape[1], orders.shape[1]):
+            x, y, t = self._step(k, todo[:, s], x, y, t)
+        return self.home(k, x, y, t)
+
     def _suffix(self, k, route_pad, start_idx, x, y, t):
         """Continue from states (x, y, t) with route[start_idx:], broadcasting over start_idx."""
         L = len(route_pad) - 1   # route_pad has a trailing -1
@@ -132,6 +145,44 @@ class Evaluator:
 
 
 INTRA_CHUNK = 4096   # neighbour routes timed per batch by the intra-route local search
+
+
+class _Moves:
+    """Every or-opt and 2-opt move of a route of length L, as small integer columns sorted so that
+    moves changing the route later come first; `perm` builds their index permutations."""
+
+    def __init__(self, L: int) -> None:
+        rows = []   # (kind, i, seg, p, rev, j): kind 0 or-opt (block i..i+seg-1 to rest position p), 1 2-opt
+        for seg in (1, 2, 3):
+            for i in range(L - seg + 1):
+                for p in range(L - seg + 1):
+                    if p != i:
+                        rows.append((0, i, seg, p, 0, 0))
+                        if seg > 1:
+                            rows.append((0, i, seg, p, 1, 0))
+        for i in range(L - 1):
+            for j in range(i + 2, L + 1):
+                rows.append((1, i, 0, 0, 0, j))
+        m = np.array(rows, dtype=np.int64).reshape(-1, 6)
+        first = np.where(m[:, 0] == 0, np.minimum(m[:, 1], m[:, 3]), m[:, 1])
+        order = np.argsort(-first, kind="stable")
+        self.m, self.first, self.L = m[order], first[order], L
+
+    def perm(self, sl: slice) -> np.ndarray:
+        """(rows, L) original positions of each move's new route."""
+        kind, i, seg, p, rev, j = (c[:, None] for c in self.m[sl].T)
+        x = np.arange(self.L)[None, :]
+        rest = lambda q: np.where(q < i, q, q + seg)   # noqa: E731  rest index -> original position
+        off = x - p
+        block = np.where(rev == 1, i + seg - 1 - off, i + off)
+        opt = np.where(x < p, rest(x), np.where(x < p + seg, block, rest(x - seg)))
+        two = np.where((x >= i) & (x < j), i + j - 1 - x, x)
+        return np.where(kind == 0, opt, two)
+
+
+@lru_cache(maxsize=64)
+def _intra_moves(L: int) -> _Moves:
+    return _Moves(L)
 
 
 class _State:
@@ -242,44 +293,23 @@ class Heuristic:
             refresh(k)
 
     # ---- local search --------------------------------------------------------------
-    def _intra_candidates(self, route: list[int]) -> Iterator[np.ndarray]:
-        """Or-opt (blocks of 1-3, also reversed) and 2-opt neighbours of a route, in chunks of at most
-        INTRA_CHUNK routes: a long route has O(L^2) neighbours, too many to build or time at once."""
-        L = len(route)
-        r = np.array(route, dtype=np.int64)
-        buf: list[np.ndarray] = []
-
-        def flush() -> Iterator[np.ndarray]:
-            if buf:
-                yield np.unique(np.array(buf, dtype=np.int64), axis=0)
-                buf.clear()
-
-        for seg in (1, 2, 3):
-            for i in range(L - seg + 1):
-                block = r[i:i + seg]
-                rest = np.concatenate([r[:i], r[i + seg:]])
-                for p in range(len(rest) + 1):
-                    if p == i:
-                        continue
-                    buf.append(np.concatenate([rest[:p], block, rest[p:]]))
-                    if seg > 1:
-                        buf.append(np.concatenate([rest[:p], block[::-1], rest[p:]]))
-                if len(buf) >= INTRA_CHUNK:
-                    yield from flush()
-        for i in range(L - 1):
-            for j in range(i + 2, L + 1):
-                buf.append(np.concatenate([r[:i], r[i:j][::-1], r[j:]]))
-            if len(buf) >= INTRA_CHUNK:
-                yield from flush()
-        yield from flush()
+    def _intra_candidates(self, route: list[int]) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+        """Or-opt (blocks of 1-3, also reversed) and 2-opt neighbours of a route, as (orders, first
+        changed position) in chunks of at most INTRA_CHUNK, latest-changing first: a long route has
+        O(L^2) neighbours, too many to build at once, and most share a long unchanged prefix."""
+        r = np.asarray(route, dtype=np.int64)
+        moves = _intra_moves(len(route))
+        for lo in range(0, len(moves.first), INTRA_CHUNK):
+            sl = slice(lo, lo + INTRA_CHUNK)
+            yield r[moves.perm(sl)], moves.first[sl]
 
     def improve_intra(self, S: _State, k: int, deadline: float = math.inf) -> bool:
         """Best improving or-opt / 2-opt move of route k (the best seen so far if the deadline comes first)."""
         if len(S.routes[k]) < 2:
             return False
         best_r, best_c = S.ret[k] - EPS * max(1.0, S.ret[k]), None
-        for C in self._intra_candidates(S.routes[k]):
-            R = self.ev.batch(k, C)
+        for C, first in self._intra_candidates(S.routes[k]):
+            R = self.ev.batch_from(k, C, first, S.st[k])
             i = int(np.argmin(R))
             if R[i] < best_r:
                 best_r, best_c = float(R[i]), C[i]

@@ -12,7 +12,7 @@ def plan_table(plan: Plan, console: Console | None = None) -> None:
     console = console or Console()
     title = f"{plan.scenario}: {plan.objective} = {plan.value:.3f} s ({plan.status}, {plan.method}"
     if "auto" in plan.extra:
-        title += f" chosen by auto"
+        title += " chosen by auto"
     title += f", {plan.solve_seconds:.3f} s)"
     table = Table(title=title, title_justify="left")
     table.add_column("vehicle")

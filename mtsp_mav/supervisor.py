@@ -20,7 +20,7 @@ import time
 from dataclasses import dataclass, field, replace
 from typing import Any, Callable, Protocol, Sequence
 
-from .evaluate import build_plan, orders_from_plan
+from .evaluate import build_plan
 from .journal import Journal
 from .link import commands
 from .link.commands import CommandError

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 import re
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Literal
 
 from mtsp_mav.scenario import Scenario, ScenarioError, describe_error
 from pydantic import BaseModel, ConfigDict, Field, Strict, ValidationError, field_validator, model_validator

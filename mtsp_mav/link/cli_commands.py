@@ -13,7 +13,7 @@ import asyncio
 import math
 import time
 from pathlib import Path
-from typing import Any, Awaitable, Callable, TypeVar
+from typing import Any, Awaitable, TypeVar
 
 from ..argtypes import int_range, positive_float
 from ..export import (FIRMWARE_TYPE, MissionFile, MissionFileError, _home_item, item_frame, plan_dumps, plan_loads,

@@ -97,7 +97,6 @@ def solve(problem: Problem, params: SolveParams) -> Plan:
             warm = _warm_orders(problem, params)
             if method == "auto":   # the heuristic's best plan is the MILP's start and horizon
                 from .heuristic import heuristic_orders
-                from ..evaluate import orders_value
                 warm, _ = heuristic_orders(problem, 0.2 * params.time_limit_s, seed=params.seed, initial=warm,
                                            progress=params.progress)
             plan = solve_milp(problem, time_limit_s=max(params.time_limit_s - (time.perf_counter() - t0), 0.1),

@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 from ..evaluate import orders_value
 from ..problem import Problem
 from .arcs import vehicle_classes
-from .exact import VehicleTable, _layers
+from .exact import VehicleTable, vehicle_table
 
 DP_MAX_TARGETS = 20      # 2^20 x 20 states per vehicle class: ~0.5 GB of work arrays
 REL_SAFETY = 1e-9        # the bound is lowered by this relative amount against rounding
@@ -34,63 +34,7 @@ REL_SAFETY = 1e-9        # the bound is lowered by this relative amount against 
 
 def pruned_table(problem: Problem, k: int, upper: float, deadline: float = float("inf")) -> VehicleTable | None:
     """Vehicle k's subset DP without the partial routes that cannot return by `upper` (None past deadline)."""
-    n = problem.n
-    size = 1 << n
-    cap = upper * (1 + 1e-9) + 1e-9
-    T = np.full((size, n), np.inf)
-    X = np.zeros((size, n))
-    Y = np.zeros((size, n))
-    pred = np.full((size, n), -1, dtype=np.int8)
-    sx, sy = (float(c) for c in problem.start[k])
-    t0 = float(problem.start_time[k])
-    for j in range(n):
-        m = 1 << j
-        tj = float(problem.catch(k, j, sx, sy, t0))
-        x, y = (float(c) for c in problem.target_at(j, tj))
-        if float(problem.go_home(k, x, y, tj)) <= cap:
-            T[m, j], X[m, j], Y[m, j] = tj, x, y
-    layers = _layers(n)
-    for c in range(2, n + 1):
-        if time.perf_counter() > deadline:
-            return None
-        layer = layers[c]
-        alive = False
-        for j in range(n):
-            ms = layer[((layer >> j) & 1) == 1]
-            prev = ms ^ (1 << j)
-            tp = T[prev]
-            ok = np.isfinite(tp)
-            rows = ok.any(axis=1)
-            if not rows.any():
-                continue
-            ms, prev, tp, ok = ms[rows], prev[rows], tp[rows], ok[rows]
-            r, i = np.nonzero(ok)
-            pr = prev[r]
-            cand = np.full(ok.shape, np.inf)
-            cand[r, i] = problem.catch(k, j, X[pr, i], Y[pr, i], tp[r, i])
-            best_i = np.argmin(cand, axis=1)
-            tj = cand[np.arange(len(ms)), best_i]
-            x, y = problem.target_at(j, tj)
-            keep = np.asarray(problem.go_home(k, x, y, tj)) <= cap
-            if keep.any():
-                alive = True
-                mk = ms[keep]
-                T[mk, j] = tj[keep]
-                X[mk, j] = np.asarray(x)[keep]
-                Y[mk, j] = np.asarray(y)[keep]
-                pred[mk, j] = best_i[keep]
-        if not alive:
-            break
-    home = np.full((size, n), np.inf)
-    for j in range(n):
-        f = np.isfinite(T[:, j])
-        home[f, j] = problem.go_home(k, X[f, j], Y[f, j], T[f, j])
-    last = np.argmin(home, axis=1).astype(np.int64)
-    best = home[np.arange(size), last]
-    best[0] = float(problem.go_home(k, sx, sy, t0))
-    last[0] = -1
-    last[~np.isfinite(best)] = -1
-    return VehicleTable(best, last, pred)
+    return vehicle_table(problem, k, upper=upper, deadline=deadline)
 
 
 def _superset_min(best: NDArray[np.float64], n: int) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
@@ -147,7 +91,7 @@ def makespan_cover_bound(problem: Problem, tables: list[VehicleTable], upper: fl
 
     tables[k] is vehicle k's table (pruned at `upper` or not). Requires makespan.
     """
-    n, K = problem.n, problem.k
+    n = problem.n
     cap = upper * (1 + 1e-9) + 1e-9
     Ds, srcs = [], []
     cache: dict[int, tuple] = {}
@@ -247,7 +191,7 @@ def lagrangian_total_bound(problem: Problem, tables: list[VehicleTable], upper: 
     value over the subgradient iterations is a proven bound as long as every table is exact
     on the sets of an optimal plan (pruned tables are, for plans no worse than `upper`).
     """
-    n, K = problem.n, problem.k
+    n = problem.n
     bests = []
     for tb in tables:
         b = tb.best_return.copy()

@@ -8,6 +8,7 @@ differ in speed, start, start time and home.
 """
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 from functools import lru_cache
@@ -51,10 +52,14 @@ def _layers(n: int) -> tuple[NDArray[np.int64], ...]:
     return tuple(masks[pop == c] for c in range(n + 1))
 
 
-def vehicle_table(problem: Problem, k: int) -> VehicleTable:
-    """Run the subset DP for vehicle k."""
+def vehicle_table(problem: Problem, k: int, upper: float = math.inf,
+                  deadline: float = math.inf) -> VehicleTable | None:
+    """Run the subset DP for vehicle k. With a finite `upper`, partial routes that cannot be home by
+    then are dropped (flying straight home is the fastest way back, so every set whose best return
+    is within `upper` keeps its exact value); None if `deadline` (perf_counter) passes first."""
     n = problem.n
     size = 1 << n
+    cap = upper * (1 + 1e-9) + 1e-9
     T = np.full((size, n), np.inf)
     X = np.zeros((size, n))
     Y = np.zeros((size, n))
@@ -63,25 +68,46 @@ def vehicle_table(problem: Problem, k: int) -> VehicleTable:
     t0 = float(problem.start_time[k])
     for j in range(n):
         m = 1 << j
-        T[m, j] = problem.catch(k, j, sx, sy, t0)
-        X[m, j], Y[m, j] = problem.target_at(j, T[m, j])
+        tj = float(problem.catch(k, j, sx, sy, t0))
+        x, y = (float(c) for c in problem.target_at(j, tj))
+        if float(problem.go_home(k, x, y, tj)) <= cap:
+            T[m, j], X[m, j], Y[m, j] = tj, x, y
     layers = _layers(n)
     for c in range(2, n + 1):
+        if time.perf_counter() > deadline:
+            return None
         layer = layers[c]
+        alive = False
         for j in range(n):
             ms = layer[((layer >> j) & 1) == 1]
             prev = ms ^ (1 << j)
             tp = T[prev]
             ok = np.isfinite(tp)
-            cand = problem.catch(k, j, np.where(ok, X[prev], 0.0), np.where(ok, Y[prev], 0.0), np.where(ok, tp, 0.0))
-            cand = np.where(ok, cand, np.inf)
+            rows = ok.any(axis=1)
+            if not rows.any():
+                continue
+            ms, prev, tp, ok = ms[rows], prev[rows], tp[rows], ok[rows]
+            r, i = np.nonzero(ok)
+            pr = prev[r]
+            cand = np.full(ok.shape, np.inf)
+            cand[r, i] = problem.catch(k, j, X[pr, i], Y[pr, i], tp[r, i])
             best_i = np.argmin(cand, axis=1)
             tj = cand[np.arange(len(ms)), best_i]
-            T[ms, j] = tj
-            pred[ms, j] = best_i
-            X[ms, j], Y[ms, j] = problem.target_at(j, tj)
-    ok = np.isfinite(T)
-    home = np.where(ok, problem.go_home(k, X, Y, np.where(ok, T, 0.0)), np.inf)
+            x, y = problem.target_at(j, tj)
+            keep = np.asarray(problem.go_home(k, x, y, tj)) <= cap
+            if keep.any():
+                alive = True
+                mk = ms[keep]
+                T[mk, j] = tj[keep]
+                X[mk, j] = np.asarray(x)[keep]
+                Y[mk, j] = np.asarray(y)[keep]
+                pred[mk, j] = best_i[keep]
+        if not alive:
+            break
+    home = np.full((size, n), np.inf)
+    for j in range(n):
+        f = np.isfinite(T[:, j])
+        home[f, j] = problem.go_home(k, X[f, j], Y[f, j], T[f, j])
     last = np.argmin(home, axis=1).astype(np.int64)
     best = home[np.arange(size), last]
     best[0] = float(problem.go_home(k, sx, sy, t0))

@@ -34,7 +34,7 @@ import pulp
 from ..evaluate import build_plan, orders_value, route_times
 from ..plan import Plan
 from ..problem import Problem
-from .arcs import (TANGENT_SLACK, Horizon, argmin_convex, home_tangent, home_time, horizon, tau, tau_tangent,
+from .arcs import (TANGENT_SLACK, Horizon, argmin_convex, home_tangent, horizon, tau, tau_tangent,
                    vehicle_classes)
 
 Progress = Callable[[str, float, float], None]

@@ -62,9 +62,9 @@ def _csv_reports(p: Path, reader: Any, origin: Origin | None, sysids: dict[str, 
         raise TrackFileError(f"{p}: empty file (expected a header time,target,east,north or time,target,lat,lon)")
     cols = {name.strip().lower(): i for i, name in enumerate(header)}
     if {"east", "north"} <= cols.keys():
-        pos, geo = ("east", "north"), False
+        geo = False
     elif {"lat", "lon"} <= cols.keys():
-        pos, geo = ("lat", "lon"), True
+        geo = True
     else:
         raise TrackFileError(f"{p}: line 1: header needs time,target and east,north or lat,lon "
                              f"(got {','.join(header)})")

@@ -25,7 +25,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from mtsp_mav.evaluate import build_plan, orders_from_plan  # noqa: E402
 from mtsp_mav.planners import SolveParams, solve  # noqa: E402
-from mtsp_mav.planners.exact import MAX_TARGETS  # noqa: E402
 from mtsp_mav.problem import problem_from_scenario  # noqa: E402
 from mtsp_mav.scenario import scenario_from_dict  # noqa: E402
 
@@ -92,27 +91,16 @@ def grid(ns, ks, limit, methods):
 def targets():
     print("| target | seconds | value | lower bound | gap | status |")
     print("|---|---|---|---|---|---|")
-    for seed in range(3):
-        p = instance(10, 3, seed)
-        plan, secs = run(p, "milp", 60)
-        print(f"| n=10 K=3 milp (seed {seed}) | {secs:.2f} | {plan.value:.3f} | {plan.lower_bound:.3f} | "
-              f"{100 * plan.gap:.4f}% | {plan.status} |", flush=True)
-    for seed in range(2):
-        p = instance(20, 3, seed)
-        plan, secs = run(p, "milp", 60)
-        print(f"| n=20 K=3 milp 60 s (seed {seed}) | {secs:.2f} | {plan.value:.3f} | {plan.lower_bound:.3f} | "
-              f"{100 * plan.gap:.3f}% | {plan.status} |", flush=True)
-    for seed in range(2):
-        p = instance(20, 3, seed, objective="total")
-        plan, secs = run(p, "milp", 60)
-        print(f"| n=20 K=3 milp 60 s, total (seed {seed}) | {secs:.2f} | {plan.value:.3f} | {plan.lower_bound:.3f} | "
-              f"{100 * plan.gap:.3f}% | {plan.status} |", flush=True)
-    for seed in range(2):
-        p = instance(200, 10, seed)
-        plan, secs = run(p, "heuristic", 10)
-        print(f"| n=200 K=10 heuristic 10 s (seed {seed}) | {secs:.2f} | {plan.value:.3f} | "
-              f"{plan.lower_bound:.3f} | {100 * plan.gap:.1f}% | {plan.status} "
-              f"({plan.extra.get('iterations')} LNS iterations) |", flush=True)
+    cases = ([(f"n=10 K=3 milp (seed {s})", instance(10, 3, s), "milp", 60, 4) for s in range(3)]
+             + [(f"n=20 K=3 milp 60 s (seed {s})", instance(20, 3, s), "milp", 60, 3) for s in range(2)]
+             + [(f"n=20 K=3 milp 60 s, total (seed {s})", instance(20, 3, s, objective="total"), "milp", 60, 3)
+                for s in range(2)]
+             + [(f"n=200 K=10 heuristic 10 s (seed {s})", instance(200, 10, s), "heuristic", 10, 1) for s in range(2)])
+    for label, p, method, limit, digits in cases:
+        plan, secs = run(p, method, limit)
+        note = f" ({plan.extra.get('iterations')} LNS iterations)" if method == "heuristic" else ""
+        print(f"| {label} | {secs:.2f} | {plan.value:.3f} | {plan.lower_bound:.3f} | "
+              f"{100 * plan.gap:.{digits}f}% | {plan.status}{note} |", flush=True)
 
 
 def static(ns=(8, 12, 20, 50), k=3, limit=5, seeds=2):

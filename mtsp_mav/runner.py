@@ -33,7 +33,6 @@ class RunOptions:
     signing: Signing | None = None
     seed: int | None = None
     quiet: bool = False
-    live_view: bool = False
     on_tick: Callable[[Supervisor], None] | None = None   # called after every tick (tests, live view)
 
 

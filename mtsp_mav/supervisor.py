@@ -61,6 +61,8 @@ class SupervisorError(RuntimeError):
 class Driver(Protocol):
     """Moves mission time on: the supervisor's only notion of time."""
 
+    step_s: float
+
     def now(self) -> float: ...
 
     async def tick(self) -> float: ...
@@ -149,10 +151,6 @@ class RecordedReports:
             j += 1
         out, self.i = self.pending[self.i:j], j
         return out
-
-    @property
-    def exhausted(self) -> bool:
-        return self.i >= len(self.pending)
 
 
 @dataclass
@@ -321,7 +319,7 @@ class Supervisor:
             for tid, est in targets.items():
                 if tid in self.out.caught:
                     continue
-                d = closest_approach(prev, pos, est.at(self.t - self.driver_step()), est.at(self.t))
+                d = closest_approach(prev, pos, est.at(self.t - self.driver.step_s), est.at(self.t))
                 if d <= radius and f.started:
                     self.out.caught[tid] = (f.id, self.t)
                     self.journal.write("catch", self.t, target=tid, vehicle=f.id, distance_m=d)
@@ -333,9 +331,6 @@ class Supervisor:
             self._check_reached(f, v, targets, radius)
             self._check_home(f, pos)
         self._check_silent_targets()
-
-    def driver_step(self) -> float:
-        return getattr(self.driver, "step_s", self.cfg.step_s)
 
     def _check_reached(self, f: Flying, v: VehicleState, targets: dict[str, TargetNow], radius: float) -> None:
         """An intercept item reached with no catch is a miss: the target goes back into the plan."""

@@ -5,6 +5,18 @@ import math
 import socket
 
 from mtsp_mav.link.connection import mavlink
+from mtsp_mav.scenario import Scenario, scenario_from_dict
+
+
+def ardupilot_and_px4(name: str) -> Scenario:
+    """Two mock vehicles, one of each dialect (sysids 1 and 2), and one target (sysid 50)."""
+    return scenario_from_dict({
+        "name": name,
+        "origin": {"lat": 47.397742, "lon": 8.545594, "alt": 488.0},
+        "vehicles": [{"id": "ap", "sysid": 1, "speed": 10.0, "autopilot": "ardupilot"},
+                     {"id": "px", "sysid": 2, "speed": 10.0, "start": [10.0, 0.0], "autopilot": "px4"}],
+        "targets": [{"id": "T", "position": [100.0, 0.0], "velocity": [0.0, 1.0], "sysid": 50}],
+    })
 
 
 def free_udp_port() -> int:

@@ -8,18 +8,11 @@ from mtsp_mav.cli import main
 from mtsp_mav.export import _home_item, plan_dumps, plan_loads, wpl_dumps, wpl_loads
 from mtsp_mav.link.mission_client import same_items
 from mtsp_mav.mission import Mission, MissionItem, mavlink_fields
-from mtsp_mav.scenario import scenario_from_dict
 from sitl_mocks.fleet import MockFleet
 
-from link_helpers import sample_items
+from link_helpers import ardupilot_and_px4, sample_items
 
-SCENARIO = scenario_from_dict({
-    "name": "cli-link-test",
-    "origin": {"lat": 47.397742, "lon": 8.545594, "alt": 488.0},
-    "vehicles": [{"id": "ap", "sysid": 1, "speed": 10.0, "autopilot": "ardupilot"},
-                 {"id": "px", "sysid": 2, "speed": 10.0, "start": [10.0, 0.0], "autopilot": "px4"}],
-    "targets": [{"id": "T", "position": [100.0, 0.0], "velocity": [0.0, 1.0], "sysid": 50}],
-})
+SCENARIO = ardupilot_and_px4("cli-link-test")
 HOME = (473977420, 85455940, 488.0)
 
 

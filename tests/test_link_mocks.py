@@ -11,22 +11,11 @@ from mtsp_mav.link.mission_client import (MissionResultError, MissionTimeout, Ti
                                           set_current, upload, upload_all)
 from mtsp_mav.link.signing import Signing
 from mtsp_mav.link.station import GroundStation
-from mtsp_mav.scenario import scenario_from_dict
 from sitl_mocks.fleet import MockFleet
 
-from link_helpers import sample_items
+from link_helpers import ardupilot_and_px4, sample_items
 
-SCENARIO = scenario_from_dict({
-    "name": "link-test",
-    "origin": {"lat": 47.397742, "lon": 8.545594, "alt": 488.0},
-    "vehicles": [{"id": "ap", "sysid": 1, "speed": 10.0, "autopilot": "ardupilot"},
-                 {"id": "px", "sysid": 2, "speed": 10.0, "start": [10.0, 0.0], "autopilot": "px4"}],
-    "targets": [{"id": "T", "position": [100.0, 0.0], "velocity": [0.0, 1.0], "sysid": 50}],
-})
-
-
-def stored_fields(fleet, vid):
-    return [vars(it) if hasattr(it, "__dict__") else it._asdict() for it in fleet.stored_items(vid)]
+SCENARIO = ardupilot_and_px4("link-test")
 
 
 def as_dicts(items):

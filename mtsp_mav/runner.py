@@ -18,8 +18,10 @@ from typing import Any, Callable, Sequence
 from .journal import Journal
 from .link.signing import Signing
 from .link.station import GroundStation, TargetReport
+from .link.vehicle_clock import VehicleClock
+from .link.telemetry import StreamKeeper, rates_for_step
 from .scenario import Scenario
-from .supervisor import LiveReports, RealTimeDriver, RecordedReports, SteppedDriver, Supervisor
+from .supervisor import LiveReports, LiveDriver, RecordedReports, SteppedDriver, Supervisor, SupervisorError
 
 
 @dataclass(frozen=True)
@@ -33,6 +35,7 @@ class RunOptions:
     signing: Signing | None = None
     seed: int | None = None
     quiet: bool = False
+    telemetry_timeout_s: float = 30.0               # real vehicles: heartbeat and positions within this
     on_tick: Callable[[Supervisor], None] | None = None   # called after every tick (tests, live view)
 
 
@@ -59,7 +62,7 @@ async def run_with_mocks(scenario: Scenario, opts: RunOptions, *, prepare=None) 
         gs = GroundStation(urls, origin=scenario.anchor or fleet.origin, target_sysids=target_sysids,
                            link_timeout_s=scenario.supervisor.link_timeout_s, clock=fleet.clock.now,
                            signing=opts.signing)
-        async with gs:
+        async with gs, StreamKeeper(gs, rates_for_step(scenario.supervisor.step_s), log=_log(opts)):
             sysids = {v: fleet.endpoints[v].sysid for v in vehicle_ids}
             driver = SteppedDriver(fleet.clock, gs, list(sysids.values()), scenario.supervisor.step_s)
             # let heartbeats and first reports through before planning
@@ -82,14 +85,30 @@ async def _warm_up(driver: SteppedDriver, gs: GroundStation, sysids) -> None:
         await asyncio.sleep(0)
 
 
+async def _wait_telemetry(gs: GroundStation, keeper: StreamKeeper, sysids: Sequence[int], timeout_s: float) -> None:
+    """Every vehicle heard and sending positions, or a one-line error naming the first that is not."""
+    if not await gs.wait_for(lambda: all(keeper.streaming(s) and gs.vehicles[s].east_m is not None
+                                         for s in sysids if s in gs.vehicles) and all(s in gs.vehicles for s in sysids),
+                             timeout_s):
+        for s in sysids:
+            if s not in gs.vehicles:
+                raise SupervisorError(f"vehicle sysid {s}: no heartbeat within {timeout_s:g} s")
+        for s in sysids:
+            why = keeper.problem(s)
+            if why is not None:
+                raise SupervisorError(f"{why} within {timeout_s:g} s")
+
+
 async def run_live(scenario: Scenario, opts: RunOptions) -> dict[str, Any]:
     """The supervisor against real endpoints, with wall-clock mission time."""
     urls = sorted(set(opts.vehicle_urls.values()))
     target_sysids = {t.sysid: t.id for t in scenario.targets if t.sysid is not None}
-    driver = RealTimeDriver(scenario.supervisor.step_s)
+    clock = VehicleClock()
+    driver = LiveDriver(scenario.supervisor.step_s, clock)
     gs = GroundStation(urls, origin=scenario.anchor, target_sysids=target_sysids if opts.recorded is None else {},
-                       link_timeout_s=scenario.supervisor.link_timeout_s, clock=driver.now, signing=opts.signing)
-    async with gs:
+                       link_timeout_s=scenario.supervisor.link_timeout_s, vehicle_clock=clock, signing=opts.signing)
+    async with gs, StreamKeeper(gs, rates_for_step(scenario.supervisor.step_s), log=_log(opts)) as keeper:
+        await _wait_telemetry(gs, keeper, [v.sysid for v in scenario.vehicles], opts.telemetry_timeout_s)
         reports = LiveReports(gs) if opts.recorded is None else RecordedReports(opts.recorded)
         with Journal(opts.journal_path) as journal:
             sup = Supervisor(scenario, gs, driver, reports, journal, mode=opts.mode, log=_log(opts),

@@ -26,6 +26,7 @@ from .link import commands
 from .link.commands import CommandError
 from .link.mission_client import MissionError, set_current, upload_all
 from .link.station import GroundStation, TargetReport, VehicleState
+from .link.vehicle_clock import VehicleClock
 from .mission import (MAV_CMD_NAV_TAKEOFF, Mission, MissionError as TranslateError, build_route_mission,
                       mavlink_fields, vehicle_altitude)
 from .plan import Plan, Route
@@ -68,18 +69,19 @@ class Driver(Protocol):
     async def tick(self) -> float: ...
 
 
-class RealTimeDriver:
-    """Wall-clock ticks for real vehicles: mission time is seconds since the start."""
+class LiveDriver:
+    """Ticks for real vehicles: mission time is the given clock (wall seconds since the start, or
+    the vehicles' own seconds), one step of it per tick whatever its rate against the wall."""
 
-    def __init__(self, step_s: float) -> None:
+    def __init__(self, step_s: float, clock: Any = None) -> None:
         self.step_s = step_s
-        self.t0 = time.monotonic()
+        self.clock = clock if clock is not None else VehicleClock()
 
     def now(self) -> float:
-        return time.monotonic() - self.t0
+        return self.clock.now()
 
     async def tick(self) -> float:
-        await asyncio.sleep(self.step_s)
+        await asyncio.sleep(self.step_s / self.clock.rate)
         return self.now()
 
 

@@ -26,6 +26,9 @@ ITEM_FIELDS = ("seq", "frame", "command", "current", "autocontinue", "param1", "
                "x", "y", "z", "mission_type")
 
 
+STALE_ERRORS = 3   # MISSION_ACK(ERROR)s tolerated before the last item is sent (see upload)
+
+
 def result_name(code: int) -> str:
     entry = mavlink.enums["MAV_MISSION_RESULT"].get(code)
     return entry.name if entry is not None else f"MAV_MISSION_RESULT_{code}"
@@ -211,6 +214,7 @@ async def upload(gs: GroundStation, sysid: int, items: Sequence[Any], *, mission
     sent_at = started
     ahead = -1                       # the highest seq offered unasked since the vehicle's last request
     last_item_sent = count == 0
+    stale_errors = 0
 
     def send_count() -> None:
         gs.send(sysid, mav.mission_count_encode(sysid, compid, count, mission_type))
@@ -261,9 +265,14 @@ async def upload(gs: GroundStation, sysid: int, items: Sequence[Any], *, mission
                     continue   # a stale ACK from an earlier transfer
                 if msg.type == mavlink.MAV_MISSION_INVALID_SEQUENCE:
                     continue   # ArduPilot's NACK for a duplicate item; it re-requests what it wants
-                if last_item_sent and count > 0 and msg.type == mavlink.MAV_MISSION_ERROR:
-                    # ArduPilot answers items resent after it stored the mission with ERROR: check
-                    return await _verify(gs, sysid, fields, name, mission_type, timeouts, started, resends, pacer)
+                if msg.type == mavlink.MAV_MISSION_ERROR:
+                    if last_item_sent and count > 0:
+                        # ArduPilot answers items resent after it stored the mission with ERROR: check
+                        return await _verify(gs, sysid, fields, name, mission_type, timeouts, started, resends,
+                                             pacer)
+                    stale_errors += 1
+                    if stale_errors <= STALE_ERRORS:
+                        continue   # likely those ERRORs of the previous upload, still arriving
                 raise MissionResultError(name, "upload", msg.type)
             seq = msg.seq
             if not 0 <= seq < count:

@@ -17,6 +17,7 @@ from typing import Any, Callable, Iterable, Iterator
 from ..geodesy import Origin
 from .connection import Link, mavlink, opaque_id
 from .signing import Signing
+from .vehicle_clock import VehicleClock
 
 Clock = Callable[[], float]
 
@@ -49,6 +50,12 @@ class VehicleState:
     mission_id: int | None = None
     reached: list[tuple[int, float]] = field(default_factory=list)   # (seq, time) of MISSION_ITEM_REACHED
     lost: bool = False
+    position_heard_at: float | None = None   # time.monotonic() of the latest GLOBAL_POSITION_INT
+    gps_fix_type: int | None = None          # GPS_RAW_INT fix_type (3 = 3D)
+    landed_state: int | None = None          # EXTENDED_SYS_STATE landed_state (1 on ground, 2 in air)
+    sensors_health: int | None = None        # SYS_STATUS onboard_control_sensors_health bits
+    home_e7: tuple[int, int, float] | None = None   # HOME_POSITION lat, lon (degE7), alt AMSL (m)
+    statustext: list[tuple[float, int, str]] = field(default_factory=list)   # (monotonic, severity, text), latest 50
 
     @property
     def armed(self) -> bool:
@@ -81,20 +88,26 @@ class _Listener:
     queue: asyncio.Queue
 
 
+VehicleEvent = Callable[[VehicleState, str], None]
+"""Called with a vehicle and one of "discovered", "reconnected" (a heartbeat after a lost link)
+or "rebooted" (its boot time went backwards)."""
+
+
 class GroundStation:
     """Links to vehicles and targets, with discovery, state, heartbeats and message listeners."""
 
     def __init__(self, urls: Iterable[str], *, sysid: int = 255, compid: int = 190, signing: Signing | None = None,
                  origin: Origin | None = None, target_sysids: dict[int, str] | None = None,
                  link_timeout_s: float = 5.0, clock: Clock = time.monotonic, heartbeat_period_s: float = 1.0,
-                 real_seconds_per_clock_second: float = 1.0) -> None:
+                 real_seconds_per_clock_second: float = 1.0, vehicle_clock: VehicleClock | None = None) -> None:
         self.urls = list(urls)
         self.sysid, self.compid = sysid, compid
         self.signing = signing
         self.origin = origin
         self.target_sysids = dict(target_sysids or {})
         self.link_timeout_s = link_timeout_s
-        self.clock = clock
+        self.vehicle_clock = vehicle_clock   # fed with every vehicle's time_boot_ms; then it is the clock
+        self.clock = vehicle_clock.now if vehicle_clock is not None else clock
         self.heartbeat_period_s = heartbeat_period_s
         self.time_scale = real_seconds_per_clock_second   # timers run in real time; the clock may be faster
         self._lost_timers: dict[int, asyncio.TimerHandle] = {}
@@ -104,6 +117,8 @@ class GroundStation:
         self.last_report: dict[str, TargetReport] = {}
         self.last_heard: dict[int, float] = {}   # sysid -> time.monotonic() of its latest packet of any kind
         self._listeners: list[_Listener] = []
+        self._vehicle_events: list[VehicleEvent] = []
+        self._statustext_parts: dict[tuple[int, int], list[str]] = {}
         self._changed = asyncio.Event()
         self._tasks: list[asyncio.Task] = []
 
@@ -189,6 +204,14 @@ class GroundStation:
         finally:
             self._listeners.remove(listener)
 
+    def on_vehicle_event(self, callback: VehicleEvent) -> None:
+        """Call `callback(vehicle, event)` on discovery, reconnection and reboot of any vehicle."""
+        self._vehicle_events.append(callback)
+
+    def _event(self, v: VehicleState, event: str) -> None:
+        for callback in self._vehicle_events:
+            callback(v, event)
+
     async def wait_vehicle(self, sysid: int, timeout_s: float = 10.0) -> VehicleState:
         """Wait until a heartbeat from `sysid` has been seen."""
         async def seen() -> VehicleState:
@@ -238,18 +261,26 @@ class GroundStation:
             return   # ground stations, companions and other non-autopilot components
         src = msg.get_srcSystem()
         v = self.vehicles.get(src)
+        event = "reconnected" if v is not None and v.lost else None
         if v is None:
             v = self.vehicles[src] = VehicleState(src, msg.get_srcComponent(), msg.autopilot, msg.type, link)
+            event = "discovered"
         v.link = link
         v.autopilot, v.mav_type = msg.autopilot, msg.type
         v.base_mode, v.custom_mode, v.system_status = msg.base_mode, msg.custom_mode, msg.system_status
         v.last_heartbeat_s = self.clock()
         v.lost = False
         self._arm_lost_timer(v)
+        if event is not None:
+            self._event(v, event)
         self._notify()
 
     def _vehicle_message(self, v: VehicleState, kind: str, msg: Any) -> None:
         if kind == "GLOBAL_POSITION_INT":
+            rebooted = v.position_boot_ms is not None and msg.time_boot_ms + 1000 < v.position_boot_ms
+            v.position_heard_at = time.monotonic()
+            if self.vehicle_clock is not None:
+                self.vehicle_clock.observe(v.sysid, msg.time_boot_ms)
             v.lat_e7, v.lon_e7 = msg.lat, msg.lon
             v.relative_alt_m = msg.relative_alt / 1000.0
             v.vel_north_mps, v.vel_east_mps = msg.vx / 100.0, msg.vy / 100.0
@@ -257,6 +288,21 @@ class GroundStation:
             v.position_boot_ms = msg.time_boot_ms
             if self.origin is not None:
                 v.east_m, v.north_m, _ = self.origin.to_local(msg.lat / 1e7, msg.lon / 1e7)
+            if rebooted:
+                self._event(v, "rebooted")
+        elif kind == "GPS_RAW_INT":
+            v.gps_fix_type = msg.fix_type
+        elif kind == "EXTENDED_SYS_STATE":
+            v.landed_state = msg.landed_state
+        elif kind == "SYS_STATUS":
+            v.sensors_health = msg.onboard_control_sensors_health
+        elif kind == "HOME_POSITION":
+            v.home_e7 = (msg.latitude, msg.longitude, msg.altitude / 1000.0)
+        elif kind == "STATUSTEXT":
+            text = self._statustext(v.sysid, msg)
+            if text is None:
+                return
+            v.statustext = (v.statustext + [(time.monotonic(), msg.severity, text)])[-50:]
         elif kind == "MISSION_CURRENT":
             v.mission_seq, v.mission_total = msg.seq, getattr(msg, "total", None)
             v.mission_state, v.mission_id = getattr(msg, "mission_state", None), opaque_id(msg)
@@ -265,6 +311,28 @@ class GroundStation:
         else:
             return
         self._notify()
+
+    def _statustext(self, sysid: int, msg: Any) -> str | None:
+        """The text of a STATUSTEXT, reassembled when it comes in chunks (MAVLink 2 `id`/`chunk_seq`:
+        a 50-byte chunk with a non-zero id is followed by more); None until the last chunk."""
+        raw = msg.text if isinstance(msg.text, str) else bytes(msg.text).decode("utf-8", "replace")
+        text = raw.split("\x00", 1)[0]
+        msg_id = getattr(msg, "id", 0)
+        if not msg_id:
+            return text
+        key = (sysid, msg_id)
+        if getattr(msg, "chunk_seq", 0) == 0:
+            self._statustext_parts[key] = []
+        parts = self._statustext_parts.setdefault(key, [])
+        parts.append(text)
+        if len(raw.encode("utf-8", "replace")) >= 50 and "\x00" not in raw:
+            return None   # a full chunk: more follow
+        return "".join(self._statustext_parts.pop(key))
+
+    def statustext_since(self, sysid: int, t_monotonic: float) -> list[str]:
+        """The vehicle's STATUSTEXT messages heard after `t_monotonic`, oldest first."""
+        v = self.vehicles.get(sysid)
+        return [text for at, _sev, text in (v.statustext if v else []) if at > t_monotonic]
 
     def _target_message(self, src: int, kind: str, msg: Any) -> None:
         report = target_report(self.target_sysids[src], src, kind, msg, self.origin, self.clock())

@@ -31,6 +31,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from .geodesy import Origin, to_e7
 from .plan import Plan, Route
+from .zones import free_space_of, path_violations
 
 MAV_CMD_NAV_WAYPOINT = mavlink.MAV_CMD_NAV_WAYPOINT
 MAV_CMD_NAV_LOITER_UNLIM = mavlink.MAV_CMD_NAV_LOITER_UNLIM
@@ -260,16 +261,24 @@ def build_route_mission(scenario: Any, route: Route, *, origin: Origin | None = 
         points = points[:-1]
     first_seq = len(items)
     vi = 0
-    for p in points:
+    prev = start_en
+    space = free_space_of(scenario) if scenario.obstacles and cfg.run_out_m > 0 else None
+    for i, p in enumerate(points):
         if vi < len(visits) and _is_visit(p, visits[vi]):
             v = visits[vi]
             seq = add(MAV_CMD_NAV_WAYPOINT, FRAME_RELATIVE_ALT_INT, 0.0, radius, 0.0, yaw, (p[0], p[1]), alt,
                       what=f"intercept of {v.target}")
             side.append(ItemTarget(seq, v.target, float(v.time_s), float(v.position[0]), float(v.position[1])))
             vi += 1
+            nxt = points[i + 1][:2] if i + 1 < len(points) else home_en
+            out = run_out_point(prev, (p[0], p[1]), nxt, cfg.run_out_m, space)
+            if out is not None:
+                add(MAV_CMD_NAV_WAYPOINT, FRAME_RELATIVE_ALT_INT, 0.0, radius, 0.0, yaw, out, alt,
+                    what=f"run-out after {v.target}")
         else:
             add(MAV_CMD_NAV_WAYPOINT, FRAME_RELATIVE_ALT_INT, 0.0, radius, 0.0, yaw, (p[0], p[1]), alt,
                 what="corner")
+        prev = (p[0], p[1])
     if vi != len(visits):
         missing = visits[vi]
         raise MissionError(f"vehicle {vehicle.id}: the route's path does not pass its catch of {missing.target} "
@@ -286,6 +295,25 @@ def build_route_mission(scenario: Any, route: Route, *, origin: Origin | None = 
                       home_lat, home_lon, home_alt, alt, float(vehicle.speed_mps))
     validate_mission(mission, cfg.max_items)
     return mission
+
+
+def run_out_point(prev: Sequence[float], at: Sequence[float], nxt: Sequence[float], run_out_m: float,
+                  space: Any = None) -> tuple[float, float] | None:
+    """Where a vehicle should aim after an intercept so that it passes the intercept point at speed.
+
+    A real copter brakes towards a waypoint whose next leg turns away and cuts the corner by its
+    acceptance radius, so it would reach an intercept point slowly, late, or not at all; a waypoint
+    `run_out_m` further along the approach makes the intercept a point it flies straight through.
+    None when there is no approach direction or the run-out (or the leg after it) would enter a
+    no-fly zone of `space`."""
+    dx, dy = at[0] - prev[0], at[1] - prev[1]
+    d = math.hypot(dx, dy)
+    if run_out_m <= 0 or d < 1e-6:
+        return None
+    out = (at[0] + dx / d * run_out_m, at[1] + dy / d * run_out_m)
+    if space is not None and path_violations(space, [tuple(at), out, tuple(nxt)]):
+        return None
+    return out
 
 
 def _is_visit(point: Sequence[float], visit: Any) -> bool:

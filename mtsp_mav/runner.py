@@ -35,7 +35,6 @@ class RunOptions:
     signing: Signing | None = None
     seed: int | None = None
     quiet: bool = False
-    telemetry_timeout_s: float = 30.0               # real vehicles: heartbeat and positions within this
     on_tick: Callable[[Supervisor], None] | None = None   # called after every tick (tests, live view)
 
 
@@ -86,7 +85,7 @@ async def _warm_up(driver: SteppedDriver, gs: GroundStation, sysids) -> None:
 
 
 async def _wait_telemetry(gs: GroundStation, keeper: StreamKeeper, sysids: Sequence[int], timeout_s: float) -> None:
-    """Every vehicle heard and sending positions, or a one-line error naming the first that is not."""
+    """Every vehicle heard and sending positions with a fix, or a one-line error naming the first that is not."""
     if not await gs.wait_for(lambda: all(keeper.streaming(s) and gs.vehicles[s].east_m is not None
                                          for s in sysids if s in gs.vehicles) and all(s in gs.vehicles for s in sysids),
                              timeout_s):
@@ -97,6 +96,9 @@ async def _wait_telemetry(gs: GroundStation, keeper: StreamKeeper, sysids: Seque
             why = keeper.problem(s)
             if why is not None:
                 raise SupervisorError(f"{why} within {timeout_s:g} s")
+        for s in sysids:
+            if gs.vehicles[s].east_m is None:
+                raise SupervisorError(f"vehicle sysid {s}: no GPS fix within {timeout_s:g} s (positions are (0, 0))")
 
 
 async def run_live(scenario: Scenario, opts: RunOptions) -> dict[str, Any]:
@@ -108,7 +110,7 @@ async def run_live(scenario: Scenario, opts: RunOptions) -> dict[str, Any]:
     gs = GroundStation(urls, origin=scenario.anchor, target_sysids=target_sysids if opts.recorded is None else {},
                        link_timeout_s=scenario.supervisor.link_timeout_s, vehicle_clock=clock, signing=opts.signing)
     async with gs, StreamKeeper(gs, rates_for_step(scenario.supervisor.step_s), log=_log(opts)) as keeper:
-        await _wait_telemetry(gs, keeper, [v.sysid for v in scenario.vehicles], opts.telemetry_timeout_s)
+        await _wait_telemetry(gs, keeper, [v.sysid for v in scenario.vehicles], scenario.supervisor.ready_timeout_s)
         reports = LiveReports(gs) if opts.recorded is None else RecordedReports(opts.recorded)
         with Journal(opts.journal_path) as journal:
             sup = Supervisor(scenario, gs, driver, reports, journal, mode=opts.mode, log=_log(opts),

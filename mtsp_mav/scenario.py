@@ -108,6 +108,7 @@ class MissionConfig(_Model):
     acceptance_radius_m: Positive | None = Field(None, alias="acceptance_radius")   # waypoint radius; default capture_radius
     finish: Literal["rtl", "land", "loiter"] = "rtl"
     altitude_step_m: NonNegative = Field(0.0, alias="altitude_step")
+    run_out_m: NonNegative = Field(6.0, alias="run_out")    # waypoint this far past each intercept (fly through it)
     max_items: Annotated[int, Strict(), Field(ge=3, le=65535)] = 500
 
 
@@ -123,6 +124,7 @@ class SupervisorConfig(_Model):
     min_replan_interval_s: NonNegative = Field(1.0, alias="min_replan_interval")
     step_s: Positive = Field(0.2, alias="step")                         # how often the loop looks (mission seconds)
     max_duration_s: Positive | None = Field(None, alias="max_duration")  # give up after this long (default: from the plan)
+    ready_timeout_s: Positive = Field(120.0, alias="ready_timeout")    # wall seconds a vehicle may take to become armable
 
 
 class Scenario(_Model):

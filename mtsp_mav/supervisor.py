@@ -25,6 +25,7 @@ from .journal import Journal
 from .link import commands
 from .link.commands import CommandError
 from .link.mission_client import MissionError, set_current, upload_all
+from .link.start import StartError, set_acceptance_radius, start_mission
 from .link.station import GroundStation, TargetReport, VehicleState
 from .link.vehicle_clock import VehicleClock
 from .mission import (MAV_CMD_NAV_TAKEOFF, Mission, MissionError as TranslateError, build_route_mission,
@@ -43,6 +44,7 @@ AIRBORNE_FRACTION = 0.9   # a started vehicle this close to its mission altitude
 MISS_GRACE_S = 1.0        # after reaching an intercept point, how long a catch may still come
 OVERDUE_S = 2.0           # a planned catch this far in the past without a catch calls for a new plan
 LATE_S = 0.5              # a vehicle this far off its planned time is late (else it is the target that drifted)
+START_LATE_S = 1.0        # a start this long after its plan calls for a new plan
 CONFIRM_CURRENT_S = 3.0   # mission seconds to wait for MISSION_CURRENT (about 1 Hz) before setting it again
 
 
@@ -226,6 +228,7 @@ class Supervisor:
             raise SupervisorError(f"no plan can be made: {self.plan_error}")
         self.out.makespan_planned = self.plan.value if self.plan else None
         await self._start_vehicles()
+        self._replan_if_start_was_late()
         deadline = self.t + (self.cfg.max_duration_s or 3.0 * (self.out.makespan_planned or 60.0) + 120.0)
         while not self._finished():
             self.t = await self.driver.tick()
@@ -238,6 +241,7 @@ class Supervisor:
                 if self.out.makespan_planned is None and self.plan is not None:
                     self.out.makespan_planned = self.plan.value
                 await self._start_vehicles()   # a vehicle whose first upload failed starts once it has a mission
+                self._replan_if_start_was_late()
             if self.on_tick is not None:
                 self.on_tick(self)
             if self.t > deadline:
@@ -573,26 +577,33 @@ class Supervisor:
             await fn()
             self.journal.write("command", self.t, vehicle=f.id, command=what, ok=True, error=None)
             return True
-        except (CommandError, MissionError, ValueError) as exc:
+        except (CommandError, MissionError, StartError, ValueError) as exc:
             self.journal.write("command", self.t, vehicle=f.id, command=what, ok=False, error=str(exc))
             self.log(f"t={self.t:7.1f}s  {f.id}: {what} failed: {exc}")
             return False
 
     async def _start_vehicles(self) -> None:
-        """Arm, take off and start the mission of every vehicle that has one (GUIDED, arm, MISSION_START)."""
-        for f in self.fly.values():
-            if f.mission is None or f.lost or f.started:
-                continue
-            v = self.gs.vehicles[f.sysid]
-            if not v.armed:
-                ok = await self._command(f, "mode GUIDED", lambda: commands.set_mode(self.gs, f.sysid, "GUIDED",
-                                                                                      vehicle=f.id))
-                ok = ok and await self._command(f, "arm", lambda: commands.arm(self.gs, f.sysid, vehicle=f.id))
-            else:
-                ok = True
-            ok = ok and await self._command(f, "mission start",
-                                            lambda: commands.mission_start(self.gs, f.sysid, vehicle=f.id))
-            f.started = ok
+        """Start every vehicle that has a mission, in parallel: wait until it can arm, GUIDED, arm,
+        MISSION_START (the takeoff is the mission's first item); a refusal is journalled with the
+        vehicle's reason and the start is tried again after the next plan."""
+        mcfg = self.scenario.mission
+        radius = mcfg.acceptance_radius_m if mcfg.acceptance_radius_m is not None else mcfg.capture_radius_m
+
+        async def start(f: Flying) -> None:
+            # a vehicle that keeps its own waypoint radius still flies; catches are judged by closest approach
+            await self._command(f, f"waypoint radius {radius:g} m",
+                                lambda: set_acceptance_radius(self.gs, f.sysid, radius, vehicle=f.id))
+            f.started = await self._command(f, "mission start", lambda: start_mission(
+                self.gs, f.sysid, vehicle=f.id, ready_timeout_s=self.cfg.ready_timeout_s))
+        await asyncio.gather(*(start(f) for f in self.fly.values()
+                               if f.mission is not None and not f.lost and not f.started))
+
+    def _replan_if_start_was_late(self) -> None:
+        """Starting can take long (a real copter is not armable for its first half-minute): a plan
+        made before that assumed the vehicles left at once, so plan again from where they are."""
+        now = self.driver.now()
+        if now - self.last_replan_t > START_LATE_S:
+            self.pending.append(Reason(f"vehicles started {now - self.last_replan_t:.1f} s after the plan", forced=True))
 
     async def _send_home_all(self, vehicles: Sequence[VehicleNow]) -> None:
         for v in vehicles:

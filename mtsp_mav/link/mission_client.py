@@ -21,6 +21,7 @@ from typing import Any, Mapping, Sequence
 from .commands import CommandError, command
 from .connection import mavlink, opaque_id
 from .station import GroundStation
+from .stored_form import same_stored
 
 ITEM_FIELDS = ("seq", "frame", "command", "current", "autocontinue", "param1", "param2", "param3", "param4",
                "x", "y", "z", "mission_type")
@@ -89,44 +90,10 @@ def item_fields(item: Any) -> dict[str, Any]:
     return out
 
 
-_AS_STORED_FRAME = {mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT: mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
-                    mavlink.MAV_FRAME_GLOBAL_INT: mavlink.MAV_FRAME_GLOBAL,
-                    mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT: mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT}
-
-
-def _canonical(item: Mapping[str, Any], dialect: str) -> tuple | None:
-    """An item as the vehicle would store it; None for what the vehicle overwrites (ArduPilot home)."""
-    frame = _AS_STORED_FRAME.get(int(item["frame"]), int(item["frame"]))
-    params = [float(item[f"param{i}"]) for i in range(1, 5)]
-    if dialect == "ardupilot":
-        if int(item["seq"]) == 0:
-            return None
-        if int(item["command"]) == mavlink.MAV_CMD_NAV_WAYPOINT:   # stored compactly: hold time in whole seconds
-            params = [float(int(max(0.0, min(params[0], 255.0)))) if not math.isnan(params[0]) else 0.0, 0, 0, 0]
-    return (int(item["seq"]), frame, int(item["command"]), int(item["autocontinue"]), int(item["x"]), int(item["y"]),
-            *params, float(item["z"]))
-
-
 def same_items(sent: Sequence[Mapping[str, Any]], got: Sequence[Mapping[str, Any]], dialect: str = "generic") -> bool:
-    """Item-for-item equality as the vehicle stores items: integers exact, floats at float32 precision.
-
-    ArduPilot overwrites its home item, reports INT frames as their float twins and keeps only
-    the hold time of a NAV_WAYPOINT; those differences are not differences of the mission.
-    """
-    if len(sent) != len(got):
-        return False
-    for a, b in zip(sent, got):
-        ca, cb = _canonical(a, dialect), _canonical(b, dialect)
-        if ca is None or cb is None:
-            continue
-        for x, y in zip(ca, cb):
-            if isinstance(x, float) or isinstance(y, float):
-                x, y = float(x), float(y)
-                if not ((math.isnan(x) and math.isnan(y)) or math.isclose(x, y, rel_tol=1e-6, abs_tol=1e-6)):
-                    return False
-            elif x != y:
-                return False
-    return True
+    """Item-for-item equality as the vehicle stores items (`stored_form`): what the autopilot
+    rewrites (ArduPilot's home, frames, dropped params, centimetre altitudes) is not a difference."""
+    return len(sent) == len(got) and all(same_stored(a, b, dialect) for a, b in zip(sent, got))
 
 
 class _Pacer:

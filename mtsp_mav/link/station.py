@@ -281,6 +281,8 @@ class GroundStation:
             v.position_heard_at = time.monotonic()
             if self.vehicle_clock is not None:
                 self.vehicle_clock.observe(v.sysid, msg.time_boot_ms)
+            if not valid_fix(msg.lat, msg.lon):
+                return   # (0, 0) before a GPS fix, or out of range: streaming, but no position
             v.lat_e7, v.lon_e7 = msg.lat, msg.lon
             v.relative_alt_m = msg.relative_alt / 1000.0
             v.vel_north_mps, v.vel_east_mps = msg.vx / 100.0, msg.vy / 100.0
@@ -340,6 +342,12 @@ class GroundStation:
             self.last_report[report.target] = report
             self.target_reports.put_nowait(report)
             self._notify()
+
+
+def valid_fix(lat_e7: int, lon_e7: int) -> bool:
+    """A GLOBAL_POSITION_INT position that can be true: not the (0, 0) that autopilots send before
+    a GPS fix, and within the range of latitude and longitude."""
+    return not (lat_e7 == 0 and lon_e7 == 0) and abs(lat_e7) <= 900_000_000 and abs(lon_e7) <= 1_800_000_000
 
 
 def target_report(target: str, sysid: int, kind: str, msg: Any, origin: Origin | None, t_s: float) -> TargetReport | None:

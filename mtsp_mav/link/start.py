@@ -1,0 +1,102 @@
+"""Starting a vehicle on its uploaded mission: wait until it can arm, then the sequence the
+firmware accepts, with the vehicle's own words when it refuses.
+
+Measured on ArduCopter SITL: arming is refused ("Arm: Need Position Estimate") for a while even
+after SYS_STATUS reports the pre-arm checks passed, so readiness is a hint and the arm command
+itself is retried while the vehicle refuses, until a deadline; AUTO on the ground needs
+NAV_TAKEOFF at item 1; GUIDED, arm, MAV_CMD_MISSION_START flies the mission with no RC input;
+a copter armed on the ground and not taking off disarms itself after about 10 s, so the start
+command follows the arming at once. Every refusal ends in a `StartError` naming the vehicle,
+the step and the reason the vehicle gave (its latest STATUSTEXT).
+"""
+from __future__ import annotations
+
+import asyncio
+import time
+
+from . import commands
+from .commands import CommandError
+from .connection import mavlink
+from .params import ParamError, set_param
+from .station import GroundStation, VehicleState
+
+RETRY_S = 1.0   # wall seconds between arming attempts while the vehicle refuses
+
+
+class StartError(RuntimeError):
+    """A vehicle that could not be started: one line with the step and the vehicle's reason."""
+
+
+def ready(v: VehicleState) -> bool:
+    """What telemetry says about armability: a 3D GPS fix and passing pre-arm checks, where the
+    vehicle reports them (a vehicle that reports neither is assumed ready and simply tried)."""
+    if v.gps_fix_type is not None and v.gps_fix_type < 3:
+        return False
+    if v.sensors_health is not None and not v.sensors_health & mavlink.MAV_SYS_STATUS_PREARM_CHECK:
+        return False
+    return True
+
+
+def blocker(gs: GroundStation, v: VehicleState, since: float) -> str:
+    """Why the vehicle is not armable, in its own words where it said any."""
+    texts = [t for t in gs.statustext_since(v.sysid, since) if "arm" in t.lower() or "prearm" in t.lower()]
+    if texts:
+        return texts[-1]
+    if v.gps_fix_type is not None and v.gps_fix_type < 3:
+        return f"no 3D GPS fix (fix type {v.gps_fix_type})"
+    if v.sensors_health is not None and not v.sensors_health & mavlink.MAV_SYS_STATUS_PREARM_CHECK:
+        return "pre-arm checks failing"
+    return "no reason given"
+
+
+async def wait_ready(gs: GroundStation, sysid: int, timeout_s: float) -> bool:
+    """Wait until telemetry says the vehicle can arm; False on timeout."""
+    return await gs.wait_for(lambda: sysid in gs.vehicles and ready(gs.vehicles[sysid]), timeout_s)
+
+
+async def arm_when_able(gs: GroundStation, sysid: int, *, vehicle: str, timeout_s: float) -> None:
+    """Arm, retrying while the vehicle refuses, until `timeout_s`; StartError with its reason."""
+    began = time.monotonic()
+    deadline = began + timeout_s
+    while True:
+        attempt = time.monotonic()
+        try:
+            await commands.arm(gs, sysid, vehicle=vehicle, retries=2)
+            return
+        except CommandError as exc:
+            await asyncio.sleep(0.2)   # the STATUSTEXT that explains a refusal follows its COMMAND_ACK
+            if time.monotonic() + RETRY_S > deadline:
+                why = blocker(gs, gs.vehicles[sysid], began) if exc.result is not None else exc.reason
+                raise StartError(f"vehicle {vehicle}: not armable after {timeout_s:g} s: {why}") from None
+            await asyncio.sleep(max(0.0, RETRY_S - (time.monotonic() - attempt)))
+
+
+async def set_acceptance_radius(gs: GroundStation, sysid: int, radius_m: float, *, vehicle: str) -> None:
+    """Make the vehicle accept waypoints at `radius_m`: ArduCopter ignores NAV_WAYPOINT param2 and
+    uses its WPNAV_RADIUS parameter (cm); PX4 and others honour the item's param2."""
+    if gs.vehicles[sysid].dialect != "ardupilot":
+        return
+    try:
+        await set_param(gs, sysid, "WPNAV_RADIUS", round(radius_m * 100.0))
+    except ParamError as exc:
+        raise StartError(f"vehicle {vehicle}: cannot set its waypoint radius: {exc}") from None
+
+
+async def start_mission(gs: GroundStation, sysid: int, *, vehicle: str, ready_timeout_s: float = 120.0) -> None:
+    """GUIDED, arm (waiting until the vehicle is armable), MISSION_START; StartError on refusal."""
+    v = gs.vehicles[sysid]
+    if not v.armed:
+        await wait_ready(gs, sysid, ready_timeout_s)
+        await _step(vehicle, "mode GUIDED", commands.set_mode(gs, sysid, "GUIDED", vehicle=vehicle), gs, sysid)
+        await arm_when_able(gs, sysid, vehicle=vehicle, timeout_s=ready_timeout_s)
+    await _step(vehicle, "mission start", commands.mission_start(gs, sysid, vehicle=vehicle), gs, sysid)
+
+
+async def _step(vehicle: str, what: str, coro, gs: GroundStation, sysid: int) -> None:
+    since = time.monotonic()
+    try:
+        await coro
+    except CommandError as exc:
+        await asyncio.sleep(0.2)
+        said = gs.statustext_since(sysid, since)
+        raise StartError(f"vehicle {vehicle}: {what} refused: {said[-1] if said else exc.reason}") from None

@@ -1,0 +1,141 @@
+"""Real ArduCopter SITL vehicles as child processes (for `mtsp-mav demo --sitl` and the SITL tests).
+
+The launcher (`ardupilot-sitl`, see ../shared/sitl/README.md) runs the unmodified firmware
+headless; each vehicle needs its own instance number N (TCP 5760 + 10 N and the simulator's
+own ports), so instances are claimed with an exclusive lock file, which keeps parallel test
+workers and other users of the machine apart. The process quits when its parent exits, so
+it is started in its own session from the process that stays alive, and stopped with
+SIGTERM (SIGKILL if it lingers).
+"""
+from __future__ import annotations
+
+import fcntl
+import os
+import shutil
+import signal
+import subprocess
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import IO, Iterable
+
+ENV_VAR = "MTSP_ARDUPILOT_SITL"
+LOCK_DIR = Path(tempfile.gettempdir())
+
+
+class SitlError(RuntimeError):
+    """No SITL binary, or no free instance: one line saying which."""
+
+
+def find_launcher(explicit: str | os.PathLike | None = None, repo_root: Path | None = None) -> Path | None:
+    """The ArduPilot SITL launcher: `explicit`, else $MTSP_ARDUPILOT_SITL, else ../shared/sitl/ardupilot-sitl
+    beside the project; None if none of them exists."""
+    root = repo_root or Path(__file__).resolve().parents[1]
+    for candidate in (explicit, os.environ.get(ENV_VAR), root.parent / "shared" / "sitl" / "ardupilot-sitl"):
+        if candidate and Path(candidate).is_file() and os.access(candidate, os.X_OK):
+            return Path(candidate)
+    return None
+
+
+@dataclass(frozen=True)
+class SitlSpec:
+    """One vehicle: its home (lat, lon, alt AMSL, heading) and sysid."""
+
+    sysid: int
+    lat: float
+    lon: float
+    alt_m: float
+    heading_deg: float = 0.0
+
+
+class SitlVehicle:
+    """One running ArduCopter SITL process streaming MAVLink to `udp_port` (connect with `url`)."""
+
+    def __init__(self, launcher: Path, spec: SitlSpec, instance: int, lock: IO, *, speedup: float,
+                 udp_port: int, workdir: Path) -> None:
+        self.spec, self.instance, self.udp_port, self.workdir = spec, instance, udp_port, workdir
+        self._lock = lock
+        self.log_path = workdir / "sitl.log"
+        args = [str(launcher), "--workdir", str(workdir), "--instance", str(instance), "--sysid", str(spec.sysid),
+                "--home", f"{spec.lat!r},{spec.lon!r},{spec.alt_m!r},{spec.heading_deg!r}",
+                "--out", f"udp:127.0.0.1:{udp_port}", "--speedup", f"{speedup:g}"]
+        with open(self.log_path, "wb") as log:
+            self.proc = subprocess.Popen(args, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
+                                         start_new_session=True)
+
+    @property
+    def url(self) -> str:
+        """Where the ground station listens for this vehicle."""
+        return f"udpin:127.0.0.1:{self.udp_port}"
+
+    @property
+    def tcp_url(self) -> str:
+        """The vehicle's other MAVLink port (SERIAL0), for an independent observer."""
+        return f"tcp:127.0.0.1:{5760 + 10 * self.instance}"
+
+    def alive(self) -> bool:
+        return self.proc.poll() is None
+
+    def kill(self) -> None:
+        """Stop the vehicle at once (a vehicle lost mid-mission)."""
+        if self.alive():
+            self.proc.send_signal(signal.SIGKILL)
+        self.proc.wait(timeout=10)
+
+    def stop(self) -> None:
+        if self.alive():
+            self.proc.terminate()
+            try:
+                self.proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait(timeout=10)
+        if self._lock is not None:
+            self._lock.close()
+            self._lock = None
+
+
+def claim_instance(candidates: Iterable[int]) -> tuple[int, IO]:
+    """The first instance number whose lock file we can lock exclusively (kept until closed)."""
+    for n in candidates:
+        f = open(LOCK_DIR / f"mtsp-sitl-instance-{n}.lock", "w")
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            return n, f
+        except OSError:
+            f.close()
+    raise SitlError("no free SITL instance number (all lock files are held)")
+
+
+class SitlFleet:
+    """Several SITL copters started together; a context manager that always stops them."""
+
+    def __init__(self, specs: Iterable[SitlSpec], *, launcher: Path, speedup: float = 1.0,
+                 instances: Iterable[int] = range(0, 20), workdir: Path | None = None) -> None:
+        self.specs = list(specs)
+        self.launcher, self.speedup, self.instances = launcher, speedup, list(instances)
+        self._own_dir = workdir is None
+        self.workdir = Path(workdir) if workdir is not None else Path(tempfile.mkdtemp(prefix="mtsp-sitl-"))
+        self.vehicles: list[SitlVehicle] = []
+
+    def __enter__(self) -> "SitlFleet":
+        try:
+            for spec in self.specs:
+                n, lock = claim_instance(i for i in self.instances if i not in {v.instance for v in self.vehicles})
+                wd = self.workdir / f"v{spec.sysid}"
+                wd.mkdir(parents=True, exist_ok=True)
+                self.vehicles.append(SitlVehicle(self.launcher, spec, n, lock, speedup=self.speedup,
+                                                 udp_port=15000 + n, workdir=wd))
+        except BaseException:
+            self.__exit__()
+            raise
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        for v in self.vehicles:
+            v.stop()
+        if self._own_dir:
+            shutil.rmtree(self.workdir, ignore_errors=True)
+
+    def by_sysid(self, sysid: int) -> SitlVehicle:
+        return next(v for v in self.vehicles if v.spec.sysid == sysid)

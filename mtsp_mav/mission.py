@@ -125,10 +125,15 @@ class Mission:
     home_alt_amsl_m: float
     altitude_m: float                   # flight altitude above home
     speed_mps: float
+    finish_seq: int = -1                # first item of the finish (RTL, or the way home)
 
     @property
     def count(self) -> int:
         return len(self.items)
+
+    def next_seq_after(self, caught: set[str] | frozenset[str]) -> int:
+        """The item to fly on with once the targets in `caught` are caught: the next intercept, or the finish."""
+        return next((t.seq for t in self.targets if t.target_id not in caught), self.finish_seq)
 
     def target_of(self, seq: int) -> ItemTarget | None:
         """The side-table row of item `seq`, or None when that item is not an intercept."""
@@ -283,6 +288,7 @@ def build_route_mission(scenario: Any, route: Route, *, origin: Origin | None = 
         missing = visits[vi]
         raise MissionError(f"vehicle {vehicle.id}: the route's path does not pass its catch of {missing.target} "
                            f"at t={missing.time_s:g} s")
+    finish_seq = len(items)
     if cfg.finish == "rtl":
         add(MAV_CMD_NAV_RETURN_TO_LAUNCH, FRAME_MISSION)
     else:
@@ -292,7 +298,7 @@ def build_route_mission(scenario: Any, route: Route, *, origin: Origin | None = 
         else:
             add(MAV_CMD_NAV_LOITER_UNLIM, FRAME_RELATIVE_ALT_INT, 0.0, 0.0, 0.0, yaw, home_en, alt, what="loiter")
     mission = Mission(vehicle.id, vehicle.sysid, dialect, tuple(items), tuple(side), first_seq,
-                      home_lat, home_lon, home_alt, alt, float(vehicle.speed_mps))
+                      home_lat, home_lon, home_alt, alt, float(vehicle.speed_mps), finish_seq)
     validate_mission(mission, cfg.max_items)
     return mission
 

@@ -35,6 +35,8 @@ def add_run_commands(sub: Any) -> None:
     u.add_argument("scenario", metavar="SCENARIO")
     u.add_argument("--vehicle", action="append", default=[], metavar="SYSID=URL",
                    help="vehicle endpoint, e.g. 1=udpin:0.0.0.0:14550 (default: vehicles[].connect)")
+    u.add_argument("--targets", action="append", default=[], metavar="URL",
+                   help="a further link carrying target reports (ADS-B receiver, target telemetry; repeatable)")
     u.add_argument("--signing-key", default=None, metavar="FILE", help="MAVLink 2 signing key (or $MTSP_MAV_SIGNING_KEY)")
     _outputs(u)
     u.set_defaults(func=cmd_run)
@@ -113,6 +115,21 @@ def _finish(summary: dict[str, Any], journal: Path, png: Path, as_json: bool) ->
     else:
         print_summary(summary)
         print(f"journal {journal}\npicture {png}")
+    return _exit_status(summary)
+
+
+def _exit_status(summary: dict[str, Any]) -> int:
+    """0 only for a run that did its job (every target caught, every vehicle with a link home);
+    otherwise one line saying what is missing, and 1 (130 after Ctrl-C)."""
+    missing = [f"target {t['id']} not caught" + (" (dropped: silent)" if "dropped_at" in t else "")
+               for t in summary["targets"] if t["caught_by"] is None]
+    missing += [f"vehicle {v['id']} not home" for v in summary["vehicles"] if not v["lost"] and v["home_time"] is None]
+    if summary.get("interrupted"):
+        print(f"mtsp-mav: run interrupted{': ' + '; '.join(missing) if missing else ''}", file=sys.stderr)
+        return 130
+    if missing:
+        print(f"mtsp-mav: run incomplete: {'; '.join(missing)}", file=sys.stderr)
+        return 1
     return 0
 
 
@@ -145,6 +162,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
+    from .link.connection import LinkError, check_url
     from .link.signing import Signing, SigningKeyError, load_key
     from .runner import RunOptions, run_live
     scenario = load_scenario(args.scenario)
@@ -159,7 +177,13 @@ def cmd_run(args: argparse.Namespace) -> int:
         raise UsageError(str(exc)) from None
     journal, png = _paths(args, scenario.name)
     view = LiveView() if sys.stderr.isatty() and not (args.quiet or args.json) else None
-    opts = RunOptions("run", journal, vehicle_urls=urls, signing=Signing(key) if key else None,
+    for url in args.targets:
+        try:
+            check_url(url)
+        except LinkError as exc:
+            raise UsageError(f"--targets: {exc}") from None
+    opts = RunOptions("run", journal, vehicle_urls=urls, target_urls=tuple(args.targets),
+                      signing=Signing(key) if key else None,
                       quiet=args.quiet or view is not None, on_tick=view)
     try:
         summary = _run(run_live(scenario, opts))

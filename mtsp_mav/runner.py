@@ -31,6 +31,7 @@ class RunOptions:
     mode: str                                        # demo | replay | run
     journal_path: Path
     vehicle_urls: dict[int, str] = field(default_factory=dict)   # sysid -> URL (real endpoints)
+    target_urls: Sequence[str] = ()                  # further links that carry target reports
     recorded: Sequence[TargetReport] | None = None   # replay: the recorded target reports
     signing: Signing | None = None
     seed: int | None = None
@@ -103,7 +104,7 @@ async def _wait_telemetry(gs: GroundStation, keeper: StreamKeeper, sysids: Seque
 
 async def run_live(scenario: Scenario, opts: RunOptions) -> dict[str, Any]:
     """The supervisor against real endpoints, with wall-clock mission time."""
-    urls = sorted(set(opts.vehicle_urls.values()))
+    urls = sorted(set(opts.vehicle_urls.values()) | set(opts.target_urls))
     target_sysids = {t.sysid: t.id for t in scenario.targets if t.sysid is not None}
     clock = VehicleClock()
     driver = LiveDriver(scenario.supervisor.step_s, clock)
@@ -130,4 +131,4 @@ async def run_live(scenario: Scenario, opts: RunOptions) -> dict[str, Any]:
                 await task
             print("interrupted: commanding RTL for every vehicle", file=sys.stderr)
             await sup.return_all()
-            return sup._summary()
+            return {**sup._summary(), "interrupted": True}

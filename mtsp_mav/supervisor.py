@@ -25,12 +25,15 @@ from .journal import Journal
 from .link import commands
 from .link.commands import CommandError
 from .link.mission_client import MissionError, set_current, upload_all
+from .link.guided import send_position_target
 from .link.start import StartError, set_acceptance_radius, start_mission
 from .link.station import GroundStation, TargetReport, VehicleState
 from .link.vehicle_clock import VehicleClock
 from .mission import (MAV_CMD_NAV_TAKEOFF, Mission, MissionError as TranslateError, build_route_mission,
                       mavlink_fields, vehicle_altitude)
+from .geodesy import to_e7
 from .plan import Plan, Route
+from .pursuit import aim, in_range
 from .planners import AUTO_EXACT_MAX, PlannerError, SolveParams, params_from_scenario, solve
 from .problem import problem_from_scenario
 from .replan import (TargetNow, VehicleNow, closest_approach, drifted, present_scenario, remaining_orders,
@@ -44,6 +47,9 @@ AIRBORNE_FRACTION = 0.9   # a started vehicle this close to its mission altitude
 MISS_GRACE_S = 1.0        # after reaching an intercept point, how long a catch may still come
 OVERDUE_S = 2.0           # a planned catch this far in the past without a catch calls for a new plan
 LATE_S = 0.5              # a vehicle this far off its planned time is late (else it is the target that drifted)
+PURSUIT_GIVE_UP_S = 30.0  # mission seconds of pursuit without a catch before the loop plans again
+HEARD_S = 1.5             # wall seconds: a vehicle silent this long gets no upload until it is heard again
+ADOPT_GAIN_S, ADOPT_GAIN_FRACTION = 1.0, 0.01   # a new plan must beat the flying one by this much (hysteresis)
 START_LATE_S = 1.0        # a start this long after its plan calls for a new plan
 CONFIRM_CURRENT_S = 3.0   # mission seconds to wait for MISSION_CURRENT (about 1 Hz) before setting it again
 
@@ -55,6 +61,12 @@ class Reason:
 
     text: str
     forced: bool = False
+
+
+def worth_switching(flying_s: float, candidate_s: float) -> bool:
+    """Whether a new plan is enough better than the flying one, re-timed, to be worth a change of
+    course: real vehicles lose time on every turn, so near-ties would make them dither."""
+    return candidate_s < flying_s - max(ADOPT_GAIN_S, ADOPT_GAIN_FRACTION * flying_s)
 
 
 class SupervisorError(RuntimeError):
@@ -167,6 +179,7 @@ class Flying:
     mission: Mission | None = None
     lost: bool = False
     started: bool = False
+    started_at: float | None = None     # mission time its start was accepted
     home_time: float | None = None
     last_pos: tuple[float, float] | None = None
     reached_seen: int = 0
@@ -176,6 +189,8 @@ class Flying:
     expect_since: float = 0.0
     reached_at: dict[str, float] = field(default_factory=dict)   # intercept item reached, catch not yet seen
     logged_at: float = -math.inf        # when its position last went to the journal
+    pursuing: str | None = None         # the target it is flown at on guidance (close-in pursuit)
+    pursuit_since: float = 0.0
 
 
 @dataclass
@@ -228,20 +243,19 @@ class Supervisor:
             raise SupervisorError(f"no plan can be made: {self.plan_error}")
         self.out.makespan_planned = self.plan.value if self.plan else None
         await self._start_vehicles()
-        self._replan_if_start_was_late()
         deadline = self.t + (self.cfg.max_duration_s or 3.0 * (self.out.makespan_planned or 60.0) + 120.0)
         while not self._finished():
             self.t = await self.driver.tick()
             self._observe()
             self._confirm()
             await self._confirm_current()
+            await self._pursue()
             reasons = self._triggers()
             if reasons:
                 await self._replan(reasons)
                 if self.out.makespan_planned is None and self.plan is not None:
                     self.out.makespan_planned = self.plan.value
                 await self._start_vehicles()   # a vehicle whose first upload failed starts once it has a mission
-                self._replan_if_start_was_late()
             if self.on_tick is not None:
                 self.on_tick(self)
             if self.t > deadline:
@@ -349,7 +363,7 @@ class Supervisor:
             if row is not None and row.target_id not in self.out.caught and row.target_id in targets:
                 f.reached_at[row.target_id] = self.t
         for tid, at in list(f.reached_at.items()):
-            if tid in self.out.caught or tid not in targets:
+            if tid in self.out.caught or tid not in targets or tid == f.pursuing:
                 del f.reached_at[tid]
             elif self.t - at >= MISS_GRACE_S:   # it passed the point and the target was not there
                 del f.reached_at[tid]
@@ -392,14 +406,17 @@ class Supervisor:
             reasons.append(Reason("no plan yet", forced=True))
         if self.plan is not None and self.t - self.last_replan_t >= self.cfg.min_replan_interval_s:
             targets = self._targets_now()
+            pursued = {f.pursuing for f in self.fly.values() if f.pursuing is not None}
             for tid, d in drifted(self.plan, targets, self.cfg.drift_threshold_m, self.t):
-                reasons.append(Reason(f"intercept of {tid} drifted {d:.1f} m"))
+                if tid not in pursued:   # (a pursuit follows the target wherever it goes)
+                    reasons.append(Reason(f"intercept of {tid} drifted {d:.1f} m"))
             for r in self.plan.routes:
                 for x in r.visits:
-                    if x.target in targets and x.time_s < self.t - OVERDUE_S and not self.fly[r.vehicle].lost:
+                    if x.target in targets and x.target not in pursued and x.time_s < self.t - OVERDUE_S \
+                            and not self.fly[r.vehicle].lost:
                         reasons.append(Reason(f"{x.target} not caught at its planned {x.time_s:.1f} s"))
             reasons += self._late_vehicles(targets)
-        if any(f.upload_failed_at is not None for f in self.fly.values()) and \
+        if any(f.upload_failed_at is not None and not f.lost for f in self.fly.values()) and \
                 self.t - self.last_replan_t >= self.cfg.min_replan_interval_s:
             reasons.append(Reason("retry failed upload", forced=True))
         return reasons
@@ -409,7 +426,7 @@ class Supervisor:
         out = []
         for f in self.fly.values():
             v = self._state(f)
-            if f.lost or f.route is None or v is None or v.east_m is None or not f.started:
+            if f.lost or f.route is None or v is None or v.east_m is None or not f.started or f.pursuing:
                 continue
             if (v.relative_alt_m or 0.0) < 0.8 * (f.mission.altitude_m if f.mission else 0.0):
                 continue   # still climbing: its horizontal flight has not begun
@@ -448,7 +465,8 @@ class Supervisor:
         current = self._current_from_present(problem)
         forced = any(r.forced for r in reasons)
         chosen = candidate
-        if candidate is None or (current is not None and not forced and current.value <= candidate.value * (1 + 1e-9)):
+        if candidate is None or (current is not None and not forced and not worth_switching(current.value,
+                                                                                           candidate.value)):
             chosen = current if current is not None else candidate
         if chosen is None:
             self.log("no plan could be made; vehicles keep their missions")
@@ -520,6 +538,11 @@ class Supervisor:
                 routes[r.vehicle] = r
             except TranslateError as exc:
                 self.journal.write("upload", self.t, vehicle=r.vehicle, items=0, ok=False, error=str(exc))
+        for vid in [v for v in changed if not self._heard_lately(self.fly[v])]:
+            # a vehicle gone quiet would hold the whole loop for the protocol's timeouts: try it later
+            del changed[vid]
+            self.fly[vid].upload_failed_at = self.t
+            self.journal.write("upload", self.t, vehicle=vid, items=0, ok=False, error="vehicle not heard lately")
         if not changed:
             return
         results = await upload_all(self.gs, {self.fly[v].sysid: [mavlink_fields(it, self.fly[v].sysid) for it in m.items]
@@ -535,6 +558,7 @@ class Supervisor:
                 self.log(f"t={self.t:7.1f}s  upload to {vid} failed: {res}")
                 continue
             f.upload_failed_at = None
+            f.pursuing = None   # the new mission takes over (pursuit resumes if its next target is close)
             f.mission, f.route = m, routes[vid]
             if f.route.visits:
                 f.home_time = None
@@ -549,12 +573,61 @@ class Supervisor:
         m = f.mission
         assert m is not None
         # a vehicle still climbing goes on with the new mission's takeoff; one at altitude with its first waypoint
-        seq = next((it.seq for it in m.items if it.command == MAV_CMD_NAV_TAKEOFF), m.first_seq)
+        await self._point_at(f, next((it.seq for it in m.items if it.command == MAV_CMD_NAV_TAKEOFF), m.first_seq))
+
+    async def _point_at(self, f: Flying, seq: int) -> None:
+        """Set item `seq` current (confirmed through MISSION_CURRENT on the following ticks), in AUTO."""
         f.expect_seq, f.expect_since = seq, self.t
         await self._command(f, f"set current {seq}",
                             lambda: set_current(self.gs, f.sysid, seq, vehicle=f.id, confirm=False))
         if commands.mode_name(self.gs.vehicles[f.sysid]) != "AUTO":
             await self._command(f, "mode AUTO", lambda: commands.set_mode(self.gs, f.sysid, "AUTO", vehicle=f.id))
+
+    async def _pursue(self) -> None:
+        """Close-in pursuit (`pursuit.py`): an airborne ArduPilot vehicle within `pursuit_range` of its
+        next target is flown at it in GUIDED, one setpoint a tick, until the target is caught or gone;
+        then back to its mission at the next item."""
+        if self.cfg.pursuit_range_m <= 0 or self.scenario.anchor is None:
+            return
+        targets = self._targets_now()
+        caught = set(self.out.caught)
+        for f in self.fly.values():
+            v = self._state(f)
+            if f.lost or not f.started or v is None or v.east_m is None or f.route is None or f.mission is None:
+                continue
+            if f.pursuing is not None and (f.pursuing in caught or f.pursuing not in targets):
+                await self._end_pursuit(f, caught)
+                continue
+            if f.pursuing is not None and self.t - f.pursuit_since > PURSUIT_GIVE_UP_S:
+                self.pending.append(Reason(f"{f.id} did not catch {f.pursuing} in {PURSUIT_GIVE_UP_S:g} s of "
+                                           f"pursuit", forced=True))
+                await self._end_pursuit(f, caught)
+                continue
+            if f.pursuing is None and not await self._begin_pursuit(f, v, targets, caught):
+                continue
+            a = aim((v.east_m, v.north_m), self.scenario.vehicle(f.id).speed_mps, targets[f.pursuing], self.t)
+            lat, lon, _ = self.scenario.anchor.to_geodetic(a.east_m, a.north_m, 0.0)
+            send_position_target(self.gs, f.sysid, to_e7(lat), to_e7(lon), f.mission.altitude_m,
+                                 a.vel_north_mps, a.vel_east_mps)
+
+    async def _begin_pursuit(self, f: Flying, v: VehicleState, targets: dict[str, TargetNow], caught: set[str]) -> bool:
+        if v.dialect != "ardupilot" or (v.relative_alt_m or 0.0) < AIRBORNE_FRACTION * f.mission.altitude_m:
+            return False   # (PX4 takes setpoints only in OFFBOARD; it flies the mission to the end)
+        nxt = next((x.target for x in f.route.visits if x.target in targets and x.target not in caught), None)
+        if nxt is None or not in_range((v.east_m, v.north_m), targets[nxt], self.t, self.cfg.pursuit_range_m):
+            return False
+        if not await self._command(f, f"mode GUIDED (pursue {nxt})",
+                                   lambda: commands.set_mode(self.gs, f.sysid, "GUIDED", vehicle=f.id)):
+            return False
+        f.pursuing, f.pursuit_since, f.expect_seq = nxt, self.t, None
+        self.journal.write("pursuit", self.t, vehicle=f.id, target=nxt, begin=True)
+        return True
+
+    async def _end_pursuit(self, f: Flying, caught: set[str]) -> None:
+        """Back to the mission: its next uncaught target's item, or its finish."""
+        self.journal.write("pursuit", self.t, vehicle=f.id, target=f.pursuing, begin=False)
+        f.pursuing = None
+        await self._point_at(f, f.mission.next_seq_after(caught))
 
     async def _confirm_current(self) -> None:
         """MISSION_CURRENT must show the new mission at (or past) its first item; else set it again."""
@@ -569,8 +642,8 @@ class Supervisor:
                 self.journal.write("command", self.t, vehicle=f.id, command=f"confirmed current {f.expect_seq}",
                                    ok=True, error=None)
                 f.expect_seq = None
-            elif self.t - f.expect_since > CONFIRM_CURRENT_S:
-                await self._point_at_first_item(f)
+            elif self.t - f.expect_since > CONFIRM_CURRENT_S and f.pursuing is None:
+                await self._point_at(f, f.expect_seq)
 
     async def _command(self, f: Flying, what: str, fn) -> bool:
         try:
@@ -595,8 +668,16 @@ class Supervisor:
                                 lambda: set_acceptance_radius(self.gs, f.sysid, radius, vehicle=f.id))
             f.started = await self._command(f, "mission start", lambda: start_mission(
                 self.gs, f.sysid, vehicle=f.id, ready_timeout_s=self.cfg.ready_timeout_s))
-        await asyncio.gather(*(start(f) for f in self.fly.values()
-                               if f.mission is not None and not f.lost and not f.started))
+            if f.started:
+                f.started_at = self.driver.now()
+        waiting = [f for f in self.fly.values() if f.mission is not None and not f.lost and not f.started]
+        await asyncio.gather(*(start(f) for f in waiting))
+        if any(f.started for f in waiting):
+            self._replan_if_start_was_late()
+
+    def _heard_lately(self, f: Flying) -> bool:
+        """Any packet from the vehicle within the last HEARD_S wall seconds."""
+        return self.gs.heard_since(f.sysid, time.monotonic() - HEARD_S)
 
     def _replan_if_start_was_late(self) -> None:
         """Starting can take long (a real copter is not armable for its first half-minute): a plan

@@ -489,6 +489,9 @@ class VehicleSim:
                 result = self.command(msg.command, params)
             ack = M.MAVLink_command_ack_message(msg.command, result, 0, 0, src[0], src[1])
             return [ack] + extra + self._drain()
+        if kind == "SET_POSITION_TARGET_GLOBAL_INT":
+            self.position_target(msg)
+            return self._drain()
         if kind == "SET_MODE":
             if msg.target_system != self.sysid:
                 return []
@@ -497,6 +500,17 @@ class VehicleSim:
                 self.set_mode(name)
             return self._drain()
         return []
+
+    def position_target(self, msg: M.MAVLink_message) -> None:
+        """A guided setpoint: ArduCopter follows it only in GUIDED, armed and in the air; the mock flies
+        to the point at the setpoint's horizontal speed (within its own limit)."""
+        if self.dialect != "ardupilot" or self.mode != "GUIDED" or not self.armed or self.landed:
+            return
+        e, n, _ = self.origin.to_local(msg.lat_int / 1e7, msg.lon_int / 1e7)
+        self.hold_point = (e, n, float(msg.alt))
+        speed = math.hypot(msg.vx, msg.vy)
+        if speed > 0:
+            self.speed = min(speed, self.params.max_speed)
 
     def _drain(self) -> list[M.MAVLink_message]:
         out, self.outbox = self.outbox, []

@@ -55,7 +55,7 @@ def test_plan_json_without_scenario_is_refused(tmp_path, capsys):
 
 @pytest.mark.parametrize("edit, message", [
     (lambda d: d.pop("origin"), "no origin"),
-    (lambda d: d["mission"].update(max_items=4), "vehicle uav1: mission has 6 items, more than mission.max_items 4"),
+    (lambda d: d["mission"].update(max_items=4), "vehicle uav1: mission has 8 items, more than mission.max_items 4"),   # home, takeoff, speed, (intercept, run-out) x 2, RTL
 ])
 def test_bad_scenario_exits_2_and_writes_nothing(tmp_path, capsys, edit, message):
     doc = yaml.safe_load(open(TWO))

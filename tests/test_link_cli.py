@@ -148,10 +148,10 @@ def test_refused_upload_exit_2_and_old_mission_kept(fleet, tmp_path, capsys):
     assert main(["upload", str(first), *conn(fleet, "ap"), "--no-verify"]) == 0
     capsys.readouterr()
     kept = stored(fleet, "ap")
-    fleet.reject_next_upload("ap", 4)   # MAV_MISSION_NO_SPACE
+    fleet.reject_next_upload("ap", 14)   # MAV_MISSION_DENIED (a lone NO_SPACE is retried)
     assert main(["upload", str(second), *conn(fleet, "ap")]) == 2
     err = one_line_error(capsys)
-    assert "refused: MAV_MISSION_NO_SPACE" in err and "sysid 1" in err
+    assert "refused: MAV_MISSION_DENIED" in err and "sysid 1" in err
     assert stored(fleet, "ap") == kept
 
 

@@ -84,7 +84,7 @@ def test_rejected_upload_names_vehicle_and_result_and_keeps_old_mission(fleet):
         gs = await station(fleet, "ap")
         try:
             await upload(gs, 1, first, vehicle="ap")
-            fleet.reject_next_upload("ap", mavlink.MAV_MISSION_NO_SPACE)
+            fleet.reject_next_upload("ap", mavlink.MAV_MISSION_DENIED)   # (a NO_SPACE alone is retried)
             with pytest.raises(MissionResultError) as err:
                 await upload(gs, 1, second, vehicle="ap")
             return err.value
@@ -92,8 +92,8 @@ def test_rejected_upload_names_vehicle_and_result_and_keeps_old_mission(fleet):
             await gs.close()
 
     err = run(go())
-    assert err.result == mavlink.MAV_MISSION_NO_SPACE
-    assert "vehicle ap" in str(err) and "MAV_MISSION_NO_SPACE" in str(err)
+    assert err.result == mavlink.MAV_MISSION_DENIED
+    assert "vehicle ap" in str(err) and "MAV_MISSION_DENIED" in str(err)
     assert same_items(first, as_dicts(fleet.stored_items("ap")), "ardupilot")
 
 
@@ -194,3 +194,20 @@ def test_signed_vehicle_ignores_unsigned_upload_but_accepts_signed():
         assert len(fleet.stored_items("ap")) == 0
         run(signed())
         assert same_items(items, as_dicts(fleet.stored_items("ap")), "ardupilot")
+
+
+def test_no_space_while_storage_starts_is_retried_by_the_link(fleet):
+    """ArduCopter answers NO_SPACE for a second or two after boot (measured on SITL); one such
+    refusal must not fail the upload, and the stored mission is the one sent."""
+    fleet.reject_next_upload("ap", 4)
+    items = sample_items(5)
+
+    async def go():
+        gs = await station(fleet, "ap")
+        try:
+            return await upload(gs, 1, items, vehicle="ap")
+        finally:
+            await gs.close()
+    report = run(go())
+    assert report.count == 5
+    assert same_items(items, as_dicts(fleet.stored_items("ap")), "ardupilot")

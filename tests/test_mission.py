@@ -19,13 +19,16 @@ RTL, LAND, LOITER = M.MAV_CMD_NAV_RETURN_TO_LAUNCH, M.MAV_CMD_NAV_LAND, M.MAV_CM
 ORIGIN = {"lat": 47.397742, "lon": 8.545594, "alt": 488.0}
 
 
-def scenario(autopilot="ardupilot", airborne=False, finish="rtl", step=0.0, max_items=500, origin=ORIGIN, **v):
+def scenario(autopilot="ardupilot", airborne=False, finish="rtl", step=0.0, max_items=500, origin=ORIGIN,
+             run_out=0.0, **v):
+    """(`run_out` 0: the layout without run-out waypoints, which have their own test.)"""
     doc = {
         "name": "t", "vehicles": [
             {"id": "a", "speed": 10.0, "altitude": 25.0, "autopilot": autopilot, "airborne": airborne, **v},
             {"id": "b", "speed": 12.0, "start": [5.0, 5.0], "altitude": 25.0}],
         "targets": [{"id": "T1", "position": [50.0, 0.0]}, {"id": "T2", "position": [50.0, 80.0]}],
-        "mission": {"capture_radius": 3.0, "finish": finish, "altitude_step": step, "max_items": max_items},
+        "mission": {"capture_radius": 3.0, "finish": finish, "altitude_step": step, "max_items": max_items,
+                    "run_out": run_out},
     }
     if origin is not None:
         doc["origin"] = origin
@@ -50,6 +53,25 @@ def local(item, origin=ORIGIN):
     e, n, _ = pymap3d.geodetic2enu(item.x_lat_e7 / 1e7, item.y_lon_e7 / 1e7, origin["alt"],
                                    origin["lat"], origin["lon"], origin["alt"])
     return float(e), float(n)
+
+
+def test_run_out_waypoints_continue_each_approach_past_its_intercept():
+    m = build_missions(scenario(run_out=6.0), hand_plan())["a"]
+    assert cmds(m) == [WP, TAKEOFF, SPEED, WP, WP, WP, WP, WP, WP, RTL]
+    # corner (30,-10) -> T1 at (50,0): 6 m further along (20,10)/|(20,10)|; T1 -> T2 at (50,80): 6 m north
+    d = math.hypot(20.0, 10.0)
+    for seq, (e, n) in ((4, (50.0, 0.0)), (5, (50.0 + 6 * 20 / d, 6 * 10 / d)), (6, (50.0, 80.0)), (7, (50.0, 86.0))):
+        assert math.dist(local(m.items[seq]), (e, n)) < 0.012, seq
+    assert [(t.seq, t.target_id) for t in m.targets] == [(4, "T1"), (6, "T2")]   # run-outs are not intercepts
+    assert m.finish_seq == 9 and m.next_seq_after({"T1"}) == 6 and m.next_seq_after({"T1", "T2"}) == 9
+
+
+def test_run_out_is_left_out_where_it_would_enter_a_zone():
+    doc = scenario(run_out=6.0).model_dump(by_alias=True, exclude_none=True)
+    doc["obstacles"] = [{"id": "z", "polygon": [[48, 83], [53, 83], [53, 90], [48, 90]]}]   # just north of T2
+    m = build_missions(scenario_from_dict(doc), hand_plan())["a"]
+    assert [t.seq for t in m.targets] == [4, 6] and cmds(m)[7] == WP      # T1 keeps its run-out ...
+    assert math.dist(local(m.items[7]), (20.0, 60.0)) < 0.012               # ... T2 goes straight on to the corner
 
 
 def test_ardupilot_layout_home_then_takeoff_at_seq_1():

@@ -275,7 +275,7 @@ def test_ctrl_c_during_run_commands_rtl_for_every_vehicle(tmp_path):
         finally:
             if proc.poll() is None:
                 proc.kill()
-        assert proc.returncode == 0, err
+        assert proc.returncode == 130, err   # interrupted: the job was not done
         assert "Traceback" not in err
         assert {v.id: fleet.vehicle(v.id).mode for v in scn.vehicles} == {v.id: "RTL" for v in scn.vehicles}
     assert "caught by" in out or "target" in out   # the summary table is still printed
@@ -283,9 +283,10 @@ def test_ctrl_c_during_run_commands_rtl_for_every_vehicle(tmp_path):
 
 def test_refused_first_upload_is_retried_and_that_vehicle_starts_late(tmp_path):
     scn = scenario()
-    summary, records, truth, fleet = run(scn, tmp_path, prepare=lambda f: f.reject_next_upload("a", 4))
+    # DENIED: a refusal the link does not retry by itself (a NO_SPACE while storage starts, it does)
+    summary, records, truth, fleet = run(scn, tmp_path, prepare=lambda f: f.reject_next_upload("a", 14))
     ups = [r for r in records if r["event"] == "upload" and r["vehicle"] == "a"]
-    assert ups[0]["ok"] is False and "MAV_MISSION_NO_SPACE" in ups[0]["error"]
+    assert ups[0]["ok"] is False and "MAV_MISSION_DENIED" in ups[0]["error"]
     assert any(u["ok"] for u in ups[1:])
     assert any("retry failed upload" in r for rp in summary["replans"] for r in rp["reasons"])
     starts = [r for r in records if r["event"] == "command" and r["vehicle"] == "a" and r["command"] == "mission start"]

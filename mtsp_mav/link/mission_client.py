@@ -28,6 +28,7 @@ ITEM_FIELDS = ("seq", "frame", "command", "current", "autocontinue", "param1", "
 
 
 STALE_ERRORS = 3   # MISSION_ACK(ERROR)s tolerated before the last item is sent (see upload)
+NO_SPACE_RETRIES, NO_SPACE_PAUSE_S = 3, 1.0   # NO_SPACE to a COUNT: tried again after a pause
 
 
 def result_name(code: int) -> str:
@@ -181,7 +182,7 @@ async def upload(gs: GroundStation, sysid: int, items: Sequence[Any], *, mission
     sent_at = started
     ahead = -1                       # the highest seq offered unasked since the vehicle's last request
     last_item_sent = count == 0
-    stale_errors = 0
+    stale_errors = no_space = 0
 
     def send_count() -> None:
         gs.send(sysid, mav.mission_count_encode(sysid, compid, count, mission_type))
@@ -232,6 +233,11 @@ async def upload(gs: GroundStation, sysid: int, items: Sequence[Any], *, mission
                     continue   # a stale ACK from an earlier transfer
                 if msg.type == mavlink.MAV_MISSION_INVALID_SEQUENCE:
                     continue   # ArduPilot's NACK for a duplicate item; it re-requests what it wants
+                if msg.type == mavlink.MAV_MISSION_NO_SPACE and last is None and no_space < NO_SPACE_RETRIES:
+                    no_space += 1   # ArduPilot's storage is not ready for a second or two after boot
+                    await asyncio.sleep(NO_SPACE_PAUSE_S)
+                    send_count()
+                    continue
                 if msg.type == mavlink.MAV_MISSION_ERROR:
                     if last_item_sent and count > 0:
                         # ArduPilot answers items resent after it stored the mission with ERROR: check

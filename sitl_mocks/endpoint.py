@@ -8,8 +8,9 @@ does. Outgoing and incoming datagrams pass through a ``FaultPipe`` each; a lost 
 signed and unsigned or badly signed incoming ones are ignored.
 
 ``MockVehicle`` and ``MockTarget`` schedule the pure models on the simulation clock:
-physics in fixed steps, HEARTBEAT and MISSION_CURRENT at 1 Hz, GLOBAL_POSITION_INT at
-the telemetry rate, target reports at their rate (all in simulation time).
+physics in fixed steps, HEARTBEAT at 1 Hz, every streamed message at the interval its
+``Streams`` says (``streams.py``: what was requested, or PX4's defaults), target reports
+at their rate (all in simulation time).
 """
 from __future__ import annotations
 
@@ -156,29 +157,41 @@ class MockVehicle:
         self.sim, self.link, self.clock, self.dt = sim, link, clock, physics_dt
         self.heartbeat_stop_at: float | None = None
         self._timers: list[Timer] = []
-        self._gpi_timer: Timer | None = None
+        self._streams: dict[int, tuple[float, Timer]] = {}
+        self._streams_version = -1
         self._poll_handle: asyncio.TimerHandle | None = None
         link.on_message = self._on_message
 
     def start(self) -> None:
         c = self.clock
         self._timers = [c.call_every(self.dt, self._physics), c.call_every(1.0, self._heartbeat, first=c.now())]
-        self._set_gpi_rate(self.sim.params.telemetry_hz)
+        self._sync_streams()
 
     def stop(self) -> None:
         for t in self._timers:
             t.cancel()
-        if self._gpi_timer:
-            self._gpi_timer.cancel()
+        for _, timer in self._streams.values():
+            timer.cancel()
+        self._streams = {}
         if self._poll_handle:
             self._poll_handle.cancel()
 
-    def _set_gpi_rate(self, hz: float) -> None:
-        if self._gpi_timer:
-            self._gpi_timer.cancel()
-        self._gpi_hz = hz
-        self._gpi_timer = self.clock.call_every(1.0 / hz, lambda: self.link.send(self.sim.global_position_int()),
-                                                first=self.clock.now())
+    def _sync_streams(self) -> None:
+        """One timer per streamed message at its interval (sim time), after any request changed them."""
+        streams = self.sim.streams
+        if streams.version == self._streams_version:
+            return
+        self._streams_version = streams.version
+        wanted = streams.intervals()
+        for msgid, (interval, timer) in list(self._streams.items()):
+            if wanted.get(msgid) != interval:
+                timer.cancel()
+                del self._streams[msgid]
+        build = self.sim.builders()
+        for msgid, interval in wanted.items():
+            if msgid not in self._streams:
+                send = (lambda b=build[msgid]: self.link.send(b()))
+                self._streams[msgid] = (interval, self.clock.call_every(interval, send, first=self.clock.now()))
 
     def _physics(self) -> None:
         for msg in self.sim.step(self.dt, self.clock.now()):
@@ -188,16 +201,12 @@ class MockVehicle:
         stop = self.heartbeat_stop_at
         if stop is None or self.clock.now() < stop:
             self.link.send(self.sim.heartbeat())
-        self.link.send(self.sim.mission_current())
 
     def _on_message(self, msg: M.MAVLink_message) -> None:
         out = self.sim.handle(msg, self.clock.now(), time.monotonic())
         for reply in out:
             self.link.send(reply)
-        interval = self.sim.telemetry_interval_us
-        if interval is not None:
-            self.sim.telemetry_interval_us = None
-            self._set_gpi_rate(min(50.0, max(1.0, 1e6 / interval)))
+        self._sync_streams()
         if self.sim.mission.uploading and self._poll_handle is None:
             self._poll_handle = asyncio.get_running_loop().call_later(0.05, self._poll)
 

@@ -17,9 +17,10 @@ Behaviour follows the real autopilots (see /work/shared/MAVLINK_NOTES.md):
 * download: MISSION_REQUEST_LIST -> MISSION_COUNT(opaque id); MISSION_REQUEST_INT is
   answered with MISSION_ITEM_INT and legacy MISSION_REQUEST with MISSION_ITEM.
 * MISSION_CLEAR_ALL -> MISSION_ACK (ArduPilot refuses, ERROR, while flying AUTO).
-* dialects: ArduPilot stores HOME at seq 0 (overwritten by the vehicle), returns frames
-  3/0/10 for 6/5/11 and keeps only param1 (whole seconds) of NAV_WAYPOINT; PX4 stores
-  items as sent.
+* dialects: ArduPilot stores HOME at seq 0 (overwritten by the vehicle) and returns items
+  in its stored form (``ardupilot_stored``: per-command params, frames 3/0/10 for
+  6/5/11, cm altitudes, non-positional items in frame 0 at 0,0,0), with opaque id 0;
+  PX4 stores items as sent, with a CRC32 opaque id.
 """
 from __future__ import annotations
 
@@ -28,6 +29,8 @@ import struct
 import zlib
 from dataclasses import dataclass, field, replace
 from typing import Callable, Literal
+
+import numpy as np
 
 from .wire import mavlink, mission_ack, mission_count
 
@@ -38,6 +41,8 @@ GLOBAL_FRAMES = {0, 3, 5, 6, 10, 11}
 SUPPORTED_FRAMES = GLOBAL_FRAMES | {2}
 ARDUPILOT_FRAME_MAP = {5: 0, 6: 3, 11: 10}
 NAN_P4_COMMANDS = {16, 21, 22}
+POSITIONAL = {16, 17, 18, 19, 21, 22, 31, 82}  # commands ArduPilot stores with a location
+_U16 = (0.0, 65535.0)
 
 
 @dataclass(frozen=True)
@@ -84,6 +89,44 @@ class Item:
         """Canonical bytes of the content (not seq/current), for the opaque id."""
         return struct.pack("<BHBffffiif", self.frame, self.command, self.autocontinue, self.param1, self.param2,
                            self.param3, self.param4, self.x, self.y, self.z)
+
+
+def _trunc_u16(value: float) -> float:
+    return 0.0 if math.isnan(value) else float(int(min(max(value, _U16[0]), _U16[1])))
+
+
+def _cm(z: float) -> float:
+    """An altitude as ArduPilot keeps it: int32 centimetres of the float32 metres, truncated."""
+    return float(np.float32(int(np.float32(z) * np.float32(100.0))) / np.float32(100.0))
+
+
+def _stored_params(item: Item) -> tuple[float, float, float, float]:
+    p1, p2, p3, p4 = item.param1, item.param2, item.param3, item.param4
+    cmd = item.command
+    if cmd in (M.MAV_CMD_NAV_WAYPOINT, M.MAV_CMD_NAV_TAKEOFF):
+        return _trunc_u16(p1), 0.0, 0.0, 0.0  # hold time / pitch, whole units
+    if cmd == M.MAV_CMD_DO_CHANGE_SPEED:
+        return p1, p2, p3, 0.0
+    if cmd == M.MAV_CMD_NAV_LAND:
+        return p1, 0.0, 0.0, -1.0 if p4 < 0 else 1.0
+    if cmd == M.MAV_CMD_NAV_LOITER_UNLIM:
+        return 0.0, 0.0, p3, 0.0  # radius
+    if cmd == M.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+        return 0.0, 0.0, 0.0, 0.0
+    return p1, p2, p3, p4  # NAV_DELAY and the rest: as sent
+
+
+def ardupilot_stored(item: Item) -> Item:
+    """The item as an ArduCopter download returns it: current 0, autocontinue 1, per-command
+    params, positional items at cm resolution in frame 3 (relative) or 0 (absolute), the
+    others in frame 0 with x = y = z = 0."""
+    if item.command in POSITIONAL:
+        frame, x, y, z = ARDUPILOT_FRAME_MAP.get(item.frame, item.frame), item.x, item.y, _cm(item.z)
+    else:
+        frame, x, y, z = 0, 0, 0, 0.0
+    p1, p2, p3, p4 = _stored_params(item)
+    return replace(item, frame=frame, current=0, autocontinue=1, param1=p1, param2=p2, param3=p3, param4=p4,
+                   x=x, y=y, z=z)
 
 
 @dataclass
@@ -149,7 +192,10 @@ class MissionServer:
         return len(self.items(mission_type))
 
     def opaque_id(self, mission_type: int = 0) -> int:
-        """Changes whenever the stored plan changes (CRC32 of the items, never 0)."""
+        """PX4: changes whenever the stored plan changes (CRC32 of the items, never 0).
+        ArduCopter (this build): 0, "not supported", in MISSION_ACK, MISSION_COUNT and MISSION_CURRENT."""
+        if self.dialect == "ardupilot":
+            return 0
         stored = self._stored[mission_type]
         body = stored[1:] if mission_type == 0 and self.has_home_item else stored
         crc = zlib.crc32(bytes([mission_type, len(body) & 0xFF]) + b"".join(i.packed() for i in body))
@@ -259,13 +305,8 @@ class MissionServer:
 
     @staticmethod
     def _ardupilot_form(item: Item) -> Item:
-        """How ArduPilot stores an item: home at 0, compact NAV_WAYPOINT, frames 3/0/10."""
-        frame = ARDUPILOT_FRAME_MAP.get(item.frame, item.frame)
-        item = replace(item, frame=frame, current=0)
-        if item.command == M.MAV_CMD_NAV_WAYPOINT:
-            hold = float(int(max(0.0, min(item.param1, 255.0)))) if not math.isnan(item.param1) else 0.0
-            item = replace(item, param1=hold, param2=0.0, param3=0.0, param4=0.0)
-        return item
+        """How ArduCopter stores an item (AP_Mission::mission_cmd_to_mavlink_int, checked on SITL)."""
+        return ardupilot_stored(item)
 
     def _on_mission_request_list(self, msg, partner, now):
         mtype = getattr(msg, "mission_type", 0)

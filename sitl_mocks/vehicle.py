@@ -12,21 +12,36 @@ mission or "Missing Takeoff Cmd", arming in AUTO; PX4: DENIED), and what a missi
 uploaded in flight does: ArduPilot keeps flying the command it was executing until
 the current item is set again (or AUTO is re-entered); PX4 resets its index to 0 and
 starts over with the new mission at once.
+
+ArduPilot, as measured on ArduCopter SITL (tests/test_conformance_ardupilot.py): telemetry
+only when asked (``streams.py``), the parameter protocol with WPNAV_RADIUS as the waypoint
+acceptance radius (``params.py``), refusals with the firmware's STATUSTEXT ("Arm: ...",
+"Auto: Missing Takeoff Cmd"), DENIED for an out-of-range current item, not armable (and no
+home) for ``armable_after`` s, disarmed after ``disarm_delay`` s armed on the ground,
+MISSION_CURRENT seq 0 until a mission runs, SYS_STATUS / EXTENDED_SYS_STATE / GPS_RAW_INT.
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Callable, Literal
 
 from mtsp_mav.geodesy import Origin
 
 from .kinematics import PointMass
 from .mission_server import Item, MissionServer
+from .params import ParamTable
+from .streams import (EXTENDED_SYS_STATE, GLOBAL_POSITION_INT, GPS_RAW_INT, HOME_POSITION, MISSION_CURRENT,
+                      SYS_STATUS, Streams, px4_defaults)
 from .wire import mavlink, mission_current
 
 M = mavlink
 Dialect = Literal["ardupilot", "px4"]
+
+
+def ardupilot_defaults(telemetry_hz: float) -> dict[int, float]:
+    """What the ArduPilot mock streams unasked: nothing (ArduCopter sends only HEARTBEAT)."""
+    return {}
 
 # name -> (ArduPilot Copter custom_mode, PX4 (main, sub))
 MODES: dict[str, tuple[int | None, tuple[int, int] | None]] = {
@@ -62,6 +77,9 @@ class VehicleParams:
     telemetry_hz: float = 5.0
     rerequest_s: float = 0.25
     upload_timeout_s: float = 8.0
+    armable_after: float = 0.0  # sim s after start before arming is accepted (ArduPilot)
+    not_armable_text: str = "Arm: Need Position Estimate"
+    disarm_delay: float = 10.0  # ArduCopter DISARM_DELAY: armed on the ground without climbing; 0 = never
 
 
 @dataclass(frozen=True)
@@ -117,7 +135,7 @@ class VehicleSim:
         self.armed = self.airborne
         self.mode = "GUIDED" if self.airborne else "MANUAL"
         self.speed = min(self.cruise_speed, self.params.max_speed)
-        self.current_seq = 1 if self.dialect == "ardupilot" else 0
+        self.current_seq = 0
         self.active: _Active | None = None
         self.complete = False
         self.started = False
@@ -125,7 +143,14 @@ class VehicleSim:
         self.hold_point = (self.body.e, self.body.n, self.body.u)
         self.rtl_phase = 0
         self.now = 0.0
+        self.idle_armed_s = 0.0
         self.outbox: list[M.MAVLink_message] = []
+        self.streams = Streams(defaults=px4_defaults(self.params.telemetry_hz) if self.dialect == "px4"
+                               else ardupilot_defaults(self.params.telemetry_hz))
+        self.param_table = ParamTable({
+            "WPNAV_RADIUS": self.params.acceptance_radius * 100, "WPNAV_SPEED": self.speed * 100,
+            "WPNAV_SPEED_UP": self.params.climb_rate * 100, "WPNAV_SPEED_DN": self.params.descent_rate * 100,
+            "RTL_ALT": self.params.rtl_altitude * 100, "DISARM_DELAY": self.params.disarm_delay})
         self.mission = MissionServer(
             self.sysid, self.compid, self.dialect, max_items=self.params.max_items,
             home_item=self._home_item, can_clear=self._can_clear, on_replaced=self._on_replaced,
@@ -136,10 +161,28 @@ class VehicleSim:
     def home_amsl(self) -> float:
         return self.origin.alt
 
+    @property
+    def home_set(self) -> bool:
+        """ArduCopter sets its home with its first position estimate (here: once armable)."""
+        return self.armable
+
+    @property
+    def armable(self) -> bool:
+        return self.now >= self.params.armable_after
+
     def _home_item(self) -> Item:
+        """Seq 0 of an ArduPilot download: the vehicle's own home, AMSL, frame 0 (0,0,0 until set)."""
+        if not self.home_set:
+            return Item(0, 0, M.MAV_CMD_NAV_WAYPOINT, 0, 1, 0.0, 0.0, 0.0, 0.0, 0, 0, 0.0)
         lat, lon, _ = self.origin.to_geodetic(self.home_en[0], self.home_en[1], 0.0)
         return Item(0, 0, M.MAV_CMD_NAV_WAYPOINT, 0, 1, 0.0, 0.0, 0.0, 0.0, round(lat * 1e7), round(lon * 1e7),
                     self.home_amsl)
+
+    def acceptance_radius(self, item: Item) -> float:
+        """ArduCopter ignores NAV_WAYPOINT param2 and uses WPNAV_RADIUS (cm); PX4 takes param2 if set."""
+        if self.dialect == "ardupilot":
+            return self.param_table.get("WPNAV_RADIUS") / 100.0
+        return item.param2 if (item.command == M.MAV_CMD_NAV_WAYPOINT and item.param2 > 0) else self.params.acceptance_radius
 
     def _goal_of(self, item: Item) -> tuple[float, float, float]:
         """Local (e, n, up above home) of a global item; lat = lon = 0 means here."""
@@ -228,6 +271,7 @@ class VehicleSim:
         """Integrate one fixed step ending at sim time ``now``; returns events to send."""
         self.now = now
         p = self.params
+        self._auto_disarm(dt)
         if not self.armed:
             self.body.hold()
         elif self.mode == "AUTO":
@@ -249,6 +293,26 @@ class VehicleSim:
                 self.body.step_toward(self.hold_point, self.speed, p.climb_rate, p.descent_rate, dt)
         out, self.outbox = self.outbox, []
         return out
+
+    def _wants_up(self) -> bool:
+        """Commanded to leave the ground: a takeoff item or a hold point above it."""
+        act = self.active
+        taking_off = self.mode == "AUTO" and act is not None and act.item.command == M.MAV_CMD_NAV_TAKEOFF
+        return taking_off or self.hold_point[2] > 0.01 or self.mode == "TAKEOFF"
+
+    def _auto_disarm(self, dt: float) -> None:
+        """ArduCopter disarms itself after DISARM_DELAY s armed on the ground without taking off."""
+        delay = self.param_table.get("DISARM_DELAY") if self.dialect == "ardupilot" else 0.0
+        if not (self.armed and self.landed and delay > 0 and not self._wants_up()):
+            self.idle_armed_s = 0.0
+            return
+        self.idle_armed_s += dt
+        if self.idle_armed_s >= delay - 1e-9:
+            self._landed_disarm()
+            self._text(M.MAV_SEVERITY_INFO, "Disarming motors")
+
+    def _text(self, severity: int, text: str) -> None:
+        self.outbox.append(M.MAVLink_statustext_message(severity, text.encode()))
 
     def _landed_disarm(self) -> None:
         self.armed = False
@@ -289,7 +353,7 @@ class VehicleSim:
         elif cmd in (M.MAV_CMD_NAV_WAYPOINT, M.MAV_CMD_NAV_LOITER_UNLIM, M.MAV_CMD_NAV_LOITER_TIME):
             goal = self._goal_of(item)
             b.step_toward(goal, self.speed, p.climb_rate, p.descent_rate, dt)
-            radius = item.param2 if (cmd == 16 and item.param2 > 0) else p.acceptance_radius
+            radius = self.acceptance_radius(item)
             if not act.arrived and b.distance_to(goal) <= radius:
                 act.arrived = True
                 hold = 0.0 if cmd == 17 else max(item.param1, 0.0) if not math.isnan(item.param1) else 0.0
@@ -347,7 +411,9 @@ class VehicleSim:
             if self.real_count == 0:
                 return self._refuse()
             if self.dialect == "ardupilot" and self.armed and self.landed and self.items[1].command != 22:
-                return M.MAV_RESULT_FAILED  # "Auto: Missing Takeoff Cmd"
+                self._text(M.MAV_SEVERITY_CRITICAL, "Auto: Missing Takeoff Cmd")
+                self._text(M.MAV_SEVERITY_WARNING, "Mode change to AUTO failed: init failed")
+                return M.MAV_RESULT_FAILED
             if self.mode != "AUTO" or self.active is None:
                 if self.complete:
                     self.complete = False
@@ -380,6 +446,23 @@ class VehicleSim:
         ardu, px4 = MODES[self.mode]
         return (ardu or 0) if self.dialect == "ardupilot" else px4_custom_mode(*(px4 or (0, 0)))
 
+    def _arm(self) -> int:
+        """Arm, or refuse as ArduCopter does (FAILED with an "Arm: ..." STATUSTEXT)."""
+        if self.armed:
+            return M.MAV_RESULT_ACCEPTED
+        if self.dialect == "ardupilot":
+            if self.mode == "AUTO":  # arming in AUTO needs an option bit
+                self._text(M.MAV_SEVERITY_CRITICAL, "Arm: AUTO mode not armable")
+                return M.MAV_RESULT_FAILED
+            if not self.armable:
+                self._text(M.MAV_SEVERITY_CRITICAL, self.params.not_armable_text)
+                return M.MAV_RESULT_FAILED
+            self._text(M.MAV_SEVERITY_INFO, "Arming motors")
+        self.armed = True
+        self.idle_armed_s = 0.0
+        self.hold_point = (self.body.e, self.body.n, self.body.u)
+        return M.MAV_RESULT_ACCEPTED
+
     def set_current(self, seq: int) -> bool:
         """MAV_CMD_DO_SET_MISSION_CURRENT: never changes the mode."""
         if self.dialect == "ardupilot" and seq == 0:
@@ -398,15 +481,11 @@ class VehicleSim:
         """Execute a COMMAND_LONG / COMMAND_INT; returns the MAV_RESULT for its ACK."""
         if cmd == M.MAV_CMD_COMPONENT_ARM_DISARM:
             if p[0] >= 0.5:
-                if self.armed:
-                    return M.MAV_RESULT_ACCEPTED
-                if self.dialect == "ardupilot" and self.mode == "AUTO":
-                    return M.MAV_RESULT_FAILED  # arming in AUTO needs an option bit
-                self.armed = True
-                self.hold_point = (self.body.e, self.body.n, self.body.u)
-                return M.MAV_RESULT_ACCEPTED
+                return self._arm()
             if not self.landed and int(p[1]) != FORCE_DISARM:
                 return M.MAV_RESULT_FAILED
+            if self.armed and self.dialect == "ardupilot":
+                self._text(M.MAV_SEVERITY_INFO, "Disarming motors")
             self._landed_disarm() if self.landed else setattr(self, "armed", False)
             return M.MAV_RESULT_ACCEPTED
         if cmd == M.MAV_CMD_DO_SET_MODE:
@@ -454,7 +533,9 @@ class VehicleSim:
                 self.speed = min(p[1], self.params.max_speed)
             return M.MAV_RESULT_ACCEPTED
         if cmd == M.MAV_CMD_DO_SET_MISSION_CURRENT:
-            return M.MAV_RESULT_ACCEPTED if self.set_current(int(p[0])) else M.MAV_RESULT_FAILED
+            if self.set_current(int(p[0])):
+                return M.MAV_RESULT_ACCEPTED
+            return M.MAV_RESULT_DENIED if self.dialect == "ardupilot" else M.MAV_RESULT_FAILED
         return M.MAV_RESULT_UNSUPPORTED
 
     # -- messages ------------------------------------------------------------------------------
@@ -489,6 +570,14 @@ class VehicleSim:
                 result = self.command(msg.command, params)
             ack = M.MAVLink_command_ack_message(msg.command, result, 0, 0, src[0], src[1])
             return [ack] + extra + self._drain()
+        if kind.startswith("PARAM_") and self.dialect == "ardupilot":
+            out = self.param_table.handle(msg)
+            if kind == "PARAM_SET" and out:
+                self._param_changed(out[0].param_id)
+            return out
+        if kind == "REQUEST_DATA_STREAM" and self.dialect == "ardupilot":
+            self.streams.request_stream(msg.req_stream_id, msg.req_message_rate, msg.start_stop)
+            return []
         if kind == "SET_MODE":
             if msg.target_system != self.sysid:
                 return []
@@ -497,6 +586,10 @@ class VehicleSim:
                 self.set_mode(name)
             return self._drain()
         return []
+
+    def _param_changed(self, name: str) -> None:
+        if name == "WPNAV_SPEED":
+            self.speed = min(max(self.param_table.get(name) / 100.0, 0.1), self.params.max_speed)
 
     def _drain(self) -> list[M.MAVLink_message]:
         out, self.outbox = self.outbox, []
@@ -509,25 +602,29 @@ class VehicleSim:
         if cmd == M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
             return [self.autopilot_version()], M.MAV_RESULT_ACCEPTED
         if cmd == M.MAV_CMD_REQUEST_MESSAGE:
-            builders = {M.MAVLINK_MSG_ID_HOME_POSITION: self.home_position,
-                        M.MAVLINK_MSG_ID_AUTOPILOT_VERSION: self.autopilot_version,
-                        M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: self.global_position_int,
-                        M.MAVLINK_MSG_ID_MISSION_CURRENT: self.mission_current,
-                        M.MAVLINK_MSG_ID_HEARTBEAT: self.heartbeat}
-            build = builders.get(int(p[0]))
+            build = self.builders().get(int(p[0]))
             return ([build()], M.MAV_RESULT_ACCEPTED) if build else ([], M.MAV_RESULT_UNSUPPORTED)
         if cmd == M.MAV_CMD_SET_MESSAGE_INTERVAL:
-            if int(p[0]) == M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT and p[1] > 0:
-                self.telemetry_interval_us = p[1]
+            self.streams.set_interval(int(p[0]), p[1])
             return [], M.MAV_RESULT_ACCEPTED
+        if cmd == M.MAV_CMD_GET_MESSAGE_INTERVAL:
+            interval = self.streams.interval(int(p[0]))
+            us = -1 if interval is None else round(interval * 1e6)
+            return [M.MAVLink_message_interval_message(int(p[0]), us)], M.MAV_RESULT_ACCEPTED
         return [], None
 
-    telemetry_interval_us: float | None = None
+    def builders(self) -> dict[int, Callable[[], M.MAVLink_message]]:
+        """Message id -> builder, for streams and MAV_CMD_REQUEST_MESSAGE."""
+        return {HOME_POSITION: self.home_position, M.MAVLINK_MSG_ID_AUTOPILOT_VERSION: self.autopilot_version,
+                GLOBAL_POSITION_INT: self.global_position_int, MISSION_CURRENT: self.mission_current,
+                M.MAVLINK_MSG_ID_HEARTBEAT: self.heartbeat, SYS_STATUS: self.sys_status,
+                EXTENDED_SYS_STATE: self.extended_sys_state, GPS_RAW_INT: self.gps_raw_int}
 
     def heartbeat(self) -> M.MAVLink_message:
         base = M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (M.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0)
         autopilot = M.MAV_AUTOPILOT_ARDUPILOTMEGA if self.dialect == "ardupilot" else M.MAV_AUTOPILOT_PX4
-        status = M.MAV_STATE_ACTIVE if self.armed else M.MAV_STATE_STANDBY
+        flying = not self.landed if self.dialect == "ardupilot" else self.armed
+        status = M.MAV_STATE_ACTIVE if flying else M.MAV_STATE_STANDBY
         return M.MAVLink_heartbeat_message(M.MAV_TYPE_QUADROTOR, autopilot, base, self.custom_mode(), status, 3)
 
     def global_position_int(self) -> M.MAVLink_message:
@@ -537,6 +634,37 @@ class VehicleSim:
         return M.MAVLink_global_position_int_message(
             int(self.now * 1000) & 0xFFFFFFFF, round(lat * 1e7), round(lon * 1e7), round(alt * 1000),
             round(b.u * 1000), round(b.vn * 100), round(b.ve * 100), round(-b.vu * 100), hdg)
+
+    def landed_state(self) -> int:
+        """MAV_LANDED_STATE as ArduCopter reports it: on ground, taking off, landing, in air."""
+        act = self.active
+        cmd = act.item.command if (self.mode == "AUTO" and act is not None) else None
+        if self.landed and not (self.armed and self._wants_up()):
+            return M.MAV_LANDED_STATE_ON_GROUND
+        if cmd == M.MAV_CMD_NAV_TAKEOFF or self.mode == "TAKEOFF":
+            return M.MAV_LANDED_STATE_TAKEOFF
+        descending = (self.mode == "LAND" or (self.mode == "RTL" and self.rtl_phase == 2)
+                      or (cmd == M.MAV_CMD_NAV_LAND and act is not None and act.phase == 1))
+        return M.MAV_LANDED_STATE_LANDING if descending else M.MAV_LANDED_STATE_IN_AIR
+
+    def extended_sys_state(self) -> M.MAVLink_message:
+        return M.MAVLink_extended_sys_state_message(M.MAV_VTOL_STATE_MC, self.landed_state())
+
+    def sys_status(self) -> M.MAVLink_message:
+        """SYS_STATUS with the pre-arm-check bit healthy once armable; a full 3S battery."""
+        sensors = 0x0020FC2F | M.MAV_SYS_STATUS_PREARM_CHECK  # gyro, accel, mag, baro, GPS, controls, AHRS
+        health = sensors if self.armable else sensors & ~M.MAV_SYS_STATUS_PREARM_CHECK
+        return M.MAVLink_sys_status_message(sensors, sensors, health, 0, 12600, 0, 100, 0, 0, 0, 0, 0, 0)
+
+    def gps_raw_int(self) -> M.MAVLink_message:
+        """GPS_RAW_INT: fix type 6 (SITL's simulated receiver) once armable, 1 (no fix) before."""
+        b = self.body
+        lat, lon, alt = self.origin.to_geodetic(b.e, b.n, b.u)
+        fix, sats = (6, 10) if self.armable else (1, 0)
+        vel = round(math.hypot(b.ve, b.vn) * 100)
+        cog = round(math.degrees(math.atan2(b.ve, b.vn)) % 360 * 100) if vel else 0
+        return M.MAVLink_gps_raw_int_message(int(self.now * 1e6), fix, round(lat * 1e7), round(lon * 1e7),
+                                             round(alt * 1000), 121, 200, vel, cog, sats)
 
     def mission_current(self) -> M.MAVLink_message:
         total = self.real_count

@@ -88,6 +88,10 @@ class MiniGcs:
                 return msg
         raise TimeoutError("no HEARTBEAT from the mock")
 
+    def stream(self, msgid: int, hz: float) -> None:
+        """Ask for a message at a rate (ArduPilot sends nothing but HEARTBEAT unasked)."""
+        assert self.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, msgid, 1e6 / hz) == M.MAV_RESULT_ACCEPTED
+
     def command(self, command: int, *params: float, timeout: float = 10.0) -> int:
         p = list(params) + [0.0] * (7 - len(params))
         deadline = time.monotonic() + timeout

@@ -45,12 +45,16 @@ def _mission(n: int):
 
 
 def _ardupilot_stored(it):
-    """The notes' description of ArduPilot's storage: frame 6 -> 3, NAV_WAYPOINT keeps only param1 (whole s)."""
-    out = item(it.seq, it.command, frame=3 if it.frame == 6 else it.frame, p1=it.param1, p2=it.param2,
-               p3=it.param3, p4=it.param4)
-    out.x, out.y, out.z = it.x, it.y, it.z
-    if it.command == 16:
-        out.param1, out.param2, out.param3, out.param4 = float(int(it.param1)), 0.0, 0.0, 0.0
+    """ArduCopter's stored form as measured on SITL (tests/ardupilot_conversation.py): current 0,
+    positional items in frame 3 (from 6) at cm altitude, NAV_WAYPOINT and NAV_TAKEOFF keep only
+    param1 in whole units, DO_CHANGE_SPEED p1-p3, the others frame 0 at 0,0,0."""
+    positional = it.command in (16, 22)
+    keep = {16: (int(it.param1), 0, 0, 0), 22: (int(it.param1), 0, 0, 0),
+            178: (it.param1, it.param2, it.param3, 0)}.get(it.command, (it.param1, it.param2, it.param3, it.param4))
+    out = item(it.seq, it.command, frame=(3 if it.frame == 6 else it.frame) if positional else 0,
+               p1=keep[0], p2=keep[1], p3=keep[2], p4=keep[3])
+    if positional:
+        out.x, out.y, out.z = it.x, it.y, math.trunc(round(it.z * 100, 3)) / 100
     return out
 
 
@@ -99,6 +103,7 @@ def test_three_waypoint_flight_reports_reached_in_order_at_speed():
         gcs = MiniGcs(ep.url, ep.sysid)
         try:
             gcs.hello()
+            gcs.stream(M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 5.0)
             assert gcs.upload(mission)[0] == M.MAV_MISSION_ACCEPTED
             assert gcs.command(M.MAV_CMD_DO_SET_MODE, 1, 4) == M.MAV_RESULT_ACCEPTED  # GUIDED
             assert gcs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == M.MAV_RESULT_ACCEPTED
@@ -149,7 +154,8 @@ def test_commands_refused_like_the_real_autopilot(autopilot, refusal):
             assert hb.autopilot == (M.MAV_AUTOPILOT_ARDUPILOTMEGA if autopilot == "ardupilot" else M.MAV_AUTOPILOT_PX4)
             assert not hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
             assert gcs.command(M.MAV_CMD_MISSION_START, 0, 0) == refusal  # no mission
-            assert gcs.command(M.MAV_CMD_DO_SET_MISSION_CURRENT, 5) == M.MAV_RESULT_FAILED
+            out_of_range = M.MAV_RESULT_DENIED if autopilot == "ardupilot" else M.MAV_RESULT_FAILED  # as SITL answers
+            assert gcs.command(M.MAV_CMD_DO_SET_MISSION_CURRENT, 5) == out_of_range
             assert gcs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == M.MAV_RESULT_ACCEPTED
             hb = gcs.recv("HEARTBEAT", 3.0, lambda m: m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED)
             assert hb is not None and fleet.vehicle("uav1").armed
@@ -158,6 +164,7 @@ def test_commands_refused_like_the_real_autopilot(autopilot, refusal):
             assert gcs.command(M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_HOME_POSITION) == M.MAV_RESULT_ACCEPTED
             home = gcs.recv("HOME_POSITION", 3.0)
             assert home is not None and home.latitude == round(ORIGIN.lat * 1e7)
+            gcs.stream(M.MAVLINK_MSG_ID_MISSION_CURRENT, 1.0)  # PX4 sends it unasked anyway
             current = gcs.recv("MISSION_CURRENT", 3.0)
             assert current is not None and current.mission_state == M.MISSION_STATE_NO_MISSION
         finally:
@@ -224,6 +231,7 @@ def test_heartbeat_stop_and_lost_link():
         gcs = MiniGcs(ep.url, ep.sysid)
         try:
             gcs.hello()
+            gcs.stream(M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 5.0)
             fleet.stop_heartbeat_at("uav1", fleet.clock.now())
             time.sleep(0.15)
             while gcs.conn.recv_match(blocking=False) is not None:

@@ -284,7 +284,9 @@ def test_mission_start_refused_without_mission(dialect):
     v = _vehicle(dialect)
     expected = M.MAV_RESULT_FAILED if dialect == "ardupilot" else M.MAV_RESULT_DENIED
     assert _cmd(v, M.MAV_CMD_MISSION_START) == expected
-    assert _cmd(v, M.MAV_CMD_DO_SET_MISSION_CURRENT, 3) == M.MAV_RESULT_FAILED
+    # ArduCopter SITL answers an out-of-range seq DENIED (tests/test_conformance_ardupilot.py)
+    out_of_range = M.MAV_RESULT_DENIED if dialect == "ardupilot" else M.MAV_RESULT_FAILED
+    assert _cmd(v, M.MAV_CMD_DO_SET_MISSION_CURRENT, 3) == out_of_range
 
 
 def test_ardupilot_refusals_on_ground():

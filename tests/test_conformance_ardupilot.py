@@ -1,0 +1,188 @@
+"""Conformance: the ArduPilot mock answers the scripted conversation as ArduCopter SITL does.
+
+``ardupilot_conversation.converse`` is one MAVLink conversation in raw pymavlink (connect,
+request streams, upload, download, set current, parameters, mode/arm/takeoff refusals and
+acceptances, a short flight). The transcript of the real firmware must equal the mock's,
+key by key (``test_sitl_and_mock_answer_alike``, marker ``sitl``). Without the binary the
+mock's transcript is still checked against the firmware's rules the conversation encodes
+(``stored_form``) and the answers SITL gave when this test was written.
+"""
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import os
+import subprocess
+import tempfile
+from pathlib import Path
+
+import pytest
+
+from ardupilot_conversation import FULL, HOME, M, Peer, converse, stored_form
+from mocks_helpers import scenario
+from sitl_mocks import MockFleet
+
+ROOT = Path(__file__).resolve().parent.parent
+ARMABLE_AFTER = 20.0  # mock: sim seconds before arming is accepted (SITL: about 20-40 s)
+
+
+def sitl_binary() -> Path | None:
+    path = Path(os.environ.get("MTSP_ARDUPILOT_SITL") or ROOT.parent / "shared" / "sitl" / "ardupilot-sitl")
+    return path if path.is_file() and os.access(path, os.X_OK) else None
+
+
+@contextlib.contextmanager
+def sitl_instance(first: int = 20, last: int = 39):
+    """An exclusive SITL instance number (fcntl lock per number, shared with the other SITL tests)."""
+    for n in range(first, last + 1):
+        fh = open(f"/tmp/mtsp-sitl-instance-{n}.lock", "w")
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            fh.close()
+            continue
+        try:
+            yield n
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
+            fh.close()
+        return
+    pytest.skip(f"every SITL instance number {first}-{last} is in use")
+
+
+def sitl_transcript(binary: Path) -> dict:
+    """Start ArduCopter SITL (own session: it quits with its parent otherwise) and converse with it."""
+    with sitl_instance() as n, tempfile.TemporaryDirectory(prefix="mtsp-conf-") as work:
+        port = 15000 + n
+        peer = Peer.open(f"udpin:127.0.0.1:{port}")
+        log = open(Path(work) / "sitl.log", "w")
+        proc = subprocess.Popen([str(binary), "--workdir", str(Path(work) / "vehicle"), "--instance", str(n),
+                                 "--sysid", "1", "--home", f"{HOME[0]},{HOME[1]},{HOME[2]},0",
+                                 "--out", f"udp:127.0.0.1:{port}", "--speedup", "10"],
+                                stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+        try:
+            return converse(peer)
+        finally:
+            proc.terminate()
+            try:
+                proc.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+            peer.close()
+            log.close()
+
+
+def mock_transcript() -> dict:
+    """The same conversation with the ArduPilot mock, which pushes to our udpin port like SITL's --out."""
+    peer = Peer.open("udpin:127.0.0.1:0")
+    port = peer.conn.port.getsockname()[1]
+    lat, lon, alt = HOME
+    sc = scenario([{"id": "uav1", "sysid": 1, "speed": 10.0, "autopilot": "ardupilot"}],
+                  sim={"vehicles": {"uav1": {"armable_after": ARMABLE_AFTER}}}, origin={"lat": lat, "lon": lon, "alt": alt})
+    try:
+        with MockFleet(sc, speedup=8, seed=0, gcs=f"udp:127.0.0.1:{port}"):
+            return converse(peer)
+    finally:
+        peer.close()
+
+
+# What ArduCopter SITL (master 2025-07) answered when this test was written; the mock must too.
+FAILED, DENIED, ACCEPTED = M.MAV_RESULT_FAILED, M.MAV_RESULT_DENIED, M.MAV_RESULT_ACCEPTED
+FIRMWARE = {
+    "heartbeat": [M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_ARDUPILOTMEGA, 0],
+    "unasked": [],
+    "arm_early": [FAILED, True],
+    "takeoff_disarmed": [FAILED, []],
+    "mode_bad": FAILED,
+    "stream_extended_status": ["GPS_RAW_INT", "MISSION_CURRENT", "SYS_STATUS"],
+    "stream_plus_position": ["GLOBAL_POSITION_INT", "GPS_RAW_INT", "MISSION_CURRENT", "SYS_STATUS"],
+    "stream_all_stopped": [],
+    "interval_acks": [ACCEPTED] * 5,
+    "interval_types": ["EXTENDED_SYS_STATE", "GLOBAL_POSITION_INT", "GPS_RAW_INT", "MISSION_CURRENT", "SYS_STATUS"],
+    "gpi_period_ok": True,
+    "landed_state": M.MAV_LANDED_STATE_ON_GROUND,
+    "sys_status_prearm_present": True,
+    "current_empty": [0, 0, M.MISSION_STATE_NO_MISSION, 0, 0],
+    "interval_stop_ack": ACCEPTED,
+    "after_stop": ["EXTENDED_SYS_STATE", "GLOBAL_POSITION_INT", "MISSION_CURRENT", "SYS_STATUS"],
+    "interval_default_ack": ACCEPTED,
+    "after_default": ["EXTENDED_SYS_STATE", "MISSION_CURRENT", "SYS_STATUS"],
+    "param_radius": ["WPNAV_RADIUS", 200.0, M.MAV_PARAM_TYPE_REAL32],
+    "param_radius_index": 65535,
+    "param_speed": ["WPNAV_SPEED", 1000.0, M.MAV_PARAM_TYPE_REAL32],
+    "param_unknown": None,
+    "param_new_name": None,
+    "param_set": ["WPNAV_RADIUS", 150.0, M.MAV_PARAM_TYPE_REAL32],
+    "param_set_index": 65535,
+    "param_after_set": ["WPNAV_RADIUS", 150.0, M.MAV_PARAM_TYPE_REAL32],
+    "param_set_unknown": None,
+    "param_index0_consistent": True,
+    "param_index0_index": 0,
+    "upload_no_takeoff": [M.MAV_MISSION_ACCEPTED, 0],
+    "current_no_takeoff": [0, 2, M.MISSION_STATE_NOT_STARTED, 0, 0],
+    "auto_disarmed": [ACCEPTED, []],
+    "arm_in_auto": [FAILED, ["Arm: AUTO mode not armable"]],
+    "guided": [ACCEPTED, []],
+    "armable_refusals": "not compared",
+    "gps_fix_3d_when_armable": True,
+    "auto_missing_takeoff": [FAILED, ["Auto: Missing Takeoff Cmd", "Mode change to AUTO failed: init failed"]],
+    "start_missing_takeoff": [FAILED, ["Auto: Missing Takeoff Cmd", "Mode change to AUTO failed: init failed"]],
+    "disarm": [ACCEPTED, []],
+    "upload_full": [M.MAV_MISSION_ACCEPTED, 0],
+    "download_count": [len(FULL), 0],
+    "download_home": [0, M.MAV_CMD_NAV_WAYPOINT, True, True, True],
+    "download_items": [stored_form(r) for r in FULL[1:]],
+    "download_as_stored": True,
+    "current_full": [len(FULL) - 1, M.MISSION_STATE_NOT_STARTED, 0, 0],
+    "set_current_3": [ACCEPTED, []],
+    "current_after_3": M.MISSION_STATE_NOT_STARTED,
+    "set_current_99": [DENIED, []],
+    "current_after_99": 3,
+    "set_current_0": [ACCEPTED, []],
+    "current_after_0": 1,
+    "guided_2": [ACCEPTED, []],
+    "arm": [ACCEPTED, []],
+    "mission_start": [ACCEPTED, []],
+    "takeoff_landed_state": M.MAV_LANDED_STATE_TAKEOFF,
+    "current_flying": [1, M.MISSION_STATE_ACTIVE, 1],
+    "flying_mode": [3, True],
+    "flying_status": M.MAV_STATE_ACTIVE,
+    "set_current_4_flying": [ACCEPTED, []],
+    "current_4_flying": M.MISSION_STATE_ACTIVE,
+    "set_current_99_flying": [DENIED, []],
+    "after_99_flying": [4, 3, True],
+    "disarm_flying": [FAILED, []],
+    "rtl": [ACCEPTED, []],
+    "rtl_mode": [6, True],
+}
+NOT_COMPARED = {"armable_refusals"}  # how many refusals depends on when the test reaches that point
+
+
+def _differences(got: dict, want: dict) -> list[str]:
+    keys = sorted((set(got) | set(want)) - NOT_COMPARED)
+    return [f"{k}: got {got.get(k, '<missing>')!r}, want {want.get(k, '<missing>')!r}"
+            for k in keys if got.get(k, "<missing>") != want.get(k, "<missing>")]
+
+
+def test_stored_form_rules_match_the_firmware_measurement():
+    """The conversation's stored_form, checked against the download SITL gave for two rows by hand."""
+    takeoff, wp_abs = stored_form(FULL[1]), stored_form(FULL[4])
+    assert takeoff["params"] == [3.0, 0.0, 0.0, 0.0] and takeoff["frame"] == 3 and takeoff["z"] == 15.0
+    assert wp_abs["params"] == [300.0, 0.0, 0.0, 0.0] and wp_abs["frame"] == 0 and wp_abs["z"] == 601.23
+
+
+def test_mock_answers_as_the_firmware_did():
+    diff = _differences(mock_transcript(), FIRMWARE)
+    assert not diff, "\n".join(diff)
+
+
+@pytest.mark.sitl
+def test_sitl_and_mock_answer_alike():
+    binary = sitl_binary()
+    if binary is None:
+        pytest.skip("no ArduCopter SITL: set MTSP_ARDUPILOT_SITL or put it at ../shared/sitl/ardupilot-sitl")
+    real = sitl_transcript(binary)
+    assert not _differences(real, FIRMWARE), "\n".join(_differences(real, FIRMWARE))
+    diff = _differences(mock_transcript(), real)
+    assert not diff, "\n".join(diff)

@@ -61,6 +61,7 @@ class VehicleCfg(_Model):
     takeoff_altitude: Pos = 10.0
     max_items: Annotated[int, Strict(), Field(ge=1, le=65535)] = 500
     telemetry_hz: Annotated[float, Field(allow_inf_nan=False, ge=1, le=50)] = 5.0
+    boot_s: NonNeg = 0.0
     armable_after: NonNeg = 0.0
     disarm_delay: NonNeg = 10.0
     signing_key: Annotated[str, Strict()] | None = None

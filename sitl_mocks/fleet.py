@@ -115,7 +115,8 @@ class MockFleet:
             vc = cfg.vehicle(v.id)
             params = VehicleParams(vc.max_speed, vc.climb_rate, vc.descent_rate, vc.acceptance_radius,
                                    vc.rtl_altitude, vc.takeoff_altitude, vc.max_items, vc.telemetry_hz,
-                                   armable_after=vc.armable_after, disarm_delay=vc.disarm_delay)
+                                   boot_s=vc.boot_s, armable_after=vc.armable_after,
+                                   disarm_delay=vc.disarm_delay)
             assert v.sysid is not None
             sim = VehicleSim(v.id, v.sysid, v.autopilot, self.origin, tuple(v.home_point), tuple(v.start),
                              v.speed_mps, v.altitude_m, v.airborne, params)

@@ -6,7 +6,8 @@ timers. No sockets, no clocks: the caller owns both, which keeps this testable.
 
 Behaviour follows the real autopilots (see /work/shared/MAVLINK_NOTES.md):
 
-* upload: MISSION_COUNT -> MISSION_REQUEST_INT(0..n-1) -> MISSION_ACK(opaque id);
+* upload: MISSION_COUNT -> MISSION_REQUEST_INT(0..n-1) (ArduPilot: legacy MISSION_REQUEST)
+  -> MISSION_ACK(opaque id);
   accepts MISSION_ITEM_INT and legacy MISSION_ITEM; an item out of sequence is dropped
   (a duplicate of an earlier one silently, or with a MISSION_ACK INVALID_SEQUENCE on
   ArduPilot; a later one re-requests the expected item); the expected item is
@@ -157,12 +158,14 @@ class MissionServer:
 
     def __init__(self, sysid: int, compid: int, dialect: Dialect, *, max_items: int = 500,
                  home_item: Callable[[], Item] | None = None, can_clear: Callable[[int], bool] | None = None,
+                 storage_ready: Callable[[], bool] | None = None,
                  on_replaced: Callable[[int, tuple[Item, ...]], None] | None = None,
                  rerequest_s: float = 0.25, upload_timeout_s: float = 8.0) -> None:
         self.sysid, self.compid, self.dialect = sysid, compid, dialect
         self.max_items = max_items
         self.home_item = home_item or (lambda: Item(0, 0, 16, 0, 1, 0, 0, 0, 0, 0, 0, 0.0))
         self.can_clear = can_clear or (lambda mission_type: True)
+        self.storage_ready = storage_ready or (lambda: True)
         self.on_replaced = on_replaced or (lambda mission_type, items: None)
         self.rerequest_s, self.upload_timeout_s = rerequest_s, upload_timeout_s
         self._stored: dict[int, tuple[Item, ...]] = {0: (), 1: (), 2: ()}
@@ -229,6 +232,8 @@ class MissionServer:
 
     def _request(self, up: _Upload, now: float) -> M.MAVLink_message:
         up.last_tx = now
+        if self.dialect == "ardupilot":  # ArduCopter asks with the legacy message (and takes _INT answers)
+            return M.MAVLink_mission_request_message(up.partner[0], up.partner[1], up.expected, up.mission_type)
         return M.MAVLink_mission_request_int_message(up.partner[0], up.partner[1], up.expected, up.mission_type)
 
     def _on_mission_count(self, msg, partner, now):
@@ -243,6 +248,8 @@ class MissionServer:
                 up.last_rx = now  # a repeated COUNT: carry on with the expected item
                 return [self._request(up, now)]
         self._upload = None
+        if not self.storage_ready():  # ArduPilot right after boot
+            return [self._ack(partner, M.MAV_MISSION_NO_SPACE, mtype)]
         if self.reject_next is not None:
             result, self.reject_next = self.reject_next, None
             self.log.append(f"upload rejected by fault injection ({result})")

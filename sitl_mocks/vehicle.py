@@ -77,6 +77,7 @@ class VehicleParams:
     telemetry_hz: float = 5.0
     rerequest_s: float = 0.25
     upload_timeout_s: float = 8.0
+    boot_s: float = 0.0  # ArduPilot: sim s of MAV_STATE_BOOT after start, uploads get NO_SPACE
     armable_after: float = 0.0  # sim s after start before arming is accepted (ArduPilot)
     not_armable_text: str = "Arm: Need Position Estimate"
     disarm_delay: float = 10.0  # ArduCopter DISARM_DELAY: armed on the ground without climbing; 0 = never
@@ -154,6 +155,7 @@ class VehicleSim:
         self.mission = MissionServer(
             self.sysid, self.compid, self.dialect, max_items=self.params.max_items,
             home_item=self._home_item, can_clear=self._can_clear, on_replaced=self._on_replaced,
+            storage_ready=lambda: not self.booting,
             rerequest_s=self.params.rerequest_s, upload_timeout_s=self.params.upload_timeout_s)
 
     # -- geometry --------------------------------------------------------------------
@@ -165,6 +167,11 @@ class VehicleSim:
     def home_set(self) -> bool:
         """ArduCopter sets its home with its first position estimate (here: once armable)."""
         return self.armable
+
+    @property
+    def booting(self) -> bool:
+        """ArduCopter's first second or two: heartbeat says BOOT, mission storage answers NO_SPACE."""
+        return self.dialect == "ardupilot" and self.now < self.params.boot_s
 
     @property
     def armable(self) -> bool:
@@ -624,7 +631,7 @@ class VehicleSim:
         base = M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (M.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0)
         autopilot = M.MAV_AUTOPILOT_ARDUPILOTMEGA if self.dialect == "ardupilot" else M.MAV_AUTOPILOT_PX4
         flying = not self.landed if self.dialect == "ardupilot" else self.armed
-        status = M.MAV_STATE_ACTIVE if flying else M.MAV_STATE_STANDBY
+        status = M.MAV_STATE_BOOT if self.booting else M.MAV_STATE_ACTIVE if flying else M.MAV_STATE_STANDBY
         return M.MAVLink_heartbeat_message(M.MAV_TYPE_QUADROTOR, autopilot, base, self.custom_mode(), status, 3)
 
     def global_position_int(self) -> M.MAVLink_message:

@@ -81,6 +81,15 @@ FULL = _mission([
 ])
 
 
+REPLAN = _mission([
+    (0, 16, (0, 0, 0, 0), (0, 0), 0.0),
+    (6, 22, (0, 0, 0, 0), (0, 0), 15.0),
+    (6, 16, (0, 0, 0, 0), _offset(-15, 15), 15.0),
+    (6, 16, (0, 0, 0, 0), _offset(-25, 5), 15.0),
+    (2, 20, (0, 0, 0, 0), (0, 0), 0.0),
+])
+
+
 def stored_form(row: Row) -> dict:
     """What AP_Mission::mission_cmd_to_mavlink_int gives back for an uploaded row (seq >= 1)."""
     p1, p2, p3, p4 = row.p
@@ -115,6 +124,7 @@ class Peer:
     texts: list[str] = field(default_factory=list)
     last_hb: object = None
     last_gcs_hb: float = 0.0
+    request_types: set = field(default_factory=set)
 
     @classmethod
     def open(cls, url: str) -> "Peer":
@@ -203,6 +213,7 @@ class Peer:
                             "mission request")
             if msg.get_type() == "MISSION_ACK":
                 return [msg.type, ext_u32(msg, 4)]
+            self.request_types.add(msg.get_type())
             r = rows[msg.seq]
             self.conn.mav.mission_item_int_send(self.ts, 1, r.seq, r.frame, r.command, 0, 1, *r.p, r.x, r.y, r.z, 0)
 
@@ -355,6 +366,7 @@ def converse(peer: Peer, t: dict | None = None) -> dict:
     peer.conn.mav.command_long_send(peer.ts, 1, M.MAV_CMD_REQUEST_MESSAGE, 0, 242, 0, 0, 0, 0, 0, 0)
     home = peer.wait(lambda m: m.get_type() == "HOME_POSITION", "HOME_POSITION")
     t["upload_full"] = peer.upload(FULL)
+    t["upload_request_types"] = sorted(peer.request_types)
     items, opaque = peer.download()
     t["download_count"] = [len(items), opaque]
     t["download_home"] = [items[0]["frame"], items[0]["command"], items[0]["x"] == home.latitude,
@@ -387,6 +399,16 @@ def converse(peer: Peer, t: dict | None = None) -> dict:
     t["set_current_99_flying"] = peer.command(M.MAV_CMD_DO_SET_MISSION_CURRENT, 99)
     t["after_99_flying"] = [peer.current().seq, *_mode(peer)]
     t["disarm_flying"] = peer.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 0)
+
+    # Replace the mission in flight (what a re-plan does), and try to clear it.
+    t["upload_flying"] = peer.upload(REPLAN)
+    peer.collect(SETTLE)
+    cur = peer.current()
+    t["after_upload_flying"] = [cur.seq, cur.total, cur.mission_state, *_mode(peer)]
+    t["set_current_2_after_upload"] = peer.command(M.MAV_CMD_DO_SET_MISSION_CURRENT, 2)
+    t["current_2_after_upload"] = peer.current(lambda m: m.seq == 2, "MISSION_CURRENT seq 2").mission_state
+    peer.conn.mav.mission_clear_all_send(peer.ts, 1, 0)
+    t["clear_flying"] = peer.wait(lambda m: m.get_type() == "MISSION_ACK", "MISSION_ACK").type
     t["rtl"] = peer.command(M.MAV_CMD_DO_SET_MODE, 1, 6)
     t["rtl_mode"] = _mode(peer)
     return t

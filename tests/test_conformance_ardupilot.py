@@ -130,6 +130,7 @@ FIRMWARE = {
     "start_missing_takeoff": [FAILED, ["Auto: Missing Takeoff Cmd", "Mode change to AUTO failed: init failed"]],
     "disarm": [ACCEPTED, []],
     "upload_full": [M.MAV_MISSION_ACCEPTED, 0],
+    "upload_request_types": ["MISSION_REQUEST"],
     "download_count": [len(FULL), 0],
     "download_home": [0, M.MAV_CMD_NAV_WAYPOINT, True, True, True],
     "download_items": [stored_form(r) for r in FULL[1:]],
@@ -153,6 +154,11 @@ FIRMWARE = {
     "set_current_99_flying": [DENIED, []],
     "after_99_flying": [4, 3, True],
     "disarm_flying": [FAILED, []],
+    "upload_flying": [M.MAV_MISSION_ACCEPTED, 0],
+    "after_upload_flying": [4, 4, M.MISSION_STATE_ACTIVE, 3, True],  # index kept, still AUTO
+    "set_current_2_after_upload": [ACCEPTED, []],
+    "current_2_after_upload": M.MISSION_STATE_ACTIVE,
+    "clear_flying": M.MAV_MISSION_ERROR,
     "rtl": [ACCEPTED, []],
     "rtl_mode": [6, True],
 }

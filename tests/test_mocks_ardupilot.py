@@ -142,6 +142,17 @@ def test_stored_form_agrees_with_the_conversations_reading_of_the_firmware(cmd, 
     assert (got.x, got.y) == (want["x"], want["y"]) and round(got.z, 4) == want["z"]
 
 
+def test_uploads_get_no_space_while_booting():
+    """As SITL right after start: heartbeat MAV_STATE_BOOT and MISSION_ACK NO_SPACE, then accepted."""
+    v = _vehicle(boot_s=2.0)
+    count = _from_gcs(M.MAVLink_mission_count_message(1, 1, 1, 0))
+    assert v.heartbeat().system_status == M.MAV_STATE_BOOT
+    assert [m.type for m in v.mission.handle(count, 0.0)] == [M.MAV_MISSION_NO_SPACE]
+    _run(v, 2.0)
+    assert v.heartbeat().system_status == M.MAV_STATE_STANDBY
+    assert [m.get_type() for m in v.mission.handle(count, 0.0)] == ["MISSION_REQUEST"]
+
+
 def test_home_item_is_zero_until_the_vehicle_has_a_position():
     v = _vehicle(armable_after=30.0)
     assert (v.mission.items()[0].x, v.mission.items()[0].z) == (0, 0.0)

@@ -107,10 +107,15 @@ def _items(n, lat=47.3978, lon=8.5457):
     return [item(i, 16, lat + 1e-4 * i, lon, 20.0 + i, p1=1.5, p2=3.0) for i in range(n)]
 
 
+def _request_type(dialect):
+    """ArduCopter asks for items with the legacy MISSION_REQUEST (measured on SITL), PX4 with _INT."""
+    return "MISSION_REQUEST" if dialect == "ardupilot" else "MISSION_REQUEST_INT"
+
+
 def _upload(server, items, now=0.0, mission_type=0):
     out = server.handle(_from_gcs(M.MAVLink_mission_count_message(1, 1, len(items), mission_type)), now)
     for it in items:
-        assert _types(out)[-1] == "MISSION_REQUEST_INT" and out[-1].seq == it.seq
+        assert _types(out)[-1] == _request_type(server.dialect) and out[-1].seq == it.seq
         it.target_system, it.target_component = 1, 1
         out = server.handle(_from_gcs(it), now)
     return out
@@ -154,9 +159,9 @@ def test_out_of_sequence_items_are_dropped_and_rerequested(dialect):
     out = s.handle(_from_gcs(items[2]), 0.0)  # skipped seq 1
     nacks = [m for m in out if m.get_type() == "MISSION_ACK"]
     assert [m.type for m in nacks] == ([M.MAV_MISSION_INVALID_SEQUENCE] if dialect == "ardupilot" else [])
-    assert out[-1].get_type() == "MISSION_REQUEST_INT" and out[-1].seq == 1
+    assert out[-1].get_type() == _request_type(dialect) and out[-1].seq == 1
     dup = s.handle(_from_gcs(items[0]), 0.0)  # duplicate of an earlier one: no re-request
-    assert "MISSION_REQUEST_INT" not in _types(dup)
+    assert _request_type(dialect) not in _types(dup)
     for it in items[1:]:
         out = s.handle(_from_gcs(it), 0.0)
     assert out[-1].type == M.MAV_MISSION_ACCEPTED
@@ -170,7 +175,7 @@ def test_upload_rerequest_then_cancel_keeps_old_mission():
     s.handle(_from_gcs(M.MAVLink_mission_count_message(1, 1, 5, 0)), 10.0)
     assert s.poll(10.1) == []
     again = s.poll(10.3)
-    assert _types(again) == ["MISSION_REQUEST_INT"] and again[0].seq == 0
+    assert _types(again) == ["MISSION_REQUEST"] and again[0].seq == 0
     cancel = s.poll(18.5)
     assert cancel[0].type == M.MAV_MISSION_OPERATION_CANCELLED
     assert s.items() == old and not s.uploading

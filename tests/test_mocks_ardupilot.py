@@ -38,6 +38,15 @@ def _cmd(v, cmd, *p, now=None):
     return ack.result, texts
 
 
+def _feed(v, items):
+    """Upload items to the vehicle's mission server, as a ground station would."""
+    v.mission.handle(_from_gcs(M.MAVLink_mission_count_message(1, 1, len(items), 0)), 0.0)
+    for it in items:
+        it.target_system = it.target_component = 1
+        out = v.mission.handle(_from_gcs(it), 0.0)
+    assert out[-1].type == M.MAV_MISSION_ACCEPTED
+
+
 def _run(v, seconds, dt=0.05):
     out = []
     for _ in range(int(round(seconds / dt))):
@@ -104,10 +113,7 @@ def test_waypoint_acceptance_uses_wpnav_radius_not_param2():
     v.param_table.handle(_from_gcs(M.MAVLink_param_set_message(1, 1, b"WPNAV_RADIUS", 500.0, 9)))
     lat, lon, _ = ORIGIN.to_geodetic(30.0, 0.0)
     items = [item(0, 16), item(1, 22, alt=10.0), item(2, 16, lat, lon, 10.0, p2=50.0)]
-    v.mission.handle(_from_gcs(M.MAVLink_mission_count_message(1, 1, len(items), 0)), 0.0)
-    for it in items:
-        it.target_system = it.target_component = 1
-        v.mission.handle(_from_gcs(it), 0.0)
+    _feed(v, items)
     assert _cmd(v, M.MAV_CMD_DO_SET_MODE, 1, 4)[0] == M.MAV_RESULT_ACCEPTED
     assert _cmd(v, M.MAV_CMD_COMPONENT_ARM_DISARM, 1)[0] == M.MAV_RESULT_ACCEPTED
     assert _cmd(v, M.MAV_CMD_MISSION_START)[0] == M.MAV_RESULT_ACCEPTED
@@ -176,10 +182,7 @@ def test_not_armable_for_the_configured_time_then_arms():
 def test_arducopter_refusals_and_their_texts():
     v = _vehicle()
     items = [item(0, 16), item(1, 16, 47.3978, 8.5456, 10.0)]  # no takeoff at seq 1
-    v.mission.handle(_from_gcs(M.MAVLink_mission_count_message(1, 1, len(items), 0)), 0.0)
-    for it in items:
-        it.target_system = it.target_component = 1
-        v.mission.handle(_from_gcs(it), 0.0)
+    _feed(v, items)
     assert _cmd(v, M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 10) == (M.MAV_RESULT_FAILED, [])
     assert _cmd(v, M.MAV_CMD_DO_SET_MODE, 1, 3) == (M.MAV_RESULT_ACCEPTED, [])  # AUTO, disarmed
     assert _cmd(v, M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == (M.MAV_RESULT_FAILED, ["Arm: AUTO mode not armable"])
@@ -207,10 +210,7 @@ def test_landed_state_through_takeoff_flight_and_landing():
     assert v.extended_sys_state().landed_state == M.MAV_LANDED_STATE_ON_GROUND
     assert v.heartbeat().system_status == M.MAV_STATE_STANDBY
     items = [item(0, 16), item(1, 22, alt=10.0), item(2, 16, 47.3978, 8.5456, 10.0, p1=100)]
-    v.mission.handle(_from_gcs(M.MAVLink_mission_count_message(1, 1, len(items), 0)), 0.0)
-    for it in items:
-        it.target_system = it.target_component = 1
-        v.mission.handle(_from_gcs(it), 0.0)
+    _feed(v, items)
     _cmd(v, M.MAV_CMD_DO_SET_MODE, 1, 4)
     _cmd(v, M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
     assert _cmd(v, M.MAV_CMD_MISSION_START)[0] == M.MAV_RESULT_ACCEPTED

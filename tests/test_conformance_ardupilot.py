@@ -9,68 +9,28 @@ mock's transcript is still checked against the firmware's rules the conversation
 """
 from __future__ import annotations
 
-import contextlib
-import fcntl
-import os
-import subprocess
-import tempfile
 from pathlib import Path
 
 import pytest
 
 from ardupilot_conversation import FULL, HOME, M, Peer, converse, stored_form
 from mocks_helpers import scenario
+from mtsp_mav.sitl import SitlError, SitlFleet, SitlSpec, find_launcher
 from sitl_mocks import MockFleet
 
 ROOT = Path(__file__).resolve().parent.parent
 ARMABLE_AFTER = 20.0  # mock: sim seconds before arming is accepted (SITL: about 20-40 s)
 
 
-def sitl_binary() -> Path | None:
-    path = Path(os.environ.get("MTSP_ARDUPILOT_SITL") or ROOT.parent / "shared" / "sitl" / "ardupilot-sitl")
-    return path if path.is_file() and os.access(path, os.X_OK) else None
-
-
-@contextlib.contextmanager
-def sitl_instance(first: int = 20, last: int = 39):
-    """An exclusive SITL instance number (fcntl lock per number, shared with the other SITL tests)."""
-    for n in range(first, last + 1):
-        fh = open(f"/tmp/mtsp-sitl-instance-{n}.lock", "w")
-        try:
-            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            fh.close()
-            continue
-        try:
-            yield n
-        finally:
-            fcntl.flock(fh, fcntl.LOCK_UN)
-            fh.close()
-        return
-    pytest.skip(f"every SITL instance number {first}-{last} is in use")
-
-
-def sitl_transcript(binary: Path) -> dict:
-    """Start ArduCopter SITL (own session: it quits with its parent otherwise) and converse with it."""
-    with sitl_instance() as n, tempfile.TemporaryDirectory(prefix="mtsp-conf-") as work:
-        port = 15000 + n
-        peer = Peer.open(f"udpin:127.0.0.1:{port}")
-        log = open(Path(work) / "sitl.log", "w")
-        proc = subprocess.Popen([str(binary), "--workdir", str(Path(work) / "vehicle"), "--instance", str(n),
-                                 "--sysid", "1", "--home", f"{HOME[0]},{HOME[1]},{HOME[2]},0",
-                                 "--out", f"udp:127.0.0.1:{port}", "--speedup", "10"],
-                                stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+def sitl_transcript(launcher: Path) -> dict:
+    """Start one ArduCopter SITL (instance 20-39, locked; UDP 15000+N) and converse with it."""
+    spec = SitlSpec(1, *HOME)
+    with SitlFleet([spec], launcher=launcher, speedup=10, instances=range(20, 40)) as fleet:
+        peer = Peer.open(fleet.vehicles[0].url)
         try:
             return converse(peer)
         finally:
-            proc.terminate()
-            try:
-                proc.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
             peer.close()
-            log.close()
 
 
 def mock_transcript() -> dict:
@@ -185,10 +145,13 @@ def test_mock_answers_as_the_firmware_did():
 
 @pytest.mark.sitl
 def test_sitl_and_mock_answer_alike():
-    binary = sitl_binary()
-    if binary is None:
+    launcher = find_launcher(repo_root=ROOT)
+    if launcher is None:
         pytest.skip("no ArduCopter SITL: set MTSP_ARDUPILOT_SITL or put it at ../shared/sitl/ardupilot-sitl")
-    real = sitl_transcript(binary)
+    try:
+        real = sitl_transcript(launcher)
+    except SitlError as exc:
+        pytest.skip(str(exc))  # every instance number 20-39 is taken by other runs
     assert not _differences(real, FIRMWARE), "\n".join(_differences(real, FIRMWARE))
     diff = _differences(mock_transcript(), real)
     assert not diff, "\n".join(diff)

@@ -92,8 +92,13 @@ class Item:
                            self.param3, self.param4, self.x, self.y, self.z)
 
 
+def _trunc(value: float, lo: float, hi: float) -> float:
+    """A float kept in an integer field: clamped, truncated toward zero (NaN -> 0)."""
+    return 0.0 if math.isnan(value) else float(int(min(max(value, lo), hi)))
+
+
 def _trunc_u16(value: float) -> float:
-    return 0.0 if math.isnan(value) else float(int(min(max(value, _U16[0]), _U16[1])))
+    return _trunc(value, *_U16)
 
 
 def _cm(z: float) -> float:
@@ -101,17 +106,28 @@ def _cm(z: float) -> float:
     return float(np.float32(int(np.float32(z) * np.float32(100.0))) / np.float32(100.0))
 
 
+def _sign(value: float) -> float:
+    return -1.0 if value < 0 else 1.0
+
+
 def _stored_params(item: Item) -> tuple[float, float, float, float]:
+    """Per command, the params ArduCopter keeps (and in which integer fields), read off SITL downloads."""
     p1, p2, p3, p4 = item.param1, item.param2, item.param3, item.param4
     cmd = item.command
     if cmd in (M.MAV_CMD_NAV_WAYPOINT, M.MAV_CMD_NAV_TAKEOFF):
         return _trunc_u16(p1), 0.0, 0.0, 0.0  # hold time / pitch, whole units
     if cmd == M.MAV_CMD_DO_CHANGE_SPEED:
-        return p1, p2, p3, 0.0
+        return _trunc(p1, 0, 255), p2, p3, 0.0  # speed type is a uint8, throttle a float
     if cmd == M.MAV_CMD_NAV_LAND:
-        return p1, 0.0, 0.0, -1.0 if p4 < 0 else 1.0
+        return _trunc_u16(p1), 0.0, 0.0, _sign(p4)
     if cmd == M.MAV_CMD_NAV_LOITER_UNLIM:
-        return 0.0, 0.0, p3, 0.0  # radius
+        return 0.0, 0.0, _trunc(p3, -32768, 32767), 0.0  # radius, sign = direction
+    if cmd == M.MAV_CMD_NAV_LOITER_TIME:
+        return _trunc_u16(p1), 0.0, _sign(p3), 1.0 if p4 > 0 else 0.0  # time, direction, xtrack flag
+    if cmd == M.MAV_CMD_CONDITION_DELAY:
+        return p1, 0.0, 0.0, 0.0
+    if cmd == M.MAV_CMD_DO_JUMP:
+        return _trunc_u16(p1), _trunc(p2, -32768, 32767), 0.0, 0.0  # target, repeat count
     if cmd == M.MAV_CMD_NAV_RETURN_TO_LAUNCH:
         return 0.0, 0.0, 0.0, 0.0
     return p1, p2, p3, p4  # NAV_DELAY and the rest: as sent

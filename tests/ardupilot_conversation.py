@@ -76,8 +76,13 @@ FULL = _mission([
     (3, 16, (0, 5, 0, 0), _offset(10, 20), 15.0),  # non-_INT relative frame
     (6, 17, (1, 2, 12, 4), _offset(-20, 0), 11.0),  # NAV_LOITER_UNLIM radius 12
     (2, 93, (4, 5, 6, 7), (0, 0), 0.0),  # NAV_DELAY
-    (6, 21, (2, 3, 4, -1), _offset(0, 0), 0.0),  # NAV_LAND, ccw
-    (2, 20, (1, 2, 3, 4), (0, 0), 0.0),  # RTL
+    (6, 21, (2.5, 3, 4, -1), _offset(0, 0), 0.0),  # NAV_LAND, ccw
+    (2, 20, (1, 2, 3, 4), (0, 0), 0.0),  # RTL; the rest is never flown, only stored
+    (6, 19, (5.5, 2, -3, 0.5), _offset(5, 5), 12.0),  # NAV_LOITER_TIME, ccw
+    (2, 112, (2.5, 1, 2, 3), (0, 0), 0.0),  # CONDITION_DELAY
+    (2, 177, (3.7, -2.2, 1, 1), (0, 0), 0.0),  # DO_JUMP
+    (2, 178, (1.6, 5.25, -1.7, 3), (0, 0), 0.0),  # DO_CHANGE_SPEED, fractional type and throttle
+    (6, 17, (0, 0, -12.7, 0), _offset(-5, 5), 13.0),  # NAV_LOITER_UNLIM, ccw fractional radius
 ])
 
 
@@ -90,16 +95,24 @@ REPLAN = _mission([
 ])
 
 
+def _whole(x: float) -> int:
+    return int(x)  # toward zero, as the firmware's integer fields keep it
+
+
 def stored_form(row: Row) -> dict:
-    """What AP_Mission::mission_cmd_to_mavlink_int gives back for an uploaded row (seq >= 1)."""
+    """What AP_Mission::mission_cmd_to_mavlink_int gives back for an uploaded row (seq >= 1),
+    as read off SITL downloads of the rows above."""
     p1, p2, p3, p4 = row.p
-    keep = {16: (int(p1), 0, 0, 0), 22: (int(p1), 0, 0, 0), 178: (p1, p2, p3, 0), 21: (p1, 0, 0, -1 if p4 < 0 else 1),
-            17: (0, 0, p3, 0), 20: (0, 0, 0, 0), 93: (p1, p2, p3, p4)}[row.command]
-    positional = row.command in (16, 22, 17, 21)
+    sign = lambda v: -1 if v < 0 else 1  # noqa: E731
+    keep = {16: (_whole(p1), 0, 0, 0), 22: (_whole(p1), 0, 0, 0), 178: (_whole(p1), p2, p3, 0),
+            21: (_whole(p1), 0, 0, sign(p4)), 17: (0, 0, _whole(p3), 0), 20: (0, 0, 0, 0), 93: (p1, p2, p3, p4),
+            19: (_whole(p1), 0, sign(p3), 1 if p4 > 0 else 0), 112: (p1, 0, 0, 0),
+            177: (_whole(p1), _whole(p2), 0, 0)}.get(row.command, (p1, p2, p3, p4))
+    positional = row.command in (16, 22, 17, 21, 19)
     frame = {0: 0, 3: 3, 5: 0, 6: 3}[row.frame] if positional else 0
     return {"seq": row.seq, "frame": frame, "command": row.command, "current": 0, "autocontinue": 1,
-            "params": [float(v) for v in keep], "x": row.x if positional else 0, "y": row.y if positional else 0,
-            "z": _cm(row.z) if positional else 0.0}
+            "params": [round(float(np.float32(v)), 5) for v in keep], "x": row.x if positional else 0,
+            "y": row.y if positional else 0, "z": _cm(row.z) if positional else 0.0}
 
 
 def _cm(z: float) -> float:
@@ -227,7 +240,7 @@ class Peer:
             msg = self.wait(lambda m: m.get_type() == "MISSION_ITEM_INT" and m.seq == seq, f"item {seq}")
             items.append({"seq": msg.seq, "frame": msg.frame, "command": msg.command, "current": msg.current,
                           "autocontinue": msg.autocontinue,
-                          "params": [float(v) for v in (msg.param1, msg.param2, msg.param3, msg.param4)],
+                          "params": [round(float(v), 5) for v in (msg.param1, msg.param2, msg.param3, msg.param4)],
                           "x": msg.x, "y": msg.y, "z": round(float(msg.z), 4)})
         self.conn.mav.mission_ack_send(self.ts, 1, 0, 0)
         return items, ext_u32(count, 5)

@@ -128,7 +128,7 @@ def test_waypoint_acceptance_uses_wpnav_radius_not_param2():
 
 
 # -- stored form ----------------------------------------------------------------------------------
-COMMANDS = [16, 22, 178, 21, 17, 20, 93]
+COMMANDS = [16, 22, 178, 21, 17, 20, 93, 19, 112, 177]
 _param = st.floats(-1000, 1000, allow_nan=False).map(lambda x: round(x, 3))
 
 
@@ -137,14 +137,16 @@ _param = st.floats(-1000, 1000, allow_nan=False).map(lambda x: round(x, 3))
        p=st.tuples(_param, _param, _param, _param), z=st.floats(-50, 3000, allow_nan=False),
        x=st.integers(-900_000_000, 900_000_000), y=st.integers(-1_800_000_000, 1_800_000_000))
 def test_stored_form_agrees_with_the_conversations_reading_of_the_firmware(cmd, frame, p, z, x, y):
-    if cmd in (16, 22):
-        p = (abs(p[0]),) + p[1:]  # a hold time / pitch is never negative
-    row = Row(1, frame if cmd in (16, 22, 17, 21) else 2, cmd, p, x, y, z)
+    if cmd in (16, 22, 21, 19, 177, 178):
+        p = (abs(p[0]),) + p[1:]  # hold time, pitch, abort altitude, turns, jump target, speed type: >= 0
+    if cmd == 178:
+        p = (p[0] % 255,) + p[1:]  # speed type is a uint8 (out of its range the two readings may differ)
+    row = Row(1, frame if cmd in (16, 22, 17, 21, 19) else 2, cmd, p, x, y, z)
     got = ardupilot_stored(Item(1, row.frame, cmd, 1, 0, *p, x, y, z))
     want = stored_form(row)
     assert [got.seq, got.frame, got.command, got.current, got.autocontinue] == [
         want["seq"], want["frame"], want["command"], want["current"], want["autocontinue"]]
-    assert [got.param1, got.param2, got.param3, got.param4] == pytest.approx(want["params"], abs=1e-9)
+    assert [got.param1, got.param2, got.param3, got.param4] == pytest.approx(want["params"], rel=1e-6, abs=1e-5)
     assert (got.x, got.y) == (want["x"], want["y"]) and round(got.z, 4) == want["z"]
 
 

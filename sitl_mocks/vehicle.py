@@ -234,8 +234,7 @@ class VehicleSim:
         if mission_type != 0:
             return
         if self.dialect == "ardupilot":
-            # Keeps flying the active command copy; the index stays until set again.
-            self.complete = False if self.real_count else self.complete
+            # Keeps flying the active command copy; the index (and a COMPLETE state) stays until set again.
             return
         # PX4 resets its index on every completed upload.
         self.current_seq = 0
@@ -415,12 +414,16 @@ class VehicleSim:
         if name not in MODES or MODES[name][0 if self.dialect == "ardupilot" else 1] is None:
             return M.MAV_RESULT_FAILED if self.dialect == "ardupilot" else M.MAV_RESULT_UNSUPPORTED
         if name == "AUTO":
-            if self.real_count == 0:
-                return self._refuse()
-            if self.dialect == "ardupilot" and self.armed and self.landed and self.items[1].command != 22:
+            if self.dialect == "ardupilot" and self.armed and self.landed and (
+                    self.real_count == 0 or self.items[1].command != M.MAV_CMD_NAV_TAKEOFF):
                 self._text(M.MAV_SEVERITY_CRITICAL, "Auto: Missing Takeoff Cmd")
                 self._text(M.MAV_SEVERITY_WARNING, "Mode change to AUTO failed: init failed")
                 return M.MAV_RESULT_FAILED
+            if self.real_count == 0:
+                if self.dialect == "ardupilot" and not self.armed:  # SITL: accepted, the empty mission "completes"
+                    self.mode, self.complete, self.active = "AUTO", True, None
+                    return M.MAV_RESULT_ACCEPTED
+                return self._refuse()
             if self.mode != "AUTO" or self.active is None:
                 if self.complete:
                     self.complete = False
@@ -429,8 +432,8 @@ class VehicleSim:
                 if self.armed:
                     self._start_item(max(self.current_seq, self.first_seq))
             return M.MAV_RESULT_ACCEPTED
-        if name in ("RTL", "LAND") and not self.armed:
-            return self._refuse()
+        if name in ("RTL", "LAND") and not self.armed and self.dialect == "px4":
+            return self._refuse()  # (ArduCopter SITL accepts both disarmed)
         self.mode = name
         self.hold_point = (self.body.e, self.body.n, self.body.u)
         self.rtl_phase = 0
@@ -506,7 +509,7 @@ class VehicleSim:
                 return M.MAV_RESULT_FAILED if self.dialect == "ardupilot" else M.MAV_RESULT_UNSUPPORTED
             return self.set_mode(name)
         if cmd == M.MAV_CMD_MISSION_START:
-            if self.real_count == 0:
+            if self.real_count == 0 and self.dialect == "px4":
                 return self._refuse()
             if self.dialect == "px4":
                 if not self.armed:

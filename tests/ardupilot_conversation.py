@@ -312,6 +312,13 @@ def converse(peer: Peer, t: dict | None = None) -> dict:
     t["arm_early"] = [result, bool(texts) and all(x.startswith("Arm: ") for x in texts)]
     t["takeoff_disarmed"] = peer.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 10)
     t["mode_bad"] = peer.command(M.MAV_CMD_DO_SET_MODE, 1, 99)[0]
+    t["auto_no_mission"] = peer.command(M.MAV_CMD_DO_SET_MODE, 1, 3)
+    t["rtl_disarmed"] = peer.command(M.MAV_CMD_DO_SET_MODE, 1, 6)
+    t["land_disarmed"] = peer.command(M.MAV_CMD_DO_SET_MODE, 1, 9)
+    t["start_no_mission"] = peer.command(M.MAV_CMD_MISSION_START, 0, 0)
+    t["unknown_command"] = peer.command(31999)[0]
+    t["back_to_stabilize"] = peer.command(M.MAV_CMD_DO_SET_MODE, 1, 0)
+    t["mode_after"] = _mode(peer)
 
     # REQUEST_DATA_STREAM groups, then everything off again.
     peer.conn.mav.request_data_stream_send(peer.ts, 1, M.MAV_DATA_STREAM_EXTENDED_STATUS, 4, 1)

@@ -55,6 +55,13 @@ FIRMWARE = {
     "arm_early": [FAILED, True],
     "takeoff_disarmed": [FAILED, []],
     "mode_bad": FAILED,
+    "auto_no_mission": [ACCEPTED, []],  # disarmed: accepted, and the empty mission is COMPLETE
+    "rtl_disarmed": [ACCEPTED, []],
+    "land_disarmed": [ACCEPTED, []],
+    "start_no_mission": [ACCEPTED, []],
+    "unknown_command": M.MAV_RESULT_UNSUPPORTED,
+    "back_to_stabilize": [ACCEPTED, []],
+    "mode_after": [0, False],
     "stream_extended_status": ["GPS_RAW_INT", "MISSION_CURRENT", "SYS_STATUS"],
     "stream_plus_position": ["GLOBAL_POSITION_INT", "GPS_RAW_INT", "MISSION_CURRENT", "SYS_STATUS"],
     "stream_all_stopped": [],
@@ -80,7 +87,7 @@ FIRMWARE = {
     "param_index0_consistent": True,
     "param_index0_index": 0,
     "upload_no_takeoff": [M.MAV_MISSION_ACCEPTED, 0],
-    "current_no_takeoff": [0, 2, M.MISSION_STATE_NOT_STARTED, 0, 0],
+    "current_no_takeoff": [0, 2, M.MISSION_STATE_COMPLETE, 0, 0],  # an upload keeps the state
     "auto_disarmed": [ACCEPTED, []],
     "arm_in_auto": [FAILED, ["Arm: AUTO mode not armable"]],
     "guided": [ACCEPTED, []],

@@ -153,7 +153,11 @@ def test_commands_refused_like_the_real_autopilot(autopilot, refusal):
             assert hb.type == M.MAV_TYPE_QUADROTOR
             assert hb.autopilot == (M.MAV_AUTOPILOT_ARDUPILOTMEGA if autopilot == "ardupilot" else M.MAV_AUTOPILOT_PX4)
             assert not hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
-            assert gcs.command(M.MAV_CMD_MISSION_START, 0, 0) == refusal  # no mission
+            # no mission: PX4 refuses; ArduCopter (SITL) accepts it disarmed, the empty mission "completes"
+            no_mission = M.MAV_RESULT_ACCEPTED if autopilot == "ardupilot" else refusal
+            assert gcs.command(M.MAV_CMD_MISSION_START, 0, 0) == no_mission
+            if autopilot == "ardupilot":  # that left it in AUTO, where it refuses to arm
+                assert gcs.command(M.MAV_CMD_DO_SET_MODE, 1, 4) == M.MAV_RESULT_ACCEPTED
             out_of_range = M.MAV_RESULT_DENIED if autopilot == "ardupilot" else M.MAV_RESULT_FAILED  # as SITL answers
             assert gcs.command(M.MAV_CMD_DO_SET_MISSION_CURRENT, 5) == out_of_range
             assert gcs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == M.MAV_RESULT_ACCEPTED

@@ -77,9 +77,10 @@ async def run_with_mocks(scenario: Scenario, opts: RunOptions, *, prepare=None) 
 
 
 async def _warm_up(driver: SteppedDriver, gs: GroundStation, sysids) -> None:
-    """Step the clock until every vehicle has been heard (a heartbeat is sent once a simulated second)."""
+    """Step the clock until every vehicle has been heard and has sent a position (which it does once
+    the station has asked for it)."""
     for _ in range(50):
-        if all(s in gs.vehicles for s in sysids):
+        if all(s in gs.vehicles and gs.vehicles[s].east_m is not None for s in sysids):
             return
         await driver.tick()
         await asyncio.sleep(0)

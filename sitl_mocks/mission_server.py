@@ -6,7 +6,8 @@ timers. No sockets, no clocks: the caller owns both, which keeps this testable.
 
 Behaviour follows the real autopilots (see /work/shared/MAVLINK_NOTES.md):
 
-* upload: MISSION_COUNT -> MISSION_REQUEST_INT(0..n-1) -> MISSION_ACK(opaque id);
+* upload: MISSION_COUNT -> MISSION_REQUEST_INT(0..n-1) (ArduPilot: legacy MISSION_REQUEST)
+  -> MISSION_ACK(opaque id);
   accepts MISSION_ITEM_INT and legacy MISSION_ITEM; an item out of sequence is dropped
   (a duplicate of an earlier one silently, or with a MISSION_ACK INVALID_SEQUENCE on
   ArduPilot; a later one re-requests the expected item); the expected item is
@@ -17,9 +18,10 @@ Behaviour follows the real autopilots (see /work/shared/MAVLINK_NOTES.md):
 * download: MISSION_REQUEST_LIST -> MISSION_COUNT(opaque id); MISSION_REQUEST_INT is
   answered with MISSION_ITEM_INT and legacy MISSION_REQUEST with MISSION_ITEM.
 * MISSION_CLEAR_ALL -> MISSION_ACK (ArduPilot refuses, ERROR, while flying AUTO).
-* dialects: ArduPilot stores HOME at seq 0 (overwritten by the vehicle), returns frames
-  3/0/10 for 6/5/11 and keeps only param1 (whole seconds) of NAV_WAYPOINT; PX4 stores
-  items as sent.
+* dialects: ArduPilot stores HOME at seq 0 (overwritten by the vehicle) and returns items
+  in its stored form (``ardupilot_stored``: per-command params, frames 3/0/10 for
+  6/5/11, cm altitudes, non-positional items in frame 0 at 0,0,0), with opaque id 0;
+  PX4 stores items as sent, with a CRC32 opaque id.
 """
 from __future__ import annotations
 
@@ -28,6 +30,8 @@ import struct
 import zlib
 from dataclasses import dataclass, field, replace
 from typing import Callable, Literal
+
+import numpy as np
 
 from .wire import mavlink, mission_ack, mission_count
 
@@ -38,6 +42,8 @@ GLOBAL_FRAMES = {0, 3, 5, 6, 10, 11}
 SUPPORTED_FRAMES = GLOBAL_FRAMES | {2}
 ARDUPILOT_FRAME_MAP = {5: 0, 6: 3, 11: 10}
 NAN_P4_COMMANDS = {16, 21, 22}
+POSITIONAL = {16, 17, 18, 19, 21, 22, 31, 82}  # commands ArduPilot stores with a location
+_U16 = (0.0, 65535.0)
 
 
 @dataclass(frozen=True)
@@ -86,6 +92,60 @@ class Item:
                            self.param3, self.param4, self.x, self.y, self.z)
 
 
+def _trunc(value: float, lo: float, hi: float) -> float:
+    """A float kept in an integer field: clamped, truncated toward zero (NaN -> 0)."""
+    return 0.0 if math.isnan(value) else float(int(min(max(value, lo), hi)))
+
+
+def _trunc_u16(value: float) -> float:
+    return _trunc(value, *_U16)
+
+
+def _cm(z: float) -> float:
+    """An altitude as ArduPilot keeps it: int32 centimetres of the float32 metres, truncated."""
+    return float(np.float32(int(np.float32(z) * np.float32(100.0))) / np.float32(100.0))
+
+
+def _sign(value: float) -> float:
+    return -1.0 if value < 0 else 1.0
+
+
+def _stored_params(item: Item) -> tuple[float, float, float, float]:
+    """Per command, the params ArduCopter keeps (and in which integer fields), read off SITL downloads."""
+    p1, p2, p3, p4 = item.param1, item.param2, item.param3, item.param4
+    cmd = item.command
+    if cmd in (M.MAV_CMD_NAV_WAYPOINT, M.MAV_CMD_NAV_TAKEOFF):
+        return _trunc_u16(p1), 0.0, 0.0, 0.0  # hold time / pitch, whole units
+    if cmd == M.MAV_CMD_DO_CHANGE_SPEED:
+        return _trunc(p1, 0, 255), p2, p3, 0.0  # speed type is a uint8, throttle a float
+    if cmd == M.MAV_CMD_NAV_LAND:
+        return _trunc_u16(p1), 0.0, 0.0, _sign(p4)
+    if cmd == M.MAV_CMD_NAV_LOITER_UNLIM:
+        return 0.0, 0.0, _trunc(p3, -32768, 32767), 0.0  # radius, sign = direction
+    if cmd == M.MAV_CMD_NAV_LOITER_TIME:
+        return _trunc_u16(p1), 0.0, _sign(p3), 1.0 if p4 > 0 else 0.0  # time, direction, xtrack flag
+    if cmd == M.MAV_CMD_CONDITION_DELAY:
+        return p1, 0.0, 0.0, 0.0
+    if cmd == M.MAV_CMD_DO_JUMP:
+        return _trunc_u16(p1), _trunc(p2, -32768, 32767), 0.0, 0.0  # target, repeat count
+    if cmd == M.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+        return 0.0, 0.0, 0.0, 0.0
+    return p1, p2, p3, p4  # NAV_DELAY and the rest: as sent
+
+
+def ardupilot_stored(item: Item) -> Item:
+    """The item as an ArduCopter download returns it: current 0, autocontinue 1, per-command
+    params, positional items at cm resolution in frame 3 (relative) or 0 (absolute), the
+    others in frame 0 with x = y = z = 0."""
+    if item.command in POSITIONAL:
+        frame, x, y, z = ARDUPILOT_FRAME_MAP.get(item.frame, item.frame), item.x, item.y, _cm(item.z)
+    else:
+        frame, x, y, z = 0, 0, 0, 0.0
+    p1, p2, p3, p4 = _stored_params(item)
+    return replace(item, frame=frame, current=0, autocontinue=1, param1=p1, param2=p2, param3=p3, param4=p4,
+                   x=x, y=y, z=z)
+
+
 @dataclass
 class _Upload:
     partner: tuple[int, int]
@@ -114,12 +174,14 @@ class MissionServer:
 
     def __init__(self, sysid: int, compid: int, dialect: Dialect, *, max_items: int = 500,
                  home_item: Callable[[], Item] | None = None, can_clear: Callable[[int], bool] | None = None,
+                 storage_ready: Callable[[], bool] | None = None,
                  on_replaced: Callable[[int, tuple[Item, ...]], None] | None = None,
                  rerequest_s: float = 0.25, upload_timeout_s: float = 8.0) -> None:
         self.sysid, self.compid, self.dialect = sysid, compid, dialect
         self.max_items = max_items
         self.home_item = home_item or (lambda: Item(0, 0, 16, 0, 1, 0, 0, 0, 0, 0, 0, 0.0))
         self.can_clear = can_clear or (lambda mission_type: True)
+        self.storage_ready = storage_ready or (lambda: True)
         self.on_replaced = on_replaced or (lambda mission_type, items: None)
         self.rerequest_s, self.upload_timeout_s = rerequest_s, upload_timeout_s
         self._stored: dict[int, tuple[Item, ...]] = {0: (), 1: (), 2: ()}
@@ -149,7 +211,10 @@ class MissionServer:
         return len(self.items(mission_type))
 
     def opaque_id(self, mission_type: int = 0) -> int:
-        """Changes whenever the stored plan changes (CRC32 of the items, never 0)."""
+        """PX4: changes whenever the stored plan changes (CRC32 of the items, never 0).
+        ArduCopter (this build): 0, "not supported", in MISSION_ACK, MISSION_COUNT and MISSION_CURRENT."""
+        if self.dialect == "ardupilot":
+            return 0
         stored = self._stored[mission_type]
         body = stored[1:] if mission_type == 0 and self.has_home_item else stored
         crc = zlib.crc32(bytes([mission_type, len(body) & 0xFF]) + b"".join(i.packed() for i in body))
@@ -183,6 +248,8 @@ class MissionServer:
 
     def _request(self, up: _Upload, now: float) -> M.MAVLink_message:
         up.last_tx = now
+        if self.dialect == "ardupilot":  # ArduCopter asks with the legacy message (and takes _INT answers)
+            return M.MAVLink_mission_request_message(up.partner[0], up.partner[1], up.expected, up.mission_type)
         return M.MAVLink_mission_request_int_message(up.partner[0], up.partner[1], up.expected, up.mission_type)
 
     def _on_mission_count(self, msg, partner, now):
@@ -197,6 +264,8 @@ class MissionServer:
                 up.last_rx = now  # a repeated COUNT: carry on with the expected item
                 return [self._request(up, now)]
         self._upload = None
+        if not self.storage_ready():  # ArduPilot right after boot
+            return [self._ack(partner, M.MAV_MISSION_NO_SPACE, mtype)]
         if self.reject_next is not None:
             result, self.reject_next = self.reject_next, None
             self.log.append(f"upload rejected by fault injection ({result})")
@@ -259,13 +328,8 @@ class MissionServer:
 
     @staticmethod
     def _ardupilot_form(item: Item) -> Item:
-        """How ArduPilot stores an item: home at 0, compact NAV_WAYPOINT, frames 3/0/10."""
-        frame = ARDUPILOT_FRAME_MAP.get(item.frame, item.frame)
-        item = replace(item, frame=frame, current=0)
-        if item.command == M.MAV_CMD_NAV_WAYPOINT:
-            hold = float(int(max(0.0, min(item.param1, 255.0)))) if not math.isnan(item.param1) else 0.0
-            item = replace(item, param1=hold, param2=0.0, param3=0.0, param4=0.0)
-        return item
+        """How ArduCopter stores an item (AP_Mission::mission_cmd_to_mavlink_int, checked on SITL)."""
+        return ardupilot_stored(item)
 
     def _on_mission_request_list(self, msg, partner, now):
         mtype = getattr(msg, "mission_type", 0)

@@ -57,7 +57,7 @@ def test_clean_upload_download_and_ground_truth(fleet):
     assert report.count == 40 and report.resends == 0 and not report.verified_by_download
     assert same_items(items, back, "ardupilot")
     assert same_items(items, as_dicts(fleet.stored_items("ap")), "ardupilot")   # what the vehicle really stores
-    assert report.opaque_id != 0
+    assert report.opaque_id == 0   # ArduCopter (the SITL build) has no opaque mission ids
 
 
 def test_upload_survives_loss_duplication_reordering(fleet):
@@ -105,7 +105,7 @@ def test_vehicle_silent_mid_upload_times_out_without_hanging(fleet):
         gs = await station(fleet, "ap")
         try:
             await upload(gs, 1, old, vehicle="ap")
-            with gs.listen(1, "MISSION_REQUEST_INT") as q:
+            with gs.listen(1, "MISSION_REQUEST_INT", "MISSION_REQUEST") as q:   # (ArduPilot asks with the legacy one)
                 task = asyncio.create_task(upload(gs, 1, new, vehicle="ap", timeouts=quick))
                 while (await q.get()).seq < 20:
                     pass

@@ -11,6 +11,7 @@ from mtsp_mav.link import commands
 from mtsp_mav.link.commands import CommandError
 from mtsp_mav.link.connection import mavlink
 from mtsp_mav.link.mission_client import same_items, upload, upload_all
+from mtsp_mav.link.telemetry import StreamKeeper
 from mtsp_mav.link.station import GroundStation
 from mtsp_mav.scenario import scenario_from_dict
 from sitl_mocks.fleet import MockFleet
@@ -87,7 +88,7 @@ def test_lost_after_silence_and_back_when_heartbeats_return(how):
     with MockFleet(BOTH, speedup=1.0, seed=8) as fleet:
         async def go():
             async with GroundStation([fleet.endpoints["a"].url, fleet.endpoints["b"].url],
-                                     link_timeout_s=1.5) as gs:
+                                     link_timeout_s=1.5) as gs, StreamKeeper(gs):   # (telemetry is asked for)
                 await gs.wait_vehicle(5, 10)
                 await gs.wait_vehicle(6, 10)
                 assert not gs.vehicles[5].lost

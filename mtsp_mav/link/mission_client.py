@@ -371,6 +371,9 @@ async def set_current(gs: GroundStation, sysid: int, seq: int, *, confirm: bool 
         while time.monotonic() < deadline:
             if fallback:
                 gs.send(sysid, mav.mission_set_current_encode(sysid, compid, seq))
+            # ask for it rather than count on a stream (ArduPilot streams nothing unasked); the ACK is not awaited
+            gs.send(sysid, mav.command_long_encode(sysid, compid, mavlink.MAV_CMD_REQUEST_MESSAGE, 0,
+                                                   float(mavlink.MAVLINK_MSG_ID_MISSION_CURRENT), 0, 0, 0, 0, 0, 0))
             msg = await _next(q, min(timeouts.step_s, max(0.0, deadline - time.monotonic())))
             if msg is not None and msg.seq == seq:
                 return

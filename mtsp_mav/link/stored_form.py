@@ -37,14 +37,14 @@ def _signed_radius(p3: float) -> float:
 _AP_PARAMS: dict[int, Callable[[list[float]], list[float]]] = {
     16: lambda p: [_whole(p[0]), 0.0, 0.0, 0.0],                             # NAV_WAYPOINT: hold s
     17: lambda p: [0.0, 0.0, _signed_radius(p[2]), 0.0],                     # NAV_LOITER_UNLIM: radius
-    19: lambda p: [_whole(p[0]), 0.0, -1.0 if p[2] < 0 else 1.0, 0.0],       # NAV_LOITER_TIME
+    19: lambda p: [_whole(p[0]), 0.0, -1.0 if p[2] < 0 else 1.0, 1.0 if p[3] > 0 else 0.0],   # NAV_LOITER_TIME
     20: lambda p: [0.0, 0.0, 0.0, 0.0],                                      # NAV_RETURN_TO_LAUNCH
     21: lambda p: [_whole(p[0]), 0.0, 0.0, -1.0 if p[3] < 0 else 1.0],       # NAV_LAND: abort alt, yaw dir
     22: lambda p: [_whole(p[0]), 0.0, 0.0, 0.0],                             # NAV_TAKEOFF: pitch
     93: lambda p: list(p),                                                   # NAV_DELAY
     112: lambda p: [p[0], 0.0, 0.0, 0.0],                                    # CONDITION_DELAY
     177: lambda p: [_whole(p[0]), _whole(p[1], -32768, 32767), 0.0, 0.0],    # DO_JUMP
-    178: lambda p: [_whole(p[0], 0, 255), p[1], _whole(p[2], -128, 127), 0.0],   # DO_CHANGE_SPEED
+    178: lambda p: [_whole(p[0], 0, 255), p[1], p[2], 0.0],                 # DO_CHANGE_SPEED
 }
 
 

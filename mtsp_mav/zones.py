@@ -322,12 +322,18 @@ class FreeSpace:
 
         A shortest path only turns at a corner where it is tangent to the zone (otherwise the turn
         can be cut on the free side), so first and last legs to non-tangent corners are skipped.
+        A point on the line of one of c's edges (a target caught as it leaves a zone) counts as
+        tangent whatever the rounding: keeping a corner is always safe, dropping it is not.
         """
         C, nb = self.corners_xy[c], self._nbr[c]
         ux, uy = C[..., 0] - x, C[..., 1] - y
-        o1 = ux * (nb[..., 1] - C[..., 1]) - uy * (nb[..., 0] - C[..., 0])
-        o2 = ux * (nb[..., 3] - C[..., 1]) - uy * (nb[..., 2] - C[..., 0])
-        return o1 * o2 >= 0
+        e1x, e1y = nb[..., 0] - C[..., 0], nb[..., 1] - C[..., 1]
+        e2x, e2y = nb[..., 2] - C[..., 0], nb[..., 3] - C[..., 1]
+        o1 = ux * e1y - uy * e1x
+        o2 = ux * e2y - uy * e2x
+        u = np.hypot(ux, uy)
+        flat = (np.abs(o1) <= 1e-9 * u * np.hypot(e1x, e1y)) | (np.abs(o2) <= 1e-9 * u * np.hypot(e2x, e2y))
+        return (o1 * o2 >= 0) | flat
 
     def _sees(self, c: NDArray[np.int64], x: ArrayLike, y: ArrayLike, path: bool = False) -> NDArray[np.bool_]:
         """Whether corner c is tangent from, and sees, point x (vectorised; tangency tested first)."""

@@ -405,3 +405,19 @@ def test_obstacle_configs_load_and_plan():
             plan = solve_exact(problem)
             for r in plan.routes:
                 assert path_violations(problem.zones, r.path, speed=problem.speed[problem.vehicle_ids.index(r.vehicle)]) == []
+
+
+def test_catch_from_the_point_where_a_target_leaves_a_zone():
+    """A target caught as it comes out of a wall is on the wall's edge line, rounded either way;
+    from there the leg to a target behind the wall runs along the edge and round both corners
+    (hand geometry: wall x in [-1, 1], y in [-40, 40]; the target leaves at x = 1)."""
+    doc = {"name": "exit", "vehicles": [{"id": "u", "speed": 10.0, "start": [-20.0, 0.0]}],
+           "targets": [{"id": "X", "position": [-7.263, -6.74], "velocity": [0.684, 0.0]},
+                       {"id": "P", "position": [-35.694, -39.018]}],
+           "obstacles": [{"id": "wall", "polygon": [[-1, -40], [1, -40], [1, 40], [-1, 40]]}]}
+    p = problem_from_scenario(scenario_from_dict(doc))
+    t_exit = (1 + 7.263) / 0.684
+    ex, ey = (float(c) for c in p.target_at(0, t_exit))
+    hand = (40 - 6.74 + 2 + math.dist((-1, -40), (-35.694, -39.018))) / 10
+    for x in (ex, 1.0, float(np.nextafter(1.0, 0.0)), float(np.nextafter(1.0, 2.0))):
+        assert float(p.catch(0, 1, x, ey, t_exit)) == pytest.approx(t_exit + hand, abs=1e-6)

@@ -495,6 +495,25 @@ class FreeSpace:
             self._target_events[tgt] = ev
         return ev
 
+    def inside_intervals(self, tgt: tuple[float, float, float, float]) -> Array:
+        """(m, 2) open time intervals in which the target is strictly inside the zones, in time order.
+
+        Between consecutive boundary crossings (`_events_of_target`) the target is either inside
+        or not throughout, so one interior point per interval decides (shapely's interior test).
+        Intervals are not merged across a crossing that only touches the boundary, so the free
+        sojourns (the complement) may include single instants. A static target has none (one
+        inside the zones is refused when the scenario is loaded). `fifo.py` uses these.
+        """
+        q0x, q0y, vx, vy = tgt
+        ev = np.unique(self._events_of_target(tgt))
+        cuts = np.concatenate([[-np.inf], ev, [np.inf]])
+        lo, hi = cuts[:-1], cuts[1:]
+        with np.errstate(invalid="ignore"):
+            mid = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi),
+                           np.where(np.isfinite(hi), hi - 1.0, np.where(np.isfinite(lo), lo + 1.0, 0.0)))
+        inside = shapely.contains_xy(self.union, q0x + vx * mid, q0y + vy * mid)
+        return np.stack([lo[inside], hi[inside]], axis=1)
+
     def _first_visible(self, sx: Array, sy: Array, lo: Array, hi: Array,
                        tgt: tuple[float, float, float, float], cid: NDArray[np.int64]) -> Array:
         """For each source: first t' in [lo, hi) at which it sees the target (inf if none).

@@ -1,45 +1,60 @@
 """Certified optimum by dynamic programming over subsets of targets, vectorised with numpy.
 
-Per vehicle: T[m, j] is the earliest time it can have caught every target in mask m,
-ending with j (earliest is best, so this is exact). Its best return time for exactly the
-set m follows. The vehicles' sets are then combined exactly (a min-max or min-sum
-subset convolution over all (set, subset) pairs), which also handles vehicles that
-differ in speed, start, start time and home.
+Per vehicle: T[m, j, :] are the times at which it can have caught every target in mask m,
+ending with j, each by chaining earliest catches (the model, see `mtsp_mav.fifo`). Where
+the catch is FIFO (always without zones, and with zones while the targets' tracks stay out
+of them) the earliest time is best and one label per state is exact. Where a target's
+track crosses a zone, a later arrival can lead to an earlier catch further on, so the
+state keeps a small set of labels (times) that no other label provably dominates
+(`fifo` gives the rule); a state that needs more labels than the table holds makes the
+table inexact (`VehicleTable.exact`), and nothing is certified from it. Its best return
+time for exactly the set m follows. The vehicles' sets are then combined exactly (a
+min-max or min-sum subset convolution over all (set, subset) pairs), which also handles
+vehicles that differ in speed, start, start time and home.
 """
 from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 
 import numpy as np
 from numpy.typing import NDArray
 
+from .. import fifo
 from ..evaluate import build_plan
 from ..plan import Plan
 from ..problem import Problem
 
 MAX_TARGETS = 15   # 3^15 (set, subset) pairs is the memory ceiling on a 24 GiB machine with room to spare
+LABEL_BUDGET = 1 << 22   # (set, last target, label) entries of one table when labels are needed
 
 
 @dataclass(frozen=True, eq=False)
 class VehicleTable:
-    """One vehicle's DP: best return time and traceback for every target subset."""
+    """One vehicle's DP: best return time and traceback for every target subset.
+
+    Labels are coded j * labels + r (label r of last target j). `exact` is False when some
+    state needed more labels than the table holds: its values are then still those of real
+    routes (upper bounds) but may exceed the best return of their set.
+    """
 
     best_return: NDArray[np.float64]   # (2^n,)
-    last: NDArray[np.int64]            # (2^n,) last target of the best order, -1 for the empty set
-    pred: NDArray[np.int8]             # (2^n, n) predecessor of j in the best order ending with j
+    last: NDArray[np.int64]            # (2^n,) code of the best final label, -1 for the empty set
+    pred: NDArray[np.int32]            # (2^n, n, labels) code of the predecessor label, -1 for none
+    labels: int = 1
+    exact: bool = True
 
     def order(self, mask: int) -> list[int]:
         """The optimal visiting order of exactly the targets in `mask`."""
         out: list[int] = []
-        j = int(self.last[mask])
-        while mask and j >= 0:
+        code = int(self.last[mask])
+        while mask and code >= 0:
+            j, r = divmod(code, self.labels)
             out.append(j)
-            i = int(self.pred[mask, j])
+            code = int(self.pred[mask, j, r])
             mask ^= 1 << j
-            j = i
         return out[::-1]
 
 
@@ -52,68 +67,109 @@ def _layers(n: int) -> tuple[NDArray[np.int64], ...]:
     return tuple(masks[pop == c] for c in range(n + 1))
 
 
-def vehicle_table(problem: Problem, k: int, upper: float = math.inf,
-                  deadline: float = math.inf) -> VehicleTable | None:
+def label_capacity(n: int, crossing: bool) -> int:
+    """Labels per state: 1 when no target ever enters a zone, else what the budget allows (at most (n-1)!)."""
+    if not crossing:
+        return 1
+    return int(max(1, min(LABEL_BUDGET // ((1 << n) * n), math.factorial(max(n - 1, 1)))))
+
+
+def _select(cand: NDArray[np.float64], inside: NDArray[np.float64],
+            theta: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.bool_]]:
+    """Candidate labels of one target's states, sorted per row, and which ones must be kept.
+
+    Rows are states (mask, j), columns predecessor labels. Kept: distinct times, except that
+    among the times above the row's `theta` (every unvisited target FIFO from there) only
+    the earliest of each free sojourn of j survives (fifo's dominance rule); times at a
+    sojourn's edge (j caught as it leaves a zone) are always kept. Where every state has a
+    single survivor (j never in a zone, every unvisited target FIFO) only the row minimum is
+    returned.
+    """
+    if len(inside) == 0 and np.all(np.isneginf(theta)):
+        best = np.argmin(cand, axis=1)[:, None]
+        ts = np.take_along_axis(cand, best, axis=1)
+        return ts, best, np.isfinite(ts)
+    order = np.argsort(cand, axis=1, kind="stable")
+    ts = np.take_along_axis(cand, order, axis=1)
+    keep = np.isfinite(ts)
+    keep[:, 1:] &= ts[:, 1:] != ts[:, :-1]
+    cls = fifo.sojourn_class(inside, ts)
+    above = keep & (ts > theta[:, None] + fifo.EPS_T) & (cls >= 0)
+    for c in np.unique(cls[above]):
+        m = above & (cls == c)
+        keep &= ~m | (np.cumsum(m, axis=1) == 1)
+    return ts, order, keep
+
+
+def vehicle_table(problem: Problem, k: int, upper: float = math.inf, deadline: float = math.inf,
+                  labels: int | None = None) -> VehicleTable | None:
     """Run the subset DP for vehicle k. With a finite `upper`, partial routes that cannot be home by
     then are dropped (flying straight home is the fastest way back, so every set whose best return
-    is within `upper` keeps its exact value); None if `deadline` (perf_counter) passes first."""
+    is within `upper` keeps its exact value); None if `deadline` (perf_counter) passes first.
+    `labels` caps the labels per state (default: `label_capacity`); the table says if it sufficed."""
     n = problem.n
     size = 1 << n
     cap = upper * (1 + 1e-9) + 1e-9
-    T = np.full((size, n), np.inf)
-    X = np.zeros((size, n))
-    Y = np.zeros((size, n))
-    pred = np.full((size, n), -1, dtype=np.int8)
     sx, sy = (float(c) for c in problem.start[k])
     t0 = float(problem.start_time[k])
+    first = np.array([float(problem.catch(k, j, sx, sy, t0)) for j in range(n)])
+    hi = min(cap, problem.zones.horizon_s) if problem.zones is not None else cap
+    thr = fifo.thresholds(problem, first, hi)
+    inside = [fifo.inside_intervals(problem, j) for j in range(n)]
+    theta = fifo.unvisited_max(thr)
+    R = labels if labels is not None else label_capacity(n, any(len(a) for a in inside))
+    T = np.full((size, n, R), np.inf)
+    X = np.zeros((size, n, R))
+    Y = np.zeros((size, n, R))
+    pred = np.full((size, n, R), -1, dtype=np.int32)
     for j in range(n):
-        m = 1 << j
-        tj = float(problem.catch(k, j, sx, sy, t0))
-        x, y = (float(c) for c in problem.target_at(j, tj))
-        if float(problem.go_home(k, x, y, tj)) <= cap:
-            T[m, j], X[m, j], Y[m, j] = tj, x, y
+        x, y = (float(c) for c in problem.target_at(j, first[j]))
+        if float(problem.go_home(k, x, y, first[j])) <= cap:
+            T[1 << j, j, 0], X[1 << j, j, 0], Y[1 << j, j, 0] = first[j], x, y
+    exact = True
     layers = _layers(n)
     for c in range(2, n + 1):
         if time.perf_counter() > deadline:
             return None
-        layer = layers[c]
         alive = False
         for j in range(n):
-            ms = layer[((layer >> j) & 1) == 1]
+            ms = layers[c][((layers[c] >> j) & 1) == 1]
             prev = ms ^ (1 << j)
-            tp = T[prev]
-            ok = np.isfinite(tp)
-            rows = ok.any(axis=1)
+            tp = T[prev].reshape(len(ms), n * R)
+            rows = np.isfinite(tp).any(axis=1)
             if not rows.any():
                 continue
-            ms, prev, tp, ok = ms[rows], prev[rows], tp[rows], ok[rows]
-            r, i = np.nonzero(ok)
-            pr = prev[r]
-            cand = np.full(ok.shape, np.inf)
-            cand[r, i] = problem.catch(k, j, X[pr, i], Y[pr, i], tp[r, i])
-            best_i = np.argmin(cand, axis=1)
-            tj = cand[np.arange(len(ms)), best_i]
+            ms, prev, tp = ms[rows], prev[rows], tp[rows]
+            r, i = np.nonzero(np.isfinite(tp))
+            cand = np.full(tp.shape, np.inf)
+            cand[r, i] = problem.catch(k, j, X[prev].reshape(tp.shape)[r, i], Y[prev].reshape(tp.shape)[r, i],
+                                       tp[r, i])
+            ts, code, keep = _select(cand, inside[j], theta[ms])
+            r, i = np.nonzero(keep)
+            x, y = problem.target_at(j, ts[r, i])
+            late = np.asarray(problem.go_home(k, x, y, ts[r, i])) > cap
+            keep[r[late], i[late]] = False
+            rank = np.cumsum(keep, axis=1) - 1
+            exact &= not bool(np.any(rank[:, -1] >= R))
+            r, i = np.nonzero(keep & (rank < R))
+            if r.size == 0:
+                continue
+            alive = True
+            mk, slot, tj = ms[r], rank[r, i], ts[r, i]
             x, y = problem.target_at(j, tj)
-            keep = np.asarray(problem.go_home(k, x, y, tj)) <= cap
-            if keep.any():
-                alive = True
-                mk = ms[keep]
-                T[mk, j] = tj[keep]
-                X[mk, j] = np.asarray(x)[keep]
-                Y[mk, j] = np.asarray(y)[keep]
-                pred[mk, j] = best_i[keep]
+            T[mk, j, slot], X[mk, j, slot], Y[mk, j, slot] = tj, x, y
+            pred[mk, j, slot] = code[r, i]
         if not alive:
             break
-    home = np.full((size, n), np.inf)
-    for j in range(n):
-        f = np.isfinite(T[:, j])
-        home[f, j] = problem.go_home(k, X[f, j], Y[f, j], T[f, j])
+    home = np.full((size, n * R), np.inf)
+    f = np.isfinite(T.reshape(size, n * R))
+    home[f] = problem.go_home(k, X.reshape(size, n * R)[f], Y.reshape(size, n * R)[f], T.reshape(size, n * R)[f])
     last = np.argmin(home, axis=1).astype(np.int64)
     best = home[np.arange(size), last]
     best[0] = float(problem.go_home(k, sx, sy, t0))
     last[0] = -1
     last[~np.isfinite(best)] = -1
-    return VehicleTable(best, last, pred)
+    return VehicleTable(best, last, pred, R, exact)
 
 
 @lru_cache(maxsize=2)
@@ -161,26 +217,74 @@ def combine_tables(objective: str, bests: list[NDArray[np.float64]], n: int) -> 
     return float(vals[t_last]), masks[::-1]
 
 
+def return_caps(problem: Problem, upper: float) -> list[float]:
+    """Latest return of each vehicle in any plan no worse than `upper`.
+
+    Makespan: `upper` itself. Total: `upper` less the other vehicles' idle returns (no route
+    returns before its vehicle could fly straight home).
+    """
+    if problem.objective == "makespan":
+        return [upper] * problem.k
+    idle = np.array([float(problem.go_home(k, problem.start[k, 0], problem.start[k, 1], problem.start_time[k]))
+                     for k in range(problem.k)])
+    return [upper - (idle.sum() - idle[k]) for k in range(problem.k)]
+
+
+def _tables(problem: Problem, caps: list[float], labels: int | None) -> list[VehicleTable]:
+    tables: list[VehicleTable] = []
+    for k in range(problem.k):
+        twin = next((i for i in range(k) if problem.same_vehicle(i, k) and caps[i] == caps[k]), None)
+        tables.append(tables[twin] if twin is not None else vehicle_table(problem, k, caps[k], labels=labels))
+    return tables
+
+
+def _best_orders(problem: Problem, tables: list[VehicleTable]) -> tuple[float, list[list[int]]]:
+    bests = [t.best_return.copy() for t in tables]
+    if problem.use_all_vehicles:
+        for b in bests:
+            b[0] = np.inf
+    value, masks = combine_tables(problem.objective, bests, problem.n)
+    return value, [tables[k].order(m) for k, m in enumerate(masks)]
+
+
+def relaxed_bound(problem: Problem) -> float:
+    """A proven bound that needs no FIFO: the optimum without zones (shorter paths, FIFO again),
+    and the direct-catch bound with them."""
+    from .arcs import simple_lower_bound
+    if problem.zones is None:
+        return simple_lower_bound(problem)
+    free, _ = _best_orders(problem, _tables(replace(problem, zones=None), [math.inf] * problem.k, 1))
+    return max(free, simple_lower_bound(problem))
+
+
 def solve_exact(problem: Problem) -> Plan:
-    """Proven-optimal plan for either objective; raises ValueError beyond MAX_TARGETS targets."""
+    """Proven-optimal plan for either objective; raises ValueError beyond MAX_TARGETS targets.
+
+    First one label per state; if that is not provably exact (a target crosses a zone), again
+    with labels, the routes pruned at the first value. If the labels did not suffice either,
+    the plan is the best found, `feasible`, with the bound of `relaxed_bound`.
+    """
     if problem.n > MAX_TARGETS:
         raise ValueError(f"exact: {problem.n} targets is beyond the exact solver's {MAX_TARGETS}; "
                          "use --method milp or heuristic")
     if problem.use_all_vehicles and problem.n < problem.k:
         raise ValueError(f"planner.use_all_vehicles: {problem.k} vehicles cannot all be used with {problem.n} targets")
     t_start = time.perf_counter()
-    tables: list[VehicleTable] = []
-    for k in range(problem.k):
-        twin = next((i for i in range(k) if problem.same_vehicle(i, k)), None)
-        tables.append(tables[twin] if twin is not None else vehicle_table(problem, k))
-    bests = [t.best_return.copy() for t in tables]
-    if problem.use_all_vehicles:
-        for b in bests:
-            b[0] = np.inf
-    value, masks = combine_tables(problem.objective, bests, problem.n)
-    orders = [tables[k].order(m) for k, m in enumerate(masks)]
-    elapsed = time.perf_counter() - t_start
-    plan = build_plan(problem, orders, method="exact", lower_bound=value, solve_seconds=elapsed)
+    tables = _tables(problem, [math.inf] * problem.k, 1)
+    value, orders = _best_orders(problem, tables)
+    extra: dict = {}
+    if not all(t.exact for t in tables) and np.isfinite(value):
+        tables = _tables(problem, return_caps(problem, value), None)
+        v2, o2 = _best_orders(problem, tables)
+        if v2 <= value:
+            value, orders = v2, o2
+        extra["dp_labels"] = max(t.labels for t in tables)
+    exact = all(t.exact for t in tables)
+    lower = value if exact else relaxed_bound(problem)
+    if not exact:
+        extra["bound"] = "zone-free relaxation (label capacity exceeded)"
+    plan = build_plan(problem, orders, method="exact", lower_bound=lower, solve_seconds=time.perf_counter() - t_start,
+                      extra=extra)
     # The DP value and the evaluator's value are the same arithmetic; guard against drift all the same.
     if not np.isclose(plan.value, value, rtol=1e-9, atol=1e-9):
         raise AssertionError(f"exact: DP value {value} disagrees with evaluated routes {plan.value}")

@@ -312,3 +312,14 @@ def test_project_catch_agrees_with_independent_geometry(wall_cases, seed):
         order = [index[v.target] for v in r.visits]
         assert geo_route(geo, doc, k, order) == pytest.approx(r.return_time_s, abs=1e-6)
 
+
+
+@pytest.mark.parametrize("objective", ["makespan", "total"])
+def test_dp_bound_gives_no_bound_from_tables_whose_labels_overflowed(monkeypatch, objective):
+    from mtsp_mav.planners.bounds import dp_bound
+    monkeypatch.setattr(exact_mod, "LABEL_BUDGET", 1)
+    p = problem_from_scenario(scenario_from_dict({**ZF2776, "objective": objective}))
+    got = dp_bound(p, 30.0)
+    assert got is None or got[0] == -math.inf
+    plan = solve(p, SolveParams(method="milp", time_limit_s=2.0))
+    assert plan.lower_bound <= ZF2776_BEST and not (plan.status == "optimal" and plan.value > ZF2776_BEST)

@@ -14,7 +14,9 @@ F_k(l), covers all targets. Whether they cover is counted exactly: the number of
 (A, B), A in G, B in F, with A | B = S is the Moebius transform of zeta(G) * zeta(F), which
 is at most 4^n and so exact in uint64 arithmetic (n <= 31) even where intermediate sums
 wrap. l runs by bisection over the table values. The bound is valid for any tables that
-never overestimate a set's best return, which the pruning preserves for values <= U.
+never overestimate a set's best return, which the pruning preserves for values <= U, and
+which the DP's labels preserve where no-fly zones break FIFO; a table whose labels did
+not suffice (`VehicleTable.exact` False) gives routes but no bound.
 """
 from __future__ import annotations
 
@@ -164,6 +166,8 @@ def dp_makespan_bound(problem: Problem, upper: float, deadline: float = float("i
     if tables is None or time.perf_counter() > deadline:
         return None
     bound, orders = makespan_cover_bound(problem, tables, upper)
+    if not all(tb.exact for tb in tables):   # a non-FIFO state outgrew its labels: routes, no bound
+        bound = -np.inf
     if orders is not None and not np.isfinite(orders_value(problem, orders)):
         orders = None
     return bound, orders
@@ -245,11 +249,8 @@ def dp_bound(problem: Problem, upper: float, deadline: float = float("inf")):
         return None
     if problem.objective == "makespan":
         return dp_makespan_bound(problem, upper, deadline)
-    from .exact import combine_tables
-    idle = np.array([float(problem.go_home(k, problem.start[k, 0], problem.start[k, 1], problem.start_time[k]))
-                     for k in range(problem.k)])
-    caps = [upper - (idle.sum() - idle[k]) for k in range(problem.k)]   # each return, in plans <= upper
-    tables = _class_tables(problem, caps, deadline)
+    from .exact import combine_tables, return_caps
+    tables = _class_tables(problem, return_caps(problem, upper), deadline)
     if tables is None or time.perf_counter() > deadline:
         return None
     if problem.k == 1 or problem.n <= TOTAL_COMBINE_MAX:
@@ -263,5 +264,9 @@ def dp_bound(problem: Problem, upper: float, deadline: float = float("inf")):
         orders = [tables[k].order(m) for k, m in enumerate(masks)]
         if not np.isfinite(orders_value(problem, orders)):
             orders = None
+        if not all(tb.exact for tb in tables):
+            return -np.inf, orders
         return value - REL_SAFETY * max(1.0, abs(value)), orders
+    if not all(tb.exact for tb in tables):
+        return None
     return lagrangian_total_bound(problem, tables, upper, deadline=deadline), None

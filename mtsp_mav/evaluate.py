@@ -1,8 +1,9 @@
 """Exact timing of given visiting orders: the one scorer that every planner's routes go through.
 
-With targets slower than the vehicles, the earliest catch is also the best catch (leaving
-a target later never reaches the next one earlier), so a route is fully determined by its
-visiting order and the evaluator just chains earliest catches, then flies home.
+The model (the seed paper's, see mtsp_mav.fifo): a route is a visiting order, every target
+is caught at the earliest moment after the previous catch, then the vehicle flies home. With
+targets slower than the vehicles that is also the best catch (leaving a target later never
+reaches the next one earlier) unless a target walks through a no-fly zone.
 """
 from __future__ import annotations
 

@@ -58,10 +58,10 @@ planned path may graze a zone by at most ~3e-7 m; `path_violations` checks paths
 Everything is vectorised over numpy arrays of any broadcastable shape (the exact DP calls
 catch with (masks, n) arrays); corner distances of a fixed point (starts, homes) are cached.
 
-Caveat: every planner assumes "earliest catch is best" (the evaluator chains earliest
-catches). That holds with zones whenever targets stay outside (margin-grown) zones between
-catches, because the vehicle can then shadow the target; a target that crosses a zone may
-be better caught later on its far side, which the earliest-catch model does not consider.
+Earliest catch is best (FIFO) with zones whenever targets stay outside the (margin-grown)
+zones between catches, because the vehicle can then shadow the target; a target that crosses
+a zone may be better caught later on its far side. The model stays earliest-catch; where FIFO
+may fail the planners account for it (`inside_intervals` here, the rest in mtsp_mav.fifo).
 """
 from __future__ import annotations
 

@@ -87,7 +87,7 @@ def solve(problem: Problem, params: SolveParams) -> Plan:
             if problem.n > MAX_TARGETS:
                 raise PlannerError(f"--method exact: {problem.n} targets is beyond the exact solver's limit of "
                                    f"{MAX_TARGETS}; use --method milp or heuristic")
-            plan = solve_exact(problem)
+            plan = solve_exact(problem, params.time_limit_s)
         elif chosen == "heuristic":
             from .heuristic import solve_heuristic
             plan = solve_heuristic(problem, params.time_limit_s, seed=params.seed,

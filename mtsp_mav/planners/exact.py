@@ -74,31 +74,49 @@ def label_capacity(n: int, crossing: bool) -> int:
     return int(max(1, min(LABEL_BUDGET // ((1 << n) * n), math.factorial(max(n - 1, 1)))))
 
 
-def _select(cand: NDArray[np.float64], inside: NDArray[np.float64],
-            theta: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.bool_]]:
-    """Candidate labels of one target's states, sorted per row, and which ones must be kept.
+def _select(row: NDArray[np.int64], t: NDArray[np.float64], inside: NDArray[np.float64],
+            theta: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """Which candidate labels of one target's states must be kept (inputs sorted by row, then time).
 
-    Rows are states (mask, j), columns predecessor labels. Kept: distinct times, except that
-    among the times above the row's `theta` (every unvisited target FIFO from there) only
-    the earliest of each free sojourn of j survives (fifo's dominance rule); times at a
-    sojourn's edge (j caught as it leaves a zone) are always kept. Where every state has a
-    single survivor (j never in a zone, every unvisited target FIFO) only the row minimum is
-    returned.
+    Kept: distinct times, except that among the times above the row's `theta` (every
+    unvisited target FIFO from there) only the earliest of each free sojourn of the last
+    target survives (fifo's dominance rule); times at a sojourn's edge (the target caught as
+    it leaves a zone) are always kept.
     """
+    keep = np.ones(len(t), dtype=bool)
+    keep[1:] = (row[1:] != row[:-1]) | (t[1:] != t[:-1])
+    cls = fifo.sojourn_class(inside, t)
+    idx = np.flatnonzero(keep & (t > theta[row] + fifo.EPS_T) & (cls >= 0))
+    idx = idx[np.lexsort((t[idx], cls[idx], row[idx]))]
+    later = np.zeros(len(idx), dtype=bool)
+    later[1:] = (row[idx][1:] == row[idx][:-1]) & (cls[idx][1:] == cls[idx][:-1])
+    keep[idx[later]] = False
+    return keep
+
+
+def _candidates(problem: Problem, k: int, j: int, XY: tuple[NDArray[np.float64], NDArray[np.float64]],
+                prev: NDArray[np.int64], tp: NDArray[np.float64], inside, theta):
+    """(row, time, predecessor code) of the labels state rows keep for target j, sorted by row and time.
+
+    `tp` (rows, n * labels) are the predecessor labels' times, XY[.][prev] their positions. Where
+    no state can need a second label (j never in a zone, every unvisited target FIFO) only
+    each row's earliest catch is taken, without sorting.
+    """
+    r, i = np.nonzero(np.isfinite(tp))
+    tc = np.asarray(problem.catch(k, j, XY[0][prev[r], i], XY[1][prev[r], i], tp[r, i]), dtype=np.float64)
     if len(inside) == 0 and np.all(np.isneginf(theta)):
-        best = np.argmin(cand, axis=1)[:, None]
-        ts = np.take_along_axis(cand, best, axis=1)
-        return ts, best, np.isfinite(ts)
-    order = np.argsort(cand, axis=1, kind="stable")
-    ts = np.take_along_axis(cand, order, axis=1)
-    keep = np.isfinite(ts)
-    keep[:, 1:] &= ts[:, 1:] != ts[:, :-1]
-    cls = fifo.sojourn_class(inside, ts)
-    above = keep & (ts > theta[:, None] + fifo.EPS_T) & (cls >= 0)
-    for c in np.unique(cls[above]):
-        m = above & (cls == c)
-        keep &= ~m | (np.cumsum(m, axis=1) == 1)
-    return ts, order, keep
+        cand = np.full(tp.shape, np.inf)
+        cand[r, i] = tc
+        code = np.argmin(cand, axis=1)
+        t = cand[np.arange(len(cand)), code]
+        row = np.flatnonzero(np.isfinite(t))
+        return row, t[row], code[row]
+    fin = np.isfinite(tc)
+    r, i, tc = r[fin], i[fin], tc[fin]
+    o = np.lexsort((tc, r))
+    r, i, tc = r[o], i[o], tc[o]
+    keep = _select(r, tc, inside, theta)
+    return r[keep], tc[keep], i[keep]
 
 
 def vehicle_table(problem: Problem, k: int, upper: float = math.inf, deadline: float = math.inf,
@@ -126,6 +144,7 @@ def vehicle_table(problem: Problem, k: int, upper: float = math.inf, deadline: f
         x, y = (float(c) for c in problem.target_at(j, first[j]))
         if float(problem.go_home(k, x, y, first[j])) <= cap:
             T[1 << j, j, 0], X[1 << j, j, 0], Y[1 << j, j, 0] = first[j], x, y
+    XY = (X.reshape(size, n * R), Y.reshape(size, n * R))   # views: (mask, code) -> position
     exact = True
     layers = _layers(n)
     for c in range(2, n + 1):
@@ -140,25 +159,21 @@ def vehicle_table(problem: Problem, k: int, upper: float = math.inf, deadline: f
             if not rows.any():
                 continue
             ms, prev, tp = ms[rows], prev[rows], tp[rows]
-            r, i = np.nonzero(np.isfinite(tp))
-            cand = np.full(tp.shape, np.inf)
-            cand[r, i] = problem.catch(k, j, X[prev].reshape(tp.shape)[r, i], Y[prev].reshape(tp.shape)[r, i],
-                                       tp[r, i])
-            ts, code, keep = _select(cand, inside[j], theta[ms])
-            r, i = np.nonzero(keep)
-            x, y = problem.target_at(j, ts[r, i])
-            late = np.asarray(problem.go_home(k, x, y, ts[r, i])) > cap
-            keep[r[late], i[late]] = False
-            rank = np.cumsum(keep, axis=1) - 1
-            exact &= not bool(np.any(rank[:, -1] >= R))
-            r, i = np.nonzero(keep & (rank < R))
-            if r.size == 0:
+            row, tj, code = _candidates(problem, k, j, XY, prev, tp, inside[j], theta[ms])
+            x, y = problem.target_at(j, tj)
+            ok = np.asarray(problem.go_home(k, x, y, tj)) <= cap
+            row, tj, code = row[ok], tj[ok], code[ok]
+            if row.size == 0:
                 continue
+            idx = np.arange(row.size)
+            rank = idx - np.maximum.accumulate(np.where(np.r_[True, row[1:] != row[:-1]], idx, 0))
+            exact &= not bool(np.any(rank >= R))
+            sel = rank < R
             alive = True
-            mk, slot, tj = ms[r], rank[r, i], ts[r, i]
+            mk, slot, tj, code = ms[row[sel]], rank[sel], tj[sel], code[sel]
             x, y = problem.target_at(j, tj)
             T[mk, j, slot], X[mk, j, slot], Y[mk, j, slot] = tj, x, y
-            pred[mk, j, slot] = code[r, i]
+            pred[mk, j, slot] = code
         if not alive:
             break
     home = np.full((size, n * R), np.inf)
@@ -230,11 +245,15 @@ def return_caps(problem: Problem, upper: float) -> list[float]:
     return [upper - (idle.sum() - idle[k]) for k in range(problem.k)]
 
 
-def _tables(problem: Problem, caps: list[float], labels: int | None) -> list[VehicleTable]:
+def _tables(problem: Problem, caps: list[float], labels: int | None,
+            deadline: float = math.inf) -> list[VehicleTable] | None:
     tables: list[VehicleTable] = []
     for k in range(problem.k):
         twin = next((i for i in range(k) if problem.same_vehicle(i, k) and caps[i] == caps[k]), None)
-        tables.append(tables[twin] if twin is not None else vehicle_table(problem, k, caps[k], labels=labels))
+        tb = tables[twin] if twin is not None else vehicle_table(problem, k, caps[k], deadline, labels)
+        if tb is None:
+            return None
+        tables.append(tb)
     return tables
 
 
@@ -257,12 +276,13 @@ def relaxed_bound(problem: Problem) -> float:
     return max(free, simple_lower_bound(problem))
 
 
-def solve_exact(problem: Problem) -> Plan:
+def solve_exact(problem: Problem, time_limit_s: float = math.inf) -> Plan:
     """Proven-optimal plan for either objective; raises ValueError beyond MAX_TARGETS targets.
 
     First one label per state; if that is not provably exact (a target crosses a zone), again
     with labels, the routes pruned at the first value. If the labels did not suffice either,
-    the plan is the best found, `feasible`, with the bound of `relaxed_bound`.
+    or the time limit ended that second run, the plan is the best found, `feasible`, with the
+    bound of `relaxed_bound`. (The first run has no time limit: it is the plain DP.)
     """
     if problem.n > MAX_TARGETS:
         raise ValueError(f"exact: {problem.n} targets is beyond the exact solver's {MAX_TARGETS}; "
@@ -273,16 +293,20 @@ def solve_exact(problem: Problem) -> Plan:
     tables = _tables(problem, [math.inf] * problem.k, 1)
     value, orders = _best_orders(problem, tables)
     extra: dict = {}
-    if not all(t.exact for t in tables) and np.isfinite(value):
-        tables = _tables(problem, return_caps(problem, value), None)
-        v2, o2 = _best_orders(problem, tables)
-        if v2 <= value:
-            value, orders = v2, o2
-        extra["dp_labels"] = max(t.labels for t in tables)
     exact = all(t.exact for t in tables)
+    if not exact and np.isfinite(value):
+        again = _tables(problem, return_caps(problem, value), None, t_start + time_limit_s)
+        if again is None:
+            extra["stopped"] = "time limit"
+        else:
+            v2, o2 = _best_orders(problem, again)
+            if v2 <= value:
+                value, orders = v2, o2
+            exact = all(t.exact for t in again)
+            extra["dp_labels"] = max(t.labels for t in again)
     lower = value if exact else relaxed_bound(problem)
     if not exact:
-        extra["bound"] = "zone-free relaxation (label capacity exceeded)"
+        extra["bound"] = "zone-free relaxation"
     plan = build_plan(problem, orders, method="exact", lower_bound=lower, solve_seconds=time.perf_counter() - t_start,
                       extra=extra)
     # The DP value and the evaluator's value are the same arithmetic; guard against drift all the same.

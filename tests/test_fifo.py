@@ -251,3 +251,14 @@ def test_zf2776_time_limit_before_the_labelled_run_gives_feasible_and_a_valid_bo
     plan = solve_exact(p, time_limit_s=0.0)      # the one-label run always completes; the second cannot
     assert plan.status == "feasible" and plan.extra["stopped"] == "time limit"
     assert plan.lower_bound <= ZF2776_BEST <= plan.value + 1e-5
+
+
+@pytest.mark.parametrize("seed", [28, 29])
+def test_tangent_milp_alone_is_a_relaxation_without_fifo(wall_cases, seed):
+    """Zone-free tangents under-estimate every leg and the catch times are only bounded below, so the
+    MILP's bound holds whatever FIFO does; checked where the one-label DP misses the optimum."""
+    from mtsp_mav.planners.milp import solve_milp
+    doc, p, _, truth = wall_cases[seed]
+    plan = solve_milp(p, time_limit_s=3.0, use_dp_bound=False)
+    assert plan.lower_bound <= truth * (1 + 1e-8) + 1e-8 <= plan.value * (1 + 1e-8) + 2e-8
+    assert plan.status != "optimal" or plan.value == pytest.approx(truth, rel=1e-8, abs=1e-8)

@@ -42,7 +42,7 @@ class VehicleTable:
 
     best_return: NDArray[np.float64]   # (2^n,)
     last: NDArray[np.int64]            # (2^n,) code of the best final label, -1 for the empty set
-    pred: NDArray[np.int32]            # (2^n, n, labels) code of the predecessor label, -1 for none
+    pred: NDArray[np.signedinteger]    # (2^n, n, labels) code of the predecessor label, -1 for none (int16 or int32)
     labels: int = 1
     exact: bool = True
 
@@ -139,7 +139,7 @@ def vehicle_table(problem: Problem, k: int, upper: float = math.inf, deadline: f
     T = np.full((size, n, R), np.inf)
     X = np.zeros((size, n, R))
     Y = np.zeros((size, n, R))
-    pred = np.full((size, n, R), -1, dtype=np.int32)
+    pred = np.full((size, n, R), -1, dtype=np.int16 if n * R < 1 << 15 else np.int32)
     for j in range(n):
         x, y = (float(c) for c in problem.target_at(j, first[j]))
         if float(problem.go_home(k, x, y, first[j])) <= cap:

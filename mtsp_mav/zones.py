@@ -58,10 +58,10 @@ planned path may graze a zone by at most ~3e-7 m; `path_violations` checks paths
 Everything is vectorised over numpy arrays of any broadcastable shape (the exact DP calls
 catch with (masks, n) arrays); corner distances of a fixed point (starts, homes) are cached.
 
-Caveat: every planner assumes "earliest catch is best" (the evaluator chains earliest
-catches). That holds with zones whenever targets stay outside (margin-grown) zones between
-catches, because the vehicle can then shadow the target; a target that crosses a zone may
-be better caught later on its far side, which the earliest-catch model does not consider.
+Earliest catch is best (FIFO) with zones whenever targets stay outside the (margin-grown)
+zones between catches, because the vehicle can then shadow the target; a target that crosses
+a zone may be better caught later on its far side. The model stays earliest-catch; where FIFO
+may fail the planners account for it (`inside_intervals` here, the rest in mtsp_mav.fifo).
 """
 from __future__ import annotations
 
@@ -322,12 +322,18 @@ class FreeSpace:
 
         A shortest path only turns at a corner where it is tangent to the zone (otherwise the turn
         can be cut on the free side), so first and last legs to non-tangent corners are skipped.
+        A point on the line of one of c's edges (a target caught as it leaves a zone) counts as
+        tangent whatever the rounding: keeping a corner is always safe, dropping it is not.
         """
         C, nb = self.corners_xy[c], self._nbr[c]
         ux, uy = C[..., 0] - x, C[..., 1] - y
-        o1 = ux * (nb[..., 1] - C[..., 1]) - uy * (nb[..., 0] - C[..., 0])
-        o2 = ux * (nb[..., 3] - C[..., 1]) - uy * (nb[..., 2] - C[..., 0])
-        return o1 * o2 >= 0
+        e1x, e1y = nb[..., 0] - C[..., 0], nb[..., 1] - C[..., 1]
+        e2x, e2y = nb[..., 2] - C[..., 0], nb[..., 3] - C[..., 1]
+        o1 = ux * e1y - uy * e1x
+        o2 = ux * e2y - uy * e2x
+        u = np.hypot(ux, uy)
+        flat = (np.abs(o1) <= 1e-9 * u * np.hypot(e1x, e1y)) | (np.abs(o2) <= 1e-9 * u * np.hypot(e2x, e2y))
+        return (o1 * o2 >= 0) | flat
 
     def _sees(self, c: NDArray[np.int64], x: ArrayLike, y: ArrayLike, path: bool = False) -> NDArray[np.bool_]:
         """Whether corner c is tangent from, and sees, point x (vectorised; tangency tested first)."""
@@ -488,6 +494,25 @@ class FreeSpace:
             ev = tt[(den != 0) & (u >= -1e-9) & (u <= 1 + 1e-9) & np.isfinite(tt)]
             self._target_events[tgt] = ev
         return ev
+
+    def inside_intervals(self, tgt: tuple[float, float, float, float]) -> Array:
+        """(m, 2) open time intervals in which the target is strictly inside the zones, in time order.
+
+        Between consecutive boundary crossings (`_events_of_target`) the target is either inside
+        or not throughout, so one interior point per interval decides (shapely's interior test).
+        Intervals are not merged across a crossing that only touches the boundary, so the free
+        sojourns (the complement) may include single instants. A static target has none (one
+        inside the zones is refused when the scenario is loaded). `fifo.py` uses these.
+        """
+        q0x, q0y, vx, vy = tgt
+        ev = np.unique(self._events_of_target(tgt))
+        cuts = np.concatenate([[-np.inf], ev, [np.inf]])
+        lo, hi = cuts[:-1], cuts[1:]
+        with np.errstate(invalid="ignore"):
+            mid = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi),
+                           np.where(np.isfinite(hi), hi - 1.0, np.where(np.isfinite(lo), lo + 1.0, 0.0)))
+        inside = shapely.contains_xy(self.union, q0x + vx * mid, q0y + vy * mid)
+        return np.stack([lo[inside], hi[inside]], axis=1)
 
     def _first_visible(self, sx: Array, sy: Array, lo: Array, hi: Array,
                        tgt: tuple[float, float, float, float], cid: NDArray[np.int64]) -> Array:

@@ -20,6 +20,10 @@ def add_run_commands(sub: Any) -> None:
 
     d = sub.add_parser("demo", help="the main job: mock fleet and targets in-process, re-planning to the end")
     d.add_argument("--scenario", default=str(DEMO_SCENARIO), help="scenario with a sim: section (default: embedded)")
+    d.add_argument("--sitl", nargs="?", const="", default=None, metavar="LAUNCHER",
+                   help="fly real ArduCopter SITL copters instead of the mocks (default launcher: "
+                        "$MTSP_ARDUPILOT_SITL or ../shared/sitl/ardupilot-sitl)")
+    d.add_argument("--speedup", type=float, default=1.0, help="with --sitl: SITL speed-up (vehicle seconds per second)")
     _outputs(d)
     d.set_defaults(func=cmd_demo)
 
@@ -139,7 +143,18 @@ def cmd_demo(args: argparse.Namespace) -> int:
     _need_origin(scenario, "demo")
     journal, png = _paths(args, scenario.name)
     opts = RunOptions("demo", journal, seed=args.seed, quiet=args.quiet)
-    summary = _run(run_with_mocks(scenario, opts))
+    if args.sitl is not None:
+        from .runner import run_with_sitl
+        from .sitl import find_launcher
+        launcher = find_launcher(args.sitl or None)
+        if launcher is None:
+            raise UsageError(f"--sitl: no ArduCopter SITL launcher at {args.sitl!r}" if args.sitl else
+                             "--sitl: no ArduCopter SITL launcher ($MTSP_ARDUPILOT_SITL or ../shared/sitl/ardupilot-sitl)")
+        if not 0.1 <= args.speedup <= 20:
+            raise UsageError(f"--speedup: {args.speedup:g} is outside 0.1 to 20")
+        summary = _run(run_with_sitl(scenario, opts, launcher=launcher, speedup=args.speedup))
+    else:
+        summary = _run(run_with_mocks(scenario, opts))
     return _finish(summary, journal, png, args.json)
 
 

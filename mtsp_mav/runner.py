@@ -11,7 +11,7 @@ import asyncio
 import contextlib
 import signal
 import sys
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
@@ -76,6 +76,42 @@ async def run_with_mocks(scenario: Scenario, opts: RunOptions, *, prepare=None) 
                 return summary
 
 
+async def run_with_sitl(scenario: Scenario, opts: RunOptions, *, launcher: Path, speedup: float) -> dict[str, Any]:
+    """The demo on real ArduCopter SITL copters (one per scenario vehicle, homed at its start) with
+    the scenario's mock targets reporting over UDP: the loop runs as `run` does, on vehicle time."""
+    from sitl_mocks.fleet import MockFleet
+
+    from .sitl import SitlFleet, SitlSpec, free_udp_port
+    origin = scenario.anchor
+    specs = []
+    for v in scenario.vehicles:
+        lat, lon, _ = origin.to_geodetic(float(v.start[0]), float(v.start[1]), 0.0)
+        specs.append(SitlSpec(v.sysid, lat, lon, origin.alt))
+    copters = scenario.model_copy(update={"vehicles": [v.model_copy(update={"autopilot": "ardupilot"})
+                                                       for v in scenario.vehicles]})
+    # the target emitters' own scenario: the same targets, one idle mock vehicle on a sysid nobody uses
+    emitters = scenario.model_copy(update={
+        "vehicles": [scenario.vehicles[0].model_copy(update={"id": "idle", "sysid": 250})],
+        "sim": {k: v for k, v in (scenario.sim or {}).items() if k != "vehicles"}})
+    gcs_port = free_udp_port()
+    with SitlFleet(specs, launcher=launcher, speedup=speedup) as sitl, \
+            MockFleet(emitters, stepped=True, gcs=("127.0.0.1", gcs_port), seed=opts.seed, physics_dt=1.0) as targets:
+        live = replace(opts, vehicle_urls={v.spec.sysid: v.url for v in sitl.vehicles},
+                       target_urls=(f"udpin:127.0.0.1:{gcs_port}",), on_tick=targets_follow(targets, opts.on_tick))
+        return await run_live(copters, live)
+
+
+def targets_follow(targets: Any, then: Callable[[Supervisor], None] | None = None) -> Callable[[Supervisor], None]:
+    """An on_tick that keeps stepped mock targets on mission time. SITL's --speedup is a ceiling
+    (a busy machine runs it slower), so targets on their own clock would outrun the vehicles."""
+    def tick(sup: Supervisor) -> None:
+        if sup.t > targets.clock.now():
+            targets.clock.advance_to(sup.t)
+        if then is not None:
+            then(sup)
+    return tick
+
+
 async def _warm_up(driver: SteppedDriver, gs: GroundStation, sysids) -> None:
     """Step the clock until every vehicle has been heard and has sent a position (which it does once
     the station has asked for it)."""
@@ -107,7 +143,7 @@ async def run_live(scenario: Scenario, opts: RunOptions) -> dict[str, Any]:
     """The supervisor against real endpoints, with wall-clock mission time."""
     urls = sorted(set(opts.vehicle_urls.values()) | set(opts.target_urls))
     target_sysids = {t.sysid: t.id for t in scenario.targets if t.sysid is not None}
-    clock = VehicleClock()
+    clock = VehicleClock(sysids=[v.sysid for v in scenario.vehicles])
     driver = LiveDriver(scenario.supervisor.step_s, clock)
     gs = GroundStation(urls, origin=scenario.anchor, target_sysids=target_sysids if opts.recorded is None else {},
                        link_timeout_s=scenario.supervisor.link_timeout_s, vehicle_clock=clock, signing=opts.signing)

@@ -26,7 +26,7 @@ from .link import commands
 from .link.commands import CommandError
 from .link.mission_client import MissionError, set_current, upload_all
 from .link.guided import send_position_target
-from .link.start import StartError, set_acceptance_radius, start_mission
+from .link.start import StartError, configure_waypoints, start_mission
 from .link.station import GroundStation, TargetReport, VehicleState
 from .link.vehicle_clock import VehicleClock
 from .mission import (MAV_CMD_NAV_TAKEOFF, Mission, MissionError as TranslateError, build_route_mission,
@@ -48,6 +48,7 @@ MISS_GRACE_S = 1.0        # after reaching an intercept point, how long a catch 
 OVERDUE_S = 2.0           # a planned catch this far in the past without a catch calls for a new plan
 LATE_S = 0.5              # a vehicle this far off its planned time is late (else it is the target that drifted)
 PURSUIT_GIVE_UP_S = 30.0  # mission seconds of pursuit without a catch before the loop plans again
+MIN_BUDGET_S = 0.5        # wall seconds a re-plan may always take, however fast the vehicles' clock runs
 HEARD_S = 1.5             # wall seconds: a vehicle silent this long gets no upload until it is heard again
 ADOPT_GAIN_S, ADOPT_GAIN_FRACTION = 1.0, 0.01   # a new plan must beat the flying one by this much (hysteresis)
 START_LATE_S = 1.0        # a start this long after its plan calls for a new plan
@@ -77,6 +78,7 @@ class Driver(Protocol):
     """Moves mission time on: the supervisor's only notion of time."""
 
     step_s: float
+    rate: float      # mission seconds per wall second
 
     def now(self) -> float: ...
 
@@ -90,6 +92,10 @@ class LiveDriver:
     def __init__(self, step_s: float, clock: Any = None) -> None:
         self.step_s = step_s
         self.clock = clock if clock is not None else VehicleClock()
+
+    @property
+    def rate(self) -> float:
+        return self.clock.rate
 
     def now(self) -> float:
         return self.clock.now()
@@ -108,6 +114,7 @@ class SteppedDriver:
                  barrier_s: float = 1.0) -> None:
         self.clock, self.gs, self.sysids, self.step_s, self.barrier_s = clock, gs, list(sysids), step_s, barrier_s
         self.unresponsive: set[int] = set()
+        self.rate = 1.0   # (the clock waits for the loop: planning takes no mission time, budgets stay as set)
 
     def now(self) -> float:
         return self.clock.now()
@@ -486,7 +493,9 @@ class Supervisor:
         overruns the budget is abandoned (None: the vehicles keep the plan they fly). The first
         plan is waited for: there is nothing to fly without it."""
         params = params_from_scenario(now_scn)
-        budget = self.cfg.replan_budget_s
+        # mission seconds, so less wall time with SITL --speedup; but never below MIN_BUDGET_S of wall
+        # (or the budget itself, if that is smaller)
+        budget = max(min(MIN_BUDGET_S, self.cfg.replan_budget_s), self.cfg.replan_budget_s / self.driver.rate)
         method = params.method
         if method == "auto" and problem.n > AUTO_EXACT_MAX:
             method = "heuristic"   # the budget is short: anytime search warm-started from the flying plan
@@ -498,7 +507,7 @@ class Supervisor:
         except asyncio.TimeoutError:
             took_s = math.inf
         if not wait and took_s > budget:   # (a result that beat the event loop's timer but not the budget counts as late)
-            self.log(f"t={self.t:7.1f}s  planner ran past its {budget:g} s budget; keeping the flying plan")
+            self.log(f"t={self.t:7.1f}s  planner ran past its {self.cfg.replan_budget_s:g} s budget; keeping the flying plan")
             return None
         if isinstance(result, str):
             self.plan_error = result
@@ -664,8 +673,10 @@ class Supervisor:
 
         async def start(f: Flying) -> None:
             # a vehicle that keeps its own waypoint radius still flies; catches are judged by closest approach
-            await self._command(f, f"waypoint radius {radius:g} m",
-                                lambda: set_acceptance_radius(self.gs, f.sysid, radius, vehicle=f.id))
+            speed = self.scenario.vehicle(f.id).speed_mps
+            await self._command(f, f"waypoint radius {radius:g} m, speed {speed:g} m/s",
+                                lambda: configure_waypoints(self.gs, f.sysid, radius_m=radius, speed_mps=speed,
+                                                            vehicle=f.id))
             f.started = await self._command(f, "mission start", lambda: start_mission(
                 self.gs, f.sysid, vehicle=f.id, ready_timeout_s=self.cfg.ready_timeout_s))
             if f.started:

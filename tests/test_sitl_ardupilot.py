@@ -27,7 +27,7 @@ from mtsp_mav.link.params import ParamError, get_param, set_param
 from mtsp_mav.link.station import GroundStation
 from mtsp_mav.link.telemetry import StreamKeeper
 from mtsp_mav.mission import mavlink_fields
-from mtsp_mav.runner import RunOptions, run_live
+from mtsp_mav.runner import RunOptions, run_live, targets_follow
 from mtsp_mav.scenario import scenario_from_dict
 from mtsp_mav.sitl import SitlFleet, SitlSpec, find_launcher
 
@@ -185,7 +185,7 @@ def test_three_copters_catch_every_target_one_turning_one_copter_lost(tmp_path):
     truth: list[tuple[float, dict, dict]] = []
     killed: dict[str, float] = {}
     with SitlFleet([spec_at(i + 1, *HOMES[i]) for i in range(3)], launcher=LAUNCHER, speedup=SPEEDUP) as sitl, \
-            MockFleet(emit, speedup=SPEEDUP, gcs=("127.0.0.1", gcs_port)) as targets:
+            MockFleet(emit, stepped=True, gcs=("127.0.0.1", gcs_port), physics_dt=1.0) as targets:
 
         def on_tick(sup):
             where = {f.id: (v.east_m, v.north_m) for f in sup.fly.values()
@@ -197,7 +197,8 @@ def test_three_copters_catch_every_target_one_turning_one_copter_lost(tmp_path):
                 killed["c3"] = sup.t
 
         opts = RunOptions("run", tmp_path / "j.jsonl", vehicle_urls={v.spec.sysid: v.url for v in sitl.vehicles},
-                          target_urls=(f"udpin:127.0.0.1:{gcs_port}",), quiet=True, on_tick=on_tick)
+                          target_urls=(f"udpin:127.0.0.1:{gcs_port}",), quiet=True,
+                          on_tick=targets_follow(targets, on_tick))   # (targets on mission time)
         summary = run_async(run_live(scn, opts), 600)
     records = [json.loads(line) for line in (tmp_path / "j.jsonl").read_text().splitlines()]
     caught = {t["id"]: t["caught_by"] for t in summary["targets"]}
@@ -214,3 +215,78 @@ def test_three_copters_catch_every_target_one_turning_one_copter_lost(tmp_path):
     for rec in (r for r in records if r["event"] == "catch"):
         t, tpos, vpos = min(truth, key=lambda row: abs(row[0] - rec["t"]))
         assert math.dist(vpos[rec["vehicle"]], tpos[rec["target"]]) <= 3.0 + 2.5, rec
+
+
+def _observe_until_landed(tcp_url: str, sysid: int, home_en: tuple[float, float], deadline_s: float) -> dict:
+    """An independent observer on the copter's other port (raw pymavlink): modes seen, and where it
+    stood when it had landed and disarmed."""
+    from pymavlink import mavutil
+    conn = mavutil.mavlink_connection(tcp_url, source_system=250, source_component=191, autoreconnect=False)
+    try:
+        end = time.monotonic() + deadline_s
+        modes, landed_at, asked = set(), None, 0.0
+        pos = None
+        while time.monotonic() < end and landed_at is None:
+            if time.monotonic() - asked > 2.0:
+                conn.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 4)
+                for msg_id in (mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE):
+                    conn.mav.command_long_send(sysid, 1, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0, msg_id, 2e5,
+                                               0, 0, 0, 0, 0)
+                asked = time.monotonic()
+            msg = conn.recv_match(blocking=True, timeout=0.5)
+            if msg is None or msg.get_srcSystem() != sysid:
+                continue
+            kind = msg.get_type()
+            if kind == "HEARTBEAT" and msg.autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA:
+                modes.add(msg.custom_mode)
+                armed = bool(msg.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+                if not armed and pos is not None and 6 in modes:
+                    landed_at = pos
+            elif kind == "GLOBAL_POSITION_INT" and (msg.lat, msg.lon) != (0, 0):
+                pos = HOME.to_local(msg.lat / 1e7, msg.lon / 1e7)[:2]
+        return {"modes": modes, "landed_at": landed_at, "home": home_en}
+    finally:
+        conn.close()
+
+
+def test_ctrl_c_puts_every_copter_in_rtl_and_they_land_at_home(tmp_path):
+    doc = sitl_scenario(2, TARGETS[:4])
+    scn_file = tmp_path / "s.yaml"
+    scn_file.write_text(yaml.safe_dump(doc))
+    tracks = tmp_path / "tracks.csv"
+    rows = ["time,target,east,north"]
+    for k in range(0, 600):
+        t = k * 0.5
+        rows += [f"{t},{d['id']},{d['position'][0] + d['velocity'][0] * t},{d['position'][1] + d['velocity'][1] * t}"
+                 for d in TARGETS[:4]]
+    tracks.write_text("\n".join(rows) + "\n")
+    journal = tmp_path / "j.jsonl"
+    with SitlFleet([spec_at(i + 1, *HOMES[i]) for i in range(2)], launcher=LAUNCHER, speedup=SPEEDUP) as sitl:
+        cmd = [sys.executable, "-m", "mtsp_mav", "replay", str(tracks), "--scenario", str(scn_file),
+               "--journal", str(journal), "--quiet", *[a for v in sitl.vehicles for a in ("--vehicle", f"{v.spec.sysid}={v.url}")]]
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+        try:
+            def airborne() -> bool:
+                if not journal.exists():
+                    return False
+                alts: dict[str, float] = {}
+                for line in journal.read_text().splitlines():
+                    rec = json.loads(line) if line.endswith("}") else {}
+                    if rec.get("event") == "vehicle":
+                        alts[rec["vehicle"]] = rec["alt"] or 0.0
+                return len(alts) == 2 and all(a > 8.0 for a in alts.values())
+            end = time.monotonic() + 240
+            while not airborne():   # (the journal is the run's own record; read until both are up)
+                assert proc.poll() is None and time.monotonic() < end, proc.stderr.read() if proc.poll() else "timeout"
+                time.sleep(0.5)
+            proc.send_signal(signal.SIGINT)
+            out, err = proc.communicate(timeout=120)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+        assert proc.returncode == 130, err
+        assert "Traceback" not in err
+        seen = [_observe_until_landed(v.tcp_url, v.spec.sysid, HOMES[i], 180) for i, v in enumerate(sitl.vehicles)]
+    for s in seen:
+        assert 6 in s["modes"], s                                  # RTL (ArduCopter custom mode 6)
+        assert s["landed_at"] is not None and math.dist(s["landed_at"], s["home"]) <= 3.0, s

@@ -21,6 +21,20 @@ def feed(clock: VehicleClock, wall: Wall, sysid: int, boot_s: float, speedup: fl
     return boot_s
 
 
+def test_bursts_of_late_packets_do_not_push_it_ahead_of_the_vehicle():
+    wall = Wall()
+    clock = VehicleClock(wall)
+    clock.observe(1, 0)
+    boot = 0.0
+    for _ in range(40):         # 2x, but packets arrive in bursts: 0.6 s of silence, then three at once
+        wall.t += 0.6
+        clock.now()             # (the loop looks in between)
+        for _ in range(3):
+            boot += 0.4
+            clock.observe(1, round(boot * 1000))
+    assert clock.now() <= boot + 0.3 * 2.0 + 1e-6
+
+
 def test_before_any_vehicle_it_is_wall_time():
     wall = Wall()
     clock = VehicleClock(wall)
@@ -36,8 +50,10 @@ def test_follows_a_vehicle_five_times_faster_than_the_wall():
     feed(clock, wall, 1, 40.0, 5.0, 3.0)
     assert clock.now() == pytest.approx(1.0 + 15.0, abs=1e-6)
     assert clock.rate == pytest.approx(5.0, rel=1e-6)
-    wall.t += 0.2          # between packets it runs on at the measured rate
+    wall.t += 0.2          # between packets it runs on at the measured rate ...
     assert clock.now() == pytest.approx(17.0, abs=1e-6)
+    wall.t += 5.0          # ... but not far past the latest stamp: a silent vehicle holds the clock
+    assert clock.now() == pytest.approx(16.0 + 0.3 * 5.0, abs=1e-6)
 
 
 def test_never_goes_backwards_and_survives_a_reboot():
@@ -69,3 +85,12 @@ def test_follows_the_furthest_vehicle():
         clock.observe(1, round(b1 * 1000))
         clock.observe(2, round(b2 * 1000))
     assert clock.now() == pytest.approx(6.0, abs=1e-6)
+
+
+def test_only_the_named_vehicles_clocks_count():
+    wall = Wall()
+    clock = VehicleClock(wall, sysids=[1])
+    clock.observe(1, 10_000)
+    clock.observe(250, 900_000)     # some other system's boot time says nothing about the mission's
+    feed(clock, wall, 250, 900.0, 50.0, 1.0)
+    assert clock.now() == pytest.approx(0.3, abs=1e-6)   # vehicle 1 silent: runs on only MAX_AHEAD_S

@@ -71,15 +71,19 @@ async def arm_when_able(gs: GroundStation, sysid: int, *, vehicle: str, timeout_
             await asyncio.sleep(max(0.0, RETRY_S - (time.monotonic() - attempt)))
 
 
-async def set_acceptance_radius(gs: GroundStation, sysid: int, radius_m: float, *, vehicle: str) -> None:
-    """Make the vehicle accept waypoints at `radius_m`: ArduCopter ignores NAV_WAYPOINT param2 and
-    uses its WPNAV_RADIUS parameter (cm); PX4 and others honour the item's param2."""
+async def configure_waypoints(gs: GroundStation, sysid: int, *, radius_m: float, speed_mps: float,
+                              vehicle: str) -> None:
+    """Make the vehicle accept waypoints at `radius_m` and cruise at the planned `speed_mps`.
+    ArduCopter ignores NAV_WAYPOINT param2 (it uses WPNAV_RADIUS, cm) and cruises at WPNAV_SPEED
+    (cm/s) from the start of every leg until a DO_CHANGE_SPEED runs, so a plan faster than its
+    WPNAV_SPEED would be flown late all the way; PX4 and others honour the mission items."""
     if gs.vehicles[sysid].dialect != "ardupilot":
         return
     try:
         await set_param(gs, sysid, "WPNAV_RADIUS", round(radius_m * 100.0))
+        await set_param(gs, sysid, "WPNAV_SPEED", round(speed_mps * 100.0))
     except ParamError as exc:
-        raise StartError(f"vehicle {vehicle}: cannot set its waypoint radius: {exc}") from None
+        raise StartError(f"vehicle {vehicle}: cannot set its waypoint radius and speed: {exc}") from None
 
 
 async def start_mission(gs: GroundStation, sysid: int, *, vehicle: str, ready_timeout_s: float = 120.0) -> None:

@@ -4,8 +4,8 @@ A SITL vehicle run with `--speedup S` lives S times faster than the wall: its te
 its flight and its timers are in its own seconds. Mission time must be those seconds, or the
 loop would see targets move S times too slowly and the journal would be wrong. Each vehicle's
 `time_boot_ms` (from GLOBAL_POSITION_INT) gives its time; the clock follows the furthest
-vehicle, runs on at the measured rate between packets (and while every link is silent), never
-goes backwards, and re-anchors a vehicle that rebooted. Before any vehicle is heard it is wall
+vehicle, runs on at the measured rate for a moment between packets (then waits for the next),
+never goes backwards, and re-anchors a vehicle that rebooted. Before any vehicle is heard it is wall
 time since the clock was made.
 """
 from __future__ import annotations
@@ -13,12 +13,13 @@ from __future__ import annotations
 import time
 from collections import deque
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import Callable, Iterable
 
 REBOOT_BACKSTEP_S = 1.0   # a boot time this far behind its last value means the vehicle restarted
 RATE_WINDOW_S = 5.0       # wall seconds of samples the rate is measured over
 MIN_RATE_SPAN_S = 0.5     # the rate is measured once samples span this much wall time
 MAX_RATE = 1000.0
+MAX_AHEAD_S = 0.3         # wall seconds the clock may run on past the latest stamp of its furthest vehicle
 
 
 @dataclass
@@ -33,8 +34,9 @@ class _Track:
 class VehicleClock:
     """`now()` in vehicle seconds since the clock was made; `rate` vehicle seconds per wall second."""
 
-    def __init__(self, wall: Callable[[], float] = time.monotonic) -> None:
+    def __init__(self, wall: Callable[[], float] = time.monotonic, sysids: Iterable[int] | None = None) -> None:
         self.wall = wall
+        self.sysids = None if sysids is None else frozenset(sysids)   # whose clocks count (None: every vehicle)
         self.t0 = wall()
         self._tracks: dict[int, _Track] = {}
         self._last = 0.0
@@ -45,6 +47,8 @@ class VehicleClock:
 
     def observe(self, sysid: int, boot_ms: int) -> None:
         """A timestamp from vehicle `sysid` (its time_boot_ms), received now."""
+        if self.sysids is not None and sysid not in self.sysids:
+            return   # another system on the link (a target's emitter, a second ground station's vehicle)
         at = self.wall()
         boot_s = boot_ms / 1000.0
         tr = self._tracks.get(sysid)
@@ -64,7 +68,9 @@ class VehicleClock:
     def now(self) -> float:
         at = self.wall()
         if self._tracks:
-            t = max(tr.last_t + (at - tr.last_at) * tr.rate for tr in self._tracks.values())
+            # between packets it runs on, but never more than MAX_AHEAD_S of wall past a vehicle's latest
+            # stamp: packets come in bursts on a busy machine, and time gained by guessing is never given back
+            t = max(tr.last_t + min(at - tr.last_at, MAX_AHEAD_S) * tr.rate for tr in self._tracks.values())
         else:
             t = at - self.t0
         self._last = max(self._last, t)

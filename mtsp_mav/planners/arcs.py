@@ -131,25 +131,43 @@ class Horizon:
     hi: Array          # (n,) latest useful catch time
     idle: Array        # (K,) return time of each vehicle if unused
     first: Array       # (K, n) catch time of j straight from vehicle k's start (exact, zone-aware)
+    cap: Array         # (K,) latest return of each vehicle (so latest catch by it) in such plans
+
+
+def idle_returns(problem: Problem) -> Array:
+    """(K,) return time of each vehicle flying straight home unused: no route of it returns earlier."""
+    return np.array([float(problem.go_home(k, problem.start[k, 0], problem.start[k, 1], problem.start_time[k]))
+                     for k in range(problem.k)])
+
+
+def return_caps(problem: Problem, upper: float, idle: Array) -> Array:
+    """(K,) latest return of each vehicle in any plan of value <= upper.
+
+    Makespan: upper. Total: upper minus the other vehicles' idle returns (every vehicle returns
+    no earlier than its idle return), so each vehicle has its own cap; a vehicle whose idle
+    return is late (a late start, a far home) may return later than the others."""
+    if problem.objective == "makespan":
+        return np.full(problem.k, upper)
+    return upper - (idle.sum() - idle)
 
 
 def horizon(problem: Problem, upper: float, slack: float = 1e-6) -> Horizon:
-    """Time window of each target for plans with value <= upper (makespan or total)."""
+    """Time window of each target for plans with value <= upper (makespan or total).
+
+    A target is caught no later than its vehicle returns, and the window must hold for
+    whichever vehicle catches it, so its end is the largest of the vehicles' return caps."""
     n, K = problem.n, problem.k
     first = np.empty((K, n))
     for k in range(K):
         first[k] = catch_many(problem, k, np.arange(n), problem.start[k, 0], problem.start[k, 1],
                               problem.start_time[k])
-    idle = np.array([float(problem.go_home(k, problem.start[k, 0], problem.start[k, 1], problem.start_time[k]))
-                     for k in range(K)])
+    idle = idle_returns(problem)
     lo = first.min(axis=0) if K else np.zeros(n)
     up = upper * (1 + slack) + slack
-    if problem.objective == "makespan":
-        hi = np.full(n, up)
-    else:   # a vehicle's return is at most the total minus the others' idle returns
-        hi = np.full(n, up - (idle.sum() - idle.min()))
+    cap = return_caps(problem, up, idle)
+    hi = np.full(n, float(cap.max()) if K else up)
     hi = np.maximum(hi, lo)
-    return Horizon(up, lo, hi, idle, first)
+    return Horizon(up, lo, hi, idle, first, cap)
 
 
 def simple_lower_bound(problem: Problem) -> float:

@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 
 from ..evaluate import orders_value
 from ..problem import Problem
-from .arcs import vehicle_classes
+from .arcs import idle_returns, return_caps, vehicle_classes
 from .exact import VehicleTable, vehicle_table
 
 DP_MAX_TARGETS = 20      # 2^20 x 20 states per vehicle class: ~0.5 GB of work arrays
@@ -246,9 +246,7 @@ def dp_bound(problem: Problem, upper: float, deadline: float = float("inf")):
     if problem.objective == "makespan":
         return dp_makespan_bound(problem, upper, deadline)
     from .exact import combine_tables
-    idle = np.array([float(problem.go_home(k, problem.start[k, 0], problem.start[k, 1], problem.start_time[k]))
-                     for k in range(problem.k)])
-    caps = [upper - (idle.sum() - idle[k]) for k in range(problem.k)]   # each return, in plans <= upper
+    caps = [float(c) for c in return_caps(problem, upper, idle_returns(problem))]   # each return, in plans <= upper
     tables = _class_tables(problem, caps, deadline)
     if tables is None or time.perf_counter() > deadline:
         return None

@@ -113,6 +113,22 @@ class ArcModel:
         prob += self.obj
         self.n_cuts = 0
 
+    def add_class_windows(self) -> None:
+        """Each target's catch time within the window of the class that catches it:
+        sum_c first_cj y_cj <= t_j <= sum_c cap_c y_cj, y_cj = 1 if class c enters j (eq. 2 makes
+        this a choice of one class). The box [lo_j, hi_j] is the union over classes; this is the
+        part of it valid for the class at hand (e.g. a vehicle starting late catches late). Only
+        for the model's own arcs (a hook that adds other ways into a target must not call it)."""
+        T = range(self.p.n)
+        for j in T:
+            ys = [(c, self.s[c, j] + pulp.lpSum(self.x[c, i, j] for i in T if i != j)) for c in range(len(self.classes))]
+            first = [float(self.hz.first[self.classes[c][0], j]) for c, _ in ys]
+            cap = [float(min(max(self.hz.cap[self.classes[c][0]], self.hz.lo[j]), self.hz.hi[j])) for c, _ in ys]
+            if max(first) > float(self.hz.lo[j]):
+                self.prob += self.t[j] >= pulp.lpSum(f * y for f, (_, y) in zip(first, ys)), f"wlo_{j}"
+            if min(cap) < float(self.hz.hi[j]):
+                self.prob += self.t[j] <= pulp.lpSum(u * y for u, (_, y) in zip(cap, ys)), f"whi_{j}"
+
     # ---- lines ------------------------------------------------------------------------
     def add_arc_lines(self, c: int, i: int, j: int, val: np.ndarray, slope: np.ndarray, at: np.ndarray) -> None:
         """t_j >= t_i + val + slope (t_i - at) when x[c,i,j] = 1, for each line."""
@@ -406,6 +422,7 @@ def build_tangent_model(problem: Problem, upper: float) -> ArcModel:
     """The relaxation with initial tangents, for plans no worse than `upper`."""
     hz = horizon(problem, upper)
     model = ArcModel(problem, hz, "mtsp_tangent")
+    model.add_class_windows()
     n = problem.n
     if n >= 2:
         I, J, A = initial_tangent_points(problem, hz, model.classes[0][0])

@@ -6,8 +6,8 @@ visiting order and the evaluator just chains earliest catches, then flies home.
 """
 from __future__ import annotations
 
+import math
 from typing import Any, Sequence
-
 
 from .plan import Plan, Route, Visit
 from .problem import Problem
@@ -41,7 +41,10 @@ def build_plan(
     problem: Problem, orders: Sequence[Sequence[int]], *, method: str, lower_bound: float,
     solve_seconds: float, status: str | None = None, extra: dict[str, Any] | None = None, rel_gap: float = 1e-9,
 ) -> Plan:
-    """Evaluate `orders` exactly and wrap them as a Plan; optimal only if the bound meets the value."""
+    """Evaluate `orders` exactly and wrap them as a Plan; optimal only if the bound meets a finite value.
+
+    A plan whose value is infinite or NaN (a vehicle left unused under use_all_vehicles, a target
+    never caught) is never optimal, whatever status or bound the caller passes."""
     routes = []
     returns = []
     for k, order in enumerate(orders):
@@ -52,7 +55,9 @@ def build_plan(
     if problem.use_all_vehicles and any(len(o) == 0 for o in orders):
         value = float("inf")
     lower_bound = min(lower_bound, value)
-    if status is None:
+    if not math.isfinite(value):
+        status = "feasible"
+    elif status is None:
         status = "optimal" if value - lower_bound <= rel_gap * max(1.0, abs(value)) else "feasible"
     return Plan(problem.name, problem.objective, value, lower_bound, status, method, solve_seconds,
                 tuple(routes), dict(extra or {}))

@@ -40,6 +40,10 @@ class Plan:
     routes: tuple[Route, ...]
     extra: dict[str, Any] = field(default_factory=dict)   # e.g. model_value, iterations, chosen method
 
+    def __post_init__(self) -> None:
+        if self.status == "optimal" and not math.isfinite(self.value):
+            raise ValueError(f"plan: status optimal with value {self.value} (only a finite value can be proven)")
+
     @property
     def orders(self) -> dict[str, list[str]]:
         return {r.vehicle: [v.target for v in r.visits] for r in self.routes}

@@ -3,6 +3,7 @@ against the exact DP: no method may call a plan optimal that is not, nor prove a
 the optimum."""
 import math
 
+import numpy as np
 import pytest
 
 from mtsp_mav.planners.exact import solve_exact
@@ -62,3 +63,83 @@ def test_issue15_optimal_catches_lie_in_every_window_of_their_vehicle():
             assert hz.lo[j] - 1e-9 <= hz.first[k, j] - 1e-9 <= t <= hz.cap[k] <= hz.hi[j]
             caught += 1
     assert caught == p.n and ex.orders["b"] == ["F"]   # the late vehicle does catch one
+
+
+def test_a_plan_with_an_infinite_or_nan_value_is_never_optimal():
+    """use_all_vehicles with a vehicle left unused: the value is infinite, whatever the bound says."""
+    from mtsp_mav.evaluate import build_plan
+    from mtsp_mav.plan import Plan
+    d = {**ISSUE15, "planner": {"use_all_vehicles": True}}
+    p = problem_from_scenario(scenario_from_dict(d))
+    for lb in (0.0, 1e3, math.inf):
+        plan = build_plan(p, [list(range(p.n)), []], method="test", lower_bound=lb, solve_seconds=0.0)
+        assert math.isinf(plan.value) and plan.status == "feasible"
+        forced = build_plan(p, [list(range(p.n)), []], method="test", lower_bound=lb, solve_seconds=0.0,
+                            status="optimal")
+        assert forced.status == "feasible"
+    for bad in (math.inf, math.nan):
+        with pytest.raises(ValueError, match="status optimal"):
+            Plan("s", "total", bad, 0.0, "optimal", "test", 0.0, ())
+
+
+def hzc1(seed: int) -> dict:
+    """Issue 19's hzc1 kind: three vehicles at the origin, a fourth 1000 m east from t = 300 s;
+    T0-T11 in a 120 m square moving at up to 3 m/s, F0-F2 static within 10 m of (1000, 0)."""
+    rng = np.random.default_rng(seed)
+    targets = []
+    for j in range(12):
+        spd, ang = float(rng.uniform(0, 3)), float(rng.uniform(0, 2 * math.pi))
+        targets.append({"id": f"T{j}", "position": [float(x) for x in rng.uniform(-60, 60, 2)],
+                        "velocity": [spd * math.cos(ang), spd * math.sin(ang)]})
+    for j in range(3):
+        r, ang = float(rng.uniform(0, 10)), float(rng.uniform(0, 2 * math.pi))
+        targets.append({"id": f"F{j}", "position": [1000 + r * math.cos(ang), r * math.sin(ang)]})
+    vehicles = [{"id": f"v{i}", "speed": 10.0, "start": [0, 0]} for i in range(3)]
+    vehicles.append({"id": "v3", "speed": 10.0, "start": [1000, 0], "start_time": 300})
+    return {"name": "hzc1", "objective": "total", "vehicles": vehicles, "targets": targets}
+
+
+def test_issue19_hzc1_milp_through_solve_never_certifies_a_worse_plan():
+    """Before the per-vehicle caps: milp (10 s) called 343.723 optimal here; the exact DP proves 342.434."""
+    from mtsp_mav.planners import SolveParams, solve
+    p = problem_from_scenario(scenario_from_dict(hzc1(1)))
+    truth = solve_exact(p).value
+    plan = solve(p, SolveParams(method="milp", time_limit_s=10))
+    assert plan.lower_bound <= truth * (1 + 1e-9)
+    assert plan.value >= truth * (1 - 1e-9)
+    if plan.status == "optimal":
+        assert math.isclose(plan.value, truth, rel_tol=1e-6)
+
+
+def paper_fleet_case(seed: int) -> dict:
+    """Issue 19's kind: two vehicles at 9.11 m/s with the same home (one starting at t = 14.1 s),
+    one at 12.7 m/s, three targets, two rectangular zones, every vehicle to be used."""
+    rng = np.random.default_rng(seed)
+    home = [float(x) for x in rng.uniform(-80, 80, 2)]
+    pt = lambda: [float(x) for x in rng.uniform(-80, 80, 2)]  # noqa: E731
+    vehicles = [{"id": "a", "speed": 9.11, "start": pt(), "home": home},
+                {"id": "b", "speed": 9.11, "start": pt(), "home": home, "start_time": 14.1},
+                {"id": "c", "speed": 12.7, "start": pt()}]
+    targets = []
+    for j in range(3):
+        spd, ang = float(rng.uniform(0.1, 0.4)) * 9.11, float(rng.uniform(0, 2 * math.pi))
+        targets.append({"id": f"t{j}", "position": [float(x) for x in rng.uniform(-100, 100, 2)],
+                        "velocity": [spd * math.cos(ang), spd * math.sin(ang)]})
+    obstacles = []
+    for i in range(2):
+        (cx, cy), (w, h) = rng.uniform(-50, 50, 2), rng.uniform(10, 40, 2) / 2
+        obstacles.append({"id": f"z{i}", "polygon": [[cx - w, cy - h], [cx + w, cy - h], [cx + w, cy + h], [cx - w, cy + h]]})
+    return {"name": "fleet", "objective": "makespan", "vehicles": vehicles, "targets": targets,
+            "obstacles": obstacles, "planner": {"use_all_vehicles": True}}
+
+
+@pytest.mark.parametrize("seed", [2, 13])
+def test_issue19_paper_with_zones_uses_every_vehicle_for_a_target(seed):
+    """The fleet constraint counted a start arc to a zone corner as a used vehicle: one flew
+    start -> corner -> home with no target, the value was infinite, and it was called optimal."""
+    from mtsp_mav.planners import SolveParams, solve
+    p = problem_from_scenario(scenario_from_dict(paper_fleet_case(seed)))
+    plan = solve(p, SolveParams(method="paper", time_limit_s=5))
+    assert all(plan.orders.values()), plan.orders
+    assert math.isfinite(plan.value)
+    assert plan.value >= solve_exact(p).value * (1 - 1e-9)

@@ -120,6 +120,7 @@ def _add_section_iii(model: Any, problem: Problem, space: Any, breakpoints: int)
     for w in V:       # eqs. 19, 22: each vertex at most once
         prob += pulp.lpSum(sv[c, w] + pulp.lpSum(xi[c, i, w] for i in T)
                            + pulp.lpSum(xw[c, u, w] for u in V if (c, u, w) in xw) for c in C) <= 1, f"vonce_{w}"
+    _routes_catch_a_target(prob, C, V, sv, xw, ev)
     # return times through vertices count in the objective
     for w in V:
         prob += model.z >= rv[w], f"mkv_{w}"
@@ -225,6 +226,23 @@ def _add_section_iii(model: Any, problem: Problem, space: Any, breakpoints: int)
                     return space.blocked(wx, wy, qx, qy)
                 window(xo[c, w, j], tw[w], lo_w, hi_w, blk_w)
     return {"vertices": N, "blocked_windows": n_windows, "fixed_arcs": fixed}
+
+
+def _routes_catch_a_target(prob, C, V, sv, xw, ev) -> None:
+    """No route of start and corners only: the fleet count (eq. 4/16, start arcs to targets or
+    corners) then counts vehicles that catch a target, as the paper's constraint (4) means.
+
+    free[c, w] >= 1 marks a corner reached from the start through corners only (start->w, or
+    w'->w with w' marked); such a corner may not lead home. Every corner is entered at most
+    once, so a marked chain cannot loop and must reach a target."""
+    for c in C:
+        free = {w: pulp.LpVariable(f"vfree_{c}_{w}", lowBound=0.0, upBound=1.0) for w in V}
+        for w in V:
+            prob += free[w] >= sv[c, w], f"vfs_{c}_{w}"
+            prob += ev[c, w] + free[w] <= 1, f"vfe_{c}_{w}"
+        for (cc, w, u), x in xw.items():
+            if cc == c:
+                prob += free[u] >= free[w] + x - 1, f"vfw_{c}_{w}_{u}"
 
 
 class _Named:

@@ -16,10 +16,10 @@ catch exactly when it falls inside the segment, and the true catch lies in the f
 (in time, ending after t) whose line catch falls before its end. Everything is vectorised
 over numpy broadcasting, in the shape the subset DP passes.
 
-Plug in with `with_tracks(problem, tracks)` (it sets `Problem.motion`); the exact planner and
-the evaluator then time everything along the tracks. The heuristic, MILP and paper planners
-read `tpos`/`tvel` directly and so still see the constant-velocity prior; zones cannot be
-combined with a motion.
+Plug in with `with_tracks(problem, tracks)` (it sets `Problem.motion`); every planner and the
+evaluator then time everything along the tracks. Catch durations along a track are not convex,
+so the tangent MILP is not built for such problems (`milp` gives the DP's bound and plan, or the
+heuristic's); zones cannot be combined with a motion.
 """
 from __future__ import annotations
 

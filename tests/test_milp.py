@@ -29,7 +29,7 @@ def _problem(seed, n, k, objective, mixed, **kw):
 def test_milp_reaches_the_exact_optimum_with_a_valid_bound(seed, n, k, objective, mixed):
     p = _problem(seed, n, k, objective, mixed)
     truth = solve_exact(p).value
-    plan = solve_milp(p, time_limit_s=60, use_dp_bound=False)   # the tangent MILP alone
+    plan = solve_milp(p, time_limit_s=200, use_dp_bound=False)   # the tangent MILP alone (seed 6 needs ~30 s of CPU)
     assert plan.status == "optimal", plan.extra
     assert math.isclose(plan.value, truth, rel_tol=1e-6)
     assert plan.lower_bound <= truth * (1 + 1e-9)

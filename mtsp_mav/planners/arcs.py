@@ -27,19 +27,41 @@ Array = NDArray[np.float64]
 TANGENT_SLACK = 1e-9
 
 
+def constant_velocity(problem: Problem) -> bool:
+    """Whether every target moves at its constant velocity (tpos, tvel) with no zones: the closed forms apply."""
+    return problem.zones is None and problem.motion is None
+
+
 def catch_many(problem: Problem, k: int, j, px, py, t) -> Array:
     """problem.catch for an array of target indices j (broadcast with px, py, t)."""
     j = np.asarray(j, dtype=np.int64)
-    if problem.zones is None:
+    if constant_velocity(problem):
         tp, tv = problem.tpos, problem.tvel
         return catch_time(px, py, t, tp[j, 0], tp[j, 1], tv[j, 0], tv[j, 1], problem.speed[k])
-    shape = np.broadcast_shapes(j.shape, np.shape(px), np.shape(py), np.shape(t))
+    return _per_target(lambda u, pxu, pyu, tu: problem.catch(k, u, pxu, pyu, tu), j, px, py, t)
+
+
+def positions(problem: Problem, j, t) -> tuple[Array, Array]:
+    """problem.target_at for an array of target indices j (broadcast with t)."""
+    j = np.asarray(j, dtype=np.int64)
+    t = np.asarray(t, dtype=np.float64)
+    if problem.motion is None:
+        with np.errstate(invalid="ignore"):   # t = inf with a zero velocity component: nan, as target_at
+            return problem.tpos[j, 0] + problem.tvel[j, 0] * t, problem.tpos[j, 1] + problem.tvel[j, 1] * t
+    x = _per_target(lambda u, tu: problem.target_at(u, tu)[0], j, t)
+    y = _per_target(lambda u, tu: problem.target_at(u, tu)[1], j, t)
+    return x, y
+
+
+def _per_target(f, j: NDArray[np.int64], *args) -> Array:
+    """f(u, *args restricted to j == u) for every distinct target u, scattered back into j's broadcast shape."""
+    shape = np.broadcast_shapes(j.shape, *(np.shape(a) for a in args))
     jb = np.broadcast_to(j, shape)
-    pxb, pyb, tb = (np.broadcast_to(np.asarray(a, dtype=np.float64), shape) for a in (px, py, t))
+    ab = [np.broadcast_to(np.asarray(a, dtype=np.float64), shape) for a in args]
     out = np.empty(shape)
     for u in np.unique(jb):
         m = jb == u
-        out[m] = problem.catch(k, int(u), pxb[m], pyb[m], tb[m])
+        out[m] = f(int(u), *(a[m] for a in ab))
     return out
 
 
@@ -57,18 +79,27 @@ def vehicle_classes(problem: Problem) -> list[list[int]]:
 
 
 def tau(problem: Problem, k: int, i, j, t) -> Array:
-    """Zone-free catch duration tau_ij(t) for vehicle k (vectorised over i, j, t)."""
+    """Zone-free catch duration tau_ij(t) for vehicle k (vectorised over i, j, t), along the
+    problem's target motion (constant velocity, or Problem.motion)."""
     i = np.asarray(i, dtype=np.int64)
     j = np.asarray(j, dtype=np.int64)
     t = np.asarray(t, dtype=np.float64)
+    px, py = positions(problem, i, t)
+    if problem.motion is not None:
+        return catch_many(problem, k, j, px, py, t) - t
     tp, tv = problem.tpos, problem.tvel
-    px = tp[i, 0] + tv[i, 0] * t
-    py = tp[i, 1] + tv[i, 1] * t
     return catch_time(px, py, t, tp[j, 0], tp[j, 1], tv[j, 0], tv[j, 1], problem.speed[k]) - t
+
+
+def require_tangents(problem: Problem) -> None:
+    """Tangents under-estimate only convex durations: constant-velocity targets (zones allowed)."""
+    if problem.motion is not None:
+        raise ValueError("tangents: catch durations along piecewise target tracks are not convex")
 
 
 def tau_tangent(problem: Problem, k: int, i, j, a) -> tuple[Array, Array]:
     """(value, slope) of tau_ij at a; slope 0 where tau = 0 (a valid subgradient at the minimum)."""
+    require_tangents(problem)
     i = np.asarray(i, dtype=np.int64)
     j = np.asarray(j, dtype=np.int64)
     a = np.asarray(a, dtype=np.float64)
@@ -87,13 +118,13 @@ def tau_tangent(problem: Problem, k: int, i, j, a) -> tuple[Array, Array]:
 
 def home_time(problem: Problem, k: int, i, t) -> Array:
     """Zone-free time to fly home from target i's position at time t."""
-    i = np.asarray(i, dtype=np.int64)
-    px, py = problem.tpos[i, 0] + problem.tvel[i, 0] * t, problem.tpos[i, 1] + problem.tvel[i, 1] * t
+    px, py = positions(problem, i, t)
     return travel_time(px, py, problem.home[k, 0], problem.home[k, 1], problem.speed[k])
 
 
 def home_tangent(problem: Problem, k: int, i, a) -> tuple[Array, Array]:
     """(value, slope) of the home-flight duration from target i at time a."""
+    require_tangents(problem)
     i = np.asarray(i, dtype=np.int64)
     a = np.asarray(a, dtype=np.float64)
     e = problem.home[k] - (problem.tpos[i] + problem.tvel[i] * a[..., None])

@@ -24,7 +24,7 @@ import numpy as np
 from ..evaluate import build_plan, orders_value
 from ..plan import Plan
 from ..problem import Problem
-from .arcs import catch_many, simple_lower_bound
+from .arcs import catch_many, constant_velocity, positions, simple_lower_bound
 
 EPS = 1e-9
 
@@ -34,8 +34,6 @@ class Evaluator:
 
     def __init__(self, problem: Problem):
         self.p = problem
-        self.tp = problem.tpos
-        self.tv = problem.tvel
         self.qx, self.qy = problem.tpos[:, 0].copy(), problem.tpos[:, 1].copy()
         self.vx, self.vy = problem.tvel[:, 0].copy(), problem.tvel[:, 1].copy()
         v2 = self.vx ** 2 + self.vy ** 2
@@ -46,7 +44,7 @@ class Evaluator:
         m = j >= 0
         jj = np.where(m, j, 0)
         vx, vy = self.vx[jj], self.vy[jj]
-        if self.p.zones is None:   # closed form of intercept.catch_delay, inlined for speed
+        if constant_velocity(self.p):   # closed form of intercept.catch_delay, inlined for speed
             dx = self.qx[jj] + vx * t - x
             dy = self.qy[jj] + vy * t - y
             a = self.a[k][jj]
@@ -58,8 +56,14 @@ class Evaluator:
             tn = t + np.where(dd > 0, tau, 0.0)
         else:
             tn = catch_many(self.p, k, jj, x, y, t)
-        return (np.where(m, self.qx[jj] + vx * tn, x), np.where(m, self.qy[jj] + vy * tn, y),
-                np.where(m, tn, t))
+        qx, qy = self.at(jj, tn)
+        return np.where(m, qx, x), np.where(m, qy, y), np.where(m, tn, t)
+
+    def at(self, j, t) -> tuple[np.ndarray, np.ndarray]:
+        """Positions of targets j at times t (the problem's motion)."""
+        if self.p.motion is None:
+            return self.qx[j] + self.vx[j] * t, self.qy[j] + self.vy[j] * t
+        return positions(self.p, j, t)
 
     def home(self, k, x, y, t):
         return self.p.go_home(k, x, y, t)
@@ -72,7 +76,7 @@ class Evaluator:
         xs[0], ys[0], ts[0] = x, y, t
         for s, j in enumerate(route):
             t = float(self.p.catch(k, j, x, y, t))
-            x, y = self.tp[j, 0] + self.tv[j, 0] * t, self.tp[j, 1] + self.tv[j, 1] * t
+            x, y = (float(c) for c in self.p.target_at(j, t))
             xs[s + 1], ys[s + 1], ts[s + 1] = x, y, t
         return xs, ys, ts
 
@@ -124,8 +128,7 @@ class Evaluator:
         shape = (len(cands), L + 1)
         c = np.broadcast_to(c, shape)
         t = catch_many(self.p, k, c, xs[None, :], ys[None, :], ts[None, :])
-        x = self.tp[c, 0] + self.tv[c, 0] * t
-        y = self.tp[c, 1] + self.tv[c, 1] * t
+        x, y = self.at(c, t)
         pad = np.append(np.asarray(route, dtype=np.int64), -1)
         pos = np.broadcast_to(np.arange(L + 1)[None, :], shape)
         x, y, t = self._suffix(k, pad, pos, x, y, t)

@@ -441,7 +441,8 @@ def solve_milp(problem: Problem, *, time_limit_s: float = 30.0, solver: str = "h
     incumbent come first: for makespan they give the proven optimum (bound and plan), for
     total the exact combination (small n) or a Lagrangian bound; the tangent MILP runs only
     if a gap is left (e.g. the DPs did not finish in time). `use_dp_bound=False` is the MILP
-    alone."""
+    alone. With piecewise target motion (Problem.motion) the catch durations are not convex, so
+    no tangent model is built: the result is the DP's (or the heuristic's) plan and proven bound."""
     t0 = time.perf_counter()
     deadline = t0 + time_limit_s
     if problem.use_all_vehicles and problem.n < problem.k:
@@ -477,10 +478,12 @@ def solve_milp(problem: Problem, *, time_limit_s: float = 30.0, solver: str = "h
             dp_note = {"dp_bound": float(dp_lb), "dp_seconds": round(time.perf_counter() - t_dp, 3)}
             if progress:
                 progress(method, best, lb)
-    if n == 0 or best - lb <= gap * max(1.0, abs(best)):
+    closed = n == 0 or best - lb <= gap * max(1.0, abs(best))
+    if closed or problem.motion is not None:   # tangents bound only convex (constant-velocity) durations
+        note = {} if closed else {"stopped": "piecewise target motion: no tangent MILP"}
         return build_plan(problem, best_orders, method=method, lower_bound=min(lb, best),
                           solve_seconds=time.perf_counter() - t0, rel_gap=gap,
-                          extra={"rounds": 0, "solver": solver, **dp_note})
+                          extra={"rounds": 0, "solver": solver, **dp_note, **note})
     model = build_tangent_model(problem, best)
     best_times = {k: route_times(problem, k, o)[0] for k, o in enumerate(best_orders)}
     _add_route_tangents(model, problem, best_orders, best_times, None)

@@ -48,8 +48,21 @@ def test_auto_reaches_the_optimum(seed):
 def test_auto_picks_milp_then_heuristic_by_size():
     from mtsp_mav.planners import choose_method
     assert choose_method(_problem(1, 8, 2, "makespan", False)) == "exact"
-    assert choose_method(_problem(1, 16, 2, "makespan", False)) == "milp"
+    assert choose_method(_problem(1, 13, 2, "makespan", False)) == "milp"
     assert choose_method(_problem(1, 40, 3, "makespan", False)) == "heuristic"
+
+
+def test_auto_takes_the_dp_for_the_total_up_to_its_limit_and_no_heuristic_before_the_dp_bound():
+    from mtsp_mav.planners import auto_warm_share, choose_method
+    from mtsp_mav.planners.bounds import DP_MAX_TARGETS
+    from mtsp_mav.planners.exact import MAX_TARGETS
+    assert choose_method(_problem(1, MAX_TARGETS, 2, "total", False)) == "exact"
+    assert choose_method(_problem(1, MAX_TARGETS + 1, 2, "total", False)) == "milp"
+    assert auto_warm_share(_problem(1, DP_MAX_TARGETS, 2, "makespan", False)) == 0.0
+    assert auto_warm_share(_problem(1, DP_MAX_TARGETS + 1, 2, "makespan", False)) > 0.0
+    p = _problem(2, 13, 2, "total", False)
+    plan = solve(p, SolveParams(method="auto", time_limit_s=60))
+    assert plan.extra["auto"] == "exact" and plan.status == "optimal"
 
 
 def test_cbc_gives_the_same_optimum():

@@ -6,7 +6,7 @@ OR-Tools and HiGHS, so the same problem can be re-solved with other limits or me
 Methods: `exact` (subset DP, certified, up to 15 targets), `milp` (the paper's MILP over
 lazily added tangents: proven optimal or best found + proven bound), `paper` (the paper's
 fixed piecewise-linear MILP, solved once, routes timed exactly), `heuristic` (regret
-insertion + local search + LNS, anytime), `auto` (chosen by size, see `choose_method`).
+insertion + local search + LNS, anytime), `auto` (chosen by objective and size, see `choose_method`).
 """
 from __future__ import annotations
 
@@ -22,8 +22,13 @@ METHODS = ("auto", "exact", "milp", "paper", "heuristic")
 
 Progress = Callable[[str, float, float], None]   # (stage, incumbent value, proven lower bound)
 
-AUTO_EXACT_MAX = 12     # the DP is certified and takes ~0.1 s here
+# auto's ladder by objective and size (bench/bench_auto.py, bench/RESULTS.md "Planners: auto"):
+# for the total the exact DP certifies n = 15 in seconds where milp ends at a gap; for the
+# makespan milp's DP cover bound certifies as fast from n = 13 and reaches n = 20.
+AUTO_EXACT_MAX = 12                 # the DP takes ~0.1 s up to here (the supervisor's re-plans rely on it)
+AUTO_EXACT_TOTAL_MAX = MAX_TARGETS  # total objective: the DP up to its limit (seconds at n = 15)
 AUTO_MILP_MAX = 25      # beyond this the tangent MILP rarely proves anything within a budget
+AUTO_WARM_SHARE = 0.2   # share of the limit auto gives the heuristic before milp, where no DP bound runs
 
 
 class PlannerError(ValueError):
@@ -54,12 +59,19 @@ def params_from_scenario(scenario, **overrides) -> SolveParams:
 
 
 def choose_method(problem: Problem) -> str:
-    """The method `auto` uses for this size: exact DP, MILP warm-started by the heuristic, or heuristic."""
-    if problem.n <= AUTO_EXACT_MAX:
+    """The method `auto` uses for this objective and size: exact DP, MILP, or heuristic."""
+    if problem.n <= (AUTO_EXACT_TOTAL_MAX if problem.objective == "total" else AUTO_EXACT_MAX):
         return "exact"
     if problem.n <= AUTO_MILP_MAX:
         return "milp"
     return "heuristic"
+
+
+def auto_warm_share(problem: Problem) -> float:
+    """Share of the time limit auto spends in the heuristic before milp: none while milp's DP bound
+    runs (it proves faster than the heuristic improves, and milp takes its own quick incumbent)."""
+    from .bounds import DP_MAX_TARGETS
+    return 0.0 if problem.n <= DP_MAX_TARGETS else AUTO_WARM_SHARE
 
 
 def _warm_orders(problem: Problem, params: SolveParams):
@@ -95,9 +107,10 @@ def solve(problem: Problem, params: SolveParams) -> Plan:
         elif chosen == "milp":
             from .milp import solve_milp
             warm = _warm_orders(problem, params)
-            if method == "auto":   # the heuristic's best plan is the MILP's start and horizon
+            share = auto_warm_share(problem) if method == "auto" else 0.0
+            if share > 0:   # the heuristic's best plan is the MILP's start and horizon
                 from .heuristic import heuristic_orders
-                warm, _ = heuristic_orders(problem, 0.2 * params.time_limit_s, seed=params.seed, initial=warm,
+                warm, _ = heuristic_orders(problem, share * params.time_limit_s, seed=params.seed, initial=warm,
                                            progress=params.progress)
             plan = solve_milp(problem, time_limit_s=max(params.time_limit_s - (time.perf_counter() - t0), 0.1),
                               solver=params.solver, gap=params.gap, warm_start=warm, progress=params.progress,

@@ -23,6 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .. import fifo
+from . import arcs
 from ..evaluate import build_plan
 from ..plan import Plan
 from ..problem import Problem
@@ -233,16 +234,8 @@ def combine_tables(objective: str, bests: list[NDArray[np.float64]], n: int) -> 
 
 
 def return_caps(problem: Problem, upper: float) -> list[float]:
-    """Latest return of each vehicle in any plan no worse than `upper`.
-
-    Makespan: `upper` itself. Total: `upper` less the other vehicles' idle returns (no route
-    returns before its vehicle could fly straight home).
-    """
-    if problem.objective == "makespan":
-        return [upper] * problem.k
-    idle = np.array([float(problem.go_home(k, problem.start[k, 0], problem.start[k, 1], problem.start_time[k]))
-                     for k in range(problem.k)])
-    return [upper - (idle.sum() - idle[k]) for k in range(problem.k)]
+    """Latest return of each vehicle in any plan no worse than `upper` (`arcs.return_caps`)."""
+    return [float(c) for c in arcs.return_caps(problem, upper, arcs.idle_returns(problem))]
 
 
 def _tables(problem: Problem, caps: list[float], labels: int | None,

@@ -113,6 +113,22 @@ class ArcModel:
         prob += self.obj
         self.n_cuts = 0
 
+    def add_class_windows(self) -> None:
+        """Each target's catch time within the window of the class that catches it:
+        sum_c first_cj y_cj <= t_j <= sum_c cap_c y_cj, y_cj = 1 if class c enters j (eq. 2 makes
+        this a choice of one class). The box [lo_j, hi_j] is the union over classes; this is the
+        part of it valid for the class at hand (e.g. a vehicle starting late catches late). Only
+        for the model's own arcs (a hook that adds other ways into a target must not call it)."""
+        T = range(self.p.n)
+        for j in T:
+            ys = [(c, self.s[c, j] + pulp.lpSum(self.x[c, i, j] for i in T if i != j)) for c in range(len(self.classes))]
+            first = [float(self.hz.first[self.classes[c][0], j]) for c, _ in ys]
+            cap = [float(min(max(self.hz.cap[self.classes[c][0]], self.hz.lo[j]), self.hz.hi[j])) for c, _ in ys]
+            if max(first) > float(self.hz.lo[j]):
+                self.prob += self.t[j] >= pulp.lpSum(f * y for f, (_, y) in zip(first, ys)), f"wlo_{j}"
+            if min(cap) < float(self.hz.hi[j]):
+                self.prob += self.t[j] <= pulp.lpSum(u * y for u, (_, y) in zip(cap, ys)), f"whi_{j}"
+
     # ---- lines ------------------------------------------------------------------------
     def add_arc_lines(self, c: int, i: int, j: int, val: np.ndarray, slope: np.ndarray, at: np.ndarray) -> None:
         """t_j >= t_i + val + slope (t_i - at) when x[c,i,j] = 1, for each line."""
@@ -406,6 +422,7 @@ def build_tangent_model(problem: Problem, upper: float) -> ArcModel:
     """The relaxation with initial tangents, for plans no worse than `upper`."""
     hz = horizon(problem, upper)
     model = ArcModel(problem, hz, "mtsp_tangent")
+    model.add_class_windows()
     n = problem.n
     if n >= 2:
         I, J, A = initial_tangent_points(problem, hz, model.classes[0][0])
@@ -424,7 +441,8 @@ def solve_milp(problem: Problem, *, time_limit_s: float = 30.0, solver: str = "h
     incumbent come first: for makespan they give the proven optimum (bound and plan), for
     total the exact combination (small n) or a Lagrangian bound; the tangent MILP runs only
     if a gap is left (e.g. the DPs did not finish in time). `use_dp_bound=False` is the MILP
-    alone."""
+    alone. With piecewise target motion (Problem.motion) the catch durations are not convex, so
+    no tangent model is built: the result is the DP's (or the heuristic's) plan and proven bound."""
     t0 = time.perf_counter()
     deadline = t0 + time_limit_s
     if problem.use_all_vehicles and problem.n < problem.k:
@@ -460,10 +478,12 @@ def solve_milp(problem: Problem, *, time_limit_s: float = 30.0, solver: str = "h
             dp_note = {"dp_bound": float(dp_lb), "dp_seconds": round(time.perf_counter() - t_dp, 3)}
             if progress:
                 progress(method, best, lb)
-    if n == 0 or best - lb <= gap * max(1.0, abs(best)):
+    closed = n == 0 or best - lb <= gap * max(1.0, abs(best))
+    if closed or problem.motion is not None:   # tangents bound only convex (constant-velocity) durations
+        note = {} if closed else {"stopped": "piecewise target motion: no tangent MILP"}
         return build_plan(problem, best_orders, method=method, lower_bound=min(lb, best),
                           solve_seconds=time.perf_counter() - t0, rel_gap=gap,
-                          extra={"rounds": 0, "solver": solver, **dp_note})
+                          extra={"rounds": 0, "solver": solver, **dp_note, **note})
     model = build_tangent_model(problem, best)
     best_times = {k: route_times(problem, k, o)[0] for k, o in enumerate(best_orders)}
     _add_route_tangents(model, problem, best_orders, best_times, None)

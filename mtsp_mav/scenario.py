@@ -90,7 +90,7 @@ class Obstacle(_Model):
 class PlannerConfig(_Model):
     """How to plan: method, solver and its limits (kept apart from the model, as in OR-Tools)."""
 
-    method: Literal["auto", "exact", "milp", "paper", "heuristic"] = "auto"
+    method: Literal["auto", "exact", "milp", "paper", "heuristic", "bnp"] = "auto"
     time_limit_s: Positive = Field(30.0, alias="time_limit")
     solver: Literal["highs", "cbc"] = "highs"
     breakpoints: Annotated[int, Strict(), Field(ge=2, le=64)] = 6

@@ -45,11 +45,12 @@ def test_auto_reaches_the_optimum(seed):
     assert math.isclose(plan.value, solve_exact(p).value, rel_tol=1e-6)
 
 
-def test_auto_picks_milp_then_heuristic_by_size():
-    from mtsp_mav.planners import choose_method
+def test_auto_picks_exact_then_branch_and_price_then_heuristic_by_size():
+    from mtsp_mav.planners import AUTO_BNP_MAX, choose_method
     assert choose_method(_problem(1, 8, 2, "makespan", False)) == "exact"
-    assert choose_method(_problem(1, 16, 2, "makespan", False)) == "milp"
-    assert choose_method(_problem(1, 40, 3, "makespan", False)) == "heuristic"
+    assert choose_method(_problem(1, 16, 2, "makespan", False)) == "bnp"
+    assert choose_method(_problem(1, 40, 3, "makespan", False)) == "bnp"
+    assert choose_method(_problem(1, AUTO_BNP_MAX + 1, 3, "makespan", False)) == "heuristic"
 
 
 def test_cbc_gives_the_same_optimum():

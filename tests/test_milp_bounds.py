@@ -77,10 +77,10 @@ def test_milp_with_the_dp_bound_is_optimal_for_both_objectives(seed):
             assert plan.extra["rounds"] == 0 or "dp_bound" not in plan.extra
 
 
-def test_auto_at_16_targets_is_proven_optimal_by_the_dp_bound():
+def test_milp_at_16_targets_is_proven_optimal_by_the_dp_bound():
     p = _problem(700, 16, 3, mixed=False, ratio=(0.2, 0.4))
-    plan = solve(p, SolveParams(method="auto", time_limit_s=30))
-    assert plan.extra["auto"] == "milp" and plan.status == "optimal"
+    plan = solve(p, SolveParams(method="milp", time_limit_s=30))
+    assert plan.method == "milp" and plan.status == "optimal"
     assert plan.lower_bound <= plan.value
 
 

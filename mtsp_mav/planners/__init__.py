@@ -6,7 +6,8 @@ OR-Tools and HiGHS, so the same problem can be re-solved with other limits or me
 Methods: `exact` (subset DP, certified, up to 15 targets), `milp` (the paper's MILP over
 lazily added tangents: proven optimal or best found + proven bound), `paper` (the paper's
 fixed piecewise-linear MILP, solved once, routes timed exactly), `heuristic` (regret
-insertion + local search + LNS, anytime), `auto` (chosen by size, see `choose_method`).
+insertion + local search + LNS, anytime), `bnp` (branch-and-price over exact catch times:
+proven optimal or best found + proven bound), `auto` (chosen by size, see `choose_method`).
 """
 from __future__ import annotations
 
@@ -18,12 +19,13 @@ from ..plan import Plan
 from ..problem import Problem
 from .exact import MAX_TARGETS, solve_exact
 
-METHODS = ("auto", "exact", "milp", "paper", "heuristic")
+METHODS = ("auto", "exact", "milp", "paper", "heuristic", "bnp")
 
 Progress = Callable[[str, float, float], None]   # (stage, incumbent value, proven lower bound)
 
 AUTO_EXACT_MAX = 12     # the DP is certified and takes ~0.1 s here
 AUTO_MILP_MAX = 25      # beyond this the tangent MILP rarely proves anything within a budget
+AUTO_BNP_MAX = 60       # branch-and-price above the DP (without zones); the heuristic beyond
 
 
 class PlannerError(ValueError):
@@ -54,9 +56,11 @@ def params_from_scenario(scenario, **overrides) -> SolveParams:
 
 
 def choose_method(problem: Problem) -> str:
-    """The method `auto` uses for this size: exact DP, MILP warm-started by the heuristic, or heuristic."""
+    """The method `auto` uses for this size: exact DP, branch-and-price (MILP with zones), or heuristic."""
     if problem.n <= AUTO_EXACT_MAX:
         return "exact"
+    if problem.n <= AUTO_BNP_MAX and problem.zones is None:
+        return "bnp"
     if problem.n <= AUTO_MILP_MAX:
         return "milp"
     return "heuristic"
@@ -92,6 +96,10 @@ def solve(problem: Problem, params: SolveParams) -> Plan:
             from .heuristic import solve_heuristic
             plan = solve_heuristic(problem, params.time_limit_s, seed=params.seed,
                                    warm_start=_warm_orders(problem, params), progress=params.progress)
+        elif chosen == "bnp":
+            from .branch_price import solve_branch_price
+            plan = solve_branch_price(problem, params.time_limit_s, gap=params.gap, seed=params.seed,
+                                      warm_start=_warm_orders(problem, params), progress=params.progress)
         elif chosen == "milp":
             from .milp import solve_milp
             warm = _warm_orders(problem, params)

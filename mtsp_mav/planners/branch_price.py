@@ -453,16 +453,21 @@ def solve_makespan(ctx: Context, orders: list[list[int]], progress) -> tuple[lis
 
 def solve_branch_price(problem: Problem, time_limit_s: float = 30.0, gap: float = 1e-6, seed: int = 0,
                        warm_start: Sequence[Sequence[int]] | None = None,
-                       progress: Callable[[str, float, float], None] | None = None) -> Plan:
-    """Branch-and-price plan: proven optimal within `gap`, or the best found with its proven bound."""
-    from .heuristic import heuristic_orders
+                       progress: Callable[[str, float, float], None] | None = None,
+                       heuristic: bool = True) -> Plan:
+    """Branch-and-price plan: proven optimal within `gap`, or the best found with its proven bound.
+    `heuristic=False` starts from `warm_start` (completed) alone, so the tree does all the work."""
+    from .heuristic import complete_orders, heuristic_orders
     if problem.use_all_vehicles and problem.n < problem.k:
         raise ValueError(f"planner.use_all_vehicles: {problem.k} vehicles cannot all be used with "
                          f"{problem.n} targets")
     t0 = time.perf_counter()
     deadline = t0 + time_limit_s
-    orders, _ = heuristic_orders(problem, min(0.1 * time_limit_s, 0.05 * problem.n), seed=seed,
-                                 initial=warm_start)
+    if heuristic:
+        orders, _ = heuristic_orders(problem, min(0.1 * time_limit_s, 0.05 * problem.n), seed=seed,
+                                     initial=warm_start)
+    else:
+        orders = complete_orders(problem, warm_start or [])
     if problem.n == 0:
         return build_plan(problem, orders, method="bnp", lower_bound=orders_value(problem, orders),
                           solve_seconds=time.perf_counter() - t0)

@@ -24,9 +24,10 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from ..intercept import catch_time
 from ..problem import Problem
 
-BLOCK = 1 << 22   # booleans per dominance comparison block
+WINDOW = 24       # neighbours in time order compared for subset-memory dominance
 MAX_LABELS = 400_000   # labels per layer beyond which the exact pricing gives up (memory), like a deadline
 
 
@@ -80,23 +81,37 @@ def ng_neighbourhoods(problem: Problem, size: int) -> NDArray[np.int64]:
     return masks
 
 
-def undominated(t, P, mem, st_t, st_P, st_mem) -> NDArray[np.int64]:
-    """Indices of the labels (t, P, mem) that neither a stored label nor an earlier one of them dominates."""
-    order = np.lexsort((np.bitwise_count(mem), -P, t))
-    t, P, mem = t[order], P[order], mem[order]
-    m = len(t)
-    keep = np.ones(m, dtype=bool)
-    rows = max(1, BLOCK // max(1, len(st_t) + m))
-    pos = np.arange(m)
-    for a in range(0, m, rows):
-        b = min(m, a + rows)
-        tc, Pc, mc = t[a:b, None], P[a:b, None], mem[a:b, None]
-        if len(st_t):
-            dom = (st_t[None, :] <= tc) & (st_P[None, :] >= Pc) & ((st_mem[None, :] & ~mc) == 0)
-            keep[a:b] &= ~dom.any(axis=1)
-        dom = (t[None, :b] <= tc) & (P[None, :b] >= Pc) & ((mem[None, :b] & ~mc) == 0) & (pos[None, :b] < pos[a:b, None])
-        keep[a:b] &= ~dom.any(axis=1)
-    return order[keep]
+def undominated(j, t, P, mem, old: tuple[np.ndarray, ...], window: int = WINDOW) -> NDArray[np.int64]:
+    """Indices of the new labels (j, t, P, mem) that no stored label (`old`, same fields) nor another new
+    one dominates. Exact among labels with the same target and memory (a running maximum of P in time
+    order); for a memory that is a strict subset, only the `window` labels just before in time order
+    are compared. Missing a dominance costs time, never correctness."""
+    S = len(old[1])
+    J, T, PP, M = (np.concatenate([o, a]) for o, a in zip(old, (j, t, P, mem)))
+    new = np.arange(len(T)) >= S
+    _, rank = np.unique(PP, return_inverse=True)
+    R = np.int64(rank.max() + 1) if len(rank) else np.int64(1)
+    dom = np.zeros(len(T), dtype=bool)
+    o = np.lexsort((new, -PP, T, M, J))
+    start = np.ones(len(o), dtype=bool)
+    start[1:] = (J[o][1:] != J[o][:-1]) | (M[o][1:] != M[o][:-1])
+    base = (np.cumsum(start) - 1).astype(np.int64) * R
+    run = np.maximum.accumulate(base + rank[o])
+    prev = np.concatenate([[np.int64(-1)], run[:-1]])
+    dom[o] = (~start) & (prev - base >= rank[o])
+    o = np.lexsort((new, np.bitwise_count(M), -PP, T, J))
+    for w in range(1, min(window, len(o) - 1) + 1):
+        a, b = o[w:], o[:-w]
+        dom[a] |= (J[b] == J[a]) & (PP[b] >= PP[a]) & ((M[b] & ~M[a]) == 0)
+    return np.nonzero(new & ~dom)[0] - S
+
+
+def _best_per_target(j: NDArray[np.int64], score: NDArray[np.float64], beam: int) -> NDArray[np.int64]:
+    """Indices of the `beam` lowest scores of each target."""
+    o = np.lexsort((score, j))
+    js = j[o]
+    first = np.searchsorted(js, js, side="left")
+    return o[np.arange(len(o)) - first < beam]
 
 
 def _start(problem: Problem, spec: PricingSpec) -> _Layer:
@@ -106,21 +121,32 @@ def _start(problem: Problem, spec: PricingSpec) -> _Layer:
                   np.array([spec.idle]), np.zeros(1), np.zeros(1, dtype=np.int64))
 
 
-def _extend(problem: Problem, spec: PricingSpec, cur: _Layer, j: int, pi: NDArray[np.float64]):
-    """Labels of `cur` extended by catching target j, within the cap: (parent index, t, x, y, home, P, mem)."""
-    sel = spec.allowed[cur.last, j] & (((cur.mem >> j) & 1) == 0)
-    idx = np.nonzero(sel)[0]
-    if len(idx) == 0:
-        return None
-    tj = np.asarray(problem.catch(spec.k, j, cur.x[idx], cur.y[idx], cur.t[idx]), dtype=np.float64)
-    xj, yj = (np.asarray(a, dtype=np.float64) for a in problem.target_at(j, tj))
+def catch_pairs(problem: Problem, k: int, j: NDArray[np.int64], x, y, t):
+    """Catch time and place of targets j (an array) from states (x, y, t) by vehicle k."""
+    if problem.zones is None and problem.motion is None:
+        tp, tv = problem.tpos, problem.tvel
+        tc = catch_time(x, y, t, tp[j, 0], tp[j, 1], tv[j, 0], tv[j, 1], problem.speed[k])
+        return tc, tp[j, 0] + tv[j, 0] * tc, tp[j, 1] + tv[j, 1] * tc
+    tc, xc, yc = np.empty(len(j)), np.empty(len(j)), np.empty(len(j))
+    for u in np.unique(j):
+        m = j == u
+        tc[m] = problem.catch(k, int(u), x[m], y[m], t[m])
+        xu, yu = problem.target_at(int(u), tc[m])
+        xc[m], yc[m] = xu, yu
+    return tc, xc, yc
+
+
+def _extend(problem: Problem, spec: PricingSpec, cur: _Layer, pi: NDArray[np.float64]):
+    """Every label of `cur` extended by every target it may catch next, within the cap."""
+    n = problem.n
+    free = ((cur.mem[:, None] >> np.arange(n, dtype=np.int64)[None, :]) & 1) == 0
+    li, j = np.nonzero(spec.allowed[cur.last][:, :n] & free)
+    tj, xj, yj = catch_pairs(problem, spec.k, j, cur.x[li], cur.y[li], cur.t[li])
     h = np.asarray(problem.go_home(spec.k, xj, yj, tj), dtype=np.float64)
     ok = h <= spec.cap
-    if not ok.any():
-        return None
-    idx = idx[ok]
-    mem = (cur.mem[idx] & spec.ng[j]) | (np.int64(1) << np.int64(j))
-    return idx, tj[ok], xj[ok], yj[ok], h[ok], cur.P[idx] + pi[j], mem
+    li, j = li[ok], j[ok]
+    mem = (cur.mem[li] & spec.ng[j]) | (np.int64(1) << j.astype(np.int64))
+    return _Layer(j, li, tj[ok], xj[ok], yj[ok], h[ok], cur.P[li] + pi[j], mem)
 
 
 def price(problem: Problem, spec: PricingSpec, pi: NDArray[np.float64], mu: float, *,
@@ -130,39 +156,24 @@ def price(problem: Problem, spec: PricingSpec, pi: NDArray[np.float64], mu: floa
     (the true minimum when `beam` is None); None if `deadline` (perf_counter) passes first or a layer
     outgrows MAX_LABELS."""
     n = problem.n
-    store: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = [(np.empty(0), np.empty(0), np.empty(0, dtype=np.int64))] * n
+    store = (np.empty(0, dtype=np.int64), np.empty(0), np.empty(0), np.empty(0, dtype=np.int64))
     layers = [_start(problem, spec)]
     best_rc = math.inf
     closing: list[tuple[float, int, int, float]] = []   # (rc, layer, index, return)
     while len(layers[-1].t):
         if time.perf_counter() > deadline:
             return None
-        cur = layers[-1]
-        parts = []
-        for j in range(n):
-            if time.perf_counter() > deadline:
-                return None
-            ext = _extend(problem, spec, cur, j, pi)
-            if ext is None:
-                continue
-            idx, tj, xj, yj, h, P, mem = ext
-            st_t, st_P, st_m = store[j]
-            keep = undominated(tj, P, mem, st_t, st_P, st_m)
-            if beam is not None and len(keep) > beam:
-                score = spec.weight * (h[keep] - spec.idle) - P[keep] + 1e-9 * h[keep]
-                keep = keep[np.argsort(score, kind="stable")[:beam]]
-            store[j] = (np.concatenate([st_t, tj[keep]]), np.concatenate([st_P, P[keep]]),
-                        np.concatenate([st_m, mem[keep]]))
-            parts.append((np.full(len(keep), j), idx[keep], tj[keep], xj[keep], yj[keep], h[keep], P[keep], mem[keep]))
-        if not parts:
-            break
-        nxt = _Layer(*(np.concatenate([p[i] for p in parts]) for i in range(8)))
+        cand = _extend(problem, spec, layers[-1], pi)
+        keep = undominated(cand.last, cand.t, cand.P, cand.mem, store)
+        if beam is not None:
+            score = spec.weight * (cand.home[keep] - spec.idle) - cand.P[keep] + 1e-9 * cand.home[keep]
+            keep = keep[_best_per_target(cand.last[keep], score, beam)]
+        nxt = _Layer(*(getattr(cand, f)[keep] for f in ("last", "parent", "t", "x", "y", "home", "P", "mem")))
         if len(nxt.t) > MAX_LABELS:
             return None
+        store = tuple(np.concatenate([s_, a]) for s_, a in zip(store, (nxt.last, nxt.t, nxt.P, nxt.mem)))
         layers.append(nxt)
-        can_close = spec.allowed[nxt.last, n]
-        rc = spec.weight * (nxt.home - spec.idle) - nxt.P - mu
-        rc = np.where(can_close, rc, np.inf)
+        rc = np.where(spec.allowed[nxt.last, n], spec.weight * (nxt.home - spec.idle) - nxt.P - mu, np.inf)
         if len(rc):
             best_rc = min(best_rc, float(rc.min()))
         neg = np.nonzero(rc < -tol)[0]

@@ -33,11 +33,12 @@ from ..evaluate import build_plan, orders_value, route_times
 from ..plan import Plan
 from ..problem import Problem
 from .arcs import vehicle_classes
-from .pricing import PricingSpec, ng_neighbourhoods, price
+from .pricing import PricingSpec, near_matrix, ng_neighbourhoods, price
 
 EPS = 1e-6          # integrality and LP tolerances
 NG_SIZE = 8
-BEAM = 6
+NEAR_SIZE = 30      # successors per target tried by the heuristic pricing (fewer found worse columns)
+BEAM = 30
 MAX_ROUTES = 40
 
 
@@ -71,6 +72,7 @@ class Context:
     deadline: float
     gap: float
     caps: list[float]
+    near: NDArray[np.bool_] | None = None
     pool: dict[tuple[int, tuple[int, ...]], Column] = field(default_factory=dict)
     stats: dict[str, int] = field(default_factory=lambda: {"nodes": 0, "lp_solves": 0, "pricing": 0})
 
@@ -174,7 +176,8 @@ class MasterLP:
 
 
 def _spec(ctx: Context, c: int, allowed: NDArray[np.bool_]) -> PricingSpec:
-    return PricingSpec(ctx.classes[c][0], ctx.idle[c], ctx.weight, ctx.caps[c] * (1 + 1e-12), allowed, ctx.ng)
+    return PricingSpec(ctx.classes[c][0], ctx.idle[c], ctx.weight, ctx.caps[c] * (1 + 1e-12), allowed, ctx.ng,
+                       ctx.near)
 
 
 def _price_all(ctx: Context, allowed, pi, mu, beam):
@@ -352,7 +355,7 @@ def solve_total(ctx: Context, orders: list[list[int]], progress) -> tuple[list[l
             break
         ctx.stats["nodes"] += 1
         allowed = allowed_arcs(p.n, len(ctx.classes), node)
-        lp = MasterLP(ctx, node, 10.0 * (ub - const + 1.0), _node_columns(ctx, allowed))
+        lp = MasterLP(ctx, node, ub - const + 1.0, _node_columns(ctx, allowed))
         res = column_generation(ctx, node, allowed, lp, thr, b)
         if res is None:
             heapq.heappush(heap, (b, 0, node))
@@ -475,7 +478,8 @@ def solve_branch_price(problem: Problem, time_limit_s: float = 30.0, gap: float 
     idle = [float(problem.go_home(ks[0], problem.start[ks[0], 0], problem.start[ks[0], 1],
                                   problem.start_time[ks[0]])) for ks in classes]
     ctx = Context(problem, classes, idle, 1.0 if problem.objective == "total" else 0.0,
-                  ng_neighbourhoods(problem, NG_SIZE), deadline, gap, [math.inf] * len(classes))
+                  ng_neighbourhoods(problem, NG_SIZE), deadline, gap, [math.inf] * len(classes),
+                  near_matrix(ng_neighbourhoods(problem, NEAR_SIZE)))
     solver = solve_total if problem.objective == "total" else solve_makespan
     best, lb, finished = solver(ctx, orders, progress)
     status = None

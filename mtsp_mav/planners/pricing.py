@@ -28,6 +28,7 @@ from ..intercept import catch_time
 from ..problem import Problem
 
 WINDOW = 24       # neighbours in time order compared for subset-memory dominance
+STORE_LAYERS = 2  # earlier layers a new label is compared with (with positive duals, shorter labels rarely dominate)
 MAX_LABELS = 400_000   # labels per layer beyond which the exact pricing gives up (memory), like a deadline
 
 
@@ -41,6 +42,7 @@ class PricingSpec:
     cap: float                # every route must be home by then
     allowed: NDArray[np.bool_]   # (n+1, n+1) arcs allowed, index n = the depot (start / home)
     ng: NDArray[np.int64]        # (n,) ng-neighbourhood of each target as a bit mask (includes itself)
+    near: NDArray[np.bool_] | None = None   # (n+1, n) successors the beam (heuristic) pricing tries
 
 
 @dataclass(frozen=True)
@@ -65,8 +67,8 @@ class _Layer:
 
 
 def ng_neighbourhoods(problem: Problem, size: int) -> NDArray[np.int64]:
-    """Each target's `size` nearest targets (itself included), nearness = catch delay from where it is
-    caught first by vehicle 0."""
+    """Each target's `size` nearest targets (itself included) as bit masks, nearness = catch delay from
+    where vehicle 0 first catches it."""
     n = problem.n
     size = min(size, n)
     t0 = np.array([float(problem.catch(0, j, problem.start[0, 0], problem.start[0, 1], problem.start_time[0]))
@@ -79,6 +81,14 @@ def ng_neighbourhoods(problem: Problem, size: int) -> NDArray[np.int64]:
         for i in np.argsort(d, kind="stable")[:size]:
             masks[j] |= np.int64(1) << np.int64(i)
     return masks
+
+
+def near_matrix(masks: NDArray[np.int64]) -> NDArray[np.bool_]:
+    """(n+1, n) successor matrix of neighbourhood masks; the depot (row n) may go anywhere."""
+    n = len(masks)
+    out = np.ones((n + 1, n), dtype=bool)
+    out[:n] = ((masks[:, None] >> np.arange(n, dtype=np.int64)[None, :]) & 1) == 1
+    return out
 
 
 def undominated(j, t, P, mem, old: tuple[np.ndarray, ...], window: int = WINDOW) -> NDArray[np.int64]:
@@ -136,11 +146,15 @@ def catch_pairs(problem: Problem, k: int, j: NDArray[np.int64], x, y, t):
     return tc, xc, yc
 
 
-def _extend(problem: Problem, spec: PricingSpec, cur: _Layer, pi: NDArray[np.float64]):
-    """Every label of `cur` extended by every target it may catch next, within the cap."""
+def _extend(problem: Problem, spec: PricingSpec, cur: _Layer, pi: NDArray[np.float64], near: bool):
+    """Every label of `cur` extended by every target it may catch next (with `near`, only the near
+    ones), within the cap."""
     n = problem.n
     free = ((cur.mem[:, None] >> np.arange(n, dtype=np.int64)[None, :]) & 1) == 0
-    li, j = np.nonzero(spec.allowed[cur.last][:, :n] & free)
+    ok = spec.allowed[cur.last][:, :n] & free
+    if near and spec.near is not None:
+        ok &= spec.near[cur.last]
+    li, j = np.nonzero(ok)
     tj, xj, yj = catch_pairs(problem, spec.k, j, cur.x[li], cur.y[li], cur.t[li])
     h = np.asarray(problem.go_home(spec.k, xj, yj, tj), dtype=np.float64)
     ok = h <= spec.cap
@@ -156,22 +170,28 @@ def price(problem: Problem, spec: PricingSpec, pi: NDArray[np.float64], mu: floa
     (the true minimum when `beam` is None); None if `deadline` (perf_counter) passes first or a layer
     outgrows MAX_LABELS."""
     n = problem.n
-    store = (np.empty(0, dtype=np.int64), np.empty(0), np.empty(0), np.empty(0, dtype=np.int64))
+    empty = (np.empty(0, dtype=np.int64), np.empty(0), np.empty(0), np.empty(0, dtype=np.int64))
     layers = [_start(problem, spec)]
     best_rc = math.inf
     closing: list[tuple[float, int, int, float]] = []   # (rc, layer, index, return)
     while len(layers[-1].t):
         if time.perf_counter() > deadline:
             return None
-        cand = _extend(problem, spec, layers[-1], pi)
-        keep = undominated(cand.last, cand.t, cand.P, cand.mem, store)
-        if beam is not None:
-            score = spec.weight * (cand.home[keep] - spec.idle) - cand.P[keep] + 1e-9 * cand.home[keep]
-            keep = keep[_best_per_target(cand.last[keep], score, beam)]
+        if beam is not None and len(closing) >= max_routes:
+            break
+        cand = _extend(problem, spec, layers[-1], pi, beam is not None)
+        recent = layers[-STORE_LAYERS:]
+        store = tuple(np.concatenate([e] + [getattr(q, f) for q in recent]) for e, f in zip(empty, ("last", "t", "P", "mem")))
+        if beam is None:
+            keep = undominated(cand.last, cand.t, cand.P, cand.mem, store)
+        else:   # heuristic: the best few per target by the reduced cost of closing now, then dominance
+            score = spec.weight * (cand.home - spec.idle) - cand.P + 1e-9 * cand.home
+            pre = _best_per_target(cand.last, score, 3 * beam)
+            keep = pre[undominated(cand.last[pre], cand.t[pre], cand.P[pre], cand.mem[pre], store, window=8)]
+            keep = keep[_best_per_target(cand.last[keep], score[keep], beam)]
         nxt = _Layer(*(getattr(cand, f)[keep] for f in ("last", "parent", "t", "x", "y", "home", "P", "mem")))
         if len(nxt.t) > MAX_LABELS:
             return None
-        store = tuple(np.concatenate([s_, a]) for s_, a in zip(store, (nxt.last, nxt.t, nxt.P, nxt.mem)))
         layers.append(nxt)
         rc = np.where(spec.allowed[nxt.last, n], spec.weight * (nxt.home - spec.idle) - nxt.P - mu, np.inf)
         if len(rc):

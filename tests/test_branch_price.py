@@ -112,3 +112,17 @@ def test_bnp_is_a_method_and_auto_names_it():
     plan = solve(problem, SolveParams(method="bnp", time_limit_s=LIMIT))
     assert plan.method == "bnp"
     assert math.isclose(plan.value, solve_exact(problem).value, rel_tol=1e-6)
+
+
+@pytest.mark.parametrize("objective", ["makespan", "total"])
+def test_with_no_fly_zones_the_plan_is_valid_and_never_claimed_optimal(objective):
+    from test_zones_exact import zone_scenario
+    for seed in range(2):
+        problem = problem_from_scenario(zone_scenario(seed, 5, 2, objective))
+        plan = solve_branch_price(problem, time_limit_s=LIMIT)
+        truth = solve_exact(problem).value
+        assert plan.status == "feasible"   # FIFO is not guaranteed with zones: no certificate
+        assert plan.lower_bound <= truth * (1 + 1e-9)
+        assert plan.value >= truth * (1 - 1e-9)
+        orders = [list(map(problem.target_ids.index, plan.orders[v])) for v in problem.vehicle_ids]
+        assert math.isclose(plan.value, orders_value(problem, orders), rel_tol=1e-12)

@@ -40,6 +40,8 @@ NG_SIZE = 8
 NEAR_SIZE = 30      # successors per target tried by the heuristic pricing (fewer found worse columns)
 BEAM = 30
 MAX_ROUTES = 40
+IP_EVERY = 10       # nodes between restricted-master IPs (quick incumbents from the columns so far)
+IP_SECONDS = 2.0
 
 
 @dataclass(frozen=True)
@@ -87,6 +89,7 @@ class NodeResult:
     cols: list[Column]
     x: NDArray[np.float64]
     art: float                   # artificial total in the LP solution
+    finished: bool = True        # False: the deadline (or the label limit) stopped the pricing
 
 
 def arcs_of(order: Sequence[int], n: int) -> list[tuple[int, int]]:
@@ -197,7 +200,7 @@ def _price_all(ctx: Context, allowed, pi, mu, beam):
 def column_generation(ctx: Context, node: Node, allowed, lp: MasterLP, prune_at: float,
                       start_bound: float) -> NodeResult | None:
     """Solve the node's master LP by column generation; stops early once its bound reaches `prune_at`.
-    None if the deadline passes."""
+    `finished` is False if the deadline (or the pricing's label limit) stopped it: only `bound` is valid."""
     bound = start_bound
     use_beam = True
     while True:
@@ -208,13 +211,13 @@ def column_generation(ctx: Context, node: Node, allowed, lp: MasterLP, prune_at:
         if use_beam:
             r = _price_all(ctx, allowed, pi, mu, BEAM)
             if r is None:
-                return None
+                return NodeResult(bound, obj, lp.cols, x, art, finished=False)
             added = lp.add(r[0])
             use_beam = added > 0
         if not added:
             r = _price_all(ctx, allowed, pi, mu, None)
             if r is None:
-                return None
+                return NodeResult(bound, obj, lp.cols, x, art, finished=False)
             lag = obj + sum(node.counts[c][1] * min(0.0, m) for c, m in enumerate(r[1]))
             bound = max(bound, lag)
             added = lp.add(r[0])
@@ -357,8 +360,8 @@ def solve_total(ctx: Context, orders: list[list[int]], progress) -> tuple[list[l
         allowed = allowed_arcs(p.n, len(ctx.classes), node)
         lp = MasterLP(ctx, node, ub - const + 1.0, _node_columns(ctx, allowed))
         res = column_generation(ctx, node, allowed, lp, thr, b)
-        if res is None:
-            heapq.heappush(heap, (b, 0, node))
+        if not res.finished:
+            heapq.heappush(heap, (res.bound, 0, node))
             break
         if res.bound >= thr:
             continue
@@ -385,7 +388,7 @@ def solve_total(ctx: Context, orders: list[list[int]], progress) -> tuple[list[l
             heapq.heappush(heap, (res.bound, tick, kid))
             tick += 1
     lb = const + min([ub - const] + [h[0] for h in heap] + unresolved)
-    return best, lb, not heap and not unresolved
+    return best, max(lb, total_floor(ctx)), not heap and not unresolved
 
 
 def feasible_at(ctx: Context, T: float) -> tuple[str, list[Column] | None]:
@@ -405,13 +408,13 @@ def feasible_at(ctx: Context, T: float) -> tuple[str, list[Column] | None]:
         allowed = allowed_arcs(p.n, len(ctx.classes), node)
         lp = MasterLP(ctx, node, 1.0, _node_columns(ctx, allowed))
         res = column_generation(ctx, node, allowed, lp, EPS, 0.0)
-        if res is None:
+        if not res.finished:
             return "unknown", None
         if res.bound >= EPS:
             continue
         chosen = integral_columns(res)
-        if chosen is None and node.depth == 0:
-            chosen = restricted_ip(ctx, node, lp.cols, min(5.0, ctx.deadline - time.perf_counter()))
+        if chosen is None and ctx.stats["nodes"] % IP_EVERY == 1:   # the columns so far may already cover
+            chosen = restricted_ip(ctx, node, lp.cols, min(IP_SECONDS, ctx.deadline - time.perf_counter()))
         if chosen is not None:
             return "feasible", chosen
         kids = branch(ctx, node, res)
@@ -422,11 +425,45 @@ def feasible_at(ctx: Context, T: float) -> tuple[str, list[Column] | None]:
     return ("unknown" if unknown else "infeasible"), None
 
 
+def _single_target_returns(ctx: Context) -> NDArray[np.float64]:
+    """(classes, n) return times of the routes with one target."""
+    p = ctx.problem
+    return np.array([[route_times(p, ks[0], [j])[1] for j in range(p.n)] for ks in ctx.classes])
+
+
+def total_floor(ctx: Context) -> float:
+    """A proven total bound: every vehicle's idle return, plus the dearest target's cheapest detour."""
+    extra = _single_target_returns(ctx) - np.array(ctx.idle)[:, None]
+    return float(sum(ctx.idle[c] * len(ks) for c, ks in enumerate(ctx.classes)) + extra.min(axis=0).max())
+
+
 def makespan_floor(ctx: Context) -> float:
     """A proven makespan bound: every vehicle returns, and every target's best single-target route."""
-    p = ctx.problem
-    single = max((min(route_times(p, ks[0], [j])[1] for ks in ctx.classes) for j in range(p.n)), default=0.0)
-    return max(max(ctx.idle), single)
+    return max(max(ctx.idle), float(_single_target_returns(ctx).min(axis=0).max()))
+
+
+def root_lp_infeasible(ctx: Context, T: float) -> bool | None:
+    """Whether the root master LP with routes home by T is infeasible (a proof), None at the deadline."""
+    if T < max(ctx.idle):
+        return True
+    ctx.caps = [T] * len(ctx.classes)
+    node = _root(ctx)
+    allowed = allowed_arcs(ctx.problem.n, len(ctx.classes), node)
+    res = column_generation(ctx, node, allowed, MasterLP(ctx, node, 1.0, _node_columns(ctx, allowed)), EPS, 0.0)
+    return (res.bound >= EPS) if res.finished else None
+
+
+def lp_floor(ctx: Context, lo: float, hi: float, rel: float = 1e-4, share: float = 0.3) -> float:
+    """Bisect on T with the root LP alone: the largest T proven infeasible (at least `lo`), to relative
+    precision `rel`, within `share` of the remaining time. Every infeasible T is a proof."""
+    stop = time.perf_counter() + share * max(0.0, ctx.deadline - time.perf_counter())
+    while hi - lo > rel * hi and time.perf_counter() < stop:
+        mid = 0.5 * (lo + hi)
+        verdict = root_lp_infeasible(ctx, mid)
+        if verdict is None:
+            break
+        lo, hi = (mid, hi) if verdict else (lo, mid)
+    return lo
 
 
 def solve_makespan(ctx: Context, orders: list[list[int]], progress) -> tuple[list[list[int]], float, bool]:
@@ -435,7 +472,7 @@ def solve_makespan(ctx: Context, orders: list[list[int]], progress) -> tuple[lis
     best, ub = orders, orders_value(p, orders)
     for col in _columns_of_orders(ctx, orders):
         ctx.add(col)
-    lb = makespan_floor(ctx)
+    lb = lp_floor(ctx, makespan_floor(ctx), ub)
     while ub - lb > ctx.gap * max(1.0, ub):
         T = ub - 0.5 * ctx.gap * max(1.0, ub)   # proving T infeasible leaves a gap within `gap`
         status, chosen = feasible_at(ctx, T)

@@ -126,3 +126,15 @@ def test_with_no_fly_zones_the_plan_is_valid_and_never_claimed_optimal(objective
         assert plan.value >= truth * (1 - 1e-9)
         orders = [list(map(problem.target_ids.index, plan.orders[v])) for v in problem.vehicle_ids]
         assert math.isclose(plan.value, orders_value(problem, orders), rel_tol=1e-12)
+
+
+def test_ng_growth_forbids_the_cycle_and_keeps_elementary_routes():
+    from mtsp_mav.planners.pricing import augment_ng, ng_feasible
+    n = 6
+    ng = np.array([1 << j for j in range(n)], dtype=np.int64)   # remember only the target itself
+    cycle = (0, 1, 2, 0, 3)
+    assert ng_feasible(cycle, ng)
+    assert augment_ng(ng, cycle, limit=n)
+    assert not ng_feasible(cycle, ng)
+    assert all(ng_feasible(perm, ng) for perm in itertools.permutations(range(n), 4))
+    assert not augment_ng(ng, cycle, limit=n)   # nothing left to add

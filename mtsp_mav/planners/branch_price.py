@@ -33,10 +33,11 @@ from ..evaluate import build_plan, orders_value, route_times
 from ..plan import Plan
 from ..problem import Problem
 from .arcs import vehicle_classes
-from .pricing import PricingSpec, near_matrix, ng_neighbourhoods, price
+from .pricing import PricingSpec, augment_ng, near_matrix, ng_feasible, ng_neighbourhoods, price
 
 EPS = 1e-6          # integrality and LP tolerances
 NG_SIZE = 8
+NG_LIMIT = 16       # neighbourhoods grow up to this size where the LP uses routes with cycles
 NEAR_SIZE = 30      # successors per target tried by the heuristic pricing (fewer found worse columns)
 BEAM = 30
 MAX_ROUTES = 40
@@ -226,6 +227,26 @@ def column_generation(ctx: Context, node: Node, allowed, lp: MasterLP, prune_at:
             use_beam = True
 
 
+def solve_node(ctx: Context, node: Node, art_cost: float, prune_at: float,
+               start_bound: float) -> tuple[NodeResult, MasterLP]:
+    """Column generation at a node; while its LP uses routes that meet a target twice, the ng
+    neighbourhoods grow to forbid those cycles, the routes that are no longer ng-routes leave the
+    pool and the LP is solved again (a tighter relaxation, still containing every elementary route)."""
+    allowed = allowed_arcs(ctx.problem.n, len(ctx.classes), node)
+    bound = start_bound
+    while True:
+        lp = MasterLP(ctx, node, art_cost, _node_columns(ctx, allowed))
+        res = column_generation(ctx, node, allowed, lp, prune_at, bound)
+        bound = res.bound
+        if not res.finished or res.bound >= prune_at:
+            return res, lp
+        cyclic = [c.order for c, v in zip(res.cols, res.x) if v > EPS and len(set(c.order)) < len(c.order)]
+        if not any([augment_ng(ctx.ng, o, NG_LIMIT) for o in cyclic]):
+            return res, lp
+        ctx.stats["ng_growths"] = ctx.stats.get("ng_growths", 0) + 1
+        ctx.pool = {key: c for key, c in ctx.pool.items() if ng_feasible(c.order, ctx.ng)}
+
+
 def integral_columns(res: NodeResult) -> list[Column] | None:
     """The chosen routes if the LP solution is integral and uses no artificial."""
     if res.art > EPS or np.any(np.abs(res.x - np.round(res.x)) > EPS):
@@ -357,9 +378,7 @@ def solve_total(ctx: Context, orders: list[list[int]], progress) -> tuple[list[l
             heapq.heappush(heap, (b, 0, node))
             break
         ctx.stats["nodes"] += 1
-        allowed = allowed_arcs(p.n, len(ctx.classes), node)
-        lp = MasterLP(ctx, node, ub - const + 1.0, _node_columns(ctx, allowed))
-        res = column_generation(ctx, node, allowed, lp, thr, b)
+        res, lp = solve_node(ctx, node, ub - const + 1.0, thr, b)
         if not res.finished:
             heapq.heappush(heap, (res.bound, 0, node))
             break
@@ -405,9 +424,7 @@ def feasible_at(ctx: Context, T: float) -> tuple[str, list[Column] | None]:
         if time.perf_counter() > ctx.deadline:
             return "unknown", None
         ctx.stats["nodes"] += 1
-        allowed = allowed_arcs(p.n, len(ctx.classes), node)
-        lp = MasterLP(ctx, node, 1.0, _node_columns(ctx, allowed))
-        res = column_generation(ctx, node, allowed, lp, EPS, 0.0)
+        res, lp = solve_node(ctx, node, 1.0, EPS, 0.0)
         if not res.finished:
             return "unknown", None
         if res.bound >= EPS:
@@ -447,9 +464,7 @@ def root_lp_infeasible(ctx: Context, T: float) -> bool | None:
     if T < max(ctx.idle):
         return True
     ctx.caps = [T] * len(ctx.classes)
-    node = _root(ctx)
-    allowed = allowed_arcs(ctx.problem.n, len(ctx.classes), node)
-    res = column_generation(ctx, node, allowed, MasterLP(ctx, node, 1.0, _node_columns(ctx, allowed)), EPS, 0.0)
+    res, _ = solve_node(ctx, _root(ctx), 1.0, EPS, 0.0)
     return (res.bound >= EPS) if res.finished else None
 
 

@@ -66,21 +66,49 @@ class _Layer:
     mem: NDArray[np.int64]
 
 
-def ng_neighbourhoods(problem: Problem, size: int) -> NDArray[np.int64]:
-    """Each target's `size` nearest targets (itself included) as bit masks, nearness = catch delay from
-    where vehicle 0 first catches it."""
+def ng_neighbourhoods(problem: Problem, size: int, samples: int = 32) -> NDArray[np.int64]:
+    """Each target's `size` nearest targets (itself included) as bit masks, made symmetric. Nearness is
+    the least distance between the two targets over [0, twice the latest first catch by vehicle 0]:
+    targets that travel together must remember each other, or routes would cycle between them."""
     n = problem.n
     size = min(size, n)
     t0 = np.array([float(problem.catch(0, j, problem.start[0, 0], problem.start[0, 1], problem.start_time[0]))
                    for j in range(n)])
-    masks = np.zeros(n, dtype=np.int64)
+    ts = np.linspace(float(problem.start_time.min()), 2.0 * float(t0.max()), samples)
+    pos = np.array([np.stack(problem.target_at(j, ts), axis=-1) for j in range(n)])   # (n, samples, 2)
+    d = np.linalg.norm(pos[:, None] - pos[None, :], axis=-1).min(axis=-1)
+    np.fill_diagonal(d, -1.0)
+    near = np.zeros((n, n), dtype=bool)
     for j in range(n):
-        x, y = problem.target_at(j, t0[j])
-        d = np.array([float(problem.catch(0, i, float(x), float(y), float(t0[j]))) - t0[j] for i in range(n)])
-        d[j] = -1.0
-        for i in np.argsort(d, kind="stable")[:size]:
-            masks[j] |= np.int64(1) << np.int64(i)
-    return masks
+        near[j, np.argsort(d[j], kind="stable")[:size]] = True
+    near |= near.T
+    return (near.astype(np.int64) << np.arange(n, dtype=np.int64)[None, :]).sum(axis=1)
+
+
+def ng_feasible(order, ng: NDArray[np.int64]) -> bool:
+    """Whether a route is an ng-route for these neighbourhoods (no target while it is remembered)."""
+    mem = 0
+    for v in order:
+        if (mem >> v) & 1:
+            return False
+        mem = (mem & int(ng[v])) | (1 << v)
+    return True
+
+
+def augment_ng(ng: NDArray[np.int64], order, limit: int) -> bool:
+    """Grow the neighbourhoods so that the cycles of `order` (a target met again) become forbidden,
+    as in dynamic ng-route augmentation: every target between two visits of v must remember v.
+    At most `limit` targets per neighbourhood; returns whether anything changed."""
+    changed = False
+    last: dict[int, int] = {}
+    for pos, v in enumerate(order):
+        if v in last:
+            for u in order[last[v] + 1:pos]:
+                if not (int(ng[u]) >> v) & 1 and int(ng[u]).bit_count() < limit:
+                    ng[u] = np.int64(int(ng[u]) | (1 << v))
+                    changed = True
+        last[v] = pos
+    return changed
 
 
 def near_matrix(masks: NDArray[np.int64]) -> NDArray[np.bool_]:

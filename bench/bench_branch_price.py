@@ -61,7 +61,7 @@ def main() -> None:
     print("|---|---|---|---|---|---|---|---|---|---|")
     summary = [case(n, k, obj, seeds, a.limit) for n, k, obj in cases]
     print()
-    print(f"| n | K | objective | proven optimal | median s | worst s | worst gap |")
+    print("| n | K | objective | proven optimal | median s | worst s | worst gap |")
     print("|---|---|---|---|---|---|---|")
     print("\n".join(summary))
 

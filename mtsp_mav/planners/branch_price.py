@@ -9,14 +9,17 @@ keep every node's LP feasible; they only make it a relaxation, so its value stay
   Lagrangian term sum_c m_c * min(0, least reduced cost) from exact pricing, bounds each node.
   Routes longer than the incumbent allows are never priced (they cannot be in a better plan).
 - makespan: "can the routes, each home by T, cover every target?" as a phase-one LP
-  (minimise the artificials; positive = infeasible, proven by exact pricing), decided by
-  branch-and-price; T = incumbent * (1 - gap) is tested until it is infeasible (the
-  incumbent is then optimal) or time runs out; every infeasible T is a proof.
+  (minimise the artificials; positive = infeasible, proven by exact pricing). First a
+  bisection on T with the root LP alone (the bound if time runs out), then T = incumbent *
+  (1 - gap/2) decided by a depth-first tree: infeasible proves the incumbent optimal,
+  feasible gives a better incumbent and the next T. Every infeasible T is a proof.
 
 Branching: the number of routes of a class, then arcs (i -> j, depot included) per class.
-Pricing: `pricing.price` (beam first, exact to prove). Warm start: the heuristic's routes.
-With no-fly zones FIFO is not guaranteed, so the status stays `feasible` (bound reported as
-found; see README).
+Pricing: `pricing.price` (beam first, exact to prove) over ng-routes; where the LP uses a
+route that meets a target twice, the neighbourhoods grow until it cannot (`solve_node`).
+Warm start: the heuristic's routes; a restricted-master IP over the columns so far gives
+incumbents. With no-fly zones FIFO is not guaranteed, so the status stays `feasible` and
+the bound is the simple one (`arcs.simple_lower_bound`).
 """
 from __future__ import annotations
 
@@ -199,7 +202,7 @@ def _price_all(ctx: Context, allowed, pi, mu, beam):
 
 
 def column_generation(ctx: Context, node: Node, allowed, lp: MasterLP, prune_at: float,
-                      start_bound: float) -> NodeResult | None:
+                      start_bound: float) -> NodeResult:
     """Solve the node's master LP by column generation; stops early once its bound reaches `prune_at`.
     `finished` is False if the deadline (or the pricing's label limit) stopped it: only `bound` is valid."""
     bound = start_bound
@@ -413,7 +416,6 @@ def solve_total(ctx: Context, orders: list[list[int]], progress) -> tuple[list[l
 def feasible_at(ctx: Context, T: float) -> tuple[str, list[Column] | None]:
     """Decide whether routes home by T can cover every target: 'infeasible' (proven), 'feasible'
     (with the routes), or 'unknown' (deadline, or a node the branching cannot split)."""
-    p = ctx.problem
     if T < max(ctx.idle):
         return "infeasible", None
     ctx.caps = [T] * len(ctx.classes)

@@ -3,19 +3,25 @@
     .venv/bin/python bench/bench_branch_price.py targets [--seeds 5 --limit 60]   # n=20 K=3 total; n=25, 30 K=5 both
     .venv/bin/python bench/bench_branch_price.py gap     [--seeds 3 --limit 60]   # n=40 K=5, both objectives
     .venv/bin/python bench/bench_branch_price.py case N K OBJECTIVE [--seeds 5 --limit 60]
+    .venv/bin/python bench/bench_branch_price.py mixed [--seeds 5 --limit 60]     # n=20 K=3, mixed vehicles
 
 Instances: bench_planners.instance (identical vehicles at the origin at 10 m/s, targets uniform
 in a 400 m square at 20-40 % of the vehicle speed, seeds 0..seeds-1). Per seed a row; per case
-a summary: how many proven optimal, median and worst seconds, worst gap. Prints Markdown.
+a summary: how many proven optimal, median and worst seconds, worst gap. `mixed`: the same
+targets, vehicles of 8-12 m/s starting anywhere within 100 m of the origin at 0-5 s, half of
+them with another home. Prints Markdown.
 """
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import platform
 import statistics
 import sys
 import time
 from pathlib import Path
+
+import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -24,10 +30,20 @@ from bench_planners import instance  # noqa: E402
 from mtsp_mav.planners import SolveParams, solve  # noqa: E402
 
 
-def case(n: int, k: int, objective: str, seeds: int, limit: float) -> str:
+def mixed_instance(n: int, k: int, seed: int, objective: str):
+    """bench_planners.instance with heterogeneous vehicles (speed, start, start time, home)."""
+    p = instance(n, k, seed, objective=objective)
+    rng = np.random.default_rng(10_000 + seed)
+    start = rng.uniform(-100, 100, (k, 2))
+    home = np.where(rng.random((k, 1)) < 0.5, rng.uniform(-100, 100, (k, 2)), start)
+    return dataclasses.replace(p, speed=rng.uniform(8, 12, k), start=start, start_time=rng.uniform(0, 5, k),
+                               home=home)
+
+
+def case(n: int, k: int, objective: str, seeds: int, limit: float, make=instance) -> str:
     secs, gaps, optimal = [], [], 0
     for seed in range(seeds):
-        problem = instance(n, k, seed, objective=objective)
+        problem = make(n, k, seed, objective=objective)
         t0 = time.perf_counter()
         plan = solve(problem, SolveParams(method="bnp", time_limit_s=limit))
         s = time.perf_counter() - t0
@@ -43,7 +59,7 @@ def case(n: int, k: int, objective: str, seeds: int, limit: float) -> str:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("what", choices=("targets", "gap", "case"))
+    ap.add_argument("what", choices=("targets", "gap", "case", "mixed"))
     ap.add_argument("args", nargs="*")
     ap.add_argument("--seeds", type=int, default=None)
     ap.add_argument("--limit", type=float, default=60.0)
@@ -55,11 +71,14 @@ def main() -> None:
         seeds = a.seeds or 5
     elif a.what == "gap":
         cases, seeds = [(40, 5, "makespan"), (40, 5, "total")], a.seeds or 3
+    elif a.what == "mixed":
+        cases, seeds = [(20, 3, "makespan"), (20, 3, "total")], a.seeds or 5
     else:
         cases, seeds = [(int(a.args[0]), int(a.args[1]), a.args[2])], a.seeds or 5
     print("| n | K | objective | seed | seconds | value | lower bound | gap | status | nodes |")
     print("|---|---|---|---|---|---|---|---|---|---|")
-    summary = [case(n, k, obj, seeds, a.limit) for n, k, obj in cases]
+    make = mixed_instance if a.what == "mixed" else instance
+    summary = [case(n, k, obj, seeds, a.limit, make) for n, k, obj in cases]
     print()
     print("| n | K | objective | proven optimal | median s | worst s | worst gap |")
     print("|---|---|---|---|---|---|---|")

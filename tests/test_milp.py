@@ -45,11 +45,12 @@ def test_auto_reaches_the_optimum(seed):
     assert math.isclose(plan.value, solve_exact(p).value, rel_tol=1e-6)
 
 
-def test_auto_picks_milp_then_heuristic_by_size():
-    from mtsp_mav.planners import choose_method
+def test_auto_picks_exact_then_branch_and_price_then_heuristic_by_size():
+    from mtsp_mav.planners import AUTO_BNP_MAX, choose_method
     assert choose_method(_problem(1, 8, 2, "makespan", False)) == "exact"
-    assert choose_method(_problem(1, 13, 2, "makespan", False)) == "milp"
-    assert choose_method(_problem(1, 40, 3, "makespan", False)) == "heuristic"
+    assert choose_method(_problem(1, 13, 2, "makespan", False)) == "milp"      # its DP cover bound proves
+    assert choose_method(_problem(1, 40, 3, "makespan", False)) == "bnp"
+    assert choose_method(_problem(1, AUTO_BNP_MAX + 1, 3, "makespan", False)) == "heuristic"
 
 
 def test_auto_takes_the_dp_for_the_total_up_to_its_limit_and_no_heuristic_before_the_dp_bound():
@@ -57,7 +58,7 @@ def test_auto_takes_the_dp_for_the_total_up_to_its_limit_and_no_heuristic_before
     from mtsp_mav.planners.bounds import DP_MAX_TARGETS
     from mtsp_mav.planners.exact import MAX_TARGETS
     assert choose_method(_problem(1, MAX_TARGETS, 2, "total", False)) == "exact"
-    assert choose_method(_problem(1, MAX_TARGETS + 1, 2, "total", False)) == "milp"
+    assert choose_method(_problem(1, MAX_TARGETS + 1, 2, "total", False)) == "bnp"
     assert auto_warm_share(_problem(1, DP_MAX_TARGETS, 2, "makespan", False)) == 0.0
     assert auto_warm_share(_problem(1, DP_MAX_TARGETS + 1, 2, "makespan", False)) > 0.0
     p = _problem(2, 13, 2, "total", False)

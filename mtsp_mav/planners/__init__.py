@@ -6,7 +6,8 @@ OR-Tools and HiGHS, so the same problem can be re-solved with other limits or me
 Methods: `exact` (subset DP, certified, up to 15 targets), `milp` (the paper's MILP over
 lazily added tangents: proven optimal or best found + proven bound), `paper` (the paper's
 fixed piecewise-linear MILP, solved once, routes timed exactly), `heuristic` (regret
-insertion + local search + LNS, anytime), `auto` (chosen by objective and size, see `choose_method`).
+insertion + local search + LNS, anytime), `bnp` (branch-and-price over exact catch times:
+proven optimal or best found + proven bound), `auto` (chosen by objective and size, see `choose_method`).
 """
 from __future__ import annotations
 
@@ -18,7 +19,7 @@ from ..plan import Plan
 from ..problem import Problem
 from .exact import MAX_TARGETS, solve_exact
 
-METHODS = ("auto", "exact", "milp", "paper", "heuristic")
+METHODS = ("auto", "exact", "milp", "paper", "heuristic", "bnp")
 
 Progress = Callable[[str, float, float], None]   # (stage, incumbent value, proven lower bound)
 
@@ -29,6 +30,7 @@ AUTO_EXACT_MAX = 12                 # the DP takes ~0.1 s up to here (the superv
 AUTO_EXACT_TOTAL_MAX = MAX_TARGETS  # total objective: the DP up to its limit (seconds at n = 15)
 AUTO_MILP_MAX = 25      # beyond this the tangent MILP rarely proves anything within a budget
 AUTO_WARM_SHARE = 0.2   # share of the limit auto gives the heuristic before milp, where no DP bound runs
+AUTO_BNP_MAX = 60       # branch-and-price above the DP (without zones); the heuristic beyond
 
 
 class PlannerError(ValueError):
@@ -59,9 +61,16 @@ def params_from_scenario(scenario, **overrides) -> SolveParams:
 
 
 def choose_method(problem: Problem) -> str:
-    """The method `auto` uses for this objective and size: exact DP, MILP, or heuristic."""
+    """The method `auto` uses for this objective and size: the exact DP where it fits; for the
+    makespan the MILP while its DP cover bound runs (it proves in seconds there); branch-and-price
+    above, without zones (the MILP with them); the heuristic beyond."""
+    from .bounds import DP_MAX_TARGETS
     if problem.n <= (AUTO_EXACT_TOTAL_MAX if problem.objective == "total" else AUTO_EXACT_MAX):
         return "exact"
+    if problem.objective == "makespan" and problem.n <= DP_MAX_TARGETS:
+        return "milp"
+    if problem.n <= AUTO_BNP_MAX and problem.zones is None:
+        return "bnp"
     if problem.n <= AUTO_MILP_MAX:
         return "milp"
     return "heuristic"
@@ -104,6 +113,10 @@ def solve(problem: Problem, params: SolveParams) -> Plan:
             from .heuristic import solve_heuristic
             plan = solve_heuristic(problem, params.time_limit_s, seed=params.seed,
                                    warm_start=_warm_orders(problem, params), progress=params.progress)
+        elif chosen == "bnp":
+            from .branch_price import solve_branch_price
+            plan = solve_branch_price(problem, params.time_limit_s, gap=params.gap, seed=params.seed,
+                                      warm_start=_warm_orders(problem, params), progress=params.progress)
         elif chosen == "milp":
             from .milp import solve_milp
             warm = _warm_orders(problem, params)

@@ -1,0 +1,250 @@
+"""Pricing for branch-and-price: a labelling algorithm over exact FIFO catch times.
+
+A label is a partial route of one vehicle class: last target, catch time (which fixes the
+position), collected dual P and an ng-memory (the targets it may not visit next). Catch
+times come from `Problem.catch`, the evaluator's own timing, one vectorised call per target
+and layer. Because catching earlier never makes a later catch later (FIFO: targets are
+slower than the vehicles), a label at the same target with an earlier time, a larger P and
+a memory that is a subset of another's dominates it: every completion of the second is a
+completion of the first that is home no later and collects as much. ng-routes (memory =
+visited targets within each target's neighbourhood) keep the routes nearly elementary; a
+route that does revisit a target covers it twice in the master, so the LP stays a relaxation.
+
+Labels are extended layer by layer (one more target each); every label that can close
+(arc to the depot allowed) is a candidate column. `beam` keeps only the best labels per
+target and layer (heuristic pricing); without it the pricing is exact and its minimum
+reduced cost is the true one, which the master turns into a Lagrangian bound.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..intercept import catch_time
+from ..problem import Problem
+
+WINDOW = 24       # neighbours in time order compared for subset-memory dominance
+STORE_LAYERS = 2  # earlier layers a new label is compared with (with positive duals, shorter labels rarely dominate)
+MAX_LABELS = 400_000   # labels per layer beyond which the exact pricing gives up (memory), like a deadline
+
+
+@dataclass(frozen=True, eq=False)
+class PricingSpec:
+    """What the pricing of one vehicle class needs besides the duals."""
+
+    k: int                    # a representative vehicle of the class
+    idle: float               # its return time with no targets
+    weight: float             # column cost = weight * (return - idle): 1 for total, 0 for feasibility
+    cap: float                # every route must be home by then
+    allowed: NDArray[np.bool_]   # (n+1, n+1) arcs allowed, index n = the depot (start / home)
+    ng: NDArray[np.int64]        # (n,) ng-neighbourhood of each target as a bit mask (includes itself)
+    near: NDArray[np.bool_] | None = None   # (n+1, n) successors the beam (heuristic) pricing tries
+
+
+@dataclass(frozen=True)
+class Priced:
+    """A route found by the pricing, with its exact return time and reduced cost."""
+
+    order: tuple[int, ...]
+    ret: float
+    rc: float
+
+
+@dataclass
+class _Layer:
+    last: NDArray[np.int64]
+    parent: NDArray[np.int64]
+    t: NDArray[np.float64]
+    x: NDArray[np.float64]
+    y: NDArray[np.float64]
+    home: NDArray[np.float64]
+    P: NDArray[np.float64]
+    mem: NDArray[np.int64]
+
+
+def ng_neighbourhoods(problem: Problem, size: int, samples: int = 32) -> NDArray[np.int64]:
+    """Each target's `size` nearest targets (itself included) as bit masks, made symmetric. Nearness is
+    the least distance between the two targets over [0, twice the latest first catch by vehicle 0]:
+    targets that travel together must remember each other, or routes would cycle between them."""
+    n = problem.n
+    size = min(size, n)
+    t0 = np.array([float(problem.catch(0, j, problem.start[0, 0], problem.start[0, 1], problem.start_time[0]))
+                   for j in range(n)])
+    ts = np.linspace(float(problem.start_time.min()), 2.0 * float(t0.max()), samples)
+    pos = np.array([np.stack(problem.target_at(j, ts), axis=-1) for j in range(n)])   # (n, samples, 2)
+    d = np.linalg.norm(pos[:, None] - pos[None, :], axis=-1).min(axis=-1)
+    np.fill_diagonal(d, -1.0)
+    near = np.zeros((n, n), dtype=bool)
+    for j in range(n):
+        near[j, np.argsort(d[j], kind="stable")[:size]] = True
+    near |= near.T
+    return (near.astype(np.int64) << np.arange(n, dtype=np.int64)[None, :]).sum(axis=1)
+
+
+def ng_feasible(order, ng: NDArray[np.int64]) -> bool:
+    """Whether a route is an ng-route for these neighbourhoods (no target while it is remembered)."""
+    mem = 0
+    for v in order:
+        if (mem >> v) & 1:
+            return False
+        mem = (mem & int(ng[v])) | (1 << v)
+    return True
+
+
+def augment_ng(ng: NDArray[np.int64], order, limit: int) -> bool:
+    """Grow the neighbourhoods so that the cycles of `order` (a target met again) become forbidden,
+    as in dynamic ng-route augmentation: every target between two visits of v must remember v.
+    At most `limit` targets per neighbourhood; returns whether anything changed."""
+    changed = False
+    last: dict[int, int] = {}
+    for pos, v in enumerate(order):
+        if v in last:
+            for u in order[last[v] + 1:pos]:
+                if not (int(ng[u]) >> v) & 1 and int(ng[u]).bit_count() < limit:
+                    ng[u] = np.int64(int(ng[u]) | (1 << v))
+                    changed = True
+        last[v] = pos
+    return changed
+
+
+def near_matrix(masks: NDArray[np.int64]) -> NDArray[np.bool_]:
+    """(n+1, n) successor matrix of neighbourhood masks; the depot (row n) may go anywhere."""
+    n = len(masks)
+    out = np.ones((n + 1, n), dtype=bool)
+    out[:n] = ((masks[:, None] >> np.arange(n, dtype=np.int64)[None, :]) & 1) == 1
+    return out
+
+
+def undominated(j, t, P, mem, old: tuple[np.ndarray, ...], window: int = WINDOW) -> NDArray[np.int64]:
+    """Indices of the new labels (j, t, P, mem) that no stored label (`old`, same fields) nor another new
+    one dominates. Exact among labels with the same target and memory (a running maximum of P in time
+    order); for a memory that is a strict subset, only the `window` labels just before in time order
+    are compared. Missing a dominance costs time, never correctness."""
+    S = len(old[1])
+    J, T, PP, M = (np.concatenate([o, a]) for o, a in zip(old, (j, t, P, mem)))
+    new = np.arange(len(T)) >= S
+    _, rank = np.unique(PP, return_inverse=True)
+    R = np.int64(rank.max() + 1) if len(rank) else np.int64(1)
+    dom = np.zeros(len(T), dtype=bool)
+    o = np.lexsort((new, -PP, T, M, J))
+    start = np.ones(len(o), dtype=bool)
+    start[1:] = (J[o][1:] != J[o][:-1]) | (M[o][1:] != M[o][:-1])
+    base = (np.cumsum(start) - 1).astype(np.int64) * R
+    run = np.maximum.accumulate(base + rank[o])
+    prev = np.concatenate([[np.int64(-1)], run[:-1]])
+    dom[o] = (~start) & (prev - base >= rank[o])
+    o = np.lexsort((new, np.bitwise_count(M), -PP, T, J))
+    for w in range(1, min(window, len(o) - 1) + 1):
+        a, b = o[w:], o[:-w]
+        dom[a] |= (J[b] == J[a]) & (PP[b] >= PP[a]) & ((M[b] & ~M[a]) == 0)
+    return np.nonzero(new & ~dom)[0] - S
+
+
+def _best_per_target(j: NDArray[np.int64], score: NDArray[np.float64], beam: int) -> NDArray[np.int64]:
+    """Indices of the `beam` lowest scores of each target."""
+    o = np.lexsort((score, j))
+    js = j[o]
+    first = np.searchsorted(js, js, side="left")
+    return o[np.arange(len(o)) - first < beam]
+
+
+def _start(problem: Problem, spec: PricingSpec) -> _Layer:
+    k = spec.k
+    return _Layer(np.array([problem.n]), np.array([-1]), np.array([float(problem.start_time[k])]),
+                  np.array([float(problem.start[k, 0])]), np.array([float(problem.start[k, 1])]),
+                  np.array([spec.idle]), np.zeros(1), np.zeros(1, dtype=np.int64))
+
+
+def catch_pairs(problem: Problem, k: int, j: NDArray[np.int64], x, y, t):
+    """Catch time and place of targets j (an array) from states (x, y, t) by vehicle k."""
+    if problem.zones is None and problem.motion is None:
+        tp, tv = problem.tpos, problem.tvel
+        tc = catch_time(x, y, t, tp[j, 0], tp[j, 1], tv[j, 0], tv[j, 1], problem.speed[k])
+        return tc, tp[j, 0] + tv[j, 0] * tc, tp[j, 1] + tv[j, 1] * tc
+    tc, xc, yc = np.empty(len(j)), np.empty(len(j)), np.empty(len(j))
+    for u in np.unique(j):
+        m = j == u
+        tc[m] = problem.catch(k, int(u), x[m], y[m], t[m])
+        xu, yu = problem.target_at(int(u), tc[m])
+        xc[m], yc[m] = xu, yu
+    return tc, xc, yc
+
+
+def _extend(problem: Problem, spec: PricingSpec, cur: _Layer, pi: NDArray[np.float64], near: bool):
+    """Every label of `cur` extended by every target it may catch next (with `near`, only the near
+    ones), within the cap."""
+    n = problem.n
+    free = ((cur.mem[:, None] >> np.arange(n, dtype=np.int64)[None, :]) & 1) == 0
+    ok = spec.allowed[cur.last][:, :n] & free
+    if near and spec.near is not None:
+        ok &= spec.near[cur.last]
+    li, j = np.nonzero(ok)
+    tj, xj, yj = catch_pairs(problem, spec.k, j, cur.x[li], cur.y[li], cur.t[li])
+    h = np.asarray(problem.go_home(spec.k, xj, yj, tj), dtype=np.float64)
+    ok = h <= spec.cap
+    li, j = li[ok], j[ok]
+    mem = (cur.mem[li] & spec.ng[j]) | (np.int64(1) << j.astype(np.int64))
+    return _Layer(j, li, tj[ok], xj[ok], yj[ok], h[ok], cur.P[li] + pi[j], mem)
+
+
+def price(problem: Problem, spec: PricingSpec, pi: NDArray[np.float64], mu: float, *,
+          beam: int | None = None, max_routes: int = 60, tol: float = 1e-6,
+          deadline: float = math.inf) -> tuple[list[Priced], float] | None:
+    """Routes of negative reduced cost (best first, at most `max_routes`) and the least reduced cost seen
+    (the true minimum when `beam` is None); None if `deadline` (perf_counter) passes first or a layer
+    outgrows MAX_LABELS."""
+    n = problem.n
+    empty = (np.empty(0, dtype=np.int64), np.empty(0), np.empty(0), np.empty(0, dtype=np.int64))
+    layers = [_start(problem, spec)]
+    best_rc = math.inf
+    closing: list[tuple[float, int, int, float]] = []   # (rc, layer, index, return)
+    while len(layers[-1].t):
+        if time.perf_counter() > deadline:
+            return None
+        if beam is not None and len(closing) >= max_routes:
+            break
+        cand = _extend(problem, spec, layers[-1], pi, beam is not None)
+        recent = layers[-STORE_LAYERS:]
+        store = tuple(np.concatenate([e] + [getattr(q, f) for q in recent]) for e, f in zip(empty, ("last", "t", "P", "mem")))
+        if beam is None:
+            keep = undominated(cand.last, cand.t, cand.P, cand.mem, store)
+        else:   # heuristic: the best few per target by the reduced cost of closing now, then dominance
+            score = spec.weight * (cand.home - spec.idle) - cand.P + 1e-9 * cand.home
+            pre = _best_per_target(cand.last, score, 3 * beam)
+            keep = pre[undominated(cand.last[pre], cand.t[pre], cand.P[pre], cand.mem[pre], store, window=8)]
+            keep = keep[_best_per_target(cand.last[keep], score[keep], beam)]
+        nxt = _Layer(*(getattr(cand, f)[keep] for f in ("last", "parent", "t", "x", "y", "home", "P", "mem")))
+        if len(nxt.t) > MAX_LABELS:
+            return None
+        layers.append(nxt)
+        rc = np.where(spec.allowed[nxt.last, n], spec.weight * (nxt.home - spec.idle) - nxt.P - mu, np.inf)
+        if len(rc):
+            best_rc = min(best_rc, float(rc.min()))
+        neg = np.nonzero(rc < -tol)[0]
+        if len(neg) > max_routes:
+            neg = neg[np.argpartition(rc[neg], max_routes)[:max_routes]]
+        closing.extend((float(rc[i]), len(layers) - 1, int(i), float(nxt.home[i])) for i in neg)
+    closing.sort()
+    out = []
+    seen: set[tuple[int, ...]] = set()
+    for rc_v, li, i, ret in closing:
+        order = _trace(layers, li, i)
+        if order not in seen:
+            seen.add(order)
+            out.append(Priced(order, ret, rc_v))
+        if len(out) >= max_routes:
+            break
+    return out, best_rc
+
+
+def _trace(layers: list[_Layer], li: int, i: int) -> tuple[int, ...]:
+    order = []
+    while li > 0:
+        order.append(int(layers[li].last[i]))
+        i = int(layers[li].parent[i])
+        li -= 1
+    return tuple(order[::-1])

@@ -109,13 +109,14 @@ def closest_approach(p0: Sequence[float], p1: Sequence[float], q0: Sequence[floa
     return math.hypot(rx + s * dx, ry + s * dy)
 
 
-def route_changed(old: Route | None, new: Route, tol_m: float) -> bool:
-    """Whether a vehicle's new route differs from what it flies: other targets, or points moved."""
-    if old is None:
+def route_changed(flying: Sequence[tuple[str, float, float]] | None, new: Route, tol_m: float) -> bool:
+    """Whether a vehicle's new route differs from the intercepts it flies, (target, east, north) as
+    uploaded and still to catch: other targets, or an intercept moved more than `tol_m`."""
+    if flying is None:
         return True
-    if [v.target for v in old.visits] != [v.target for v in new.visits]:
+    if [t for t, _, _ in flying] != [v.target for v in new.visits]:
         return True
-    return any(math.dist(a.position, b.position) > tol_m for a, b in zip(old.visits, new.visits))
+    return any(math.dist((e, n), v.position) > tol_m for (_, e, n), v in zip(flying, new.visits))
 
 
 def remaining_orders(plan: Plan, vehicles: Sequence[str], targets: Sequence[str]) -> dict[str, list[str]]:

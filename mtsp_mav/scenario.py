@@ -125,7 +125,7 @@ class SupervisorConfig(_Model):
     step_s: Positive = Field(0.2, alias="step")                         # how often the loop looks (mission seconds)
     max_duration_s: Positive | None = Field(None, alias="max_duration")  # give up after this long (default: from the plan)
     ready_timeout_s: Positive = Field(120.0, alias="ready_timeout")    # wall seconds a vehicle may take to become armable
-    pursuit_range_m: NonNegative = Field(25.0, alias="pursuit_range")  # closer than this, fly at the target (0: never)
+    pursuit_range_m: NonNegative = Field(40.0, alias="pursuit_range")  # closer than this, fly at the target (0: never)
 
 
 class Scenario(_Model):

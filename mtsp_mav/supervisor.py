@@ -531,7 +531,12 @@ class Supervisor:
     # -- act ---------------------------------------------------------------------------------------
     async def _act(self, now_scn: Scenario, plan: Plan) -> None:
         """Upload the missions that changed and point flying vehicles at their first new item."""
-        tol = max(0.5, self.scenario.mission.capture_radius_m / 2)
+        # A flying copter restarts its leg from rest when its mission is replaced (ArduCopter SITL: re-plans
+        # every few seconds kept copters crawling at 2 m/s), so an intercept that moved less than half the
+        # pursuit range is left to close-in pursuit, which aims at the target itself; on the ground any
+        # change is uploaded.
+        still = max(0.5, self.scenario.mission.capture_radius_m / 2)
+        moving = max(still, self.cfg.pursuit_range_m / 2)
         changed: dict[str, Mission] = {}
         routes: dict[str, Route] = {}
         for r in plan.routes:
@@ -539,7 +544,9 @@ class Supervisor:
             if not r.visits and not f.started:
                 f.route = r
                 continue
-            if not route_changed(f.route, r, tol) and f.upload_failed_at is None and f.mission is not None:
+            flying = None if f.mission is None else [(t.target_id, t.east, t.north) for t in f.mission.targets
+                                                     if t.target_id not in self.out.caught]
+            if not route_changed(flying, r, moving if f.started else still) and f.upload_failed_at is None:
                 f.route = r
                 continue
             try:

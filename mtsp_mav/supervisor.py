@@ -48,6 +48,7 @@ MISS_GRACE_S = 1.0        # after reaching an intercept point, how long a catch 
 OVERDUE_S = 2.0           # a planned catch this far in the past without a catch calls for a new plan
 LATE_S = 0.5              # a vehicle this far off its planned time is late (else it is the target that drifted)
 PURSUIT_GIVE_UP_S = 30.0  # mission seconds of pursuit without a catch before the loop plans again
+MAX_SWEEP_S = 1.0         # mission seconds between two samples over which a catch may be interpolated
 MIN_BUDGET_S = 0.5        # wall seconds a re-plan may always take, however fast the vehicles' clock runs
 HEARD_S = 1.5             # wall seconds: a vehicle silent this long gets no upload until it is heard again
 ADOPT_GAIN_S, ADOPT_GAIN_FRACTION = 1.0, 0.01   # a new plan must beat the flying one by this much (hysteresis)
@@ -189,6 +190,7 @@ class Flying:
     started_at: float | None = None     # mission time its start was accepted
     home_time: float | None = None
     last_pos: tuple[float, float] | None = None
+    last_pos_t: float = 0.0             # mission time of last_pos
     reached_seen: int = 0
     upload_failed_at: float | None = None
     mission_id: int = 0                 # the vehicle's opaque id of the mission we uploaded
@@ -340,13 +342,17 @@ class Supervisor:
                 continue
             if f.lost:
                 continue
-            pos = (v.east_m, v.north_m)
-            prev = f.last_pos or pos
-            f.last_pos = pos
+            # the sweep since the previous sample is a straight line only over a short gap: a loop slowed
+            # down by a busy machine must not draw a line through a target the vehicle flew around
+            pos, pos_t = (v.east_m, v.north_m), self.t
+            prev, prev_t = (f.last_pos, f.last_pos_t) if f.last_pos is not None else (pos, pos_t - self.driver.step_s)
+            if pos_t - prev_t > MAX_SWEEP_S:
+                prev, prev_t = pos, pos_t - self.driver.step_s
+            f.last_pos, f.last_pos_t = pos, pos_t
             for tid, est in targets.items():
                 if tid in self.out.caught:
                     continue
-                d = closest_approach(prev, pos, est.at(self.t - self.driver.step_s), est.at(self.t))
+                d = closest_approach(prev, pos, est.at(prev_t), est.at(pos_t))
                 if d <= radius and f.started:
                     self.out.caught[tid] = (f.id, self.t)
                     self.journal.write("catch", self.t, target=tid, vehicle=f.id, distance_m=d)
@@ -662,12 +668,13 @@ class Supervisor:
                 await self._point_at(f, f.expect_seq)
 
     async def _command(self, f: Flying, what: str, fn) -> bool:
+        """Run one command sequence; journalled at the mission time it ended (a start can take long)."""
         try:
             await fn()
-            self.journal.write("command", self.t, vehicle=f.id, command=what, ok=True, error=None)
+            self.journal.write("command", self.driver.now(), vehicle=f.id, command=what, ok=True, error=None)
             return True
         except (CommandError, MissionError, StartError, ValueError) as exc:
-            self.journal.write("command", self.t, vehicle=f.id, command=what, ok=False, error=str(exc))
+            self.journal.write("command", self.driver.now(), vehicle=f.id, command=what, ok=False, error=str(exc))
             self.log(f"t={self.t:7.1f}s  {f.id}: {what} failed: {exc}")
             return False
 

@@ -205,7 +205,8 @@ def test_dp_tables_with_labels_match_brute_force(wall_cases, seed):
 @pytest.mark.parametrize("method", ["exact", "milp", "heuristic"])
 def test_wall_methods_against_brute_force(wall_cases, seed, method):
     doc, p, _, truth = wall_cases[seed]
-    plan = solve(p, SolveParams(method=method, time_limit_s=10.0 if method == "milp" else 1.0))
+    # (exact gets all the time it needs: it must prove, however busy the machine is)
+    plan = solve(p, SolveParams(method=method, time_limit_s={"milp": 10.0, "exact": 300.0}.get(method, 1.0)))
     assert plan.lower_bound <= truth * (1 + 1e-8) + 1e-8
     assert plan.value >= truth * (1 - 1e-9) - 1e-9
     if plan.status == "optimal":

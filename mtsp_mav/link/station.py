@@ -115,6 +115,7 @@ class GroundStation:
         self.vehicles: dict[int, VehicleState] = {}
         self.target_reports: asyncio.Queue[TargetReport] = asyncio.Queue()
         self.last_report: dict[str, TargetReport] = {}
+        self.target_fix: dict[int, int] = {}   # target sysid -> its latest GPS_RAW_INT fix_type
         self.last_heard: dict[int, float] = {}   # sysid -> time.monotonic() of its latest packet of any kind
         self._listeners: list[_Listener] = []
         self._vehicle_events: list[VehicleEvent] = []
@@ -337,7 +338,11 @@ class GroundStation:
         return [text for at, _sev, text in (v.statustext if v else []) if at > t_monotonic]
 
     def _target_message(self, src: int, kind: str, msg: Any) -> None:
-        report = target_report(self.target_sysids[src], src, kind, msg, self.origin, self.clock())
+        if kind == "GPS_RAW_INT":
+            self.target_fix[src] = msg.fix_type
+            return
+        report = target_report(self.target_sysids[src], src, kind, msg, self.origin, self.clock(),
+                               self.target_fix.get(src))
         if report is not None:
             self.last_report[report.target] = report
             self.target_reports.put_nowait(report)
@@ -350,28 +355,35 @@ def valid_fix(lat_e7: int, lon_e7: int) -> bool:
     return not (lat_e7 == 0 and lon_e7 == 0) and abs(lat_e7) <= 900_000_000 and abs(lon_e7) <= 1_800_000_000
 
 
-def target_report(target: str, sysid: int, kind: str, msg: Any, origin: Origin | None, t_s: float) -> TargetReport | None:
-    """Turn ADSB_VEHICLE, FOLLOW_TARGET or GLOBAL_POSITION_INT into a local-frame report (None if unusable)."""
+def target_report(target: str, sysid: int, kind: str, msg: Any, origin: Origin | None, t_s: float,
+                  fix_type: int | None = None) -> TargetReport | None:
+    """Turn ADSB_VEHICLE, FOLLOW_TARGET or GLOBAL_POSITION_INT into a local-frame report; None if
+    unusable: no origin, a message without valid coordinates, the (0, 0) of no GPS fix, coordinates
+    out of range, or a GLOBAL_POSITION_INT from a target whose latest GPS_RAW_INT `fix_type` says it
+    has no 3D fix. A non-finite velocity is dropped (the position still counts)."""
     if origin is None:
         return None
     vel: tuple[float | None, float | None] = (None, None)
     if kind == "ADSB_VEHICLE":
         if not msg.flags & mavlink.ADSB_FLAGS_VALID_COORDS:
             return None
-        lat, lon = msg.lat / 1e7, msg.lon / 1e7
         if msg.flags & mavlink.ADSB_FLAGS_VALID_VELOCITY and msg.flags & mavlink.ADSB_FLAGS_VALID_HEADING:
             speed, hdg = msg.hor_velocity / 100.0, math.radians(msg.heading / 100.0)
             vel = (speed * math.sin(hdg), speed * math.cos(hdg))
     elif kind == "FOLLOW_TARGET":
         if not msg.est_capabilities & 1:
             return None
-        lat, lon = msg.lat / 1e7, msg.lon / 1e7
         if msg.est_capabilities & 2:
             vel = (float(msg.vel[1]), float(msg.vel[0]))   # vel is north, east, down
     elif kind == "GLOBAL_POSITION_INT":
-        lat, lon = msg.lat / 1e7, msg.lon / 1e7
+        if fix_type is not None and fix_type < mavlink.GPS_FIX_TYPE_3D_FIX:
+            return None
         vel = (msg.vy / 100.0, msg.vx / 100.0)
     else:
         return None
-    east, north, _ = origin.to_local(lat, lon)
+    if not valid_fix(msg.lat, msg.lon):
+        return None
+    if not all(v is not None and math.isfinite(v) for v in vel):
+        vel = (None, None)
+    east, north, _ = origin.to_local(msg.lat / 1e7, msg.lon / 1e7)
     return TargetReport(target, sysid, t_s, east, north, vel[0], vel[1], kind)

@@ -128,6 +128,7 @@ def read_tlog(path: str | Path, origin: Origin | None, sysid_targets: Mapping[in
     reports: list[TargetReport] = []
     first: float | None = None
     seen = 0
+    fix_types: dict[int, int] = {}   # sysid -> latest GPS_RAW_INT fix_type (GLOBAL_POSITION_INT without a fix is no report)
     try:
         while (msg := conn.recv_match(blocking=False)) is not None:
             kind = msg.get_type()
@@ -136,14 +137,18 @@ def read_tlog(path: str | Path, origin: Origin | None, sysid_targets: Mapping[in
             seen += 1
             stamp = float(msg._timestamp)
             first = stamp if first is None else first
+            src = msg.get_srcSystem()
+            if kind == "GPS_RAW_INT":
+                fix_types[src] = msg.fix_type
+                continue
             if kind not in TARGET_MESSAGES:
                 continue
-            src = msg.get_srcSystem()
             target = icao.get(msg.ICAO_address) if kind == "ADSB_VEHICLE" else None
             target = target or sysid_targets.get(src)
             if target is None:
                 continue
-            report = target_report(target, src, kind, msg, origin, stamp - (first if t0 is None else t0))
+            report = target_report(target, src, kind, msg, origin, stamp - (first if t0 is None else t0),
+                                   fix_types.get(src))
             if report is not None:
                 reports.append(report)
     finally:

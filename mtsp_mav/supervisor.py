@@ -39,7 +39,7 @@ from .problem import problem_from_scenario
 from .replan import (TargetNow, VehicleNow, closest_approach, drifted, present_scenario, remaining_orders,
                      route_changed)
 from .scenario import Scenario
-from .tracks.estimate import TrackEstimator
+from .tracks.gate import GatedEstimator, Verdict, gate_for
 
 HOME_RADIUS_M = 3.0
 VEHICLE_LOG_PERIOD_S = 1.0   # vehicle positions go to the journal about once a second
@@ -215,7 +215,7 @@ class Supervisor:
         self.gs, self.driver, self.reports, self.journal, self.mode = gs, driver, reports, journal, mode
         ids = sysids or {v.id: v.sysid for v in scenario.vehicles}
         self.fly = {v.id: Flying(v.id, ids[v.id]) for v in scenario.vehicles}
-        self.estimator = TrackEstimator()
+        self.estimator = GatedEstimator(gate_for(scenario))
         self.known_targets: list[str] = [t.id for t in scenario.targets]
         self.last_report: dict[str, float] = {}
         self.plan: Plan | None = None
@@ -274,7 +274,11 @@ class Supervisor:
             if r.target not in self.known_targets:
                 self.known_targets.append(r.target)
                 self.pending.append(Reason(f"new target {r.target}", forced=True))
-            est = self.estimator.update(r)
+            verdict = self.estimator.offer(r)
+            if not verdict.accepted:
+                self._reject(r, verdict)
+                continue
+            est = self.estimator.estimate(r.target)
             self.last_report[r.target] = r.t_s
             self.journal.write("report", self.t, target=r.target, east=r.east_m, north=r.north_m,
                                vel=None if r.vel_east_mps is None else [r.vel_east_mps, r.vel_north_mps],
@@ -289,6 +293,15 @@ class Supervisor:
                 f.logged_at = self.t
                 self.journal.write("vehicle", self.t, vehicle=f.id, east=v.east_m, north=v.north_m,
                                    alt=v.relative_alt_m, mode=commands.mode_name(v), armed=v.armed, seq=v.mission_seq)
+
+    def _reject(self, r: TargetReport, verdict: Verdict) -> None:
+        """Journal a report the gate refused; a target whose reports are all refused is flagged and not chased."""
+        self.journal.write("rejected", self.t, target=r.target, east=r.east_m, north=r.north_m, source=r.source,
+                           reason=verdict.reason)
+        if self.estimator.untrusted(r.target) and r.target not in self.out.flagged:
+            self.out.flagged[r.target] = self.out.dropped[r.target] = self.t
+            n = self.estimator.rejected[r.target]
+            self.pending.append(Reason(f"target {r.target}: all {n} reports rejected: flagged, not chased", forced=True))
 
     def _targets_now(self) -> dict[str, TargetNow]:
         """Every target still to catch, at its estimate (or the scenario's prior before any report)."""
@@ -727,6 +740,7 @@ class Supervisor:
                         for t in self.known_targets],
             "vehicles": [{"id": f.id, "home_time": f.home_time, "lost": f.lost} for f in self.fly.values()],
             "replans": self.out.replans,
+            "rejected_reports": dict(self.estimator.rejected),
             "makespan_planned": self.out.makespan_planned,
             "makespan_realised": max(homes) if homes else None,
             "journal": str(self.journal.path),

@@ -9,6 +9,12 @@ fast links. A vehicle that is alive (its other packets arrive) but whose answers
 more patience (`patience` resends of one step), so a lossy link slows a transfer down
 instead of failing it, and a vehicle that never answers still ends in an error, not a hang; every refusal becomes a MissionResultError naming the vehicle and the result. A
 lost final ACK is settled by downloading the mission and comparing, not by guessing.
+
+A peer that is alive but has stopped answering has usually dropped the transaction after its
+own timeout (MAVSDK does, and then ignores further requests for it): the transfer is restarted
+from its first message (MISSION_REQUEST_LIST, MISSION_COUNT) up to `restarts` times before it
+fails. Every item that comes down is validated: a non-finite coordinate or an infinite parameter
+is a MissionError naming the vehicle, the item and the field (NaN parameters mean "unset").
 """
 from __future__ import annotations
 
@@ -16,7 +22,7 @@ import asyncio
 import math
 import time
 from dataclasses import dataclass
-from typing import Any, Mapping, Sequence
+from typing import Any, Awaitable, Callable, Mapping, Sequence, TypeVar
 
 from .commands import CommandError, command
 from .connection import mavlink, opaque_id
@@ -26,6 +32,8 @@ from .stored_form import same_stored
 ITEM_FIELDS = ("seq", "frame", "command", "current", "autocontinue", "param1", "param2", "param3", "param4",
                "x", "y", "z", "mission_type")
 
+
+T = TypeVar("T")
 
 STALE_ERRORS = 3   # MISSION_ACK(ERROR)s tolerated before the last item is sent (see upload)
 NO_SPACE_RETRIES, NO_SPACE_PAUSE_S = 3, 1.0   # NO_SPACE to a COUNT: tried again after a pause
@@ -41,7 +49,7 @@ class MissionError(RuntimeError):
 
     def __init__(self, vehicle: str, message: str) -> None:
         super().__init__(f"vehicle {vehicle}: {message}")
-        self.vehicle = vehicle
+        self.vehicle, self.detail = vehicle, message
 
 
 class MissionResultError(MissionError):
@@ -53,7 +61,11 @@ class MissionResultError(MissionError):
 
 
 class MissionTimeout(MissionError, TimeoutError):
-    """The vehicle stopped answering and the retries ran out."""
+    """The vehicle stopped answering and the retries ran out (`peer_alive`: other packets still came)."""
+
+    def __init__(self, vehicle: str, message: str, peer_alive: bool = False) -> None:
+        super().__init__(vehicle, message)
+        self.peer_alive = peer_alive
 
 
 @dataclass(frozen=True)
@@ -66,6 +78,7 @@ class Timeouts:
     patience: int = 20        # resends of one step while the vehicle is alive but the answer is lost
     adaptive: bool = True
     min_item_s: float = 0.02
+    restarts: int = 2         # whole-transaction restarts when the vehicle is alive but stopped answering
 
 
 @dataclass(frozen=True)
@@ -147,6 +160,10 @@ class _Patience:
         self.unanswered = self.silent = 0
         self.step_since = time.monotonic()
 
+    def heard_lately(self) -> bool:
+        """Whether the vehicle was heard within the last step timeout: it lives, the transfer does not."""
+        return self.gs.heard_since(self.sysid, time.monotonic() - self.t.step_s)
+
     def exhausted(self) -> bool:
         """Record a timed-out wait; True when it is time to give up."""
         self.unanswered += 1
@@ -167,11 +184,31 @@ def _name(gs: GroundStation, sysid: int, vehicle: str | None) -> str:
     return vehicle or f"sysid {sysid}"
 
 
+async def _restarting(attempt: Callable[[], Awaitable[T]], timeouts: Timeouts) -> T:
+    """`attempt()`, run again from the start while it times out with the peer still alive, at most
+    `timeouts.restarts` more times; the last timeout says how often the transaction was restarted."""
+    for n in range(timeouts.restarts + 1):
+        try:
+            return await attempt()
+        except MissionTimeout as exc:
+            if not exc.peer_alive or n == timeouts.restarts:
+                if n:
+                    raise MissionTimeout(exc.vehicle, f"{exc.detail} (transaction restarted {n} times)") from None
+                raise
+    raise AssertionError("unreachable")
+
+
 async def upload(gs: GroundStation, sysid: int, items: Sequence[Any], *, mission_type: int = 0,
                  timeouts: Timeouts = Timeouts(), vehicle: str | None = None, compid: int = 1) -> UploadReport:
     """Upload `items` (MISSION_ITEM_INT fields) to vehicle `sysid`; raises MissionError on failure."""
     name = _name(gs, sysid, vehicle)
     fields = [{**item_fields(it), "seq": i, "mission_type": mission_type} for i, it in enumerate(items)]
+    return await _restarting(lambda: _upload_once(gs, sysid, fields, name, mission_type, timeouts, compid), timeouts)
+
+
+async def _upload_once(gs: GroundStation, sysid: int, fields: list[dict[str, Any]], name: str, mission_type: int,
+                       timeouts: Timeouts, compid: int) -> UploadReport:
+    """One upload transaction (MISSION_COUNT to the final ACK)."""
     count = len(fields)
     mav = gs.mav(sysid)
     pacer = _Pacer(timeouts)
@@ -208,7 +245,8 @@ async def upload(gs: GroundStation, sysid: int, items: Sequence[Any], *, mission
                         return await _verify(gs, sysid, fields, name, mission_type, timeouts, started, resends,
                                              pacer)
                     raise MissionTimeout(name, f"mission upload timed out after {resends} resends "
-                                               f"({'waiting for the first request' if last is None else f'after item {last}'})")
+                                               f"({'waiting for the first request' if last is None else f'after item {last}'})",
+                                         patience.heard_lately())
                 resends += 1
                 if last is None:
                     send_count()
@@ -265,10 +303,12 @@ async def _verify(gs: GroundStation, sysid: int, fields: list[dict[str, Any]], n
         got, opaque = await download_with_id(gs, sysid, mission_type=mission_type, timeouts=timeouts, vehicle=name,
                                              _pacer=pacer, _stale_errors=True)
     except MissionError as exc:
-        raise MissionTimeout(name, f"no final MISSION_ACK, and the check by download failed: {exc}") from None
+        raise MissionTimeout(name, f"no final MISSION_ACK, and the check by download failed: {exc.detail}",
+                             getattr(exc, "peer_alive", False)) from None
     v = gs.vehicles.get(sysid)
     if not same_items(fields, got, v.dialect if v is not None else "generic"):
-        raise MissionTimeout(name, "no final MISSION_ACK, and the vehicle's mission differs from the one sent")
+        # it answers, but holds another mission: it dropped our transaction, so start it again
+        raise MissionTimeout(name, "no final MISSION_ACK, and the vehicle's mission differs from the one sent", True)
     return UploadReport(name, len(fields), opaque, time.monotonic() - started, resends, verified_by_download=True)
 
 
@@ -288,9 +328,16 @@ async def download_with_id(gs: GroundStation, sysid: int, *, mission_type: int =
     `_stale_errors`: ignore MISSION_ACK(ERROR), which ArduPilot sends for every final item resent
     after it stored the upload, and which may still be arriving when the check starts.)"""
     name = _name(gs, sysid, vehicle)
-    mav = gs.mav(sysid)
     pacer = _pacer or _Pacer(timeouts)
     ignore = (mavlink.MAV_MISSION_ERROR,) if _stale_errors else ()
+    return await _restarting(lambda: _download_once(gs, sysid, name, mission_type, timeouts, compid, pacer, ignore),
+                             timeouts)
+
+
+async def _download_once(gs: GroundStation, sysid: int, name: str, mission_type: int, timeouts: Timeouts,
+                         compid: int, pacer: _Pacer, ignore: tuple[int, ...]) -> tuple[list[dict[str, Any]], int]:
+    """One download transaction (MISSION_REQUEST_LIST to our ACK)."""
+    mav = gs.mav(sysid)
     with gs.listen(sysid, "MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_ACK") as q:
         count_msg = await _exchange(
             gs, sysid, q, lambda: gs.send(sysid, mav.mission_request_list_encode(sysid, compid, mission_type)),
@@ -305,13 +352,18 @@ async def download_with_id(gs: GroundStation, sysid: int, *, mission_type: int =
                 and getattr(m, "mission_type", 0) == mission_type,
                 pacer.item_wait, timeouts, name, f"download (item {seq})", ignore)
             pacer.observe(time.monotonic() - t0)
-            items.append(_item_dict(msg))
+            items.append(_item_dict(msg, name))
         gs.send(sysid, mav.mission_ack_encode(sysid, compid, mavlink.MAV_MISSION_ACCEPTED, mission_type))
     return items, opaque_id(count_msg)
 
 
-def _item_dict(msg: Any) -> dict[str, Any]:
+def _item_dict(msg: Any, name: str) -> dict[str, Any]:
+    """A downloaded item's fields; MissionError naming the item and field for a value that cannot be."""
     d = {k: getattr(msg, k) for k in ITEM_FIELDS if hasattr(msg, k)}
+    bad = next((k for k in ("x", "y", "z") if not math.isfinite(d[k])), None)
+    bad = bad or next((k for k in ("param1", "param2", "param3", "param4") if math.isinf(d[k])), None)
+    if bad is not None:
+        raise MissionError(name, f"mission download item {msg.seq}: field {bad} is {d[bad]!r}")
     if msg.get_type() == "MISSION_ITEM":   # legacy float item: bring lat/lon to degE7
         d["x"], d["y"] = int(round(msg.x * 1e7)), int(round(msg.y * 1e7))
     return d
@@ -327,7 +379,8 @@ async def _exchange(gs: GroundStation, sysid: int, q: asyncio.Queue, send, accep
         msg = await _next(q, wait_for(patience.unanswered, patience.alive()))
         if msg is None:
             if patience.exhausted():
-                raise MissionTimeout(name, f"mission {what} timed out after {patience.unanswered - 1} resends")
+                raise MissionTimeout(name, f"mission {what} timed out after {patience.unanswered - 1} resends",
+                                     patience.heard_lately())
             send()
             continue
         if accept(msg):

@@ -163,7 +163,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
 
 def cmd_run(args: argparse.Namespace) -> int:
     from .link.connection import LinkError, check_url
-    from .link.signing import Signing, SigningKeyError, load_key
+    from .link.signing import SigningKeyError, command_line_signing, load_key
     from .runner import RunOptions, run_live
     scenario = load_scenario(args.scenario)
     _need_origin(scenario, "run")
@@ -183,7 +183,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         except LinkError as exc:
             raise UsageError(f"--targets: {exc}") from None
     opts = RunOptions("run", journal, vehicle_urls=urls, target_urls=tuple(args.targets),
-                      signing=Signing(key) if key else None,
+                      signing=command_line_signing(key),
                       quiet=args.quiet or view is not None, on_tick=view)
     try:
         summary = _run(run_live(scenario, opts))

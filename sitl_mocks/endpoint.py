@@ -18,6 +18,8 @@ import asyncio
 import time
 from typing import Callable
 
+from mtsp_mav.link.signing import install_check
+
 from .clock import SimClock, Timer
 from .faults import FaultPipe, LinkFaults
 from .targets import TargetSim
@@ -50,6 +52,7 @@ class UdpLink(asyncio.DatagramProtocol):
         if signing_key is not None:
             self._sign(self.packer, outgoing=True)
         self._parsers: dict[Addr, M.MAVLink] = {}
+        self._stream_timestamps: dict[tuple[int, int, int], int] = {}   # shared by every peer's parser
         self.rejected_unsigned = 0
         self.sent = 0
         self.received = 0
@@ -60,6 +63,11 @@ class UdpLink(asyncio.DatagramProtocol):
         mav.signing.allow_unsigned_callback = lambda _mav, _msgid: False
         mav.signing.link_id = 0
         mav.signing.timestamp = int((max(time.time(), 1420070400) - 1420070400) * 100_000)
+        if not outgoing:
+            # replay protection is per stream (link id, sysid, compid), not per socket: bytes
+            # accepted from one port are old from any other; signatures are checked first
+            mav.signing.stream_timestamps = self._stream_timestamps
+            install_check(mav)
 
     def set_faults(self, faults: LinkFaults) -> None:
         self.tx_pipe.faults = faults

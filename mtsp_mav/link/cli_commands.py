@@ -21,7 +21,7 @@ from ..export import (FIRMWARE_TYPE, MissionFile, MissionFileError, _home_item, 
 from ..mission import Mission, MissionItem, mavlink_fields
 from .connection import LinkError, check_url, mavlink
 from .mission_client import MissionError, download_with_id, same_items, upload
-from .signing import ENV_VAR, Signing, SigningKeyError, load_key
+from .signing import ENV_VAR, Signing, SigningKeyError, command_line_signing, load_key
 from .station import GroundStation, VehicleState
 
 T = TypeVar("T")
@@ -58,7 +58,7 @@ def _signing(args: argparse.Namespace) -> Signing | None:
         key = load_key(args.signing_key)
     except SigningKeyError as exc:
         raise _usage(f"--signing-key: {exc}") from None
-    return Signing(key) if key is not None else None
+    return command_line_signing(key)
 
 
 def _check_connect(url: str) -> None:

@@ -14,7 +14,7 @@ os.environ["MAVLINK20"] = "1"   # before pymavlink is imported anywhere: MAVLink
 
 from pymavlink import mavutil  # noqa: E402
 
-from .signing import Signing  # noqa: E402
+from .signing import Signing, TimestampStore, install_check  # noqa: E402
 
 mavlink = mavutil.mavlink
 
@@ -100,6 +100,10 @@ class Link:
         if signing is not None:
             self.conn.setup_signing(signing.key, sign_outgoing=True, link_id=signing.link_id,
                                     allow_unsigned_callback=(lambda *_: True) if signing.accept_unsigned else None)
+            install_check(self.conn.mav)
+            self.timestamps: TimestampStore | None = TimestampStore(signing.timestamps_path, self.conn.mav.signing)
+        else:
+            self.timestamps = None
         self._loop: asyncio.AbstractEventLoop | None = None
         self.received = 0
         self.rejected = 0
@@ -125,6 +129,8 @@ class Link:
                 self.rejected += 1
                 continue
             self.received += 1
+            if self.timestamps is not None:
+                self.timestamps.maybe_save()
             if self.on_message is not None:
                 self.on_message(self, msg)
 
@@ -136,6 +142,8 @@ class Link:
             pass   # a send to a peer that is gone is like a lost packet: the protocols retry
 
     def close(self) -> None:
+        if self.timestamps is not None:
+            self.timestamps.save()
         if self._loop is not None:
             try:
                 self._loop.remove_reader(self.conn.fd)

@@ -81,6 +81,23 @@ def _pymavlink_url(url: str) -> tuple[str, int]:
     return url, 115200
 
 
+class _AddressedSocket:
+    """A UDP socket that remembers the source address of the datagram it read last (pymavlink's
+    listening UDP link does not say who sent a message; the station needs it to spot impostors)."""
+
+    def __init__(self, sock: Any) -> None:
+        self._sock = sock
+        self.last_source: tuple[str, int] | None = None
+
+    def recvfrom(self, n: int) -> tuple[bytes, Any]:
+        data, addr = self._sock.recvfrom(n)
+        self.last_source = (addr[0], addr[1])
+        return data, addr
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._sock, name)
+
+
 class Link:
     """A pymavlink connection whose socket the event loop watches; every message goes to `on_message`."""
 
@@ -94,6 +111,8 @@ class Link:
         except Exception as exc:  # pymavlink raises assorted OSError/ValueError/SerialException types
             raise LinkError(f"{url}: cannot open MAVLink connection ({exc})") from None
         self.url = url
+        if getattr(self.conn, "udp_server", False):
+            self.conn.port = _AddressedSocket(self.conn.port)
         self.conn.WIRE_PROTOCOL_VERSION = "2.0"
         self.on_message = on_message
         self.signing = signing
@@ -107,6 +126,13 @@ class Link:
         self._loop: asyncio.AbstractEventLoop | None = None
         self.received = 0
         self.rejected = 0
+
+    @property
+    def last_source(self) -> str:
+        """Where the message being handled came from: the peer address on a listening UDP link,
+        else the link's URL (one peer per link)."""
+        addr = getattr(self.conn.port, "last_source", None) if hasattr(self.conn, "port") else None
+        return f"{addr[0]}:{addr[1]}" if addr else self.url
 
     @property
     def mav(self) -> Any:

@@ -202,6 +202,10 @@ async def upload(gs: GroundStation, sysid: int, items: Sequence[Any], *, mission
                  timeouts: Timeouts = Timeouts(), vehicle: str | None = None, compid: int = 1) -> UploadReport:
     """Upload `items` (MISSION_ITEM_INT fields) to vehicle `sysid`; raises MissionError on failure."""
     name = _name(gs, sysid, vehicle)
+    v = gs.vehicles.get(sysid)
+    if v is not None and v.conflict:
+        raise MissionError(name, f"upload refused: {v.conflict}; an impostor or a duplicate sysid "
+                                 f"(connect to the real vehicle alone)")
     fields = [{**item_fields(it), "seq": i, "mission_type": mission_type} for i, it in enumerate(items)]
     return await _restarting(lambda: _upload_once(gs, sysid, fields, name, mission_type, timeouts, compid), timeouts)
 

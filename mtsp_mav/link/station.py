@@ -56,6 +56,8 @@ class VehicleState:
     sensors_health: int | None = None        # SYS_STATUS onboard_control_sensors_health bits
     home_e7: tuple[int, int, float] | None = None   # HOME_POSITION lat, lon (degE7), alt AMSL (m)
     statustext: list[tuple[float, int, str]] = field(default_factory=list)   # (monotonic, severity, text), latest 50
+    sources: dict[tuple[str, int], float] = field(default_factory=dict)  # (source, compid) -> monotonic of its autopilot heartbeat
+    conflict: str | None = None   # two live sources claim this sysid's autopilot (heartbeats within link_timeout): no uploads
 
     @property
     def armed(self) -> bool:
@@ -258,8 +260,8 @@ class GroundStation:
                 listener.queue.put_nowait(msg)
 
     def _heartbeat_message(self, link: Link, msg: Any) -> None:
-        if msg.autopilot == mavlink.MAV_AUTOPILOT_INVALID or msg.type == mavlink.MAV_TYPE_GCS:
-            return   # ground stations, companions and other non-autopilot components
+        if msg.autopilot == mavlink.MAV_AUTOPILOT_INVALID or msg.type in NOT_AUTOPILOT_TYPES:
+            return   # ground stations, companions, gimbals, cameras and other non-autopilot components
         src = msg.get_srcSystem()
         v = self.vehicles.get(src)
         event = "reconnected" if v is not None and v.lost else None
@@ -267,6 +269,8 @@ class GroundStation:
             v = self.vehicles[src] = VehicleState(src, msg.get_srcComponent(), msg.autopilot, msg.type, link)
             event = "discovered"
         v.link = link
+        v.sources[(link.last_source, msg.get_srcComponent())] = time.monotonic()
+        v.conflict = sysid_conflict(src, v.sources, time.monotonic(), self.link_timeout_s)
         v.autopilot, v.mav_type = msg.autopilot, msg.type
         v.base_mode, v.custom_mode, v.system_status = msg.base_mode, msg.custom_mode, msg.system_status
         v.last_heartbeat_s = self.clock()
@@ -347,6 +351,21 @@ class GroundStation:
             self.last_report[report.target] = report
             self.target_reports.put_nowait(report)
             self._notify()
+
+
+NOT_AUTOPILOT_TYPES = frozenset(getattr(mavlink, f"MAV_TYPE_{n}") for n in (
+    "GCS", "GIMBAL", "ADSB", "CAMERA", "ONBOARD_CONTROLLER", "ANTENNA_TRACKER", "SERVO", "ODID", "FLARM")
+    if hasattr(mavlink, f"MAV_TYPE_{n}"))
+
+
+def sysid_conflict(sysid: int, sources: dict[tuple[str, int], float], now: float, window_s: float) -> str | None:
+    """Why `sysid` cannot be trusted as one vehicle: autopilot heartbeats within `window_s` from two
+    source addresses, or from two component ids (None: one live source)."""
+    live = sorted(src for src, at in sources.items() if now - at <= window_s)
+    if len(live) < 2:
+        return None
+    where = " and ".join(f"{addr} (compid {comp})" for addr, comp in live)
+    return f"sysid {sysid} is claimed by {len(live)} autopilots at once: {where}"
 
 
 def valid_fix(lat_e7: int, lon_e7: int) -> bool:

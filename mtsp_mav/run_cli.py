@@ -118,11 +118,17 @@ def _finish(summary: dict[str, Any], journal: Path, png: Path, as_json: bool) ->
     return _exit_status(summary)
 
 
+def _why_dropped(target: dict[str, Any]) -> str:
+    """Why the loop gave a target up: silence, or (flagged too) every report it sent was rejected."""
+    if "dropped_at" not in target:
+        return ""
+    return " (dropped: every report rejected)" if "flagged_at" in target else " (dropped: silent)"
+
+
 def _exit_status(summary: dict[str, Any]) -> int:
     """0 only for a run that did its job (every target caught, every vehicle with a link home);
     otherwise one line saying what is missing, and 1 (130 after Ctrl-C)."""
-    missing = [f"target {t['id']} not caught" + (" (dropped: silent)" if "dropped_at" in t else "")
-               for t in summary["targets"] if t["caught_by"] is None]
+    missing = [f"target {t['id']} not caught" + _why_dropped(t) for t in summary["targets"] if t["caught_by"] is None]
     missing += [f"vehicle {v['id']} not home" for v in summary["vehicles"] if not v["lost"] and v["home_time"] is None]
     if summary.get("interrupted"):
         print(f"mtsp-mav: run interrupted{': ' + '; '.join(missing) if missing else ''}", file=sys.stderr)

@@ -40,7 +40,9 @@ def test_replay_with_impossible_reports(tmp_path, capsys):
     _write_tracks(tracks, scn)
     j = tmp_path / "j.jsonl"
     code = main(["replay", str(tracks), "--scenario", str(scn_file), "--journal", str(j), "--quiet", "--json"])
-    summary = json.loads(capsys.readouterr().out)
+    out = capsys.readouterr()
+    summary = json.loads(out.out)
+    assert "target T3 not caught (dropped: every report rejected)" in out.err
     records = read_journal(j)
     rejected = [r for r in records if r["event"] == "rejected"]
     by_target = {}

@@ -14,23 +14,16 @@ import time
 os.environ["MAVLINK20"] = "1"
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "tests"))
 
-import mavsdk  # noqa: E402
-from mavsdk import ComponentType, Configuration, Mavsdk  # noqa: E402
-from mavsdk.plugins.mission_raw_server.mission_raw_server import MissionRawServer  # noqa: E402
-
 from link_helpers import free_udp_port, sample_items  # noqa: E402
 from lossy_relay import LossyRelay  # noqa: E402
+from mavsdk_helpers import mavsdk_vehicle  # noqa: E402
 from mtsp_mav.link.mission_client import MissionError, download, same_items, upload  # noqa: E402
 from mtsp_mav.link.station import GroundStation  # noqa: E402
 
 
 async def trial(seed: int, n_items: int) -> tuple[str, float, str, float]:
     port = free_udp_port()
-    sdk = Mavsdk(Configuration.create_with_component_type(ComponentType.AUTOPILOT))
-    try:
-        sdk.add_any_connection(f"udpin://127.0.0.1:{port}")
-        server = MissionRawServer(sdk.server_component())
-        server.subscribe_incoming_mission(lambda *_: None)
+    with mavsdk_vehicle(port):
         relay = LossyRelay(("127.0.0.1", port), seed=seed)
         rport = await relay.start()
         items = sample_items(n_items)
@@ -39,11 +32,7 @@ async def trial(seed: int, n_items: int) -> tuple[str, float, str, float]:
                 await gs.wait_for(lambda: bool(gs.vehicles), 20.0)
                 (sysid,) = list(gs.vehicles)
                 t0 = time.monotonic()
-                try:
-                    await upload(gs, sysid, items, vehicle="mavsdk")
-                    up = "ok"
-                except MissionError as exc:
-                    up = f"FAIL {exc}"
+                up = await _outcome(upload(gs, sysid, items, vehicle="mavsdk"))
                 t1 = time.monotonic()
                 try:
                     got = await download(gs, sysid, vehicle="mavsdk")
@@ -53,14 +42,19 @@ async def trial(seed: int, n_items: int) -> tuple[str, float, str, float]:
                 return up, t1 - t0, down, time.monotonic() - t1
         finally:
             relay.close()
-    finally:
-        sdk.destroy()
+
+
+async def _outcome(transfer) -> str:
+    try:
+        await transfer
+        return "ok"
+    except MissionError as exc:
+        return f"FAIL {exc}"
 
 
 def main() -> None:
     trials = int(sys.argv[1]) if len(sys.argv) > 1 else 5
     n_items = int(sys.argv[2]) if len(sys.argv) > 2 else 25
-    mavsdk.log_subscribe(lambda *args: True)
     ok = 0
     for seed in range(trials):
         up, tu, down, td = asyncio.run(trial(seed, n_items))

@@ -6,12 +6,10 @@ import asyncio
 
 import pytest
 
-mavsdk = pytest.importorskip("mavsdk")
-from mavsdk import ComponentType, Configuration, Mavsdk  # noqa: E402
-from mavsdk.plugins.mission_raw_server.mission_raw_server import MissionRawServer  # noqa: E402
-
+pytest.importorskip("mavsdk")
 from link_helpers import free_udp_port, sample_items  # noqa: E402
 from lossy_relay import LossyRelay  # noqa: E402
+from mavsdk_helpers import mavsdk_vehicle  # noqa: E402
 from mtsp_mav.link.mission_client import download, same_items, upload  # noqa: E402
 from mtsp_mav.link.station import GroundStation  # noqa: E402
 
@@ -19,13 +17,8 @@ BLACKOUT_S = 4.0   # our requests lost this long: well past MAVSDK's transfer ti
 
 
 def test_download_survives_mavsdk_dropping_the_transfer():
-    mavsdk.log_subscribe(lambda *args: True)
     port = free_udp_port()
-    sdk = Mavsdk(Configuration.create_with_component_type(ComponentType.AUTOPILOT))
-    try:
-        sdk.add_any_connection(f"udpin://127.0.0.1:{port}")
-        server = MissionRawServer(sdk.server_component())
-        server.subscribe_incoming_mission(lambda *_: None)
+    with mavsdk_vehicle(port):
         items = sample_items(25)
 
         async def run():
@@ -52,5 +45,3 @@ def test_download_survives_mavsdk_dropping_the_transfer():
 
         got, blackouts = asyncio.run(asyncio.wait_for(run(), 90))
         assert blackouts == [10] and same_items(items, got)
-    finally:
-        sdk.destroy()

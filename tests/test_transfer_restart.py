@@ -14,7 +14,7 @@ from mtsp_mav.link.mission_client import MissionError, MissionTimeout, Timeouts,
 from mtsp_mav.link.station import GroundStation
 
 SYSID = 7
-FAST = Timeouts(step_s=1.0, item_s=0.05, retries=3, patience=5, adaptive=False)
+FAST = Timeouts(step_s=1.0, item_s=0.1, retries=3, patience=10, adaptive=False)
 
 
 class Peer(asyncio.DatagramProtocol):

@@ -269,8 +269,10 @@ class GroundStation:
             v = self.vehicles[src] = VehicleState(src, msg.get_srcComponent(), msg.autopilot, msg.type, link)
             event = "discovered"
         v.link = link
-        v.sources[(link.last_source, msg.get_srcComponent())] = time.monotonic()
-        v.conflict = sysid_conflict(src, v.sources, time.monotonic(), self.link_timeout_s)
+        now = time.monotonic()
+        v.sources = {k: at for k, at in v.sources.items() if now - at <= self.link_timeout_s}   # bounded
+        v.sources[(link.last_source, msg.get_srcComponent())] = now
+        v.conflict = sysid_conflict(src, v.sources, now, self.link_timeout_s)
         v.autopilot, v.mav_type = msg.autopilot, msg.type
         v.base_mode, v.custom_mode, v.system_status = msg.base_mode, msg.custom_mode, msg.system_status
         v.last_heartbeat_s = self.clock()

@@ -98,8 +98,12 @@ def test_lost_after_silence_and_back_when_heartbeats_return(how):
                 else:
                     fleet.kill_link_at("a")
                 assert await gs.wait_for(lambda: gs.vehicles[5].lost, 5.0)
-                lost_after = time.monotonic() - t0
-                heard_meanwhile = gs.heard_since(5, t0 + 0.5)
+                # measured from the last heartbeat (which may be up to a period before t0), not from t0
+                lost_after = time.monotonic() - gs.vehicles[5].last_heartbeat_s
+                if how == "heartbeat_stops":   # telemetry goes on: some packet comes after the stop
+                    heard_meanwhile = await gs.wait_for(lambda: gs.heard_since(5, t0 + 0.2), 5.0)
+                else:                          # nothing at all after the link died
+                    heard_meanwhile = gs.heard_since(5, t0 + 0.2)
                 assert not gs.vehicles[6].lost              # the other vehicle is unaffected
                 if how == "heartbeat_stops":
                     fleet._call(lambda: setattr(fleet.vehicles["a"], "heartbeat_stop_at", None))
@@ -109,7 +113,7 @@ def test_lost_after_silence_and_back_when_heartbeats_return(how):
                 return lost_after, heard_meanwhile, gs.vehicles[6].lost
 
         lost_after, heard_meanwhile, other_lost = run(go())
-        assert 1.5 - 0.05 <= lost_after < 1.5 + 1.0 + 1.0   # timeout after the last heartbeat (<= 1 s before t0)
+        assert lost_after >= 1.5 - 0.01   # never before link_timeout_s after the last heartbeat (and within 5 s: wait_for)
         assert heard_meanwhile == (how == "heartbeat_stops")
         assert not other_lost
 

@@ -122,11 +122,17 @@ def _finish(summary: dict[str, Any], journal: Path, png: Path, as_json: bool) ->
     return _exit_status(summary)
 
 
+def _why_dropped(target: dict[str, Any]) -> str:
+    """Why the loop gave a target up: silence, or (flagged too) every report it sent was rejected."""
+    if "dropped_at" not in target:
+        return ""
+    return " (dropped: every report rejected)" if "flagged_at" in target else " (dropped: silent)"
+
+
 def _exit_status(summary: dict[str, Any]) -> int:
     """0 only for a run that did its job (every target caught, every vehicle with a link home);
     otherwise one line saying what is missing, and 1 (130 after Ctrl-C)."""
-    missing = [f"target {t['id']} not caught" + (" (dropped: silent)" if "dropped_at" in t else "")
-               for t in summary["targets"] if t["caught_by"] is None]
+    missing = [f"target {t['id']} not caught" + _why_dropped(t) for t in summary["targets"] if t["caught_by"] is None]
     missing += [f"vehicle {v['id']} not home" for v in summary["vehicles"] if not v["lost"] and v["home_time"] is None]
     if summary.get("interrupted"):
         print(f"mtsp-mav: run interrupted{': ' + '; '.join(missing) if missing else ''}", file=sys.stderr)
@@ -178,7 +184,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
 
 def cmd_run(args: argparse.Namespace) -> int:
     from .link.connection import LinkError, check_url
-    from .link.signing import Signing, SigningKeyError, load_key
+    from .link.signing import SigningKeyError, command_line_signing, load_key
     from .runner import RunOptions, run_live
     scenario = load_scenario(args.scenario)
     _need_origin(scenario, "run")
@@ -198,7 +204,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         except LinkError as exc:
             raise UsageError(f"--targets: {exc}") from None
     opts = RunOptions("run", journal, vehicle_urls=urls, target_urls=tuple(args.targets),
-                      signing=Signing(key) if key else None,
+                      signing=command_line_signing(key),
                       quiet=args.quiet or view is not None, on_tick=view)
     try:
         summary = _run(run_live(scenario, opts))

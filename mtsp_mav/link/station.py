@@ -56,6 +56,8 @@ class VehicleState:
     sensors_health: int | None = None        # SYS_STATUS onboard_control_sensors_health bits
     home_e7: tuple[int, int, float] | None = None   # HOME_POSITION lat, lon (degE7), alt AMSL (m)
     statustext: list[tuple[float, int, str]] = field(default_factory=list)   # (monotonic, severity, text), latest 50
+    sources: dict[tuple[str, int], float] = field(default_factory=dict)  # (source, compid) -> monotonic of its autopilot heartbeat
+    conflict: str | None = None   # two live sources claim this sysid's autopilot (heartbeats within link_timeout): no uploads
 
     @property
     def armed(self) -> bool:
@@ -115,6 +117,7 @@ class GroundStation:
         self.vehicles: dict[int, VehicleState] = {}
         self.target_reports: asyncio.Queue[TargetReport] = asyncio.Queue()
         self.last_report: dict[str, TargetReport] = {}
+        self.target_fix: dict[int, int] = {}   # target sysid -> its latest GPS_RAW_INT fix_type
         self.last_heard: dict[int, float] = {}   # sysid -> time.monotonic() of its latest packet of any kind
         self._listeners: list[_Listener] = []
         self._vehicle_events: list[VehicleEvent] = []
@@ -257,8 +260,8 @@ class GroundStation:
                 listener.queue.put_nowait(msg)
 
     def _heartbeat_message(self, link: Link, msg: Any) -> None:
-        if msg.autopilot == mavlink.MAV_AUTOPILOT_INVALID or msg.type == mavlink.MAV_TYPE_GCS:
-            return   # ground stations, companions and other non-autopilot components
+        if msg.autopilot == mavlink.MAV_AUTOPILOT_INVALID or msg.type in NOT_AUTOPILOT_TYPES:
+            return   # ground stations, companions, gimbals, cameras and other non-autopilot components
         src = msg.get_srcSystem()
         v = self.vehicles.get(src)
         event = "reconnected" if v is not None and v.lost else None
@@ -266,6 +269,10 @@ class GroundStation:
             v = self.vehicles[src] = VehicleState(src, msg.get_srcComponent(), msg.autopilot, msg.type, link)
             event = "discovered"
         v.link = link
+        now = time.monotonic()
+        v.sources = {k: at for k, at in v.sources.items() if now - at <= self.link_timeout_s}   # bounded
+        v.sources[(link.last_source, msg.get_srcComponent())] = now
+        v.conflict = sysid_conflict(src, v.sources, now, self.link_timeout_s)
         v.autopilot, v.mav_type = msg.autopilot, msg.type
         v.base_mode, v.custom_mode, v.system_status = msg.base_mode, msg.custom_mode, msg.system_status
         v.last_heartbeat_s = self.clock()
@@ -337,11 +344,30 @@ class GroundStation:
         return [text for at, _sev, text in (v.statustext if v else []) if at > t_monotonic]
 
     def _target_message(self, src: int, kind: str, msg: Any) -> None:
-        report = target_report(self.target_sysids[src], src, kind, msg, self.origin, self.clock())
+        if kind == "GPS_RAW_INT":
+            self.target_fix[src] = msg.fix_type
+            return
+        report = target_report(self.target_sysids[src], src, kind, msg, self.origin, self.clock(),
+                               self.target_fix.get(src))
         if report is not None:
             self.last_report[report.target] = report
             self.target_reports.put_nowait(report)
             self._notify()
+
+
+NOT_AUTOPILOT_TYPES = frozenset(getattr(mavlink, f"MAV_TYPE_{n}") for n in (
+    "GCS", "GIMBAL", "ADSB", "CAMERA", "ONBOARD_CONTROLLER", "ANTENNA_TRACKER", "SERVO", "ODID", "FLARM")
+    if hasattr(mavlink, f"MAV_TYPE_{n}"))
+
+
+def sysid_conflict(sysid: int, sources: dict[tuple[str, int], float], now: float, window_s: float) -> str | None:
+    """Why `sysid` cannot be trusted as one vehicle: autopilot heartbeats within `window_s` from two
+    source addresses, or from two component ids (None: one live source)."""
+    live = sorted(src for src, at in sources.items() if now - at <= window_s)
+    if len(live) < 2:
+        return None
+    where = " and ".join(f"{addr} (compid {comp})" for addr, comp in live)
+    return f"sysid {sysid} is claimed by {len(live)} autopilots at once: {where}"
 
 
 def valid_fix(lat_e7: int, lon_e7: int) -> bool:
@@ -350,28 +376,35 @@ def valid_fix(lat_e7: int, lon_e7: int) -> bool:
     return not (lat_e7 == 0 and lon_e7 == 0) and abs(lat_e7) <= 900_000_000 and abs(lon_e7) <= 1_800_000_000
 
 
-def target_report(target: str, sysid: int, kind: str, msg: Any, origin: Origin | None, t_s: float) -> TargetReport | None:
-    """Turn ADSB_VEHICLE, FOLLOW_TARGET or GLOBAL_POSITION_INT into a local-frame report (None if unusable)."""
+def target_report(target: str, sysid: int, kind: str, msg: Any, origin: Origin | None, t_s: float,
+                  fix_type: int | None = None) -> TargetReport | None:
+    """Turn ADSB_VEHICLE, FOLLOW_TARGET or GLOBAL_POSITION_INT into a local-frame report; None if
+    unusable: no origin, a message without valid coordinates, the (0, 0) of no GPS fix, coordinates
+    out of range, or a GLOBAL_POSITION_INT from a target whose latest GPS_RAW_INT `fix_type` says it
+    has no 3D fix. A non-finite velocity is dropped (the position still counts)."""
     if origin is None:
         return None
     vel: tuple[float | None, float | None] = (None, None)
     if kind == "ADSB_VEHICLE":
         if not msg.flags & mavlink.ADSB_FLAGS_VALID_COORDS:
             return None
-        lat, lon = msg.lat / 1e7, msg.lon / 1e7
         if msg.flags & mavlink.ADSB_FLAGS_VALID_VELOCITY and msg.flags & mavlink.ADSB_FLAGS_VALID_HEADING:
             speed, hdg = msg.hor_velocity / 100.0, math.radians(msg.heading / 100.0)
             vel = (speed * math.sin(hdg), speed * math.cos(hdg))
     elif kind == "FOLLOW_TARGET":
         if not msg.est_capabilities & 1:
             return None
-        lat, lon = msg.lat / 1e7, msg.lon / 1e7
         if msg.est_capabilities & 2:
             vel = (float(msg.vel[1]), float(msg.vel[0]))   # vel is north, east, down
     elif kind == "GLOBAL_POSITION_INT":
-        lat, lon = msg.lat / 1e7, msg.lon / 1e7
+        if fix_type is not None and fix_type < mavlink.GPS_FIX_TYPE_3D_FIX:
+            return None
         vel = (msg.vy / 100.0, msg.vx / 100.0)
     else:
         return None
-    east, north, _ = origin.to_local(lat, lon)
+    if not valid_fix(msg.lat, msg.lon):
+        return None
+    if not all(v is not None and math.isfinite(v) for v in vel):
+        vel = (None, None)
+    east, north, _ = origin.to_local(msg.lat / 1e7, msg.lon / 1e7)
     return TargetReport(target, sysid, t_s, east, north, vel[0], vel[1], kind)

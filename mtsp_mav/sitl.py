@@ -1,4 +1,5 @@
-"""Real ArduCopter SITL vehicles as child processes (for `mtsp-mav demo --sitl` and the SITL tests).
+"""Real autopilot SITL vehicles as child processes (for `mtsp-mav demo --sitl` and the SITL tests):
+ArduCopter (`ardupilot-sitl`) and PX4 with its built-in SIH quadrotor (`px4-sitl`).
 
 The launcher (`ardupilot-sitl`, see ../shared/sitl/README.md) runs the unmodified firmware
 headless; each vehicle needs its own instance number N (TCP 5760 + 10 N and the simulator's
@@ -6,6 +7,11 @@ own ports), so instances are claimed with an exclusive lock file, which keeps pa
 workers and other users of the machine apart. The process quits when its parent exits, so
 it is started in its own session from the process that stays alive, and stopped with
 SIGTERM (SIGKILL if it lingers).
+
+The two launchers differ only in their arguments and in who dials whom: ArduCopter sends to a
+UDP port the ground station listens on (`udpin`); PX4 instance N listens on 18570 + N and answers
+whoever talks to it (`udpout`). PX4 runs in real time and also uses /tmp/px4-sock-N and
+/tmp/px4_lock-N, so its instance numbers (40-59 here) are locked with the same lock files.
 """
 from __future__ import annotations
 
@@ -20,21 +26,40 @@ from pathlib import Path
 from typing import IO, Iterable
 
 ENV_VAR = "MTSP_ARDUPILOT_SITL"
+PX4_ENV_VAR = "MTSP_PX4_SITL"
+PX4_INSTANCES = range(40, 60)
 LOCK_DIR = Path(tempfile.gettempdir())
+
+
+def px4_install_problem(launcher: Path) -> str | None:
+    """Why a PX4 launcher cannot start PX4, in one line (None if it looks whole): PX4's startup
+    script runs its `px4-*` helper commands, which must be links to (or copies of) the binary;
+    a copy that turned those links into plain files boots to "no autostart file found"."""
+    helper = Path(launcher).parent / "px4" / "bin" / "px4-param"
+    if not os.access(helper, os.X_OK):
+        return (f"{helper} is not executable (the install lost its symlinks to px4); point "
+                f"{PX4_ENV_VAR} at a launcher whose px4/bin/px4-* link to px4")
+    return None
 
 
 class SitlError(RuntimeError):
     """No SITL binary, or no free instance: one line saying which."""
 
 
-def find_launcher(explicit: str | os.PathLike | None = None, repo_root: Path | None = None) -> Path | None:
+def find_launcher(explicit: str | os.PathLike | None = None, repo_root: Path | None = None, *,
+                  env_var: str = ENV_VAR, name: str = "ardupilot-sitl") -> Path | None:
     """The ArduPilot SITL launcher: `explicit`, else $MTSP_ARDUPILOT_SITL, else ../shared/sitl/ardupilot-sitl
-    beside the project; None if none of them exists."""
+    beside the project; None if none of them exists. (`env_var`/`name` pick another launcher.)"""
     root = repo_root or Path(__file__).resolve().parents[1]
-    for candidate in (explicit, os.environ.get(ENV_VAR), root.parent / "shared" / "sitl" / "ardupilot-sitl"):
+    for candidate in (explicit, os.environ.get(env_var), root.parent / "shared" / "sitl" / name):
         if candidate and Path(candidate).is_file() and os.access(candidate, os.X_OK):
             return Path(candidate)
     return None
+
+
+def find_px4_launcher(explicit: str | os.PathLike | None = None, repo_root: Path | None = None) -> Path | None:
+    """The PX4 SITL launcher: `explicit`, else $MTSP_PX4_SITL, else ../shared/sitl/px4-sitl; None if absent."""
+    return find_launcher(explicit, repo_root, env_var=PX4_ENV_VAR, name="px4-sitl")
 
 
 @dataclass(frozen=True)
@@ -56,9 +81,16 @@ class SitlVehicle:
         self.spec, self.instance, self.udp_port, self.workdir = spec, instance, udp_port, workdir
         self._lock = lock
         self.log_path = workdir / "sitl.log"
-        args = [str(launcher), "--workdir", str(workdir), "--instance", str(instance), "--sysid", str(spec.sysid),
-                "--home", f"{spec.lat!r},{spec.lon!r},{spec.alt_m!r},{spec.heading_deg!r}",
-                "--out", f"udp:127.0.0.1:{udp_port}", "--speedup", f"{speedup:g}"]
+        self._spawn(self.launch_args(launcher, speedup))
+
+    def launch_args(self, launcher: Path, speedup: float) -> list[str]:
+        """The launcher's command line for this vehicle."""
+        spec = self.spec
+        return [str(launcher), "--workdir", str(self.workdir), "--instance", str(self.instance),
+                "--sysid", str(spec.sysid), "--home", f"{spec.lat!r},{spec.lon!r},{spec.alt_m!r},{spec.heading_deg!r}",
+                "--out", f"udp:127.0.0.1:{self.udp_port}", "--speedup", f"{speedup:g}"]
+
+    def _spawn(self, args: list[str]) -> None:
         with open(self.log_path, "wb") as log:
             self.proc = subprocess.Popen(args, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
                                          start_new_session=True)
@@ -110,6 +142,9 @@ def claim_instance(candidates: Iterable[int]) -> tuple[int, IO]:
 class SitlFleet:
     """Several SITL copters started together; a context manager that always stops them."""
 
+    vehicle_class: type[SitlVehicle] = SitlVehicle
+    port_base = 15000          # ArduCopter: the ground station's UDP port is port_base + instance
+
     def __init__(self, specs: Iterable[SitlSpec], *, launcher: Path, speedup: float = 1.0,
                  instances: Iterable[int] = range(0, 20), workdir: Path | None = None) -> None:
         self.specs = list(specs)
@@ -124,8 +159,8 @@ class SitlFleet:
                 n, lock = claim_instance(i for i in self.instances if i not in {v.instance for v in self.vehicles})
                 wd = self.workdir / f"v{spec.sysid}"
                 wd.mkdir(parents=True, exist_ok=True)
-                self.vehicles.append(SitlVehicle(self.launcher, spec, n, lock, speedup=self.speedup,
-                                                 udp_port=15000 + n, workdir=wd))
+                self.vehicles.append(self.vehicle_class(self.launcher, spec, n, lock, speedup=self.speedup,
+                                                        udp_port=self.port_base + n, workdir=wd))
         except BaseException:
             self.__exit__()
             raise
@@ -139,3 +174,35 @@ class SitlFleet:
 
     def by_sysid(self, sysid: int) -> SitlVehicle:
         return next(v for v in self.vehicles if v.spec.sysid == sysid)
+
+
+class Px4Vehicle(SitlVehicle):
+    """One running PX4 SITL (SIH) process; it listens on UDP 18570 + instance (connect with `url`).
+    PX4 runs in real time: `speedup` must be 1."""
+
+    def launch_args(self, launcher: Path, speedup: float) -> list[str]:
+        if speedup != 1.0:
+            raise SitlError(f"PX4 SITL runs in real time only (speedup {speedup:g} asked)")
+        spec = self.spec
+        return [str(launcher), "--workdir", str(self.workdir), "--instance", str(self.instance),
+                "--sysid", str(spec.sysid), "--home", f"{spec.lat!r},{spec.lon!r},{spec.alt_m!r}"]
+
+    @property
+    def url(self) -> str:
+        """The ground station sends to the vehicle's port; PX4 answers to where it hears from."""
+        return f"udpout:127.0.0.1:{self.udp_port}"
+
+    @property
+    def tcp_url(self) -> str:
+        raise SitlError("PX4 SITL has no TCP MAVLink port")
+
+
+class Px4Fleet(SitlFleet):
+    """Several PX4 SITL copters (instances 40-59), started and always stopped together."""
+
+    vehicle_class = Px4Vehicle
+    port_base = 18570
+
+    def __init__(self, specs: Iterable[SitlSpec], *, launcher: Path, instances: Iterable[int] = PX4_INSTANCES,
+                 workdir: Path | None = None) -> None:
+        super().__init__(specs, launcher=launcher, speedup=1.0, instances=instances, workdir=workdir)

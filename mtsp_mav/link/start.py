@@ -8,6 +8,12 @@ NAV_TAKEOFF at item 1; GUIDED, arm, MAV_CMD_MISSION_START flies the mission with
 a copter armed on the ground and not taking off disarms itself after about 10 s, so the start
 command follows the arming at once. Every refusal ends in a `StartError` naming the vehicle,
 the step and the reason the vehicle gave (its latest STATUSTEXT).
+
+Measured on PX4 SITL: the same sequence works (GUIDED is PX4's AUTO.LOITER, a mission that
+starts with NAV_TAKEOFF takes off on MISSION_START); arming is refused for the first ~4.5 s
+with two texts about 1 s after the COMMAND_ACK ("Arming denied: Resolve system health failures
+first", then the failing check, e.g. "Preflight Fail: heading estimate not stable"), reported
+together in one line.
 """
 from __future__ import annotations
 
@@ -21,6 +27,10 @@ from .params import ParamError, set_param
 from .station import GroundStation, VehicleState
 
 RETRY_S = 1.0   # wall seconds between arming attempts while the vehicle refuses
+EXPLAIN_S = 1.5   # how long a refusal's STATUSTEXT may trail its COMMAND_ACK (PX4 SITL: about 1 s)
+# words that mark a text as a reason not to arm (ArduPilot "PreArm: ...", "Arm: ..."; PX4
+# "Arming denied: ...", "Preflight Fail: ...")
+ARM_WORDS = ("arm", "preflight")
 
 
 class StartError(RuntimeError):
@@ -37,11 +47,19 @@ def ready(v: VehicleState) -> bool:
     return True
 
 
+def arm_texts(gs: GroundStation, sysid: int, since: float) -> list[str]:
+    """The vehicle's texts since `since` that say why it will not arm, oldest first, each once."""
+    texts = [t for t in gs.statustext_since(sysid, since) if any(w in t.lower() for w in ARM_WORDS)
+             and "armed by" not in t.lower()]
+    return list(dict.fromkeys(texts))
+
+
 def blocker(gs: GroundStation, v: VehicleState, since: float) -> str:
-    """Why the vehicle is not armable, in its own words where it said any."""
-    texts = [t for t in gs.statustext_since(v.sysid, since) if "arm" in t.lower() or "prearm" in t.lower()]
+    """Why the vehicle is not armable, in one line in its own words where it said any (PX4 says
+    "Arming denied: Resolve system health failures first" and then the failing check: both)."""
+    texts = arm_texts(gs, v.sysid, since)
     if texts:
-        return texts[-1]
+        return "; ".join(texts[-2:])
     if v.gps_fix_type is not None and v.gps_fix_type < 3:
         return f"no 3D GPS fix (fix type {v.gps_fix_type})"
     if v.sensors_health is not None and not v.sensors_health & mavlink.MAV_SYS_STATUS_PREARM_CHECK:
@@ -64,7 +82,9 @@ async def arm_when_able(gs: GroundStation, sysid: int, *, vehicle: str, timeout_
             await commands.arm(gs, sysid, vehicle=vehicle, retries=2)
             return
         except CommandError as exc:
-            await asyncio.sleep(0.2)   # the STATUSTEXT that explains a refusal follows its COMMAND_ACK
+            # the STATUSTEXT that explains a refusal follows its COMMAND_ACK
+            if await gs.wait_for(lambda: bool(arm_texts(gs, sysid, attempt)), EXPLAIN_S):
+                await gs.wait_for(lambda: len(arm_texts(gs, sysid, attempt)) > 1, 0.3)   # PX4's second line
             if time.monotonic() + RETRY_S > deadline:
                 why = blocker(gs, gs.vehicles[sysid], began) if exc.result is not None else exc.reason
                 raise StartError(f"vehicle {vehicle}: not armable after {timeout_s:g} s: {why}") from None

@@ -17,6 +17,7 @@ from typing import Any, Callable, Iterable, Iterator
 from ..geodesy import Origin
 from .connection import Link, mavlink, opaque_id
 from .signing import Signing
+from .statustext import Pending, reassemble
 from .vehicle_clock import VehicleClock
 
 Clock = Callable[[], float]
@@ -118,7 +119,7 @@ class GroundStation:
         self.last_heard: dict[int, float] = {}   # sysid -> time.monotonic() of its latest packet of any kind
         self._listeners: list[_Listener] = []
         self._vehicle_events: list[VehicleEvent] = []
-        self._statustext_parts: dict[tuple[int, int], list[str]] = {}
+        self._statustext_parts: dict[int, Pending] = {}   # sysid -> its unfinished long text
         self._changed = asyncio.Event()
         self._tasks: list[asyncio.Task] = []
 
@@ -301,10 +302,10 @@ class GroundStation:
         elif kind == "HOME_POSITION":
             v.home_e7 = (msg.latitude, msg.longitude, msg.altitude / 1000.0)
         elif kind == "STATUSTEXT":
-            text = self._statustext(v.sysid, msg)
-            if text is None:
+            texts = self._statustext(v.sysid, msg)
+            if not texts:
                 return
-            v.statustext = (v.statustext + [(time.monotonic(), msg.severity, text)])[-50:]
+            v.statustext = (v.statustext + [(time.monotonic(), msg.severity, t) for t in texts])[-50:]
         elif kind == "MISSION_CURRENT":
             v.mission_seq, v.mission_total = msg.seq, getattr(msg, "total", None)
             v.mission_state, v.mission_id = getattr(msg, "mission_state", None), opaque_id(msg)
@@ -314,22 +315,13 @@ class GroundStation:
             return
         self._notify()
 
-    def _statustext(self, sysid: int, msg: Any) -> str | None:
-        """The text of a STATUSTEXT, reassembled when it comes in chunks (MAVLink 2 `id`/`chunk_seq`:
-        a 50-byte chunk with a non-zero id is followed by more); None until the last chunk."""
-        raw = msg.text if isinstance(msg.text, str) else bytes(msg.text).decode("utf-8", "replace")
-        text = raw.split("\x00", 1)[0]
-        msg_id = getattr(msg, "id", 0)
-        if not msg_id:
-            return text
-        key = (sysid, msg_id)
-        if getattr(msg, "chunk_seq", 0) == 0:
-            self._statustext_parts[key] = []
-        parts = self._statustext_parts.setdefault(key, [])
-        parts.append(text)
-        if len(raw.encode("utf-8", "replace")) >= 50 and "\x00" not in raw:
-            return None   # a full chunk: more follow
-        return "".join(self._statustext_parts.pop(key))
+    def _statustext(self, sysid: int, msg: Any) -> list[str]:
+        """The texts a STATUSTEXT completes (long texts come in chunks: `statustext.reassemble`)."""
+        pending, done = reassemble(self._statustext_parts.pop(sysid, None), getattr(msg, "id", 0),
+                                   getattr(msg, "chunk_seq", 0), msg.text)
+        if pending is not None:
+            self._statustext_parts[sysid] = pending
+        return done
 
     def statustext_since(self, sysid: int, t_monotonic: float) -> list[str]:
         """The vehicle's STATUSTEXT messages heard after `t_monotonic`, oldest first."""

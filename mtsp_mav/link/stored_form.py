@@ -7,8 +7,15 @@ params a command keeps survive (NAV_WAYPOINT: its hold time in whole seconds; th
 radius is the WPNAV_RADIUS parameter); items with a location come back in frame 3 (relative) or 0
 (absolute) with the altitude in whole centimetres; items without one come back in frame 0 with
 x = y = z = 0. Commands not listed here are compared as sent, so a rewrite we do not know about
-shows up as a difference rather than being waved through. PX4 and generic vehicles store items
-as sent (INT frames may come back as their float twins).
+shows up as a difference rather than being waved through.
+
+PX4 (measured on PX4 SITL, main 2026-03) keeps its own `mission_item_s` and drops the params
+it has no field for: NAV_WAYPOINT loses param3 (pass radius), NAV_TAKEOFF params 1-3, NAV_LAND
+params 1 and 3, NAV_LOITER_UNLIM params 1-2; NAV_LOITER_TIME param2 (heading required) becomes
+0/1; yaw goes through radians (float32 noise); float frames come back as their INT twins; items
+without a location (RTL, DO_CHANGE_SPEED, DO_JUMP, CONDITION_DELAY in MAV_FRAME_MISSION) come
+back exactly as sent. RTL in a global frame is refused ("Invalid item"). Generic vehicles are
+compared as sent, with INT and float frames taken as the same.
 """
 from __future__ import annotations
 
@@ -48,6 +55,16 @@ _AP_PARAMS: dict[int, Callable[[list[float]], list[float]]] = {
 }
 
 
+# command -> stored params, for PX4
+_PX4_PARAMS: dict[int, Callable[[list[float]], list[float]]] = {
+    16: lambda p: [p[0], p[1], 0.0, p[3]],                                   # NAV_WAYPOINT
+    17: lambda p: [0.0, 0.0, p[2], p[3]],                                    # NAV_LOITER_UNLIM
+    19: lambda p: [p[0], 1.0 if p[1] > 0 else 0.0, p[2], p[3]],              # NAV_LOITER_TIME
+    21: lambda p: [0.0, p[1], 0.0, p[3]],                                    # NAV_LAND
+    22: lambda p: [0.0, 0.0, 0.0, p[3]],                                     # NAV_TAKEOFF
+}
+
+
 def stored_form(item: Mapping[str, Any], dialect: str) -> dict[str, Any] | None:
     """`item` (MISSION_ITEM_INT fields) as the vehicle will return it; None where the vehicle
     puts its own value (ArduPilot's home at seq 0)."""
@@ -56,6 +73,8 @@ def stored_form(item: Mapping[str, Any], dialect: str) -> dict[str, Any] | None:
     cmd, frame = int(item["command"]), int(item["frame"])
     if dialect != "ardupilot":
         out["frame"] = _FLOAT_TWIN.get(frame, frame)
+        if dialect == "px4" and cmd in _PX4_PARAMS:
+            params = _PX4_PARAMS[cmd](params)
         return {**out, **{f"param{i + 1}": p for i, p in enumerate(params)}}
     if int(item["seq"]) == 0:
         return None

@@ -1,0 +1,170 @@
+"""The firmware is the judge, PX4 dialect: the same link code against real PX4 SITL (SIH quadrotor).
+
+Needs `../shared/sitl/px4-sitl` (or $MTSP_PX4_SITL) with its `px4/bin/px4-*` helper links intact;
+skipped, saying which, otherwise. PX4 instances 40-59, locked like the ArduCopter ones. PX4 runs
+in real time, so flights are short; every wait is on an event with a generous deadline.
+"""
+from __future__ import annotations
+
+import asyncio
+import math
+import subprocess
+import sys
+import time
+
+import pytest
+import yaml
+
+from mtsp_mav.export import wpl_loads
+from mtsp_mav.geodesy import Origin
+from mtsp_mav.link import commands, mission_client as mc
+from mtsp_mav.link.connection import mavlink
+from mtsp_mav.link.start import StartError, arm_when_able, start_mission
+from mtsp_mav.link.station import GroundStation
+from mtsp_mav.link.telemetry import StreamKeeper
+from mtsp_mav.mission import mavlink_fields
+from mtsp_mav.sitl import Px4Fleet, SitlSpec, find_px4_launcher, px4_install_problem
+
+LAUNCHER = find_px4_launcher()
+_WHY = ("no PX4 SITL: set MTSP_PX4_SITL or put ../shared/sitl/px4-sitl beside the project" if LAUNCHER is None
+        else px4_install_problem(LAUNCHER))
+pytestmark = [pytest.mark.sitl, pytest.mark.skipif(_WHY is not None, reason=_WHY or "")]
+HOME = Origin(47.397742, 8.545594, 488.0)
+
+
+def spec_at(sysid: int, east: float = 0.0, north: float = 0.0) -> SitlSpec:
+    lat, lon, _ = HOME.to_geodetic(east, north, 0.0)
+    return SitlSpec(sysid, lat, lon, HOME.alt)
+
+
+def run_async(coro, timeout_s: float):
+    return asyncio.run(asyncio.wait_for(coro, timeout_s))
+
+
+def item(cmd, frame, p, x=0, y=0, z=0.0):
+    return dict(frame=frame, command=cmd, current=0, autocontinue=1, param1=p[0], param2=p[1], param3=p[2],
+                param4=p[3], x=x, y=y, z=z)
+
+
+LAT, LON = round(HOME.lat * 1e7), round(HOME.lon * 1e7)
+ODD_MISSION = [{**it, "seq": i} for i, it in enumerate([
+    item(22, 6, (3.5, 1.5, 2.5, math.nan), LAT, LON, 30.0),              # takeoff: params 1-3 dropped
+    item(178, 2, (1, 10, -1, 0)),                                        # change speed: as sent
+    item(16, 6, (2.7, 2.0, 1.5, 45.0), LAT + 100, LON + 100, 30.0),      # waypoint: pass radius dropped
+    item(16, 3, (300, 2.0, 1.5, math.nan), LAT + 200, LON + 100, 31.237),   # float frame: back as INT
+    item(16, 5, (0, 0, 0, 0), LAT + 300, LON + 100, 520.0),              # absolute altitude
+    item(17, 6, (3, 2, 5, 0), LAT + 400, LON + 100, 30.0),               # loiter: params 1-2 dropped
+    item(19, 6, (2.5, 3, -5, 1), LAT + 400, LON + 200, 30.0),            # loiter time: heading flag 0/1
+    item(21, 6, (3, 2, 1, math.nan), LAT, LON, 0.0),                     # land: params 1 and 3 dropped
+    item(20, 2, (1, 2, 3, 4), 5, 6, 7.0),                                # RTL in MAV_FRAME_MISSION: as sent
+])]
+
+
+def test_download_matches_px4_stored_form_and_real_differences_still_fail():
+    with Px4Fleet([spec_at(1)], launcher=LAUNCHER) as fleet:
+        async def go():
+            async with GroundStation([fleet.vehicles[0].url]) as gs:
+                await gs.wait_vehicle(1, 60)
+                assert gs.vehicles[1].dialect == "px4"
+                report = await mc.upload(gs, 1, ODD_MISSION)
+                got = await mc.download(gs, 1)
+                since = time.monotonic()
+                with pytest.raises(mc.MissionError, match="UNSUPPORTED"):   # RTL in a global frame
+                    await mc.upload(gs, 1, [{**item(20, 6, (0, 0, 0, 0)), "seq": 0}])
+                await gs.wait_for(lambda: any("Invalid item" in t for t in gs.statustext_since(1, since)), 10)
+                return report, got, gs.statustext_since(1, since)
+        report, got, said = run_async(go(), 110)
+    assert report.count == len(ODD_MISSION) and len(got) == len(ODD_MISSION)
+    assert mc.same_items(ODD_MISSION, got, "px4")
+    assert not mc.same_items(ODD_MISSION, got, "generic")        # PX4 did rewrite: the rules are needed
+    assert got[2]["param3"] == 0.0 and got[3]["frame"] == 6 and got[6]["param2"] == 1.0 and got[8]["z"] == 7.0
+    assert any("Invalid item" in t for t in said), said
+    for seq, field, delta in [(2, "x", 1), (3, "z", 0.05), (2, "param1", 1.0), (2, "param2", 0.5),
+                              (5, "param3", 1.0), (7, "param2", 1.0), (8, "param1", 1.0), (1, "param2", 0.5),
+                              (0, "z", 1.0), (8, "command", 1)]:
+        changed = [dict(it) for it in ODD_MISSION]
+        changed[seq][field] = changed[seq][field] + delta
+        assert not mc.same_items(changed, got, "px4"), (seq, field)
+
+
+def test_telemetry_streams_unasked_or_asked_and_the_modes_decode():
+    with Px4Fleet([spec_at(1)], launcher=LAUNCHER) as fleet:
+        async def go():
+            async with GroundStation([fleet.vehicles[0].url], origin=HOME) as gs:
+                await gs.wait_vehicle(1, 60)
+                async with StreamKeeper(gs) as keeper:
+                    ok = await gs.wait_for(lambda: keeper.streaming(1) and gs.vehicles[1].landed_state is not None
+                                           and gs.vehicles[1].home_e7 is not None, 60)
+                v = gs.vehicles[1]
+                seen = {}
+                for mode in ("RTL", "LOITER", "AUTO"):       # accepted on the ground, disarmed
+                    await commands.set_mode(gs, 1, mode)
+                    await gs.wait_for(lambda: commands.mode_name(v) == mode, 10)
+                    seen[mode] = (commands.mode_name(v), v.custom_mode)
+                return ok, keeper.method.get(1), seen, v.autopilot
+        ok, method, seen, autopilot = run_async(go(), 110)
+    assert ok and method == "SET_MESSAGE_INTERVAL" and autopilot == mavlink.MAV_AUTOPILOT_PX4
+    # px4_custom_mode.h: main mode in bits 16-23, AUTO sub mode in bits 24-31
+    assert seen == {"RTL": ("RTL", (4 << 16) | (5 << 24)), "LOITER": ("LOITER", (4 << 16) | (3 << 24)),
+                    "AUTO": ("AUTO", (4 << 16) | (4 << 24))}
+
+
+def test_an_early_arm_is_refused_in_one_line_then_the_start_sequence_flies():
+    """Arming at once is refused (heading estimate not stable for ~4.5 s) with both of PX4's texts,
+    the first of which comes in two chunks; then GUIDED, arm, MISSION_START takes off and flies."""
+    north = 25.0
+    lat, lon, _ = HOME.to_geodetic(0.0, north, 0.0)
+    mission = [{**it, "seq": i} for i, it in enumerate([
+        item(22, 6, (0, 0, 0, math.nan), LAT, LON, 8.0), item(16, 6, (0, 2, 0, math.nan), round(lat * 1e7),
+                                                                round(lon * 1e7), 8.0), item(21, 6, (0, 0, 0, math.nan), round(lat * 1e7), round(lon * 1e7), 0.0)])]
+    with Px4Fleet([spec_at(1)], launcher=LAUNCHER) as fleet:
+        async def go():
+            async with GroundStation([fleet.vehicles[0].url], origin=HOME) as gs:
+                await gs.wait_vehicle(1, 60)
+                try:
+                    await arm_when_able(gs, 1, vehicle="p1", timeout_s=1.0)
+                    early = None
+                except StartError as exc:
+                    early = str(exc)
+                await mc.upload(gs, 1, mission)
+                await start_mission(gs, 1, vehicle="p1", ready_timeout_s=60)
+                v = gs.vehicles[1]
+                reached = await gs.wait_for(lambda: v.north_m is not None and v.north_m > north - 3.0
+                                            and (v.relative_alt_m or 0) > 5.0, 60)
+                return early, reached
+        early, reached = run_async(go(), 110)
+    if early is None:
+        pytest.skip("PX4 was armable before the first attempt (machine slower than the estimator)")
+    assert "Arming denied: Resolve system health failures first" in early, early   # reassembled
+    assert "Preflight Fail" in early and "\n" not in early, early
+    assert reached
+
+
+def test_exported_plan_and_waypoints_upload_verified_as_px4_stores_them(tmp_path):
+    exe = [sys.executable, "-m", "mtsp_mav"]
+    doc = {"name": "px4", "objective": "makespan", "origin": {"lat": HOME.lat, "lon": HOME.lon, "alt": HOME.alt},
+           "vehicles": [{"id": "p1", "sysid": 1, "speed": 8.0, "start": [0, 0], "altitude": 15, "autopilot": "px4"}],
+           "targets": [{"id": "A", "position": [40, 30], "velocity": [0.5, 0]},
+                       {"id": "B", "position": [-30, 40], "velocity": [0, -0.5]}],
+           "mission": {"capture_radius": 3.0}}
+    scn = tmp_path / "s.yaml"
+    scn.write_text(yaml.safe_dump(doc))
+    out = tmp_path / "missions"
+    subprocess.run([*exe, "export", str(scn), "--format", "both", "--out", str(out)], check=True,
+                   capture_output=True, timeout=120)
+    files = sorted(out.iterdir())
+    assert {f.suffix for f in files} == {".plan", ".waypoints"}
+    # PX4 answers only the first ground-station address it hears (a second process, on another UDP
+    # port, gets no heartbeat): one vehicle per file, and the upload's own verify-by-download is the check
+    with Px4Fleet([spec_at(i + 1) for i in range(len(files))], launcher=LAUNCHER) as fleet:
+        for f, v in zip(files, fleet.vehicles):
+            up = subprocess.run([*exe, "upload", str(f), "--connect", v.url, "--sysid", str(v.spec.sysid),
+                                 "--timeout", "30"], capture_output=True, text=True, timeout=60)
+            assert up.returncode == 0, up.stderr               # verified by download, as PX4 stores it
+            assert "verified" in up.stdout and "(px4)" in up.stdout, up.stdout
+        late = subprocess.run([*exe, "download", "--connect", fleet.vehicles[0].url, "--sysid", "1", "--out",
+                               str(tmp_path / "late.waypoints"), "--timeout", "8"], capture_output=True, text=True,
+                              timeout=60)
+    assert late.returncode == 2 and "no heartbeat" in late.stderr   # the measured PX4 behaviour above
+    sent = wpl_loads((out / f"{files[0].stem}.waypoints").read_text(), "px4").items
+    assert sent[0].command == mavlink.MAV_CMD_NAV_TAKEOFF                  # PX4 convention: no home item

@@ -168,3 +168,54 @@ def test_exported_plan_and_waypoints_upload_verified_as_px4_stores_them(tmp_path
     assert late.returncode == 2 and "no heartbeat" in late.stderr   # the measured PX4 behaviour above
     sent = wpl_loads((out / f"{files[0].stem}.waypoints").read_text(), "px4").items
     assert sent[0].command == mavlink.MAV_CMD_NAV_TAKEOFF                  # PX4 convention: no home item
+
+
+# -- the closed loop ---------------------------------------------------------------------------
+
+TARGETS = [{"id": "A", "sysid": 101, "position": [40, 30], "velocity": [0.6, 0.0]},
+           {"id": "B", "sysid": 102, "position": [-35, 35], "velocity": [0.0, -0.4]},
+           {"id": "C", "sysid": 103, "position": [30, -35], "velocity": [-0.4, 0.4]}]
+HOMES = [(0.0, 0.0), (15.0, 0.0)]
+
+
+def test_two_px4_copters_catch_every_target_one_turning(tmp_path):
+    """Two real PX4 copters and live target reports from mock targets (target A turns mid-run):
+    every target caught by a copter really within reach of it, both copters home."""
+    import json
+    import os
+
+    from mtsp_mav.runner import RunOptions, run_live
+    from mtsp_mav.scenario import scenario_from_dict
+    from sitl_mocks.fleet import MockFleet   # the target emitters (the test's, not the product's)
+
+    doc = {"name": "px4", "objective": "makespan", "origin": {"lat": HOME.lat, "lon": HOME.lon, "alt": HOME.alt},
+           "vehicles": [{"id": f"p{i + 1}", "sysid": i + 1, "speed": 8.0, "start": list(HOMES[i]), "altitude": 10,
+                         "autopilot": "px4"} for i in range(2)],
+           "targets": TARGETS, "mission": {"capture_radius": 3.0, "altitude_step": 4.0},
+           "supervisor": {"drift_threshold": 8.0, "target_timeout": 30.0, "link_timeout": 5.0},
+           "sim": {"seed": 1, "targets": {t["id"]: {"rate_hz": 2, "noise_m": 0.3} for t in TARGETS}}}
+    doc["sim"]["targets"]["A"] = {"rate_hz": 2, "noise_m": 0.3,
+                                  "legs": [{"t": 0, "velocity": [0.6, 0.0]}, {"t": 20, "velocity": [0.0, -1.0]}]}
+    scn = scenario_from_dict(doc)
+    emit = scenario_from_dict({**doc, "vehicles": [{"id": "idle", "sysid": 250, "speed": 8.0, "start": [0, 0]}]})
+    gcs_port = 15980 + os.getpid() % 9
+    truth: list[tuple[float, dict, dict]] = []
+    with Px4Fleet([spec_at(i + 1, *HOMES[i]) for i in range(2)], launcher=LAUNCHER) as px4, \
+            MockFleet(emit, speedup=1.0, gcs=("127.0.0.1", gcs_port)) as targets:
+
+        def on_tick(sup):
+            where = {f.id: (v.east_m, v.north_m) for f in sup.fly.values()
+                     if (v := sup.gs.vehicles.get(f.sysid)) is not None and v.east_m is not None}
+            truth.append((sup.t, {t.id: targets.target_position(t.id) for t in scn.targets}, where))
+
+        opts = RunOptions("run", tmp_path / "j.jsonl", vehicle_urls={v.spec.sysid: v.url for v in px4.vehicles},
+                          target_urls=(f"udpin:127.0.0.1:{gcs_port}",), quiet=True, on_tick=on_tick)
+        summary = run_async(run_live(scn, opts), 150)
+    records = [json.loads(line) for line in (tmp_path / "j.jsonl").read_text().splitlines()]
+    assert all(t["caught_by"] for t in summary["targets"]), summary["targets"]
+    assert all(v["home_time"] is not None and not v["lost"] for v in summary["vehicles"]), summary["vehicles"]
+    for rec in (r for r in records if r["event"] == "catch"):
+        t, tpos, vpos = min(truth, key=lambda row: abs(row[0] - rec["t"]))
+        assert math.dist(vpos[rec["vehicle"]], tpos[rec["target"]]) <= 3.0 + 2.5, rec
+    (tmp_path / "summary.json").write_text(json.dumps(summary))
+    print(json.dumps({k: summary.get(k) for k in ("makespan_planned", "makespan_realised")}))

@@ -170,6 +170,41 @@ def test_exported_plan_and_waypoints_upload_verified_as_px4_stores_them(tmp_path
     assert sent[0].command == mavlink.MAV_CMD_NAV_TAKEOFF                  # PX4 convention: no home item
 
 
+
+def waypoint(east: float, north: float, alt: float = 10.0) -> dict:
+    lat, lon, _ = HOME.to_geodetic(east, north, 0.0)
+    return item(16, 6, (0, 2, 0, math.nan), round(lat * 1e7), round(lon * 1e7), alt)
+
+
+def test_a_mission_replaced_in_flight_flies_the_item_set_current_and_confirmed():
+    """In flight to item 1, a new mission is uploaded and item 0 (far west) is set current: the
+    set is confirmed through MISSION_CURRENT and the copter turns to it. Between the upload and
+    the set, what index PX4 reports is recorded (this build keeps it: see README)."""
+    first = [{**it, "seq": i} for i, it in enumerate([item(22, 6, (0, 0, 0, math.nan), LAT, LON, 10.0),
+                                                      waypoint(0, 90), item(20, 2, (0, 0, 0, 0))])]
+    second = [{**it, "seq": i} for i, it in enumerate([waypoint(-45, 30), waypoint(45, 30), item(20, 2, (0, 0, 0, 0))])]
+    with Px4Fleet([spec_at(1)], launcher=LAUNCHER) as fleet:
+        async def go():
+            async with GroundStation([fleet.vehicles[0].url], origin=HOME) as gs:
+                await gs.wait_vehicle(1, 60)
+                v = gs.vehicles[1]
+                await mc.upload(gs, 1, first)
+                await start_mission(gs, 1, vehicle="p1", ready_timeout_s=60)
+                assert await gs.wait_for(lambda: v.mission_seq == 1 and (v.north_m or 0) > 12, 60)
+                t0 = time.monotonic()
+                report = await mc.upload(gs, 1, second)
+                await gs.wait_for(lambda: v.mission_id == report.opaque_id, 5)   # MISSION_CURRENT of the new plan
+                between = v.mission_seq
+                await mc.set_current(gs, 1, 0)
+                confirmed_s = time.monotonic() - t0
+                turned = await gs.wait_for(lambda: (v.east_m or 0) < -15, 40)
+                return report, between, confirmed_s, turned, v.mission_seq
+        report, between, confirmed_s, turned, seq = run_async(go(), 110)
+    assert report.count == 3 and turned and seq == 0
+    print(f"PX4 in-flight replace: index between upload and set-current {between}, "
+          f"upload to confirmed current {confirmed_s:.2f} s")
+
+
 # -- the closed loop ---------------------------------------------------------------------------
 
 TARGETS = [{"id": "A", "sysid": 101, "position": [40, 30], "velocity": [0.6, 0.0]},

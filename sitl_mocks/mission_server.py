@@ -21,7 +21,9 @@ Behaviour follows the real autopilots (see /work/shared/MAVLINK_NOTES.md):
 * dialects: ArduPilot stores HOME at seq 0 (overwritten by the vehicle) and returns items
   in its stored form (``ardupilot_stored``: per-command params, frames 3/0/10 for
   6/5/11, cm altitudes, non-positional items in frame 0 at 0,0,0), with opaque id 0;
-  PX4 stores items as sent, with a CRC32 opaque id.
+  PX4 returns items in its stored form (``px4_stored``, read off PX4 SITL downloads: the
+  params it has no field for are 0, float frames come back as their INT twins), with a
+  CRC32 opaque id.
 """
 from __future__ import annotations
 
@@ -144,6 +146,33 @@ def ardupilot_stored(item: Item) -> Item:
     p1, p2, p3, p4 = _stored_params(item)
     return replace(item, frame=frame, current=0, autocontinue=1, param1=p1, param2=p2, param3=p3, param4=p4,
                    x=x, y=y, z=z)
+
+
+PX4_INT_FRAME = {3: 6, 0: 5, 10: 11}
+
+
+def _px4_params(item: Item) -> tuple[float, float, float, float]:
+    """Per command, the params PX4's mission_item_s keeps (read off PX4 SITL downloads)."""
+    p1, p2, p3, p4 = item.param1, item.param2, item.param3, item.param4
+    cmd = item.command
+    if cmd == M.MAV_CMD_NAV_WAYPOINT:
+        return p1, p2, 0.0, p4            # no pass radius
+    if cmd == M.MAV_CMD_NAV_TAKEOFF:
+        return 0.0, 0.0, 0.0, p4
+    if cmd == M.MAV_CMD_NAV_LAND:
+        return 0.0, p2, 0.0, p4
+    if cmd == M.MAV_CMD_NAV_LOITER_UNLIM:
+        return 0.0, 0.0, p3, p4
+    if cmd == M.MAV_CMD_NAV_LOITER_TIME:
+        return p1, 1.0 if p2 > 0 else 0.0, p3, p4   # heading required: a flag
+    return p1, p2, p3, p4                  # DO_CHANGE_SPEED, RTL, DO_JUMP, CONDITION_DELAY: as sent
+
+
+def px4_stored(item: Item) -> Item:
+    """The item as a PX4 download returns it (MISSION_REQUEST_INT): INT frames, per-command params."""
+    p1, p2, p3, p4 = _px4_params(item)
+    return replace(item, frame=PX4_INT_FRAME.get(item.frame, item.frame), param1=p1, param2=p2, param3=p3,
+                   param4=p4)
 
 
 @dataclass
@@ -320,6 +349,8 @@ class MissionServer:
     def _store(self, partner, mtype, items: tuple[Item, ...], now) -> list[M.MAVLink_message]:
         if self.dialect == "ardupilot" and mtype == 0:
             items = tuple(self._ardupilot_form(i) for i in items)
+        elif mtype == 0:
+            items = tuple(px4_stored(i) for i in items)
         self._stored[mtype] = items
         self._completed = _Completed(partner, mtype, len(items), now)
         self.log.append(f"mission type {mtype} stored: {len(items)} items")

@@ -10,8 +10,9 @@ Dialects (ArduPilot Copter vs PX4) differ where the real ones do: custom modes a
 MAV_AUTOPILOT, the home item at seq 0, refusals (ArduPilot: FAILED, e.g. AUTO with no
 mission or "Missing Takeoff Cmd", arming in AUTO; PX4: DENIED), and what a mission
 uploaded in flight does: ArduPilot keeps flying the command it was executing until
-the current item is set again (or AUTO is re-entered); PX4 resets its index to 0 and
-starts over with the new mission at once.
+the current item is set again (or AUTO is re-entered); PX4 keeps its index (0 if the new
+mission is shorter) and flies on to the new item there at once (measured on PX4 SITL,
+tests/test_sitl_px4.py).
 
 ArduPilot, as measured on ArduCopter SITL (tests/test_conformance_ardupilot.py): telemetry
 only when asked (``streams.py``), the parameter protocol with WPNAV_RADIUS as the waypoint
@@ -236,11 +237,12 @@ class VehicleSim:
         if self.dialect == "ardupilot":
             # Keeps flying the active command copy; the index (and a COMPLETE state) stays until set again.
             return
-        # PX4 resets its index on every completed upload.
-        self.current_seq = 0
+        # PX4 SITL (main 2026-03) keeps its index across an upload when the new mission has that
+        # item, and flies on to the new item there at once; otherwise it starts over at 0.
+        self.current_seq = self.current_seq if self.current_seq < len(items) else 0
         self.complete = False
         if self.mode == "AUTO" and self.armed:
-            self._start_item(0)
+            self._start_item(self.current_seq)
         else:
             self.active = None
 

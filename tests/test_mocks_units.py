@@ -321,13 +321,17 @@ def test_ardupilot_keeps_flying_old_command_after_reupload():
     assert v.body.e < e_before  # now heading west to the new item 1
 
 
-def test_px4_restarts_from_zero_after_reupload():
+def test_px4_keeps_its_index_after_reupload_and_flies_the_new_item_there():
+    """As PX4 SITL does (tests/test_sitl_px4.py: index 1 kept across an in-flight upload);
+    a new mission too short for the index starts over at 0."""
     v = _vehicle("px4")
     _feed(v, [_local_item(0, 100, 0), _local_item(1, 100, 100), _local_item(2, 0, 100)])
     assert _cmd(v, M.MAV_CMD_MISSION_START, 0) == M.MAV_RESULT_ACCEPTED
     _run(v, 15.0)
     assert v.current_seq == 1 and [s for s, _ in v.reached] == [0]
     _feed(v, [_local_item(0, -100, 0), _local_item(1, -100, -100)], now=15.0)
+    assert v.current_seq == 1 and v.active.item.y == v.items[1].y
+    _feed(v, [_local_item(0, 50, 50)], now=16.0)
     assert v.current_seq == 0 and v.active.item.y == v.items[0].y
 
 

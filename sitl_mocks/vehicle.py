@@ -60,6 +60,9 @@ NAV_COMMANDS = {16, 17, 19, 20, 21, 22, 93}
 FORCE_DISARM = 21196
 
 
+PX4_ARM_DENIED = "Arming denied: Resolve system health failures first"   # 51 bytes: two chunks
+
+
 def px4_custom_mode(main: int, sub: int) -> int:
     return (main << 16) | (sub << 24)
 
@@ -79,8 +82,9 @@ class VehicleParams:
     rerequest_s: float = 0.25
     upload_timeout_s: float = 8.0
     boot_s: float = 0.0  # ArduPilot: sim s of MAV_STATE_BOOT after start, uploads get NO_SPACE
-    armable_after: float = 0.0  # sim s after start before arming is accepted (ArduPilot)
+    armable_after: float = 0.0  # sim s after start before arming is accepted (ArduPilot FAILED, PX4 TEMPORARILY_REJECTED)
     not_armable_text: str = "Arm: Need Position Estimate"
+    px4_not_armable_text: str = "Preflight Fail: heading estimate not stable"
     disarm_delay: float = 10.0  # ArduCopter DISARM_DELAY: armed on the ground without climbing; 0 = never
 
 
@@ -320,7 +324,11 @@ class VehicleSim:
             self._text(M.MAV_SEVERITY_INFO, "Disarming motors")
 
     def _text(self, severity: int, text: str) -> None:
-        self.outbox.append(M.MAVLink_statustext_message(severity, text.encode()))
+        """A STATUSTEXT; longer than 50 bytes, in chunks with one id (MAVLink 2, as both firmwares)."""
+        data = text.encode()
+        self.text_id = (getattr(self, "text_id", -1) + 1) % 65536
+        for seq, at in enumerate(range(0, max(1, len(data)), 50)):
+            self.outbox.append(M.MAVLink_statustext_message(severity, data[at:at + 50], self.text_id, seq))
 
     def _landed_disarm(self) -> None:
         self.armed = False
@@ -434,8 +442,6 @@ class VehicleSim:
                 if self.armed:
                     self._start_item(max(self.current_seq, self.first_seq))
             return M.MAV_RESULT_ACCEPTED
-        if name in ("RTL", "LAND") and not self.armed and self.dialect == "px4":
-            return self._refuse()  # (ArduCopter SITL accepts both disarmed)
         self.mode = name
         self.hold_point = (self.body.e, self.body.n, self.body.u)
         self.rtl_phase = 0
@@ -470,6 +476,10 @@ class VehicleSim:
                 self._text(M.MAV_SEVERITY_CRITICAL, self.params.not_armable_text)
                 return M.MAV_RESULT_FAILED
             self._text(M.MAV_SEVERITY_INFO, "Arming motors")
+        elif not self.armable:   # as PX4 SITL while its heading estimate settles
+            self._text(M.MAV_SEVERITY_CRITICAL, PX4_ARM_DENIED)
+            self._text(M.MAV_SEVERITY_CRITICAL, self.params.px4_not_armable_text)
+            return M.MAV_RESULT_TEMPORARILY_REJECTED
         self.armed = True
         self.idle_armed_s = 0.0
         self.hold_point = (self.body.e, self.body.n, self.body.u)

@@ -211,3 +211,31 @@ def test_no_space_while_storage_starts_is_retried_by_the_link(fleet):
     report = run(go())
     assert report.count == 5
     assert same_items(items, as_dicts(fleet.stored_items("ap")), "ardupilot")
+
+
+def test_px4_mock_refuses_an_early_arm_as_px4_sitl_and_the_reason_is_one_reassembled_line():
+    """PX4 SITL (tests/test_sitl_px4.py): TEMPORARILY_REJECTED, then "Arming denied: Resolve system
+    health failures first" in two chunks and the failing check; the start code reports both."""
+    from mtsp_mav.link.start import StartError, arm_when_able
+    from mtsp_mav.scenario import scenario_from_dict
+
+    sc = scenario_from_dict({"name": "px4-early", "origin": {"lat": 47.397742, "lon": 8.545594, "alt": 488.0},
+                             "vehicles": [{"id": "px", "sysid": 2, "speed": 10.0, "autopilot": "px4"}],
+                             "targets": [{"id": "T", "position": [100.0, 0.0]}],
+                             "sim": {"vehicles": {"px": {"armable_after": 600.0}}}})
+
+    async def go(f):
+        gs = await station(f, "px")
+        try:
+            with pytest.raises(CommandError) as refused:
+                await commands.arm(gs, 2, retries=0)
+            with pytest.raises(StartError) as exc:
+                await arm_when_able(gs, 2, vehicle="px", timeout_s=1.0)
+            return refused.value.result, str(exc.value)
+        finally:
+            await gs.close()
+    with MockFleet(sc, speedup=1.0, seed=1) as f:
+        result, line = run(go(f))
+    assert result == mavlink.MAV_RESULT_TEMPORARILY_REJECTED
+    assert line == ("vehicle px: not armable after 1 s: Arming denied: Resolve system health failures first; "
+                    "Preflight Fail: heading estimate not stable")

@@ -25,7 +25,7 @@ from .journal import Journal
 from .link import commands
 from .link.commands import CommandError
 from .link.mission_client import MissionError, set_current, upload_all
-from .link.guided import send_position_target
+from .link.guided import steer
 from .link.start import StartError, set_acceptance_radius, start_mission
 from .link.station import GroundStation, TargetReport, VehicleState
 from .link.vehicle_clock import VehicleClock
@@ -584,7 +584,7 @@ class Supervisor:
             await self._command(f, "mode AUTO", lambda: commands.set_mode(self.gs, f.sysid, "AUTO", vehicle=f.id))
 
     async def _pursue(self) -> None:
-        """Close-in pursuit (`pursuit.py`): an airborne ArduPilot vehicle within `pursuit_range` of its
+        """Close-in pursuit (`pursuit.py`): an airborne ArduPilot or PX4 vehicle within `pursuit_range` of its
         next target is flown at it in GUIDED, one setpoint a tick, until the target is caught or gone;
         then back to its mission at the next item."""
         if self.cfg.pursuit_range_m <= 0 or self.scenario.anchor is None:
@@ -607,12 +607,12 @@ class Supervisor:
                 continue
             a = aim((v.east_m, v.north_m), self.scenario.vehicle(f.id).speed_mps, targets[f.pursuing], self.t)
             lat, lon, _ = self.scenario.anchor.to_geodetic(a.east_m, a.north_m, 0.0)
-            send_position_target(self.gs, f.sysid, to_e7(lat), to_e7(lon), f.mission.altitude_m,
-                                 a.vel_north_mps, a.vel_east_mps)
+            steer(self.gs, v, to_e7(lat), to_e7(lon), f.mission.altitude_m, a.vel_north_mps, a.vel_east_mps,
+                  speed_mps=self.scenario.vehicle(f.id).speed_mps, home_alt_amsl_m=self.scenario.anchor.alt)
 
     async def _begin_pursuit(self, f: Flying, v: VehicleState, targets: dict[str, TargetNow], caught: set[str]) -> bool:
-        if v.dialect != "ardupilot" or (v.relative_alt_m or 0.0) < AIRBORNE_FRACTION * f.mission.altitude_m:
-            return False   # (PX4 takes setpoints only in OFFBOARD; it flies the mission to the end)
+        if v.dialect not in ("ardupilot", "px4") or (v.relative_alt_m or 0.0) < AIRBORNE_FRACTION * f.mission.altitude_m:
+            return False   # (PX4: GUIDED is its hold mode, flown on DO_REPOSITION: link/guided.steer)
         nxt = next((x.target for x in f.route.visits if x.target in targets and x.target not in caught), None)
         if nxt is None or not in_range((v.east_m, v.north_m), targets[nxt], self.t, self.cfg.pursuit_range_m):
             return False

@@ -499,8 +499,10 @@ class VehicleSim:
             self.active = None
         return True
 
-    def command(self, cmd: int, p: list[float]) -> int:
+    def command(self, cmd: int, p: list[float], frame: int | None = None) -> int:
         """Execute a COMMAND_LONG / COMMAND_INT; returns the MAV_RESULT for its ACK."""
+        if cmd == M.MAV_CMD_DO_REPOSITION and self.dialect == "px4":
+            return self.reposition(p, frame)
         if cmd == M.MAV_CMD_COMPONENT_ARM_DISARM:
             if p[0] >= 0.5:
                 return self._arm()
@@ -589,7 +591,7 @@ class VehicleSim:
             params = [0.0 if (isinstance(v, float) and math.isnan(v)) else v for v in params]
             extra, result = self._special_command(msg.command, params)
             if result is None:
-                result = self.command(msg.command, params)
+                result = self.command(msg.command, params, getattr(msg, "frame", None) if kind == "COMMAND_INT" else None)
             ack = M.MAVLink_command_ack_message(msg.command, result, 0, 0, src[0], src[1])
             return [ack] + extra + self._drain()
         if kind == "SET_POSITION_TARGET_GLOBAL_INT":
@@ -622,6 +624,21 @@ class VehicleSim:
         speed = math.hypot(msg.vx, msg.vy)
         if speed > 0:
             self.speed = min(speed, self.params.max_speed)
+
+    def reposition(self, p: list[float], frame: int | None) -> int:
+        """PX4's DO_REPOSITION as PX4 SITL takes it: COMMAND_INT in MAV_FRAME_GLOBAL_INT only (lat, lon
+        degrees at 5, 6; altitude AMSL at 7); armed and in the air, hold (GUIDED) at the point,
+        flown to at p1 m/s if given."""
+        if frame != M.MAV_FRAME_GLOBAL_INT:
+            return 9   # MAV_RESULT_COMMAND_UNSUPPORTED_MAV_FRAME (newer than this pymavlink's enum)
+        if not self.armed or self.landed:
+            return M.MAV_RESULT_DENIED
+        self.mode = "GUIDED"
+        e, n, u = self.origin.to_local(p[4], p[5], p[6])
+        self.hold_point = (e, n, u)   # (the mock's home is at the origin's altitude)
+        if p[0] > 0:
+            self.speed = min(p[0], self.params.max_speed)
+        return M.MAV_RESULT_ACCEPTED
 
     def _param_changed(self, name: str) -> None:
         if name == "WPNAV_SPEED":

@@ -215,7 +215,8 @@ HOMES = [(0.0, 0.0), (15.0, 0.0)]
 
 def test_two_px4_copters_catch_every_target_one_turning(tmp_path):
     """Two real PX4 copters and live target reports from mock targets (target A turns mid-run):
-    every target caught by a copter really within reach of it, both copters home."""
+    every target caught by a copter really within reach of it (close in, flown on DO_REPOSITION),
+    both copters home."""
     import json
     import os
 
@@ -252,5 +253,7 @@ def test_two_px4_copters_catch_every_target_one_turning(tmp_path):
     for rec in (r for r in records if r["event"] == "catch"):
         t, tpos, vpos = min(truth, key=lambda row: abs(row[0] - rec["t"]))
         assert math.dist(vpos[rec["vehicle"]], tpos[rec["target"]]) <= 3.0 + 2.5, rec
+    # a copter reaches a target only through close-in pursuit range (25 m): PX4's way (DO_REPOSITION) was flown
+    assert any(r["event"] == "pursuit" and r["begin"] for r in records)
     (tmp_path / "summary.json").write_text(json.dumps(summary))
     print(json.dumps({k: summary.get(k) for k in ("makespan_planned", "makespan_realised")}))

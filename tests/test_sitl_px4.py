@@ -6,7 +6,6 @@ in real time, so flights are short; every wait is on an event with a generous de
 """
 from __future__ import annotations
 
-import asyncio
 import math
 import subprocess
 import sys
@@ -24,6 +23,7 @@ from mtsp_mav.link.station import GroundStation
 from mtsp_mav.link.telemetry import StreamKeeper
 from mtsp_mav.mission import mavlink_fields
 from mtsp_mav.sitl import Px4Fleet, SitlSpec, find_px4_launcher, px4_install_problem
+from test_sitl_ardupilot import item, run_async   # the ArduCopter tier's helpers (not its tests)
 
 LAUNCHER = find_px4_launcher()
 _WHY = ("no PX4 SITL: set MTSP_PX4_SITL or put ../shared/sitl/px4-sitl beside the project" if LAUNCHER is None
@@ -35,15 +35,6 @@ HOME = Origin(47.397742, 8.545594, 488.0)
 def spec_at(sysid: int, east: float = 0.0, north: float = 0.0) -> SitlSpec:
     lat, lon, _ = HOME.to_geodetic(east, north, 0.0)
     return SitlSpec(sysid, lat, lon, HOME.alt)
-
-
-def run_async(coro, timeout_s: float):
-    return asyncio.run(asyncio.wait_for(coro, timeout_s))
-
-
-def item(cmd, frame, p, x=0, y=0, z=0.0):
-    return dict(frame=frame, command=cmd, current=0, autocontinue=1, param1=p[0], param2=p[1], param3=p[2],
-                param4=p[3], x=x, y=y, z=z)
 
 
 LAT, LON = round(HOME.lat * 1e7), round(HOME.lon * 1e7)

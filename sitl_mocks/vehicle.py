@@ -10,8 +10,9 @@ Dialects (ArduPilot Copter vs PX4) differ where the real ones do: custom modes a
 MAV_AUTOPILOT, the home item at seq 0, refusals (ArduPilot: FAILED, e.g. AUTO with no
 mission or "Missing Takeoff Cmd", arming in AUTO; PX4: DENIED), and what a mission
 uploaded in flight does: ArduPilot keeps flying the command it was executing until
-the current item is set again (or AUTO is re-entered); PX4 resets its index to 0 and
-starts over with the new mission at once.
+the current item is set again (or AUTO is re-entered); PX4 keeps its index (0 if the new
+mission is shorter) and flies on to the new item there at once (measured on PX4 SITL,
+tests/test_sitl_px4.py).
 
 ArduPilot, as measured on ArduCopter SITL (tests/test_conformance_ardupilot.py): telemetry
 only when asked (``streams.py``), the parameter protocol with WPNAV_RADIUS as the waypoint
@@ -59,6 +60,9 @@ NAV_COMMANDS = {16, 17, 19, 20, 21, 22, 93}
 FORCE_DISARM = 21196
 
 
+PX4_ARM_DENIED = "Arming denied: Resolve system health failures first"   # 51 bytes: two chunks
+
+
 def px4_custom_mode(main: int, sub: int) -> int:
     return (main << 16) | (sub << 24)
 
@@ -78,8 +82,9 @@ class VehicleParams:
     rerequest_s: float = 0.25
     upload_timeout_s: float = 8.0
     boot_s: float = 0.0  # ArduPilot: sim s of MAV_STATE_BOOT after start, uploads get NO_SPACE
-    armable_after: float = 0.0  # sim s after start before arming is accepted (ArduPilot)
+    armable_after: float = 0.0  # sim s after start before arming is accepted (ArduPilot FAILED, PX4 TEMPORARILY_REJECTED)
     not_armable_text: str = "Arm: Need Position Estimate"
+    px4_not_armable_text: str = "Preflight Fail: heading estimate not stable"
     disarm_delay: float = 10.0  # ArduCopter DISARM_DELAY: armed on the ground without climbing; 0 = never
 
 
@@ -236,11 +241,12 @@ class VehicleSim:
         if self.dialect == "ardupilot":
             # Keeps flying the active command copy; the index (and a COMPLETE state) stays until set again.
             return
-        # PX4 resets its index on every completed upload.
-        self.current_seq = 0
+        # PX4 SITL (main 2026-03) keeps its index across an upload when the new mission has that
+        # item, and flies on to the new item there at once; otherwise it starts over at 0.
+        self.current_seq = self.current_seq if self.current_seq < len(items) else 0
         self.complete = False
         if self.mode == "AUTO" and self.armed:
-            self._start_item(0)
+            self._start_item(self.current_seq)
         else:
             self.active = None
 
@@ -318,7 +324,11 @@ class VehicleSim:
             self._text(M.MAV_SEVERITY_INFO, "Disarming motors")
 
     def _text(self, severity: int, text: str) -> None:
-        self.outbox.append(M.MAVLink_statustext_message(severity, text.encode()))
+        """A STATUSTEXT; longer than 50 bytes, in chunks with one id (MAVLink 2, as both firmwares)."""
+        data = text.encode()
+        self.text_id = (getattr(self, "text_id", -1) + 1) % 65536
+        for seq, at in enumerate(range(0, max(1, len(data)), 50)):
+            self.outbox.append(M.MAVLink_statustext_message(severity, data[at:at + 50], self.text_id, seq))
 
     def _landed_disarm(self) -> None:
         self.armed = False
@@ -432,8 +442,6 @@ class VehicleSim:
                 if self.armed:
                     self._start_item(max(self.current_seq, self.first_seq))
             return M.MAV_RESULT_ACCEPTED
-        if name in ("RTL", "LAND") and not self.armed and self.dialect == "px4":
-            return self._refuse()  # (ArduCopter SITL accepts both disarmed)
         self.mode = name
         self.hold_point = (self.body.e, self.body.n, self.body.u)
         self.rtl_phase = 0
@@ -468,6 +476,10 @@ class VehicleSim:
                 self._text(M.MAV_SEVERITY_CRITICAL, self.params.not_armable_text)
                 return M.MAV_RESULT_FAILED
             self._text(M.MAV_SEVERITY_INFO, "Arming motors")
+        elif not self.armable:   # as PX4 SITL while its heading estimate settles
+            self._text(M.MAV_SEVERITY_CRITICAL, PX4_ARM_DENIED)
+            self._text(M.MAV_SEVERITY_CRITICAL, self.params.px4_not_armable_text)
+            return M.MAV_RESULT_TEMPORARILY_REJECTED
         self.armed = True
         self.idle_armed_s = 0.0
         self.hold_point = (self.body.e, self.body.n, self.body.u)
@@ -487,8 +499,10 @@ class VehicleSim:
             self.active = None
         return True
 
-    def command(self, cmd: int, p: list[float]) -> int:
+    def command(self, cmd: int, p: list[float], frame: int | None = None) -> int:
         """Execute a COMMAND_LONG / COMMAND_INT; returns the MAV_RESULT for its ACK."""
+        if cmd == M.MAV_CMD_DO_REPOSITION and self.dialect == "px4":
+            return self.reposition(p, frame)
         if cmd == M.MAV_CMD_COMPONENT_ARM_DISARM:
             if p[0] >= 0.5:
                 return self._arm()
@@ -577,7 +591,7 @@ class VehicleSim:
             params = [0.0 if (isinstance(v, float) and math.isnan(v)) else v for v in params]
             extra, result = self._special_command(msg.command, params)
             if result is None:
-                result = self.command(msg.command, params)
+                result = self.command(msg.command, params, getattr(msg, "frame", None) if kind == "COMMAND_INT" else None)
             ack = M.MAVLink_command_ack_message(msg.command, result, 0, 0, src[0], src[1])
             return [ack] + extra + self._drain()
         if kind == "SET_POSITION_TARGET_GLOBAL_INT":
@@ -610,6 +624,21 @@ class VehicleSim:
         speed = math.hypot(msg.vx, msg.vy)
         if speed > 0:
             self.speed = min(speed, self.params.max_speed)
+
+    def reposition(self, p: list[float], frame: int | None) -> int:
+        """PX4's DO_REPOSITION as PX4 SITL takes it: COMMAND_INT in MAV_FRAME_GLOBAL_INT only (lat, lon
+        degrees at 5, 6; altitude AMSL at 7); armed and in the air, hold (GUIDED) at the point,
+        flown to at p1 m/s if given."""
+        if frame != M.MAV_FRAME_GLOBAL_INT:
+            return 9   # MAV_RESULT_COMMAND_UNSUPPORTED_MAV_FRAME (newer than this pymavlink's enum)
+        if not self.armed or self.landed:
+            return M.MAV_RESULT_DENIED
+        self.mode = "GUIDED"
+        e, n, u = self.origin.to_local(p[4], p[5], p[6])
+        self.hold_point = (e, n, u)   # (the mock's home is at the origin's altitude)
+        if p[0] > 0:
+            self.speed = min(p[0], self.params.max_speed)
+        return M.MAV_RESULT_ACCEPTED
 
     def _param_changed(self, name: str) -> None:
         if name == "WPNAV_SPEED":

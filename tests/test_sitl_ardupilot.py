@@ -99,6 +99,13 @@ def test_exported_plan_and_waypoints_upload_and_come_back_identical_as_stored(tm
                    capture_output=True, timeout=120)
     with SitlFleet([spec_at(1, 0, 0)], launcher=LAUNCHER, speedup=SPEEDUP) as fleet:
         url = fleet.vehicles[0].url
+
+        async def home_is_set() -> bool:   # (until then the vehicle's seq 0 is 0, 0, 0)
+            async with GroundStation([url]) as gs, StreamKeeper(gs):
+                await gs.wait_vehicle(1, 60)
+                return await gs.wait_for(lambda: gs.vehicles[1].home_e7 is not None
+                                         and gs.vehicles[1].home_e7[:2] != (0, 0), 90)
+        assert run_async(home_is_set(), 120)
         for f in sorted(out.iterdir()):
             up = subprocess.run([*exe, "upload", str(f), "--connect", url, "--sysid", "1", "--timeout", "60"],
                                 capture_output=True, text=True, timeout=300)

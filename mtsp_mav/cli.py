@@ -12,6 +12,7 @@ from typing import NoReturn, Sequence
 
 from .argtypes import int_range, positive_float
 from .scenario import ScenarioError, load_scenario
+from .textfile import InputFileError, parse_json, read_text
 
 EXIT_BAD_INPUT = 2
 
@@ -81,8 +82,6 @@ def _check_writable(path: str, suffix: str, flag: str) -> None:
 
 def _cmd_export(args: argparse.Namespace) -> int:
     """Plan (when given a scenario) and write per-vehicle QGC .plan and/or WPL files."""
-    import json
-
     from .export import render_files, write_files
     from .mission import MissionError, build_missions, fence_polygons
     from .plan import plan_from_dict
@@ -90,12 +89,7 @@ def _cmd_export(args: argparse.Namespace) -> int:
     source = Path(args.input)
     doc = None
     if source.suffix.lower() == ".json":
-        try:
-            doc = json.loads(source.read_text(encoding="utf-8"))
-        except OSError as exc:
-            raise UsageError(f"{source}: cannot read ({exc.strerror})") from None
-        except json.JSONDecodeError as exc:
-            raise UsageError(f"{source}: not valid JSON: {exc.msg} (line {exc.lineno})") from None
+        doc = parse_json(read_text(source, "plan or scenario"), str(source))
     if isinstance(doc, dict) and "routes" in doc:      # a plan document (`mtsp-mav plan --json`)
         if args.scenario is None:
             raise UsageError(f"export: {source} is a plan; give its scenario with --scenario FILE "
@@ -227,7 +221,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
         return int(args.func(args) or 0)
-    except (ScenarioError, UsageError) as exc:
+    except (ScenarioError, UsageError, InputFileError) as exc:
         print(f"mtsp-mav: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:

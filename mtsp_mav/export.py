@@ -15,6 +15,7 @@ Conventions of the files (those of QGroundControl, MAVProxy and Mission Planner)
 """
 from __future__ import annotations
 
+import errno
 import json
 import math
 import os
@@ -26,10 +27,12 @@ from typing import Any, Sequence
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from .geodesy import from_e7, to_e7
+from .textfile import InputFileError, parse_json
 from .mission import (FRAME_GLOBAL_INT, MAV_CMD_NAV_WAYPOINT, Mission, MissionError, MissionItem)
 
 WPL_HEADER = "QGC WPL 110"
 GROUND_STATION = "mtsp-mav"
+NAME_MAX = 255     # bytes of one file name on Linux, macOS and Windows file systems
 FIRMWARE_TYPE = {"ardupilot": mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, "px4": mavlink.MAV_AUTOPILOT_PX4}
 AUTOPILOT_OF_FIRMWARE = {v: k for k, v in FIRMWARE_TYPE.items()}
 VEHICLE_TYPE = mavlink.MAV_TYPE_QUADROTOR
@@ -135,9 +138,9 @@ def plan_dumps(mission: Mission, fence: Sequence[Sequence[tuple[float, float]]] 
 def plan_loads(text: str, source: str = "plan") -> MissionFile:
     """Read a `.plan` document back into items (an ArduPilot home item is rebuilt at seq 0)."""
     try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise MissionFileError(f"{source}: not valid JSON: {exc.msg} (line {exc.lineno})") from None
+        doc = parse_json(text, source)
+    except InputFileError as exc:
+        raise MissionFileError(str(exc)) from None
     if not isinstance(doc, dict) or doc.get("fileType") != "Plan":
         raise MissionFileError(f"{source}: not a QGroundControl plan (fileType must be \"Plan\")")
     m = doc.get("mission")
@@ -261,28 +264,57 @@ def wpl_loads(text: str, autopilot: str = "ardupilot", source: str = "waypoints"
 def file_stem(scenario_name: str, vehicle_id: str) -> str:
     """`<scenario>-<vehicle id>`, refused when it could escape the output directory."""
     stem = f"{scenario_name}-{vehicle_id}"
-    if any(c in stem for c in "/\\\0") or stem.startswith("."):
-        raise MissionError(f"vehicle {vehicle_id}: file name {stem!r} is not a plain file name")
+    if any(c in stem for c in "/\\\0") or stem.startswith(".") or not stem.isprintable():
+        raise MissionError(f"vehicle {vehicle_id!r}: file name {stem!r} is not a plain file name")
+    if len(stem.encode()) + len(".waypoints") > NAME_MAX:
+        raise MissionError(f"vehicle {vehicle_id[:20]!r}...: file name of {len(stem.encode())} bytes plus the "
+                           f"suffix is longer than the {NAME_MAX} a file system takes")
     return stem
 
 
-def write_atomic(path: str | Path, text: str) -> Path:
-    """Write via a temporary file in the same directory and rename, so no half file is ever seen."""
-    p = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
+def _staged(path: Path, text: str) -> str:
+    """`text` written and synced to a temporary file beside `path`; returns the temporary's name."""
+    fd, tmp = tempfile.mkstemp(prefix=".mtsp-", suffix=".tmp", dir=path.parent)
     try:
         with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
             fh.write(text)
             fh.flush()
             os.fsync(fh.fileno())
-        os.replace(tmp, p)
     except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
+        _unlink(tmp)
         raise
-    return p
+    return tmp
+
+
+def _unlink(path: str | Path) -> None:
+    try:
+        os.unlink(path)
+    except OSError:
+        pass
+
+
+def write_atomic(path: str | Path, text: str) -> Path:
+    """Write via a temporary file in the same directory and rename, so no half file is ever seen."""
+    return write_all({Path(path): text})[0]
+
+
+def write_all(files: dict[Path, str]) -> list[Path]:
+    """Write every file or none: all are staged to temporary files first (a name the file system
+    refuses, a full disk), and only when every one is staged are they renamed into place."""
+    for p in files:
+        if len(p.name.encode()) > NAME_MAX:
+            raise OSError(errno.ENAMETOOLONG, os.strerror(errno.ENAMETOOLONG), str(p))
+    staged: dict[Path, str] = {}
+    try:
+        for p, text in files.items():
+            staged[p] = _staged(p, text)
+        for p, tmp in staged.items():
+            os.replace(tmp, p)
+    except BaseException:
+        for tmp in staged.values():
+            _unlink(tmp)
+        raise
+    return list(files)
 
 
 def render_files(scenario_name: str, missions: dict[str, Mission], formats: Sequence[str],
@@ -302,4 +334,4 @@ def write_files(out_dir: str | Path, files: dict[str, str]) -> list[Path]:
     """Write rendered files atomically into out_dir (created if missing); returns the paths."""
     d = Path(out_dir)
     d.mkdir(parents=True, exist_ok=True)
-    return [write_atomic(d / name, text) for name, text in files.items()]
+    return write_all({d / name: text for name, text in files.items()})

@@ -15,6 +15,8 @@ import os
 from pathlib import Path
 from typing import Any
 
+from .textfile import MAX_DEPTH, InputFileError, check_depth
+
 
 class JournalError(ValueError):
     """A journal that cannot be read: one line naming the file and line."""
@@ -117,11 +119,14 @@ def read_journal(path: str | Path) -> list[dict[str, Any]]:
             continue
         last = number == len(lines)       # no newline after it: possibly cut off mid-write
         try:
-            record = json.loads(line)
+            record = check_depth(json.loads(line), f"{p}: line {number}")
         except json.JSONDecodeError as exc:
             if last:
                 break
             raise JournalError(f"{p}: line {number}: not JSON ({exc.msg})") from None
+        except (RecursionError, InputFileError):
+            raise JournalError(f"{p}: line {number}: nested deeper than {MAX_DEPTH} levels; "
+                               f"not a journal record") from None
         if not isinstance(record, dict) or not isinstance(record.get("event"), str):
             if last:
                 break

@@ -7,21 +7,60 @@ targets are all refused) and every refusal is one line naming the field.
 """
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-import yaml
-from pydantic import BaseModel, ConfigDict, Field, Strict, ValidationError, model_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, Strict, ValidationError, model_validator
 
 from .geodesy import Origin
+from .textfile import InputFileError, parse_json, parse_yaml, read_text
 
-Finite = Annotated[float, Strict(), Field(allow_inf_nan=False)]
-Positive = Annotated[float, Strict(), Field(allow_inf_nan=False, gt=0)]
-NonNegative = Annotated[float, Strict(), Field(allow_inf_nan=False, ge=0)]
-Point = tuple[Finite, Finite]
-Ident = Annotated[str, Strict(), Field(min_length=1)]
+# What a UAV scenario can mean: every physical quantity is bounded, so that no product of them
+# overflows (a position of 1e300 or a speed of 1e-300 made the exact DP's value inf) and a value
+# MAVLink cannot carry (ADS-B speed is uint16 cm/s, 655 m/s) never gets in.
+MAX_DISTANCE_M = 1e6          # east/north of the origin, lengths and margins: 1,000 km
+MIN_SPEED_MPS = 0.1           # a vehicle slower than this flies nowhere
+MAX_SPEED_MPS = 300.0         # vehicles, target velocity components and climb rates
+MAX_TIME_S = 1e6              # start times, limits, horizons, timeouts: 11.6 days
+MAX_ALTITUDE_M = 1e4          # above home, and the origin's altitude above mean sea level
+
+
+def _bounded(lo: float, hi: float, *, open_lo: bool = False) -> Any:
+    return Annotated[float, Strict(), Field(allow_inf_nan=False, le=hi, **({"gt": lo} if open_lo else {"ge": lo}))]
+
+
+Distance = _bounded(-MAX_DISTANCE_M, MAX_DISTANCE_M)
+Length = _bounded(0.0, MAX_DISTANCE_M)
+PositiveLength = _bounded(0.0, MAX_DISTANCE_M, open_lo=True)
+Speed = _bounded(MIN_SPEED_MPS, MAX_SPEED_MPS)
+VelocityComponent = _bounded(-MAX_SPEED_MPS, MAX_SPEED_MPS)
+Duration = _bounded(0.0, MAX_TIME_S, open_lo=True)
+Time = _bounded(0.0, MAX_TIME_S)
+Altitude = _bounded(0.0, MAX_ALTITUDE_M, open_lo=True)
+AltitudeStep = _bounded(0.0, MAX_ALTITUDE_M)
+Point = tuple[Distance, Distance]
+MAX_IDENT = 64               # characters of an id or a name: it goes into file names and one-line messages
+
+
+def _printable(text: str) -> str:
+    """Ids and names go into one-line messages and file names: no control characters."""
+    bad = next((c for c in text if ord(c) < 32 or 127 <= ord(c) < 160), None)
+    if bad is not None:
+        raise ValueError(f"contains the control character {bad!r}; ids and names are one line of text")
+    return text
+
+
+def _plain_name(text: str) -> str:
+    """A scenario name names the journal and picture (`runs/<name>.jsonl`): a name, not a path."""
+    if any(c in text for c in "/\\") or text.startswith(".") or text.strip() != text:
+        raise ValueError(f"{text!r} is not a plain name (no '/', '\\', leading '.' or surrounding spaces; "
+                         f"it becomes a file name)")
+    return text
+
+
+Ident = Annotated[str, Strict(), Field(min_length=1, max_length=MAX_IDENT), AfterValidator(_printable)]
+Name = Annotated[Ident, AfterValidator(_plain_name)]
 SysId = Annotated[int, Strict(), Field(ge=1, le=254)]
 
 
@@ -38,7 +77,7 @@ class OriginModel(_Model):
 
     lat: Annotated[float, Strict(), Field(allow_inf_nan=False, ge=-90, le=90)]
     lon: Annotated[float, Strict(), Field(allow_inf_nan=False, ge=-180, le=180)]
-    alt: Finite = 0.0
+    alt: _bounded(-MAX_ALTITUDE_M, MAX_ALTITUDE_M) = 0.0   # type: ignore[valid-type]
 
     def anchor(self) -> Origin:
         return Origin(self.lat, self.lon, self.alt)
@@ -49,11 +88,11 @@ class Vehicle(_Model):
 
     id: Ident
     sysid: SysId | None = None
-    speed_mps: Positive = Field(alias="speed")
+    speed_mps: Speed = Field(alias="speed")
     start: Point = (0.0, 0.0)
     home: Point | None = None
-    start_time_s: NonNegative = Field(0.0, alias="start_time")
-    altitude_m: Positive = Field(30.0, alias="altitude")
+    start_time_s: Time = Field(0.0, alias="start_time")
+    altitude_m: Altitude = Field(30.0, alias="altitude")
     autopilot: Literal["ardupilot", "px4"] = "ardupilot"
     airborne: bool = False
     connect: Annotated[str, Strict()] | None = None
@@ -68,7 +107,7 @@ class Target(_Model):
 
     id: Ident
     position: Point
-    velocity: Point = (0.0, 0.0)
+    velocity: tuple[VelocityComponent, VelocityComponent] = (0.0, 0.0)
     sysid: SysId | None = None
 
     @property
@@ -91,47 +130,47 @@ class PlannerConfig(_Model):
     """How to plan: method, solver and its limits (kept apart from the model, as in OR-Tools)."""
 
     method: Literal["auto", "exact", "milp", "paper", "heuristic"] = "auto"
-    time_limit_s: Positive = Field(30.0, alias="time_limit")
+    time_limit_s: Duration = Field(30.0, alias="time_limit")
     solver: Literal["highs", "cbc"] = "highs"
     breakpoints: Annotated[int, Strict(), Field(ge=2, le=64)] = 6
     use_all_vehicles: bool = False
     seed: Annotated[int, Strict()] = 0
     gap: Annotated[float, Strict(), Field(allow_inf_nan=False, ge=0, lt=1)] = 1e-6
-    obstacle_margin_m: NonNegative = Field(0.0, alias="obstacle_margin")
-    horizon_s: Positive | None = Field(None, alias="horizon")
+    obstacle_margin_m: Length = Field(0.0, alias="obstacle_margin")
+    horizon_s: Duration | None = Field(None, alias="horizon")
 
 
 class MissionConfig(_Model):
     """How plans become MAVLink missions."""
 
-    capture_radius_m: Positive = Field(2.0, alias="capture_radius")
-    acceptance_radius_m: Positive | None = Field(None, alias="acceptance_radius")   # waypoint radius; default capture_radius
+    capture_radius_m: PositiveLength = Field(2.0, alias="capture_radius")
+    acceptance_radius_m: PositiveLength | None = Field(None, alias="acceptance_radius")   # waypoint radius; default capture_radius
     finish: Literal["rtl", "land", "loiter"] = "rtl"
-    altitude_step_m: NonNegative = Field(0.0, alias="altitude_step")
-    run_out_m: NonNegative = Field(6.0, alias="run_out")    # waypoint this far past each intercept (fly through it)
+    altitude_step_m: AltitudeStep = Field(0.0, alias="altitude_step")
+    run_out_m: Length = Field(6.0, alias="run_out")    # waypoint this far past each intercept (fly through it)
     max_items: Annotated[int, Strict(), Field(ge=3, le=65535)] = 500
 
 
 class SupervisorConfig(_Model):
     """When and how the closed loop re-plans."""
 
-    replan_budget_s: Positive = Field(1.0, alias="replan_budget")
-    drift_threshold_m: Positive = Field(5.0, alias="drift_threshold")
-    target_timeout_s: Positive = Field(10.0, alias="target_timeout")
+    replan_budget_s: Duration = Field(1.0, alias="replan_budget")
+    drift_threshold_m: PositiveLength = Field(5.0, alias="drift_threshold")
+    target_timeout_s: Duration = Field(10.0, alias="target_timeout")
     on_target_timeout: Literal["drop", "flag"] = "drop"
-    link_timeout_s: Positive = Field(5.0, alias="link_timeout")
-    climb_rate_mps: Positive = Field(2.5, alias="climb_rate")          # to estimate when a vehicle on the ground is up
-    min_replan_interval_s: NonNegative = Field(1.0, alias="min_replan_interval")
-    step_s: Positive = Field(0.2, alias="step")                         # how often the loop looks (mission seconds)
-    max_duration_s: Positive | None = Field(None, alias="max_duration")  # give up after this long (default: from the plan)
-    ready_timeout_s: Positive = Field(120.0, alias="ready_timeout")    # wall seconds a vehicle may take to become armable
-    pursuit_range_m: NonNegative = Field(25.0, alias="pursuit_range")  # closer than this, fly at the target (0: never)
+    link_timeout_s: Duration = Field(5.0, alias="link_timeout")
+    climb_rate_mps: Speed = Field(2.5, alias="climb_rate")          # to estimate when a vehicle on the ground is up
+    min_replan_interval_s: Time = Field(1.0, alias="min_replan_interval")
+    step_s: Duration = Field(0.2, alias="step")                         # how often the loop looks (mission seconds)
+    max_duration_s: Duration | None = Field(None, alias="max_duration")  # give up after this long (default: from the plan)
+    ready_timeout_s: Duration = Field(120.0, alias="ready_timeout")    # wall seconds a vehicle may take to become armable
+    pursuit_range_m: Length = Field(25.0, alias="pursuit_range")  # closer than this, fly at the target (0: never)
 
 
 class Scenario(_Model):
     """The whole problem statement."""
 
-    name: Ident = "scenario"
+    name: Name = "scenario"
     objective: Literal["makespan", "total"] = "makespan"
     origin: OriginModel | None = None
     vehicles: list[Vehicle]
@@ -236,6 +275,7 @@ def describe_error(err: dict[str, Any], prefix: str = "") -> str:
         return f"{loc}: {text}" if loc else text
     got = err.get("input")
     shown = repr(got) if not isinstance(got, (dict, list)) else type(got).__name__
+    shown = shown if len(shown) <= 40 else shown[:37] + "..."   # a 300-character id stays a short line
     return f"{loc}: {msg[0].lower() + msg[1:]} (got {shown})"
 
 
@@ -256,12 +296,8 @@ def load_scenario(path: str | Path) -> Scenario:
     """Read a YAML or JSON scenario file."""
     p = Path(path)
     try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ScenarioError(f"{p}: cannot read scenario file ({exc.strerror})") from None
-    try:
-        data = json.loads(text) if p.suffix.lower() == ".json" else yaml.safe_load(text)
-    except (yaml.YAMLError, json.JSONDecodeError) as exc:
-        first = str(exc).strip().splitlines()[0]
-        raise ScenarioError(f"{p}: not valid {'JSON' if p.suffix.lower() == '.json' else 'YAML'}: {first}") from None
+        text = read_text(p, "scenario file")
+        data = parse_json(text, str(p)) if p.suffix.lower() == ".json" else parse_yaml(text, str(p))
+    except InputFileError as exc:
+        raise ScenarioError(str(exc)) from None
     return scenario_from_dict(data, str(p))

@@ -19,6 +19,7 @@ from ..argtypes import int_range, positive_float
 from ..export import (FIRMWARE_TYPE, MissionFile, MissionFileError, _home_item, item_frame, plan_dumps, plan_loads,
                       wpl_dumps, wpl_loads, write_atomic)
 from ..mission import Mission, MissionItem, mavlink_fields
+from ..textfile import InputFileError, read_text
 from .connection import LinkError, check_url, mavlink
 from .mission_client import MissionError, download_with_id, same_items, upload
 from .signing import ENV_VAR, Signing, SigningKeyError, load_key
@@ -111,11 +112,9 @@ def _read_mission_file(path: Path, autopilot: str = "ardupilot") -> MissionFile:
     if suffix not in SUFFIXES:
         raise _usage(f"{path}: unknown mission file type {suffix or '(none)'!r} (expected .plan or .waypoints)")
     try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise _usage(f"{path}: cannot read ({exc.strerror or exc})") from None
-    except UnicodeDecodeError:
-        raise _usage(f"{path}: not a text file") from None
+        text = read_text(path, "mission file")
+    except InputFileError as exc:
+        raise _usage(str(exc)) from None
     try:
         return plan_loads(text, str(path)) if suffix == ".plan" else wpl_loads(text, autopilot, str(path))
     except MissionFileError as exc:

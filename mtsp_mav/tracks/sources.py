@@ -26,6 +26,7 @@ from typing import Any, Iterable, Mapping
 from ..geodesy import Origin
 from ..link.connection import mavlink, mavutil
 from ..link.station import TargetReport, target_report
+from ..scenario import MAX_DISTANCE_M, MAX_SPEED_MPS, MAX_TIME_S
 
 TARGET_MESSAGES = ("ADSB_VEHICLE", "FOLLOW_TARGET", "GLOBAL_POSITION_INT")
 _VELOCITY_COLUMNS = (("ve", "vn"), ("vel_east", "vel_north"))
@@ -89,20 +90,23 @@ def _csv_reports(p: Path, reader: Any, origin: Origin | None, sysids: dict[str, 
             except ValueError:
                 raise TrackFileError(f"{p}: line {line}: column {name!r}: not a number ({text!r})") from None
             if not math.isfinite(value) or not lo <= value <= hi:
-                raise TrackFileError(f"{p}: line {line}: column {name!r}: {text} is out of range")
+                raise TrackFileError(f"{p}: line {line}: column {name!r}: {text} is out of range [{lo:g}, {hi:g}]")
             return value
 
         target = row[cols["target"]].strip()
         if not target:
             raise TrackFileError(f"{p}: line {line}: column 'target': empty")
-        t = num("time")
+        t = num("time", -MAX_TIME_S, MAX_TIME_S)
         if geo:
             east, north, _ = origin.to_local(num("lat", -90, 90), num("lon", -180, 180))   # type: ignore[union-attr]
+            if max(abs(east), abs(north)) > MAX_DISTANCE_M:
+                raise TrackFileError(f"{p}: line {line}: position {max(abs(east), abs(north)) / 1e3:.0f} km from the "
+                                     f"origin, beyond the bound of {MAX_DISTANCE_M / 1e3:.0f} km")
         else:
-            east, north = num("east"), num("north")
+            east, north = num("east", -MAX_DISTANCE_M, MAX_DISTANCE_M), num("north", -MAX_DISTANCE_M, MAX_DISTANCE_M)
         ve = vn = None
         if vel is not None and (row[cols[vel[0]]].strip() or row[cols[vel[1]]].strip()):
-            ve, vn = num(vel[0]), num(vel[1])
+            ve, vn = (num(c, -MAX_SPEED_MPS, MAX_SPEED_MPS) for c in vel)
         count += 1
         yield TargetReport(target, sysids.get(target, 0), t, east, north, ve, vn, "csv")
     if count == 0:

@@ -1,0 +1,73 @@
+"""Operator files read as text and parsed as JSON or YAML, every way of being bad one line.
+
+Every file the tools read (scenarios, plan JSON, `.plan` missions, journals, mock configs)
+goes through here, so a file that is not UTF-8, or nests deeper than any real document
+(`[` x 100000, which would blow Python's recursion limit), is refused with one line
+naming the file and the problem instead of a traceback.
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+MAX_DEPTH = 64      # nesting levels: a scenario or a mission file needs fewer than 10
+
+
+class InputFileError(ValueError):
+    """A file that cannot be used: the message is one line naming the file and the problem."""
+
+
+def read_text(path: str | Path, what: str = "file") -> str:
+    """The file's text as UTF-8; unreadable or non-UTF-8 files raise InputFileError."""
+    p = Path(path)
+    try:
+        return p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise InputFileError(f"{p}: cannot read {what} ({exc.strerror or exc})") from None
+    except UnicodeDecodeError as exc:
+        raise InputFileError(f"{p}: not a UTF-8 text file (byte 0x{exc.object[exc.start]:02x} "
+                             f"at offset {exc.start})") from None
+
+
+def parse_json(text: str, source: str) -> Any:
+    """A JSON document, refused when invalid or nested deeper than MAX_DEPTH."""
+    try:
+        doc = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise InputFileError(f"{source}: not valid JSON: {exc.msg} (line {exc.lineno})") from None
+    except RecursionError:
+        raise _too_deep(source) from None
+    return check_depth(doc, source)
+
+
+def parse_yaml(text: str, source: str) -> Any:
+    """A YAML document (safe loader), refused when invalid or nested deeper than MAX_DEPTH."""
+    try:
+        doc = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise InputFileError(f"{source}: not valid YAML: {first}") from None
+    except RecursionError:
+        raise _too_deep(source) from None
+    return check_depth(doc, source)
+
+
+def check_depth(doc: Any, source: str) -> Any:
+    """`doc` itself when no list or mapping in it is nested deeper than MAX_DEPTH (iterative walk)."""
+    stack: list[tuple[Any, int]] = [(doc, 1)]
+    while stack:
+        node, depth = stack.pop()
+        children = node.values() if isinstance(node, dict) else node if isinstance(node, list) else ()
+        for child in children:
+            if isinstance(child, (dict, list)):
+                if depth + 1 > MAX_DEPTH:
+                    raise _too_deep(source)
+                stack.append((child, depth + 1))
+    return doc
+
+
+def _too_deep(source: str) -> InputFileError:
+    return InputFileError(f"{source}: nested deeper than {MAX_DEPTH} levels; not a document this tool reads")

@@ -1,0 +1,177 @@
+"""Issue 17, files and arguments: every hostile file or argument ends in one line and exit 2.
+
+Each test is one case of the attack (a non-UTF-8 file, `[` x 100000, a position of 1e300, ...)
+fed to the command an operator would run; the truth is the CLI contract: exit status 2,
+exactly one line on stderr naming the file or field, no traceback, nothing written.
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from mtsp_mav.cli import main
+from sitl_mocks.__main__ import main as mocks_main
+
+DEEP = "[" * 100_000
+SCENARIO = Path("configs/paper_two_uav.yaml")
+
+
+def one_line_exit_2(capsys, code: int, *words: str) -> str:
+    """The CLI contract for bad input; returns the line."""
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert "Traceback" not in err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    for w in words:
+        assert w in lines[0], lines[0]
+    return lines[0]
+
+
+def _upload(path: Path) -> list[str]:
+    return ["upload", str(path), "--connect", "udpout:127.0.0.1:9", "--sysid", "1", "--timeout", "0.1"]
+
+
+# -- non-UTF-8 files --------------------------------------------------------------------------
+
+def test_non_utf8_yaml_scenario_for_plan(tmp_path, capsys):
+    f = tmp_path / "l.yaml"
+    f.write_bytes(b"name: caf\xe9\n")
+    one_line_exit_2(capsys, main(["plan", str(f)]), str(f), "UTF-8")
+
+
+def test_non_utf8_plan_json_for_export(tmp_path, capsys):
+    f = tmp_path / "p.json"
+    f.write_bytes(b'{"routes": [], "scenario": "caf\xe9"}')
+    one_line_exit_2(capsys, main(["export", str(f), "--scenario", str(SCENARIO), "--out", str(tmp_path / "o")]),
+                    str(f), "UTF-8")
+    assert not (tmp_path / "o").exists()
+
+
+def test_non_utf8_mission_file_for_upload(tmp_path, capsys):
+    f = tmp_path / "m.plan"
+    f.write_bytes(b'{"fileType": "Plan\xff"}')
+    one_line_exit_2(capsys, main(_upload(f)), str(f), "UTF-8")
+
+
+def test_non_utf8_mock_config(tmp_path, capsys):
+    f = tmp_path / "mock.yaml"
+    f.write_bytes(SCENARIO.read_bytes() + b"# caf\xe9\n")
+    one_line_exit_2(capsys, mocks_main(["--scenario", str(f), "--duration", "1"]), str(f), "UTF-8")
+
+
+# -- deep nesting ------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("suffix,text", [(".json", DEEP), (".yaml", "name: " + DEEP), (".json", '{"a":' * 100_000)])
+def test_deeply_nested_scenario_for_plan(tmp_path, capsys, suffix, text):
+    f = tmp_path / f"deep{suffix}"
+    f.write_text(text)
+    one_line_exit_2(capsys, main(["plan", str(f)]), str(f), "nested")
+
+
+def test_deeply_nested_plan_json_for_export(tmp_path, capsys):
+    f = tmp_path / "plan.json"
+    f.write_text('{"routes": ' + DEEP)
+    one_line_exit_2(capsys, main(["export", str(f), "--scenario", str(SCENARIO), "--out", str(tmp_path / "o")]),
+                    str(f), "nested")
+    assert not (tmp_path / "o").exists()
+
+
+def test_deeply_nested_mission_file_for_upload(tmp_path, capsys):
+    f = tmp_path / "m.plan"
+    f.write_text('{"fileType": "Plan", "mission": ' + DEEP)
+    one_line_exit_2(capsys, main(_upload(f)), str(f), "nested")
+
+
+def test_deeply_nested_journal_line_for_report(tmp_path, capsys):
+    f = tmp_path / "run.jsonl"
+    f.write_text(json.dumps({"event": "start", "t": 0}) + "\n" + '{"event": "x", "a": ' + DEEP + "\n"
+                 + json.dumps({"event": "end", "t": 1}) + "\n")
+    one_line_exit_2(capsys, main(["report", str(f)]), str(f), "line 2", "nested")
+    assert not (tmp_path / "run.png").exists()
+
+
+def test_deeply_nested_mock_config(tmp_path, capsys):
+    f = tmp_path / "mock.yaml"
+    f.write_text(SCENARIO.read_text() + "sim: " + DEEP + "\n")
+    one_line_exit_2(capsys, mocks_main(["--scenario", str(f), "--duration", "1"]), str(f), "nested")
+
+
+# -- extreme numbers ---------------------------------------------------------------------------
+
+def _scenario_file(tmp_path: Path, edit) -> Path:
+    import yaml
+    doc = yaml.safe_load(SCENARIO.read_text())
+    edit(doc)
+    f = tmp_path / "s.yaml"
+    f.write_text(yaml.safe_dump(doc))
+    return f
+
+
+@pytest.mark.parametrize("edit,field,bound", [
+    (lambda d: d["targets"][0].update(position=[1e300, 0]), "targets[0].position[0]", "1000000"),
+    (lambda d: d["vehicles"][0].update(start=[0, -1e300]), "vehicles[0].start[1]", "-1000000"),
+    (lambda d: d["vehicles"][0].update(speed=1e-300), "vehicles[0].speed", "0.1"),
+    (lambda d: d["vehicles"][0].update(start_time=1e300), "vehicles[0].start_time", "1000000"),
+    (lambda d: d["vehicles"][0].update(altitude=1.0e308), "vehicles[0].altitude", "10000"),
+    (lambda d: d["targets"][1].update(velocity=[700.0, 0]), "targets[1].velocity[0]", "300"),
+    (lambda d: d.update(planner={"time_limit": 1e300}), "planner.time_limit", "1000000"),
+])
+def test_extreme_number_in_scenario_names_the_bound(tmp_path, capsys, edit, field, bound):
+    f = _scenario_file(tmp_path, edit)
+    one_line_exit_2(capsys, main(["plan", str(f)]), field, bound)
+
+
+def test_extreme_east_in_replay_csv(tmp_path, capsys):
+    f = tmp_path / "t.csv"
+    f.write_text("time,target,east,north\n0,A,1e300,0\n")
+    one_line_exit_2(capsys, main(["replay", str(f), "--scenario", str(SCENARIO), "--journal",
+                                  str(tmp_path / "r.jsonl"), "--quiet"]), str(f), "'east'", "1e+06")
+    assert not (tmp_path / "r.jsonl").exists()
+
+
+# -- names and ids -----------------------------------------------------------------------------
+
+@pytest.mark.parametrize("name", ["/tmp/evil", "../../evil", "..", ".hidden", "a\\b"])
+def test_scenario_name_that_is_a_path(tmp_path, capsys, name):
+    f = _scenario_file(tmp_path, lambda d: d.update(name=name))
+    one_line_exit_2(capsys, main(["plan", str(f)]), "name", "plain name")
+
+
+@pytest.mark.parametrize("vid", ["uav\nwrote /etc/passwd", "uav\r", "uav\x1b[2J"])
+def test_vehicle_id_with_a_control_character(tmp_path, capsys, vid):
+    f = _scenario_file(tmp_path, lambda d: d["vehicles"][1].update(id=vid))
+    one_line_exit_2(capsys, main(["export", str(f), "--out", str(tmp_path / "o")]), "vehicles[1].id",
+                    "control character")
+    assert not (tmp_path / "o").exists()
+
+
+def test_export_second_vehicle_id_too_long_for_a_file_name(tmp_path, capsys):
+    """Ids are bounded at the scenario, and the file name check is before anything is written."""
+    f = _scenario_file(tmp_path, lambda d: d["vehicles"][1].update(id="u" * 280))
+    one_line_exit_2(capsys, main(["export", str(f), "--out", str(tmp_path / "o")]), "vehicles[1].id")
+    assert not (tmp_path / "o").exists()
+
+
+def test_export_writes_every_file_or_none(tmp_path):
+    """A name the file system refuses among the files: nothing of the others is left behind."""
+    from mtsp_mav.export import write_files
+    out = tmp_path / "o"
+    out.mkdir()
+    with pytest.raises(OSError):
+        write_files(out, {"a-uav1.plan": "{}\n", "a-" + "u" * 300 + ".plan": "{}\n"})
+    assert list(out.iterdir()) == []
+    (out / "a-uav1.plan").write_text("old\n")
+    with pytest.raises(OSError):
+        write_files(out, {"a-uav1.plan": "new\n", "a-" + "u" * 300 + ".plan": "{}\n"})
+    assert [p.name for p in out.iterdir()] == ["a-uav1.plan"] and (out / "a-uav1.plan").read_text() == "old\n"
+
+
+def test_file_stem_too_long_for_a_file_name():
+    from mtsp_mav.export import file_stem
+    from mtsp_mav.mission import MissionError
+    assert file_stem("s", "u" * 200) == "s-" + "u" * 200
+    with pytest.raises(MissionError, match="longer than the 255"):
+        file_stem("s", "u" * 250)

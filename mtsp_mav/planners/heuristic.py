@@ -29,6 +29,11 @@ from .arcs import catch_many, simple_lower_bound
 EPS = 1e-9
 
 
+class ConstructionTimeout(ValueError):
+    """The first complete plan could not be built within the time limit: the problem is too large
+    for it (a plan cut short would leave targets out, so there is none to return)."""
+
+
 class Evaluator:
     """Batched exact timing of candidate orders for one problem."""
 
@@ -209,8 +214,9 @@ class _State:
 class Heuristic:
     """Anytime construction + local search + LNS; see module docstring."""
 
-    def __init__(self, problem: Problem, seed: int = 0):
+    def __init__(self, problem: Problem, seed: int = 0, clock: Callable[[], float] = time.perf_counter):
         self.p = problem
+        self.clock = clock   # injected so tests can make time pass deterministically
         self.ev = Evaluator(problem)
         self.rng = np.random.default_rng(seed)
         self.makespan = problem.objective == "makespan"
@@ -236,12 +242,15 @@ class Heuristic:
                                                           & (s < cur[1] - EPS * max(1.0, abs(cur[1]))))
 
     # ---- construction -----------------------------------------------------------
-    def insert_all(self, S: _State, cands: list[int], noise: float = 0.0) -> None:
-        """Regret-2 insertion of cands into S (fills empty vehicles first under use_all_vehicles)."""
+    def insert_all(self, S: _State, cands: list[int], noise: float = 0.0, deadline: float = math.inf) -> bool:
+        """Regret-2 insertion of cands into S (fills empty vehicles first under use_all_vehicles);
+        False, with S only partly filled, when the deadline came first."""
         K = self.p.k
         cands = list(cands)
         if not cands:
-            return
+            return True
+        if self.clock() > deadline:
+            return False
         arr = np.array(cands, dtype=np.int64)
         alive = np.ones(len(arr), dtype=bool)
         # per vehicle: best new return and position for every candidate
@@ -261,6 +270,8 @@ class Heuristic:
             refresh(k)
         jitter = self.rng.uniform(-1.0, 1.0, size=(K, len(arr))) * noise if noise > 0 else None
         while alive.any():
+            if self.clock() > deadline:
+                return False
             idx = np.flatnonzero(alive)
             bv = best_val[:, idx]
             if self.makespan:
@@ -291,6 +302,7 @@ class Heuristic:
             S.set(k, route)
             alive[ci] = False
             refresh(k)
+        return True
 
     # ---- local search --------------------------------------------------------------
     def _intra_candidates(self, route: list[int]) -> Iterator[tuple[np.ndarray, np.ndarray]]:
@@ -313,7 +325,7 @@ class Heuristic:
             i = int(np.argmin(R))
             if R[i] < best_r:
                 best_r, best_c = float(R[i]), C[i]
-            if time.perf_counter() > deadline:
+            if self.clock() > deadline:
                 break
         if best_c is None:
             return False
@@ -321,7 +333,7 @@ class Heuristic:
         self.moves += 1
         return True
 
-    def improve_pair(self, S: _State, a: int, b: int) -> bool:
+    def improve_pair(self, S: _State, a: int, b: int, deadline: float = math.inf) -> bool:
         """Best relocate a->b or swap between a and b, if it improves the lexicographic key."""
         cur = self.key(S.ret)
         ra_route, rb_route = S.routes[a], S.routes[b]
@@ -337,7 +349,7 @@ class Heuristic:
                 o = flat[np.lexsort((Sm.ravel()[flat], P.ravel()[flat]))[0]]
                 i, q = divmod(int(o), Lb + 1)
                 best = (P.ravel()[o], Sm.ravel()[o], "rel", i, q)
-        if La > 0 and Lb > 0:
+        if La > 0 and Lb > 0 and self.clock() <= deadline:
             A = np.array(ra_route, dtype=np.int64)
             Bv = np.array(rb_route, dtype=np.int64)
             ca = np.repeat(A[None, :], La * Lb, axis=0)
@@ -370,23 +382,23 @@ class Heuristic:
     def local_search(self, S: _State, deadline: float, max_rounds: int = 1000) -> None:
         K = self.p.k
         for _ in range(max_rounds):
-            if time.perf_counter() > deadline:
+            if self.clock() > deadline:
                 return
             improved = False
             order = list(np.argsort(-S.ret)) if self.makespan else list(range(K))
             for a in order:
                 a = int(a)
-                while time.perf_counter() <= deadline and self.improve_intra(S, a, deadline):
+                while self.clock() <= deadline and self.improve_intra(S, a, deadline):
                     improved = True
-                if time.perf_counter() > deadline:
+                if self.clock() > deadline:
                     return
             for a in (list(np.argsort(-S.ret)) if self.makespan else list(range(K))):
                 a = int(a)
                 for b in range(K):
-                    if b != a and self.improve_pair(S, a, b):
+                    if self.clock() > deadline:
+                        return
+                    if b != a and self.improve_pair(S, a, b, deadline):
                         improved = True
-                if time.perf_counter() > deadline:
-                    return
             if not improved:
                 return
 
@@ -428,16 +440,20 @@ class Heuristic:
             initial: Sequence[Sequence[int]] | None = None,
             progress: Callable[[str, float, float], None] | None = None,
             bound: float = -np.inf) -> tuple[list[list[int]], dict]:
-        t0 = time.perf_counter()
-        deadline = t0 + time_limit_s
+        deadline = self.clock() + time_limit_s
         K = self.p.k
         S = _State(self.ev, [[] for _ in range(K)])
-        self.insert_all(S, list(range(self.p.n)))
-        construct_value = orders_value(self.p, S.routes)
-        if initial is not None:
+        built = self.insert_all(S, list(range(self.p.n)), deadline=deadline)
+        construct_value = orders_value(self.p, S.routes) if built else math.inf
+        if initial is not None and sorted(j for r in initial for j in r) == list(range(self.p.n)):
             init = _State(self.ev, [list(r) for r in initial])
             if orders_value(self.p, init.routes) < construct_value:
-                S = init
+                S, built = init, True
+        if not built:
+            placed = sum(len(r) for r in S.routes)
+            raise ConstructionTimeout(
+                f"heuristic: {self.p.n} targets are too many to construct a first plan within the time limit of "
+                f"{time_limit_s:g} s ({placed} placed when it ran out); raise planner.time_limit / --time-limit")
         self.local_search(S, deadline)
         best = S.copy()
         best_key = self._key_of(best)
@@ -449,14 +465,15 @@ class Heuristic:
         # record-to-record travel: accept candidates within a shrinking band above the best
         proven = simple_lower_bound(self.p)
         while self.p.n >= 2 and (max_iterations is None or it < max_iterations):
-            if time.perf_counter() > deadline:
+            if self.clock() > deadline:
                 break
             if best_key[0] <= proven * (1 + 1e-12):   # already meets a proven bound: nothing to gain
                 break
             it += 1
             cand = cur.copy()
             removed = self.ruin(cand)
-            self.insert_all(cand, removed, noise=0.3 if it % 2 else 0.0)
+            if not self.insert_all(cand, removed, noise=0.3 if it % 2 else 0.0, deadline=deadline):
+                break       # a half re-built candidate is dropped; best is complete
             self.local_search(cand, deadline, max_rounds=3)
             ck = self._key_of(cand)
             band = 0.01 * (1.0 - it / max_iterations) if max_iterations else 0.005

@@ -1,0 +1,81 @@
+"""Issue 17: `--time-limit` is honoured by every phase of the heuristic, construction included.
+
+Time is a fake clock that moves one second at every read, so the tests are exact and do not
+depend on the machine: no search step may start once a read has shown the deadline passed,
+and a problem whose first plan cannot be built in time is an error that says so.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mtsp_mav.evaluate import orders_value
+from mtsp_mav.planners import PlannerError, SolveParams, solve
+from mtsp_mav.planners.heuristic import ConstructionTimeout, Heuristic
+from mtsp_mav.problem import problem_from_scenario
+
+from helpers import random_scenario
+
+SEARCH_STEPS = ("batch", "batch_from", "insert_returns", "remove_returns")
+
+
+class TickingClock:
+    """One second per read; remembers the last value read."""
+
+    def __init__(self) -> None:
+        self.now = 0.0
+
+    def __call__(self) -> float:
+        self.now += 1.0
+        return self.now
+
+
+def _watched(problem, clock: TickingClock, deadline: float) -> tuple[Heuristic, list[float]]:
+    """A heuristic whose search steps record the clock's last reading when they start."""
+    h = Heuristic(problem, seed=3, clock=clock)
+    late: list[float] = []
+    for name in SEARCH_STEPS:
+        step = getattr(h.ev, name)
+
+        def watched(*a, _step=step, **kw):
+            if clock.now > deadline:
+                late.append(clock.now)
+            return _step(*a, **kw)
+        setattr(h.ev, name, watched)
+    return h, late
+
+
+@pytest.mark.parametrize("limit", [40.0, 80.0, 200.0, 1000.0])
+def test_no_search_step_starts_after_the_time_limit(limit):
+    """Each limit stops a different phase: construction done, then local search or LNS cut short."""
+    problem = problem_from_scenario(random_scenario(np.random.default_rng(5), 30, 3))
+    clock = TickingClock()
+    h, late = _watched(problem, clock, 1.0 + limit)    # run() reads 1.0 when it starts
+    orders, stats = h.run(limit)
+    assert late == []
+    assert sorted(j for r in orders for j in r) == list(range(problem.n))
+    assert orders_value(problem, orders) <= stats["construction_value"] + 1e-9
+
+
+def test_a_plan_too_large_to_construct_in_time_is_an_error():
+    problem = problem_from_scenario(random_scenario(np.random.default_rng(6), 40, 2))
+    clock = TickingClock()
+    h, late = _watched(problem, clock, 1.0 + 10.0)
+    with pytest.raises(ConstructionTimeout, match=r"40 targets are too many to construct a first plan within the "
+                                                  r"time limit of 10 s"):
+        h.run(10.0)
+    assert late == []
+
+
+def test_construction_timeout_reaches_the_cli_as_a_planner_error(monkeypatch):
+    import mtsp_mav.planners.heuristic as heuristic
+    problem = problem_from_scenario(random_scenario(np.random.default_rng(7), 12, 2))
+    monkeypatch.setattr(heuristic.Heuristic, "__init__", _with_clock(heuristic.Heuristic.__init__))
+    with pytest.raises(PlannerError, match="too many to construct"):
+        solve(problem, SolveParams(method="heuristic", time_limit_s=3.0))
+
+
+def _with_clock(init):
+    def patched(self, problem, seed=0, clock=None):
+        init(self, problem, seed, TickingClock())
+    return patched

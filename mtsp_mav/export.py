@@ -28,7 +28,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from .geodesy import from_e7, to_e7
 from .textfile import InputFileError, parse_json
-from .mission import (FRAME_GLOBAL_INT, MAV_CMD_NAV_WAYPOINT, Mission, MissionError, MissionItem)
+from .mission import (FRAME_GLOBAL_INT, MAV_CMD_NAV_WAYPOINT, Mission, MissionError, MissionItem,
+                      validate_mission)
 
 WPL_HEADER = "QGC WPL 110"
 GROUND_STATION = "mtsp-mav"
@@ -255,6 +256,39 @@ def wpl_loads(text: str, autopilot: str = "ardupilot", source: str = "waypoints"
     home = rows[0]
     items = rows if autopilot == "ardupilot" else [replace(it, seq=it.seq - 1) for it in rows[1:]]
     return MissionFile(autopilot, home.x_lat_e7, home.y_lon_e7, home.z_alt_m, tuple(items))
+
+
+# ---------------------------------------------------------------------------------------------
+# What can be sent
+
+FLOAT32_MAX = 3.4028234663852886e38
+MAX_MISSION_ITEMS = 65535          # MISSION_COUNT.count is a uint16
+_WIRE_INTS = (("command", 65535, "uint16"), ("frame", 255, "uint8"))
+
+
+def check_sendable(mf: MissionFile, source: str) -> MissionFile:
+    """`mf` itself when every item fits MAVLink's fields (uint16 command, uint8 frame, float32
+    params, int32 degE7, at most 65535 items) and is one a vehicle may fly (validate_mission:
+    latitudes within +-90, current and autocontinue 0 or 1, finite altitudes, positive heights
+    above home); else MissionFileError naming the file and item. Checked before connecting."""
+    if len(mf.items) > MAX_MISSION_ITEMS:
+        raise MissionFileError(f"{source}: {len(mf.items)} items, more than the {MAX_MISSION_ITEMS} MAVLink can count")
+    for i, it in enumerate(mf.items):
+        for name, top, kind in _WIRE_INTS:
+            if not 0 <= getattr(it, name) <= top:
+                raise MissionFileError(f"{source}: item {i}: {name} {getattr(it, name)} does not fit MAVLink's {kind}")
+        for name in ("param1", "param2", "param3", "param4", "z_alt_m"):
+            value = getattr(it, name)
+            if math.isfinite(value) and abs(value) > FLOAT32_MAX:
+                raise MissionFileError(f"{source}: item {i}: {name} {value:g} does not fit MAVLink's float32")
+    tag = "\0file\0"
+    mission = Mission(tag, None, mf.autopilot, mf.items, (), 0, mf.home_lat_e7, mf.home_lon_e7,
+                      mf.home_alt_amsl_m, 0.0, mf.cruise_speed_mps or 0.0)
+    try:
+        validate_mission(mission, MAX_MISSION_ITEMS)
+    except MissionError as exc:
+        raise MissionFileError(str(exc).replace(f"vehicle {tag}", source, 1)) from None
+    return mf
 
 
 # ---------------------------------------------------------------------------------------------

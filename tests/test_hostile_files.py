@@ -175,3 +175,57 @@ def test_file_stem_too_long_for_a_file_name():
     assert file_stem("s", "u" * 200) == "s-" + "u" * 200
     with pytest.raises(MissionError, match="longer than the 255"):
         file_stem("s", "u" * 250)
+
+
+# -- upload of values a vehicle must not get or MAVLink cannot carry --------------------------
+
+@pytest.fixture(scope="module")
+def exported(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("exported")
+    assert main(["export", str(SCENARIO), "--out", str(out)]) == 0
+    return out
+
+
+def _wpl_edit(src: Path, dst: Path, row: int, column: int, value: str) -> Path:
+    lines = src.read_text().splitlines()
+    fields = lines[row + 1].split("\t")
+    fields[column] = value
+    lines[row + 1] = "\t".join(fields)
+    dst.write_text("\n".join(lines) + "\n")
+    return dst
+
+
+@pytest.mark.parametrize("column,value,words", [
+    (8, "91", ["item 3", "latitude 91"]),
+    (8, "300", ["item 3", "latitude 300"]),
+    (9, "200", ["item 3", "longitude 200"]),
+    (10, "nan", ["item 3", "altitude is nan"]),
+    (10, "-500", ["item 3", "altitude -500"]),
+    (10, "1e39", ["item 3", "z_alt_m 1e+39", "float32"]),
+    (1, "5", ["item 3", "current and autocontinue must be 0 or 1"]),
+    (11, "-1", ["item 3", "current and autocontinue must be 0 or 1"]),
+    (3, "70000", ["item 3", "command 70000", "uint16"]),
+    (2, "300", ["item 3", "frame 300", "uint8"]),
+    (4, "1e39", ["item 3", "param1 1e+39", "float32"]),
+])
+def test_upload_of_a_mission_file_with_values_a_vehicle_must_not_get(exported, tmp_path, capsys, column, value, words):
+    src = next(exported.glob("*uav1.waypoints"))
+    f = _wpl_edit(src, tmp_path / "m.waypoints", 3, column, value)     # a NAV_WAYPOINT
+    one_line_exit_2(capsys, main(_upload(f)), str(f), *words)
+
+
+def test_upload_of_a_plan_file_with_latitude_300(exported, tmp_path, capsys):
+    doc = json.loads(next(exported.glob("*uav1.plan")).read_text())
+    doc["mission"]["items"][1]["params"][4] = 300.0
+    f = tmp_path / "m.plan"
+    f.write_text(json.dumps(doc))
+    one_line_exit_2(capsys, main(_upload(f)), str(f), "latitude 300")
+
+
+def test_upload_of_more_items_than_mavlink_can_count(exported, tmp_path, capsys):
+    lines = next(exported.glob("*uav1.waypoints")).read_text().splitlines()
+    row = lines[2].split("\t")
+    rows = [lines[0], lines[1]] + ["\t".join([str(i)] + row[1:]) for i in range(1, 65537)]
+    f = tmp_path / "m.waypoints"
+    f.write_text("\n".join(rows) + "\n")
+    one_line_exit_2(capsys, main(_upload(f)), str(f), "65537 items", "65535")

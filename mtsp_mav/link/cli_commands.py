@@ -16,8 +16,8 @@ from pathlib import Path
 from typing import Any, Awaitable, TypeVar
 
 from ..argtypes import int_range, positive_float
-from ..export import (FIRMWARE_TYPE, MissionFile, MissionFileError, _home_item, item_frame, plan_dumps, plan_loads,
-                      wpl_dumps, wpl_loads, write_atomic)
+from ..export import (FIRMWARE_TYPE, MissionFile, MissionFileError, _home_item, check_sendable, item_frame,
+                      plan_dumps, plan_loads, wpl_dumps, wpl_loads, write_atomic)
 from ..mission import Mission, MissionItem, mavlink_fields
 from ..textfile import InputFileError, read_text
 from .connection import LinkError, check_url, mavlink
@@ -116,7 +116,8 @@ def _read_mission_file(path: Path, autopilot: str = "ardupilot") -> MissionFile:
     except InputFileError as exc:
         raise _usage(str(exc)) from None
     try:
-        return plan_loads(text, str(path)) if suffix == ".plan" else wpl_loads(text, autopilot, str(path))
+        mf = plan_loads(text, str(path)) if suffix == ".plan" else wpl_loads(text, autopilot, str(path))
+        return check_sendable(mf, str(path))
     except MissionFileError as exc:
         raise _usage(str(exc)) from None
 

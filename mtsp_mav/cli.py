@@ -147,13 +147,14 @@ def _cmd_report(args: argparse.Namespace) -> int:
     import json
 
     from .journal import JournalError, read_journal
+    from .journal_shape import check_records
     from .runreport import plot_run, print_summary, summary_from_journal
 
     png = args.png if args.png is not None else str(Path(args.journal).with_suffix(".png"))
     _check_writable(png, ".png", "--png")
     try:
-        records = read_journal(args.journal)
-    except JournalError as exc:
+        records = check_records(read_journal(args.journal), args.journal)
+    except (JournalError, ValueError) as exc:
         raise UsageError(str(exc)) from None
     if not records:
         raise UsageError(f"{args.journal}: no events in the journal")

@@ -229,3 +229,48 @@ def test_upload_of_more_items_than_mavlink_can_count(exported, tmp_path, capsys)
     f = tmp_path / "m.waypoints"
     f.write_text("\n".join(rows) + "\n")
     one_line_exit_2(capsys, main(_upload(f)), str(f), "65537 items", "65535")
+
+
+# -- report on valid JSON of the wrong shape ----------------------------------------------------
+
+WRONG_SHAPES = [
+    ('{"event": "catch", "t": 1}', "target"),
+    ('{"event": "catch", "target": 5, "t": 1}', "target"),
+    ('{"event": "catch", "target": "t1", "t": "x"}', "t"),
+    ('{"event": "report", "target": ["a"], "east": 1, "north": 2}', "target"),
+    ('{"event": "report", "target": "t1", "east": "1", "north": 2}', "east"),
+    ('{"event": "vehicle", "vehicle": {"a": 1}, "east": 1, "north": 2}', "vehicle"),
+    ('{"event": "home", "vehicle": "v1"}', "t"),
+    ('{"event": "plan", "routes": [{"vehicle": "v1", "path": [[0, 0]]}]}', "routes[0].path[0]"),
+    ('{"event": "plan", "routes": [{"path": [[0, 0, 0], [1, 1, 1]]}]}', "routes[0].vehicle"),
+    ('{"event": "plan", "routes": "abc"}', "routes"),
+    ('{"event": "start", "vehicles": [{"home": [0, 0]}]}', "vehicles[0].id"),
+    ('{"event": "start", "obstacles": [{"id": "z", "polygon": []}]}', "obstacles[0].polygon"),
+    ('{"event": "replan", "t": 1, "reasons": [1]}', "reasons[0]"),
+    ('{"event": "summary", "targets": [{"caught_by": "v1"}], "vehicles": []}', "targets[0].id"),
+    ('{"event": "summary", "targets": "x", "vehicles": []}', "targets"),
+    ('{"event": "link_lost", "vehicle": ["v2"]}', "vehicle"),
+    ('{"event": "summary", "targets": [], "vehicles": [], "makespan_planned": 1e309}', "makespan_planned"),
+]
+
+
+@pytest.mark.parametrize("line,field", WRONG_SHAPES)
+@pytest.mark.parametrize("as_json", [False, True])
+def test_report_on_a_journal_record_of_the_wrong_shape(tmp_path, capsys, line, field, as_json):
+    from test_runreport import _write_run
+    f = _write_run(tmp_path / "run.jsonl", finished=False)
+    count = len(f.read_text().splitlines())
+    with open(f, "a") as fh:
+        fh.write(line + "\n")
+    png = tmp_path / "run.png"
+    code = main(["report", str(f), "--png", str(png)] + (["--json"] if as_json else []))
+    event = json.loads(line)["event"]
+    one_line_exit_2(capsys, code, str(f), f"record {count + 1} ({event})", f"{field}:")
+    assert not png.exists()
+
+
+def test_report_on_a_well_formed_journal_still_works(tmp_path, capsys):
+    from test_runreport import _write_run
+    f = _write_run(tmp_path / "run.jsonl")
+    assert main(["report", str(f), "--json", "--png", str(tmp_path / "run.png")]) == 0
+    assert json.loads(capsys.readouterr().out)["makespan_realised"] == 22.5

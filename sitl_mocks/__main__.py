@@ -11,9 +11,11 @@ import asyncio
 import signal
 import sys
 
-from mtsp_mav.scenario import ScenarioError, load_scenario
+from mtsp_mav.scenario import MAX_TIME_S, ScenarioError, load_scenario
 
 from .fleet import MockFleet, parse_udp_address
+
+MAX_SPEEDUP = 1000.0     # as sim.speedup: beyond it the loop cannot keep up and never yields to Ctrl-C
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -43,8 +45,11 @@ async def _run(fleet: MockFleet, duration: float | None) -> None:
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
-        if args.speedup is not None and not args.speedup > 0:
-            raise ScenarioError("--speedup: must be > 0")
+        if args.speedup is not None and not 0 < args.speedup <= MAX_SPEEDUP:
+            raise ScenarioError(f"--speedup: must be above 0 and at most {MAX_SPEEDUP:g} (got {args.speedup:g})")
+        if args.duration is not None and not 0 < args.duration <= MAX_TIME_S:
+            raise ScenarioError(f"--duration: must be above 0 and at most {MAX_TIME_S:g} simulation seconds "
+                                f"(got {args.duration:g})")
         if not 0 <= args.base_port < 65536:
             raise ScenarioError("--base-port: must be a UDP port number")
         gcs = None
@@ -54,6 +59,10 @@ def main(argv: list[str] | None = None) -> int:
             except ValueError as exc:
                 raise ScenarioError(f"--{exc}") from None
         scenario = load_scenario(args.scenario)
+        last = args.base_port + len(scenario.vehicles) + len(scenario.targets) - 1
+        if args.base_port and last > 65535:
+            raise ScenarioError(f"--base-port: {args.base_port} + {last - args.base_port} endpoints ends at port {last}, "
+                                f"past 65535")
         fleet = MockFleet(scenario, speedup=args.speedup, seed=args.seed, base_port=args.base_port, gcs=gcs,
                           base_dir=__import__("pathlib").Path(args.scenario).parent)
     except ScenarioError as exc:

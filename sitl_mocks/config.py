@@ -12,14 +12,20 @@ import re
 from pathlib import Path
 from typing import Annotated, Literal
 
-from mtsp_mav.scenario import Scenario, ScenarioError, describe_error
+from mtsp_mav.scenario import (MAX_ALTITUDE_M, MAX_DISTANCE_M, MAX_SPEED_MPS, MAX_TIME_S, Scenario, ScenarioError,
+                               describe_error)
 from pydantic import BaseModel, ConfigDict, Field, Strict, ValidationError, field_validator, model_validator
 
-Num = Annotated[float, Field(allow_inf_nan=False)]
-Pos = Annotated[float, Field(allow_inf_nan=False, gt=0)]
-NonNeg = Annotated[float, Field(allow_inf_nan=False, ge=0)]
+# Bounded as the scenario's quantities are (mtsp_mav.scenario): positions and lengths within
+# 1,000 km, times within 1e6 s, rates, speeds and altitudes within 1e4, velocities within
+# 300 m/s, so no mock field overflows what it is sent in (ADS-B speed is uint16 cm/s).
+Num = Annotated[float, Field(allow_inf_nan=False, ge=-MAX_DISTANCE_M, le=MAX_DISTANCE_M)]
+Pos = Annotated[float, Field(allow_inf_nan=False, gt=0, le=MAX_ALTITUDE_M)]
+NonNeg = Annotated[float, Field(allow_inf_nan=False, ge=0, le=MAX_TIME_S)]
 Prob = Annotated[float, Field(allow_inf_nan=False, ge=0, lt=1)]
+Velocity = Annotated[float, Field(allow_inf_nan=False, ge=-MAX_SPEED_MPS, le=MAX_SPEED_MPS)]
 Point = tuple[Num, Num]
+MIN_PHYSICS_DT_S = 1e-3      # finer steps make the physics loop unable to keep up: it would never end
 
 REJECT_NAMES = {"error": 1, "unsupported_frame": 2, "unsupported": 3, "no_space": 4, "invalid": 5,
                 "invalid_sequence": 13, "denied": 14, "operation_cancelled": 15}
@@ -86,7 +92,7 @@ class TrackPoint(_Model):
 
 class Leg(_Model):
     t: NonNeg
-    velocity: Point
+    velocity: tuple[Velocity, Velocity]
 
 
 class TargetCfg(_Model):
@@ -117,6 +123,11 @@ class TargetCfg(_Model):
             for i in range(1, len(seq)):
                 if not seq[i].t > seq[i - 1].t:
                     raise ValueError(f"{name}[{i}].t: times must increase ({seq[i].t:g} after {seq[i - 1].t:g})")
+                if name == "track":
+                    speed = math.dist(seq[i].pos, seq[i - 1].pos) / (seq[i].t - seq[i - 1].t)
+                    if speed > MAX_SPEED_MPS:
+                        raise ValueError(f"track[{i}]: {speed:.0f} m/s from track[{i - 1}], above the bound of "
+                                         f"{MAX_SPEED_MPS:g} m/s")
         if self.legs is not None and self.legs[0].t != 0:
             raise ValueError("legs[0].t: the first leg must start at t = 0")
         if not self.reports:
@@ -127,7 +138,7 @@ class TargetCfg(_Model):
 class SimConfig(_Model):
     seed: Annotated[int, Strict()] = 0
     speedup: Annotated[float, Field(allow_inf_nan=False, gt=0, le=1000)] = 1.0
-    physics_dt: Annotated[float, Field(allow_inf_nan=False, gt=0, le=1)] = 0.05
+    physics_dt: Annotated[float, Field(allow_inf_nan=False, ge=MIN_PHYSICS_DT_S, le=1)] = 0.05
     vehicles: dict[str, VehicleCfg] = {}
     targets: dict[str, TargetCfg] = {}
 

@@ -274,3 +274,31 @@ def test_report_on_a_well_formed_journal_still_works(tmp_path, capsys):
     f = _write_run(tmp_path / "run.jsonl")
     assert main(["report", str(f), "--json", "--png", str(tmp_path / "run.png")]) == 0
     assert json.loads(capsys.readouterr().out)["makespan_realised"] == 22.5
+
+
+# -- python -m sitl_mocks arguments and configs -------------------------------------------------
+
+@pytest.mark.parametrize("argv,words", [
+    (["--base-port", "65534"], ["--base-port", "65538", "past 65535"]),
+    (["--speedup", "1e9"], ["--speedup", "at most 1000"]),
+    (["--speedup", "inf"], ["--speedup", "at most 1000"]),
+    (["--duration", "nan"], ["--duration"]),
+    (["--duration", "inf"], ["--duration"]),
+])
+def test_mock_arguments_that_overflow_or_never_end(capsys, argv, words):
+    one_line_exit_2(capsys, mocks_main(["--scenario", str(SCENARIO)] + argv), *words)
+
+
+@pytest.mark.parametrize("sim,words", [
+    ("{physics_dt: 1.0e-9}", ["sim.physics_dt", "0.001"]),
+    ("{targets: {A: {legs: [{t: 0, velocity: [700.0, 0.0]}]}}}", ["sim.targets.A.legs[0].velocity[0]", "300"]),
+    ("{targets: {A: {track: [{t: 0, pos: [0, 0]}, {t: 1, pos: [700, 0]}]}}}", ["sim.targets.A", "track[1]",
+                                                                                "700 m/s", "300"]),
+])
+def test_mock_config_that_hangs_or_overflows_adsb(tmp_path, capsys, sim, words):
+    f = tmp_path / "mock.yaml"
+    f.write_text(SCENARIO.read_text() + f"sim: {sim}\n")
+    one_line_exit_2(capsys, mocks_main(["--scenario", str(f), "--duration", "1"]), *words)
+    one_line_exit_2(capsys, main(["demo", "--scenario", str(f), "--journal", str(tmp_path / "d.jsonl"), "--quiet"]),
+                    *words)
+    assert not (tmp_path / "d.jsonl").exists()

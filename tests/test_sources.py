@@ -170,3 +170,15 @@ def test_tlog_via_scenario_truncated_and_bad(tmp_path):
     (tmp_path / "junk.tlog").write_bytes(bytes(range(256)) * 4)
     with pytest.raises(TrackFileError, match="junk.tlog: "):
         read_tlog(tmp_path / "junk.tlog", ORIGIN, {101: "a"})
+
+
+def test_tlog_adsb_latitudes_off_the_globe_are_not_targets(tmp_path):
+    """Issue 17: ADS-B latitudes of +-214 deg were taken as targets 1,436 km and 3,598 km away."""
+    path = tmp_path / "adsb.tlog"
+    good = _adsb(5.0, 6.0, icao=0xABCDEF)
+    north, south = _adsb(5.0, 6.0, icao=0xABCDEF), _adsb(5.0, 6.0, icao=0xABCDEF)
+    north.lat, south.lat = 2140000000, -2140000000
+    far = _adsb(2.0e6, 0.0, icao=0xABCDEF)                  # on the globe, but 2,000 km out
+    write_tlog(path, [(T0, 102, good), (T0 + 1, 102, north), (T0 + 2, 102, south), (T0 + 3, 102, far)])
+    reports = read_tlog(path, ORIGIN, {102: "b"})
+    assert [(r.t_s, round(r.east_m, 1), round(r.north_m, 1)) for r in reports] == [(0.0, 5.0, 6.0)]   # degE7: cm

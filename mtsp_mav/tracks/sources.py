@@ -148,7 +148,7 @@ def read_tlog(path: str | Path, origin: Origin | None, sysid_targets: Mapping[in
             if target is None:
                 continue
             report = target_report(target, src, kind, msg, origin, stamp - (first if t0 is None else t0))
-            if report is not None:
+            if report is not None and _plausible(msg, report):
                 reports.append(report)
     finally:
         conn.close()
@@ -159,6 +159,13 @@ def read_tlog(path: str | Path, origin: Origin | None, sysid_targets: Mapping[in
         raise TrackFileError(f"{p}: {seen} messages but no usable {'/'.join(TARGET_MESSAGES)} from target sysids "
                              f"({wanted})")
     return _sorted(reports)
+
+
+def _plausible(msg: Any, report: TargetReport) -> bool:
+    """A position on the globe (|lat| <= 90, |lon| <= 180: receivers send garbage such as 214 deg)
+    within the scenario's bound on distances from the origin; others are not target reports."""
+    on_globe = abs(msg.lat) <= 90 * 10**7 and abs(msg.lon) <= 180 * 10**7
+    return on_globe and max(abs(report.east_m), abs(report.north_m)) <= MAX_DISTANCE_M
 
 
 def write_tlog(path: str | Path, messages_with_times: Iterable[tuple[float, int, Any]], compid: int = 1) -> int:

@@ -22,9 +22,13 @@ Pair = Annotated[list[Num], Field(min_length=2)]
 PathPoint = Annotated[list[Num], Field(min_length=3)]
 
 
-class _Record(BaseModel):
+class _Open(BaseModel):
+    """Fields beyond those the report uses are allowed: the journal carries more."""
+
     model_config = ConfigDict(extra="allow")
 
+
+class _Record(_Open):
     vehicle: Id | None = None
 
 
@@ -32,23 +36,17 @@ class _Targeted(_Record):
     target: Id
 
 
-class _Position(BaseModel):
-    model_config = ConfigDict(extra="allow")
-
+class _Position(_Open):
     east: Num | None = None
     north: Num | None = None
 
 
-class _StartVehicle(BaseModel):
-    model_config = ConfigDict(extra="allow")
-
+class _StartVehicle(_Open):
     id: Id
     home: Pair | None = None
 
 
-class _Obstacle(BaseModel):
-    model_config = ConfigDict(extra="allow")
-
+class _Obstacle(_Open):
     id: Id
     polygon: Annotated[list[Pair], Field(min_length=1)]
 
@@ -81,9 +79,7 @@ class LinkLost(_Record):
     vehicle: Id
 
 
-class _Route(BaseModel):
-    model_config = ConfigDict(extra="allow")
-
+class _Route(_Open):
     vehicle: Id
     path: list[PathPoint] | None = None
 
@@ -98,25 +94,19 @@ class Replan(_Record):
     reasons: list[Id] | None = None
 
 
-class _SummaryTarget(BaseModel):
-    model_config = ConfigDict(extra="allow")
-
+class _SummaryTarget(_Open):
     id: Id
     caught_by: Id | None = None
     time: Num | None = None
 
 
-class _SummaryVehicle(BaseModel):
-    model_config = ConfigDict(extra="allow")
-
+class _SummaryVehicle(_Open):
     id: Id
     home_time: Num | None = None
     lost: bool = False
 
 
-class _SummaryReplan(BaseModel):
-    model_config = ConfigDict(extra="allow")
-
+class _SummaryReplan(_Open):
     t: Num | None = None
     reasons: list[Id] | None = None
 

@@ -62,9 +62,20 @@ def test_a_plan_too_large_to_construct_in_time_is_an_error():
     clock = TickingClock()
     h, late = _watched(problem, clock, 1.0 + 10.0)
     with pytest.raises(ConstructionTimeout, match=r"40 targets are too many to construct a first plan within the "
-                                                  r"time limit of 10 s"):
+                                                  r"time limit of 10 s \(\d+ placed by twice the limit\)"):
         h.run(10.0)
     assert late == []
+    assert clock.now <= 1.0 + 2 * 10.0 + 1.0        # gave up at the first read past twice the limit
+
+
+def test_regret_insertion_cut_short_is_completed_by_appending():
+    """Out of time mid-construction but within twice the limit: a complete plan, not an error."""
+    problem = problem_from_scenario(random_scenario(np.random.default_rng(6), 12, 2))
+    clock = TickingClock()
+    h, late = _watched(problem, clock, 1.0 + 8.0)
+    orders, _ = h.run(8.0)
+    assert late == []
+    assert sorted(j for r in orders for j in r) == list(range(problem.n))
 
 
 def test_construction_timeout_reaches_the_cli_as_a_planner_error(monkeypatch):
@@ -79,3 +90,12 @@ def _with_clock(init):
     def patched(self, problem, seed=0, clock=None):
         init(self, problem, seed, TickingClock())
     return patched
+
+
+def test_warm_starts_for_other_methods_always_complete_construction():
+    """heuristic_orders (the MILP's and paper mode's warm start) is not strict: those callers bound
+    their own time, and a missing warm start would fail them."""
+    problem = problem_from_scenario(random_scenario(np.random.default_rng(6), 40, 2))
+    h = Heuristic(problem, seed=3, clock=TickingClock())
+    orders, _ = h.run(10.0, strict=False)
+    assert sorted(j for r in orders for j in r) == list(range(problem.n))

@@ -304,6 +304,26 @@ class Heuristic:
             refresh(k)
         return True
 
+    def append_rest(self, S: _State, deadline: float) -> bool:
+        """The cheapest way to complete S once regret insertion ran out of time: each target left
+        goes at the end of the route whose return it makes earliest (empty vehicles first under
+        use_all_vehicles), K route timings per target and no search; False when even that runs
+        past `deadline` (S then partly filled)."""
+        placed = {j for r in S.routes for j in r}
+        for j in (j for j in range(self.p.n) if j not in placed):
+            if self.clock() > deadline:
+                return False
+            empty = [k for k in range(self.p.k) if not S.routes[k]]
+            choices = empty if self.use_all and empty else range(self.p.k)
+            best_k, best_ret = -1, math.inf
+            for k in choices:
+                st = self.ev.states(k, S.routes[k] + [j])
+                ret = float(self.ev.home(k, st[0][-1], st[1][-1], st[2][-1]))
+                if ret < best_ret:
+                    best_k, best_ret = k, ret
+            S.set(best_k, S.routes[best_k] + [j])
+        return True
+
     # ---- local search --------------------------------------------------------------
     def _intra_candidates(self, route: list[int]) -> Iterator[tuple[np.ndarray, np.ndarray]]:
         """Or-opt (blocks of 1-3, also reversed) and 2-opt neighbours of a route, as (orders, first
@@ -439,11 +459,15 @@ class Heuristic:
     def run(self, time_limit_s: float, max_iterations: int | None = None,
             initial: Sequence[Sequence[int]] | None = None,
             progress: Callable[[str, float, float], None] | None = None,
-            bound: float = -np.inf) -> tuple[list[list[int]], dict]:
+            bound: float = -np.inf, strict: bool = True) -> tuple[list[list[int]], dict]:
+        """Best orders within the limit. `strict`: construction too is held to the limit (an error
+        when even appending cannot finish by twice it); otherwise (warm starts for the MILP and
+        paper modes, whose callers bound their own time) construction always completes."""
         deadline = self.clock() + time_limit_s
         K = self.p.k
         S = _State(self.ev, [[] for _ in range(K)])
-        built = self.insert_all(S, list(range(self.p.n)), deadline=deadline)
+        built = (self.insert_all(S, list(range(self.p.n)), deadline=deadline if strict else math.inf)
+                 or self.append_rest(S, deadline + time_limit_s))
         construct_value = orders_value(self.p, S.routes) if built else math.inf
         if initial is not None and sorted(j for r in initial for j in r) == list(range(self.p.n)):
             init = _State(self.ev, [list(r) for r in initial])
@@ -453,7 +477,7 @@ class Heuristic:
             placed = sum(len(r) for r in S.routes)
             raise ConstructionTimeout(
                 f"heuristic: {self.p.n} targets are too many to construct a first plan within the time limit of "
-                f"{time_limit_s:g} s ({placed} placed when it ran out); raise planner.time_limit / --time-limit")
+                f"{time_limit_s:g} s ({placed} placed by twice the limit); raise planner.time_limit / --time-limit")
         self.local_search(S, deadline)
         best = S.copy()
         best_key = self._key_of(best)
@@ -508,11 +532,12 @@ def complete_orders(problem: Problem, orders: Sequence[Sequence[int]]) -> list[l
 
 def heuristic_orders(problem: Problem, time_limit_s: float, seed: int = 0, max_iterations: int | None = None,
                      initial: Sequence[Sequence[int]] | None = None,
-                     progress: Callable[[str, float, float], None] | None = None) -> tuple[list[list[int]], dict]:
-    """Best visiting orders found within the limit, and statistics."""
+                     progress: Callable[[str, float, float], None] | None = None,
+                     strict: bool = False) -> tuple[list[list[int]], dict]:
+    """Best visiting orders found within the limit, and statistics (`strict`: see Heuristic.run)."""
     if problem.n == 0:
         return [[] for _ in range(problem.k)], {"iterations": 0, "moves": 0}
-    return Heuristic(problem, seed).run(time_limit_s, max_iterations, initial, progress)
+    return Heuristic(problem, seed).run(time_limit_s, max_iterations, initial, progress, strict=strict)
 
 
 def solve_heuristic(problem: Problem, time_limit_s: float = 10.0, seed: int = 0, max_iterations: int | None = None,
@@ -523,7 +548,7 @@ def solve_heuristic(problem: Problem, time_limit_s: float = 10.0, seed: int = 0,
         raise ValueError(f"planner.use_all_vehicles: {problem.k} vehicles cannot all be used with "
                          f"{problem.n} targets")
     t0 = time.perf_counter()
-    orders, stats = heuristic_orders(problem, time_limit_s, seed, max_iterations, warm_start, progress)
+    orders, stats = heuristic_orders(problem, time_limit_s, seed, max_iterations, warm_start, progress, strict=True)
     lb = simple_lower_bound(problem)
     return build_plan(problem, orders, method="heuristic", lower_bound=lb,
                       solve_seconds=time.perf_counter() - t0, extra={**stats, "seed": seed})

@@ -99,3 +99,17 @@ def test_warm_starts_for_other_methods_always_complete_construction():
     h = Heuristic(problem, seed=3, clock=TickingClock())
     orders, _ = h.run(10.0, strict=False)
     assert sorted(j for r in orders for j in r) == list(range(problem.n))
+
+
+def test_appending_times_routes_as_the_evaluator_does():
+    """The O(1) append keeps the same states a full re-timing of the route gives."""
+    from mtsp_mav.planners.heuristic import _State
+    problem = problem_from_scenario(random_scenario(np.random.default_rng(8), 9, 3))
+    h = Heuristic(problem)
+    S = _State(h.ev, [[0], [], [1]])
+    assert h.append_rest(S, deadline=float("inf"))
+    assert sorted(j for r in S.routes for j in r) == list(range(problem.n))
+    for k, route in enumerate(S.routes):
+        again = h.ev.states(k, route)
+        assert all(np.allclose(a, b, rtol=1e-12, atol=1e-9) for a, b in zip(S.st[k], again))
+        assert S.ret[k] == pytest.approx(float(h.ev.home(k, *(a[-1] for a in again))), rel=1e-12)

@@ -205,6 +205,12 @@ class _State:
         s = self.st[k]
         self.ret[k] = float(self.ev.home(k, s[0][-1], s[1][-1], s[2][-1]))
 
+    def append(self, k: int, j: int, state: tuple[float, float, float], ret: float) -> None:
+        """Target j added at the end of route k, whose state after catching it is known."""
+        self.routes[k] = self.routes[k] + [j]
+        self.st[k] = tuple(np.append(a, v) for a, v in zip(self.st[k], state))
+        self.ret[k] = ret
+
     def copy(self) -> "_State":
         new = object.__new__(_State)
         new.ev, new.routes, new.st, new.ret = self.ev, [list(r) for r in self.routes], list(self.st), self.ret.copy()
@@ -315,13 +321,15 @@ class Heuristic:
                 return False
             empty = [k for k in range(self.p.k) if not S.routes[k]]
             choices = empty if self.use_all and empty else range(self.p.k)
-            best_k, best_ret = -1, math.inf
-            for k in choices:
-                st = self.ev.states(k, S.routes[k] + [j])
-                ret = float(self.ev.home(k, st[0][-1], st[1][-1], st[2][-1]))
-                if ret < best_ret:
-                    best_k, best_ret = k, ret
-            S.set(best_k, S.routes[best_k] + [j])
+            best: tuple[float, int, tuple[float, float, float]] | None = None
+            for k in choices:       # one catch from the route's end state: O(1), not a re-timing
+                end = tuple(np.array([float(a[-1])]) for a in S.st[k])
+                x, y, t = (float(v[0]) for v in self.ev._step(k, np.array([j]), *end))
+                ret = float(self.ev.home(k, x, y, t))
+                if best is None or ret < best[0]:
+                    best = (ret, k, (x, y, t))
+            assert best is not None
+            S.append(best[1], j, best[2], best[0])
         return True
 
     # ---- local search --------------------------------------------------------------

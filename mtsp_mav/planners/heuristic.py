@@ -29,6 +29,11 @@ from .arcs import catch_many, constant_velocity, positions, simple_lower_bound
 EPS = 1e-9
 
 
+class ConstructionTimeout(ValueError):
+    """The first complete plan could not be built within the time limit: the problem is too large
+    for it (a plan cut short would leave targets out, so there is none to return)."""
+
+
 class Evaluator:
     """Batched exact timing of candidate orders for one problem."""
 
@@ -203,6 +208,12 @@ class _State:
         s = self.st[k]
         self.ret[k] = float(self.ev.home(k, s[0][-1], s[1][-1], s[2][-1]))
 
+    def append(self, k: int, j: int, state: tuple[float, float, float], ret: float) -> None:
+        """Target j added at the end of route k, whose state after catching it is known."""
+        self.routes[k] = self.routes[k] + [j]
+        self.st[k] = tuple(np.append(a, v) for a, v in zip(self.st[k], state))
+        self.ret[k] = ret
+
     def copy(self) -> "_State":
         new = object.__new__(_State)
         new.ev, new.routes, new.st, new.ret = self.ev, [list(r) for r in self.routes], list(self.st), self.ret.copy()
@@ -212,8 +223,9 @@ class _State:
 class Heuristic:
     """Anytime construction + local search + LNS; see module docstring."""
 
-    def __init__(self, problem: Problem, seed: int = 0):
+    def __init__(self, problem: Problem, seed: int = 0, clock: Callable[[], float] = time.perf_counter):
         self.p = problem
+        self.clock = clock   # injected so tests can make time pass deterministically
         self.ev = Evaluator(problem)
         self.rng = np.random.default_rng(seed)
         self.makespan = problem.objective == "makespan"
@@ -239,12 +251,15 @@ class Heuristic:
                                                           & (s < cur[1] - EPS * max(1.0, abs(cur[1]))))
 
     # ---- construction -----------------------------------------------------------
-    def insert_all(self, S: _State, cands: list[int], noise: float = 0.0) -> None:
-        """Regret-2 insertion of cands into S (fills empty vehicles first under use_all_vehicles)."""
+    def insert_all(self, S: _State, cands: list[int], noise: float = 0.0, deadline: float = math.inf) -> bool:
+        """Regret-2 insertion of cands into S (fills empty vehicles first under use_all_vehicles);
+        False, with S only partly filled, when the deadline came first."""
         K = self.p.k
         cands = list(cands)
         if not cands:
-            return
+            return True
+        if self.clock() > deadline:
+            return False
         arr = np.array(cands, dtype=np.int64)
         alive = np.ones(len(arr), dtype=bool)
         # per vehicle: best new return and position for every candidate
@@ -264,6 +279,8 @@ class Heuristic:
             refresh(k)
         jitter = self.rng.uniform(-1.0, 1.0, size=(K, len(arr))) * noise if noise > 0 else None
         while alive.any():
+            if self.clock() > deadline:
+                return False
             idx = np.flatnonzero(alive)
             bv = best_val[:, idx]
             if self.makespan:
@@ -294,6 +311,29 @@ class Heuristic:
             S.set(k, route)
             alive[ci] = False
             refresh(k)
+        return True
+
+    def append_rest(self, S: _State, deadline: float) -> bool:
+        """The cheapest way to complete S once regret insertion ran out of time: each target left
+        goes at the end of the route whose return it makes earliest (empty vehicles first under
+        use_all_vehicles), K route timings per target and no search; False when even that runs
+        past `deadline` (S then partly filled)."""
+        placed = {j for r in S.routes for j in r}
+        for j in (j for j in range(self.p.n) if j not in placed):
+            if self.clock() > deadline:
+                return False
+            empty = [k for k in range(self.p.k) if not S.routes[k]]
+            choices = empty if self.use_all and empty else range(self.p.k)
+            best: tuple[float, int, tuple[float, float, float]] | None = None
+            for k in choices:       # one catch from the route's end state: O(1), not a re-timing
+                end = tuple(np.array([float(a[-1])]) for a in S.st[k])
+                x, y, t = (float(v[0]) for v in self.ev._step(k, np.array([j]), *end))
+                ret = float(self.ev.home(k, x, y, t))
+                if best is None or ret < best[0]:
+                    best = (ret, k, (x, y, t))
+            assert best is not None
+            S.append(best[1], j, best[2], best[0])
+        return True
 
     # ---- local search --------------------------------------------------------------
     def _intra_candidates(self, route: list[int]) -> Iterator[tuple[np.ndarray, np.ndarray]]:
@@ -316,7 +356,7 @@ class Heuristic:
             i = int(np.argmin(R))
             if R[i] < best_r:
                 best_r, best_c = float(R[i]), C[i]
-            if time.perf_counter() > deadline:
+            if self.clock() > deadline:
                 break
         if best_c is None:
             return False
@@ -324,7 +364,7 @@ class Heuristic:
         self.moves += 1
         return True
 
-    def improve_pair(self, S: _State, a: int, b: int) -> bool:
+    def improve_pair(self, S: _State, a: int, b: int, deadline: float = math.inf) -> bool:
         """Best relocate a->b or swap between a and b, if it improves the lexicographic key."""
         cur = self.key(S.ret)
         ra_route, rb_route = S.routes[a], S.routes[b]
@@ -340,7 +380,7 @@ class Heuristic:
                 o = flat[np.lexsort((Sm.ravel()[flat], P.ravel()[flat]))[0]]
                 i, q = divmod(int(o), Lb + 1)
                 best = (P.ravel()[o], Sm.ravel()[o], "rel", i, q)
-        if La > 0 and Lb > 0:
+        if La > 0 and Lb > 0 and self.clock() <= deadline:
             A = np.array(ra_route, dtype=np.int64)
             Bv = np.array(rb_route, dtype=np.int64)
             ca = np.repeat(A[None, :], La * Lb, axis=0)
@@ -373,23 +413,23 @@ class Heuristic:
     def local_search(self, S: _State, deadline: float, max_rounds: int = 1000) -> None:
         K = self.p.k
         for _ in range(max_rounds):
-            if time.perf_counter() > deadline:
+            if self.clock() > deadline:
                 return
             improved = False
             order = list(np.argsort(-S.ret)) if self.makespan else list(range(K))
             for a in order:
                 a = int(a)
-                while time.perf_counter() <= deadline and self.improve_intra(S, a, deadline):
+                while self.clock() <= deadline and self.improve_intra(S, a, deadline):
                     improved = True
-                if time.perf_counter() > deadline:
+                if self.clock() > deadline:
                     return
             for a in (list(np.argsort(-S.ret)) if self.makespan else list(range(K))):
                 a = int(a)
                 for b in range(K):
-                    if b != a and self.improve_pair(S, a, b):
+                    if self.clock() > deadline:
+                        return
+                    if b != a and self.improve_pair(S, a, b, deadline):
                         improved = True
-                if time.perf_counter() > deadline:
-                    return
             if not improved:
                 return
 
@@ -430,17 +470,25 @@ class Heuristic:
     def run(self, time_limit_s: float, max_iterations: int | None = None,
             initial: Sequence[Sequence[int]] | None = None,
             progress: Callable[[str, float, float], None] | None = None,
-            bound: float = -np.inf) -> tuple[list[list[int]], dict]:
-        t0 = time.perf_counter()
-        deadline = t0 + time_limit_s
+            bound: float = -np.inf, strict: bool = True) -> tuple[list[list[int]], dict]:
+        """Best orders within the limit. `strict`: construction too is held to the limit (an error
+        when even appending cannot finish by twice it); otherwise (warm starts for the MILP and
+        paper modes, whose callers bound their own time) construction always completes."""
+        deadline = self.clock() + time_limit_s
         K = self.p.k
         S = _State(self.ev, [[] for _ in range(K)])
-        self.insert_all(S, list(range(self.p.n)))
-        construct_value = orders_value(self.p, S.routes)
-        if initial is not None:
+        built = (self.insert_all(S, list(range(self.p.n)), deadline=deadline if strict else math.inf)
+                 or self.append_rest(S, deadline + time_limit_s))
+        construct_value = orders_value(self.p, S.routes) if built else math.inf
+        if initial is not None and sorted(j for r in initial for j in r) == list(range(self.p.n)):
             init = _State(self.ev, [list(r) for r in initial])
             if orders_value(self.p, init.routes) < construct_value:
-                S = init
+                S, built = init, True
+        if not built:
+            placed = sum(len(r) for r in S.routes)
+            raise ConstructionTimeout(
+                f"heuristic: {self.p.n} targets are too many to construct a first plan within the time limit of "
+                f"{time_limit_s:g} s ({placed} placed by twice the limit); raise planner.time_limit / --time-limit")
         self.local_search(S, deadline)
         best = S.copy()
         best_key = self._key_of(best)
@@ -452,14 +500,15 @@ class Heuristic:
         # record-to-record travel: accept candidates within a shrinking band above the best
         proven = simple_lower_bound(self.p)
         while self.p.n >= 2 and (max_iterations is None or it < max_iterations):
-            if time.perf_counter() > deadline:
+            if self.clock() > deadline:
                 break
             if best_key[0] <= proven * (1 + 1e-12):   # already meets a proven bound: nothing to gain
                 break
             it += 1
             cand = cur.copy()
             removed = self.ruin(cand)
-            self.insert_all(cand, removed, noise=0.3 if it % 2 else 0.0)
+            if not self.insert_all(cand, removed, noise=0.3 if it % 2 else 0.0, deadline=deadline):
+                break       # a half re-built candidate is dropped; best is complete
             self.local_search(cand, deadline, max_rounds=3)
             ck = self._key_of(cand)
             band = 0.01 * (1.0 - it / max_iterations) if max_iterations else 0.005
@@ -494,11 +543,12 @@ def complete_orders(problem: Problem, orders: Sequence[Sequence[int]]) -> list[l
 
 def heuristic_orders(problem: Problem, time_limit_s: float, seed: int = 0, max_iterations: int | None = None,
                      initial: Sequence[Sequence[int]] | None = None,
-                     progress: Callable[[str, float, float], None] | None = None) -> tuple[list[list[int]], dict]:
-    """Best visiting orders found within the limit, and statistics."""
+                     progress: Callable[[str, float, float], None] | None = None,
+                     strict: bool = False) -> tuple[list[list[int]], dict]:
+    """Best visiting orders found within the limit, and statistics (`strict`: see Heuristic.run)."""
     if problem.n == 0:
         return [[] for _ in range(problem.k)], {"iterations": 0, "moves": 0}
-    return Heuristic(problem, seed).run(time_limit_s, max_iterations, initial, progress)
+    return Heuristic(problem, seed).run(time_limit_s, max_iterations, initial, progress, strict=strict)
 
 
 def solve_heuristic(problem: Problem, time_limit_s: float = 10.0, seed: int = 0, max_iterations: int | None = None,
@@ -509,7 +559,7 @@ def solve_heuristic(problem: Problem, time_limit_s: float = 10.0, seed: int = 0,
         raise ValueError(f"planner.use_all_vehicles: {problem.k} vehicles cannot all be used with "
                          f"{problem.n} targets")
     t0 = time.perf_counter()
-    orders, stats = heuristic_orders(problem, time_limit_s, seed, max_iterations, warm_start, progress)
+    orders, stats = heuristic_orders(problem, time_limit_s, seed, max_iterations, warm_start, progress, strict=True)
     lb = simple_lower_bound(problem)
     return build_plan(problem, orders, method="heuristic", lower_bound=lb,
                       solve_seconds=time.perf_counter() - t0, extra={**stats, "seed": seed})

@@ -35,6 +35,15 @@ def run(coro, timeout=90):
     return asyncio.run(asyncio.wait_for(coro, timeout))
 
 
+async def upload_to_ap(fleet, items):
+    """Upload `items` to the ArduPilot mock through a ground station of its own."""
+    gs = await station(fleet, "ap")
+    try:
+        return await upload(gs, 1, items, vehicle="ap")
+    finally:
+        await gs.close()
+
+
 @pytest.fixture
 def fleet():
     with MockFleet(SCENARIO, speedup=1.0, seed=1) as f:
@@ -64,14 +73,7 @@ def test_upload_survives_loss_duplication_reordering(fleet):
     fleet.set_link_faults("ap", loss=0.3, duplicate=0.2, reorder=0.2)
     items = sample_items(60)
 
-    async def go():
-        gs = await station(fleet, "ap")
-        try:
-            return await upload(gs, 1, items, vehicle="ap")
-        finally:
-            await gs.close()
-
-    report = run(go())
+    report = run(upload_to_ap(fleet, items))
     assert report.resends > 0
     fleet.clear_faults("ap")
     assert same_items(items, as_dicts(fleet.stored_items("ap")), "ardupilot")
@@ -202,13 +204,7 @@ def test_no_space_while_storage_starts_is_retried_by_the_link(fleet):
     fleet.reject_next_upload("ap", 4)
     items = sample_items(5)
 
-    async def go():
-        gs = await station(fleet, "ap")
-        try:
-            return await upload(gs, 1, items, vehicle="ap")
-        finally:
-            await gs.close()
-    report = run(go())
+    report = run(upload_to_ap(fleet, items))
     assert report.count == 5
     assert same_items(items, as_dicts(fleet.stored_items("ap")), "ardupilot")
 

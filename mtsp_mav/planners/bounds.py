@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 
 from ..evaluate import orders_value
 from ..problem import Problem
-from .arcs import idle_returns, return_caps, vehicle_classes
+from .arcs import vehicle_classes
 from .exact import VehicleTable, vehicle_table
 
 DP_MAX_TARGETS = 20      # 2^20 x 20 states per vehicle class: ~0.5 GB of work arrays
@@ -249,9 +249,8 @@ def dp_bound(problem: Problem, upper: float, deadline: float = float("inf")):
         return None
     if problem.objective == "makespan":
         return dp_makespan_bound(problem, upper, deadline)
-    from .exact import combine_tables
-    caps = [float(c) for c in return_caps(problem, upper, idle_returns(problem))]   # each return, in plans <= upper
-    tables = _class_tables(problem, caps, deadline)
+    from .exact import combine_tables, return_caps
+    tables = _class_tables(problem, return_caps(problem, upper), deadline)   # each return, in plans <= upper
     if tables is None or time.perf_counter() > deadline:
         return None
     if problem.k == 1 or problem.n <= TOTAL_COMBINE_MAX:

@@ -16,6 +16,7 @@ whoever talks to it (`udpout`). PX4 runs in real time and also uses /tmp/px4-soc
 from __future__ import annotations
 
 import fcntl
+import hashlib
 import os
 import shutil
 import signal
@@ -43,6 +44,65 @@ def px4_install_problem(launcher: Path) -> str | None:
     return None
 
 
+def px4_relinked(launcher: Path, cache_dir: Path = LOCK_DIR) -> Path:
+    """A PX4 launcher that can start PX4: `launcher` itself when its install is whole; else, when
+    its `px4-*` helpers are plain files naming their link target (a copy that flattened the
+    symlinks), a private launcher under `cache_dir` whose helpers are real links again and whose
+    binary, ROMFS and shim are links to the original. Built once, in a temporary directory
+    renamed into place, so parallel test workers share it safely."""
+    if px4_install_problem(launcher) is None:
+        return launcher
+    bin_dir = Path(launcher).parent / "px4" / "bin"
+    targets = _flattened_links(bin_dir)
+    if not targets:
+        return launcher
+    key = hashlib.sha256(str(Path(launcher).resolve()).encode()).hexdigest()[:12]
+    final = cache_dir / f"mtsp-px4-relinked-{os.getuid()}-{key}"
+    if not (final / "px4-sitl").is_file():
+        _build_relinked(Path(launcher), targets, final)
+    return final / "px4-sitl"
+
+
+def _flattened_links(bin_dir: Path) -> dict[str, str]:
+    """Each helper in `bin_dir` that is a small plain file holding the name of another file there
+    (what a flattened symlink looks like) mapped to that name; empty if any helper is otherwise."""
+    targets: dict[str, str] = {}
+    for helper in sorted(bin_dir.glob("px4-*")):
+        if helper.is_symlink() or helper.suffix == ".sh" or os.access(helper, os.X_OK):
+            continue
+        if helper.stat().st_size > 64:
+            return {}
+        name = helper.read_text(errors="replace").strip()
+        if "/" in name or not (bin_dir / name).is_file():
+            return {}
+        targets[helper.name] = name
+    return targets
+
+
+def _build_relinked(launcher: Path, targets: dict[str, str], final: Path) -> None:
+    """Lay out the relinked copy in a fresh directory and rename it to `final` (a racing builder's
+    identical copy wins when it got there first)."""
+    source = launcher.parent / "px4"
+    staging = Path(tempfile.mkdtemp(prefix=final.name + ".", dir=final.parent))
+    (staging / "px4" / "bin").mkdir(parents=True)
+    shutil.copy2(launcher, staging / "px4-sitl")
+    for entry in source.iterdir():
+        if entry.name != "bin":
+            (staging / "px4" / entry.name).symlink_to(entry.resolve())
+    for entry in (source / "bin").iterdir():
+        link = staging / "px4" / "bin" / entry.name
+        if entry.name in targets:
+            link.symlink_to(targets[entry.name])
+        else:
+            link.symlink_to(entry.resolve())
+    try:
+        staging.rename(final)
+    except OSError:
+        shutil.rmtree(staging, ignore_errors=True)
+        if not (final / "px4-sitl").is_file():
+            raise
+
+
 class SitlError(RuntimeError):
     """No SITL binary, or no free instance: one line saying which."""
 
@@ -59,8 +119,10 @@ def find_launcher(explicit: str | os.PathLike | None = None, repo_root: Path | N
 
 
 def find_px4_launcher(explicit: str | os.PathLike | None = None, repo_root: Path | None = None) -> Path | None:
-    """The PX4 SITL launcher: `explicit`, else $MTSP_PX4_SITL, else ../shared/sitl/px4-sitl; None if absent."""
-    return find_launcher(explicit, repo_root, env_var=PX4_ENV_VAR, name="px4-sitl")
+    """The PX4 SITL launcher: `explicit`, else $MTSP_PX4_SITL, else ../shared/sitl/px4-sitl; None if
+    absent. An install whose helper links were flattened is relinked privately (`px4_relinked`)."""
+    found = find_launcher(explicit, repo_root, env_var=PX4_ENV_VAR, name="px4-sitl")
+    return px4_relinked(found) if found else None
 
 
 @dataclass(frozen=True)

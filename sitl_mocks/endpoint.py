@@ -18,10 +18,9 @@ import asyncio
 import time
 from typing import Callable
 
-from mtsp_mav.link.signing import install_check
-
 from .clock import SimClock, Timer
 from .faults import FaultPipe, LinkFaults
+from .signing import verifier
 from .targets import TargetSim
 from .vehicle import VehicleSim
 from .wire import mavlink
@@ -67,7 +66,7 @@ class UdpLink(asyncio.DatagramProtocol):
             # replay protection is per stream (link id, sysid, compid), not per socket: bytes
             # accepted from one port are old from any other; signatures are checked first
             mav.signing.stream_timestamps = self._stream_timestamps
-            install_check(mav)
+            verifier(mav, self._stream_timestamps)
 
     def set_faults(self, faults: LinkFaults) -> None:
         self.tx_pipe.faults = faults

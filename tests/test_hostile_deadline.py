@@ -58,10 +58,10 @@ def test_no_search_step_starts_after_the_time_limit(limit):
 
 
 def test_a_plan_too_large_to_construct_in_time_is_an_error():
-    problem = problem_from_scenario(random_scenario(np.random.default_rng(6), 40, 2))
+    problem = problem_from_scenario(random_scenario(np.random.default_rng(6), 1000, 2))
     clock = TickingClock()
     h, late = _watched(problem, clock, 1.0 + 10.0)
-    with pytest.raises(ConstructionTimeout, match=r"40 targets are too many to construct a first plan within the "
+    with pytest.raises(ConstructionTimeout, match=r"1000 targets are too many to construct a first plan within the "
                                                   r"time limit of 10 s \(\d+ placed by twice the limit\)"):
         h.run(10.0)
     assert late == []
@@ -80,7 +80,7 @@ def test_regret_insertion_cut_short_is_completed_by_appending():
 
 def test_construction_timeout_reaches_the_cli_as_a_planner_error(monkeypatch):
     import mtsp_mav.planners.heuristic as heuristic
-    problem = problem_from_scenario(random_scenario(np.random.default_rng(7), 12, 2))
+    problem = problem_from_scenario(random_scenario(np.random.default_rng(7), 1000, 2))
     monkeypatch.setattr(heuristic.Heuristic, "__init__", _with_clock(heuristic.Heuristic.__init__))
     with pytest.raises(PlannerError, match="too many to construct"):
         solve(problem, SolveParams(method="heuristic", time_limit_s=3.0))
@@ -90,6 +90,20 @@ def _with_clock(init):
     def patched(self, problem, seed=0, clock=None):
         init(self, problem, seed, TickingClock())
     return patched
+
+
+def test_a_small_plan_is_completed_however_late_the_clock_reads():
+    """Appending reads the clock once per APPEND_CHUNK targets: below that, a slow machine (here a
+    clock that jumps an hour per read) still gets its plan, never a spurious timeout."""
+    from mtsp_mav.planners.heuristic import APPEND_CHUNK
+    problem = problem_from_scenario(random_scenario(np.random.default_rng(6), APPEND_CHUNK, 3))
+
+    class HourPerRead(TickingClock):
+        def __call__(self) -> float:
+            self.now += 3600.0
+            return self.now
+    orders, _ = Heuristic(problem, seed=3, clock=HourPerRead()).run(0.05)
+    assert sorted(j for r in orders for j in r) == list(range(problem.n))
 
 
 def test_warm_starts_for_other_methods_always_complete_construction():

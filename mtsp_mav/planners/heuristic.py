@@ -220,6 +220,9 @@ class _State:
         return new
 
 
+APPEND_CHUNK = 64     # targets appended between clock reads: microseconds of work each
+
+
 class Heuristic:
     """Anytime construction + local search + LNS; see module docstring."""
 
@@ -317,10 +320,11 @@ class Heuristic:
         """The cheapest way to complete S once regret insertion ran out of time: each target left
         goes at the end of the route whose return it makes earliest (empty vehicles first under
         use_all_vehicles), K route timings per target and no search; False when even that runs
-        past `deadline` (S then partly filled)."""
+        past `deadline` (S then partly filled). The clock is read once per APPEND_CHUNK targets, so
+        a small plan is always completed, however loaded the machine."""
         placed = {j for r in S.routes for j in r}
-        for j in (j for j in range(self.p.n) if j not in placed):
-            if self.clock() > deadline:
+        for i, j in enumerate(j for j in range(self.p.n) if j not in placed):
+            if i and i % APPEND_CHUNK == 0 and self.clock() > deadline:
                 return False
             empty = [k for k in range(self.p.k) if not S.routes[k]]
             choices = empty if self.use_all and empty else range(self.p.k)

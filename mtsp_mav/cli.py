@@ -11,14 +11,11 @@ from pathlib import Path
 from typing import NoReturn, Sequence
 
 from .argtypes import int_range, positive_float
+from .errors import UsageError
 from .scenario import ScenarioError, load_scenario
 from .textfile import InputFileError, parse_json, read_text
 
 EXIT_BAD_INPUT = 2
-
-
-class UsageError(Exception):
-    """A problem with what the user asked for: reported in one line with exit status 2."""
 
 
 class _Parser(argparse.ArgumentParser):

@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from .cli import UsageError
+from .errors import UsageError
 from .liveview import LiveView
 from .scenario import load_scenario
 
@@ -112,7 +112,6 @@ def _need_origin(scenario, what: str) -> None:
 def _finish(summary: dict[str, Any], journal: Path, png: Path, as_json: bool) -> int:
     from .journal import read_journal
     from .runreport import plot_run, print_summary
-    summary = {k: v for k, v in summary.items() if k != "truth"}
     plot_run(read_journal(journal), png)
     if as_json:
         print(json.dumps({**summary, "png": str(png)}, indent=2, allow_nan=False))

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
+from .fleets import fleet_class
 from .journal import Journal
 from .link.signing import Signing
 from .link.station import GroundStation, TargetReport
@@ -47,7 +48,7 @@ def _log(opts: RunOptions):
 
 async def run_with_mocks(scenario: Scenario, opts: RunOptions, *, prepare=None) -> dict[str, Any]:
     """The supervisor against an in-process mock fleet on a stepped clock (demo, replay)."""
-    from sitl_mocks.fleet import MockFleet
+    MockFleet = fleet_class("mock")
 
     async with MockFleet(scenario, stepped=True, seed=opts.seed) as fleet:
         if prepare is not None:
@@ -71,15 +72,13 @@ async def run_with_mocks(scenario: Scenario, opts: RunOptions, *, prepare=None) 
             with Journal(opts.journal_path) as journal:
                 sup = Supervisor(scenario, gs, driver, reports, journal, mode=opts.mode, sysids=sysids,
                                  log=_log(opts), on_tick=opts.on_tick)
-                summary = await sup.run()
-                summary["truth"] = {t: fleet.target_position(t) for t in target_ids} if live_targets else {}
-                return summary
+                return await sup.run()
 
 
 async def run_with_sitl(scenario: Scenario, opts: RunOptions, *, launcher: Path, speedup: float) -> dict[str, Any]:
     """The demo on real ArduCopter SITL copters (one per scenario vehicle, homed at its start) with
     the scenario's mock targets reporting over UDP: the loop runs as `run` does, on vehicle time."""
-    from sitl_mocks.fleet import MockFleet
+    MockFleet = fleet_class("mock")
 
     from .sitl import SitlFleet, SitlSpec, free_udp_port
     origin = scenario.anchor

@@ -13,6 +13,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, Strict, ValidationError, model_validator
 
+from .errors import ScenarioError
 from .geodesy import Origin
 from .textfile import InputFileError, parse_json, parse_yaml, read_text
 
@@ -62,10 +63,6 @@ def _plain_name(text: str) -> str:
 Ident = Annotated[str, Strict(), Field(min_length=1, max_length=MAX_IDENT), AfterValidator(_printable)]
 Name = Annotated[Ident, AfterValidator(_plain_name)]
 SysId = Annotated[int, Strict(), Field(ge=1, le=254)]
-
-
-class ScenarioError(ValueError):
-    """Bad input: the message is one line naming the field and the problem."""
 
 
 class _Model(BaseModel):

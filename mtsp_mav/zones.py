@@ -78,7 +78,7 @@ from shapely.geometry.polygon import orient
 from shapely.ops import unary_union
 
 from .intercept import catch_time
-from .scenario import ScenarioError
+from .errors import ScenarioError
 
 Array = NDArray[np.float64]
 

@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any, Awaitable, TypeVar
 
 from ..argtypes import int_range, positive_float
+from ..errors import UsageError
 from ..export import (FIRMWARE_TYPE, MissionFile, MissionFileError, _home_item, check_sendable, item_frame,
                       plan_dumps, plan_loads, wpl_dumps, wpl_loads, write_atomic)
 from ..mission import Mission, MissionItem, mavlink_fields
@@ -28,11 +29,6 @@ from .station import GroundStation, VehicleState
 T = TypeVar("T")
 SUFFIXES = (".plan", ".waypoints")
 OVERALL_MARGIN_S = 180.0   # on top of --timeout: the mission protocol's own retries end well before this
-
-
-def _usage(message: str) -> Exception:
-    from ..cli import UsageError   # the CLI's one-line, exit-2 error (imported late: cli imports us lazily too)
-    return UsageError(message)
 
 
 # -- argument types and parser blocks --------------------------------------------------------------
@@ -58,7 +54,7 @@ def _signing(args: argparse.Namespace) -> Signing | None:
     try:
         key = load_key(args.signing_key)
     except SigningKeyError as exc:
-        raise _usage(f"--signing-key: {exc}") from None
+        raise UsageError(f"--signing-key: {exc}") from None
     return command_line_signing(key)
 
 
@@ -66,7 +62,7 @@ def _check_connect(url: str) -> None:
     try:
         check_url(url)
     except LinkError as exc:
-        raise _usage(f"--connect: {exc}") from None
+        raise UsageError(f"--connect: {exc}") from None
 
 
 async def _connected(args: argparse.Namespace, signing: Signing | None) -> tuple[GroundStation, VehicleState]:
@@ -74,7 +70,7 @@ async def _connected(args: argparse.Namespace, signing: Signing | None) -> tuple
     try:
         await gs.start()
     except LinkError as exc:
-        raise _usage(f"--connect: {exc}") from None
+        raise UsageError(f"--connect: {exc}") from None
     try:
         v = await gs.wait_vehicle(args.sysid, args.timeout)
     except TimeoutError:
@@ -82,7 +78,7 @@ async def _connected(args: argparse.Namespace, signing: Signing | None) -> tuple
         others = sorted(gs.vehicles)
         hint = (f" (heard sysid {', '.join(map(str, others))} instead)" if others else
                 " (is the URL right, the vehicle up" + (", the signing key the vehicle's?)" if signing else "?)"))
-        raise _usage(f"{args.connect}: no heartbeat from sysid {args.sysid} within {args.timeout:g} s{hint}") from None
+        raise UsageError(f"{args.connect}: no heartbeat from sysid {args.sysid} within {args.timeout:g} s{hint}") from None
     except BaseException:
         await gs.close()
         raise
@@ -96,7 +92,7 @@ def _run(args: argparse.Namespace, coro: Awaitable[T]) -> T:
         try:
             return await asyncio.wait_for(coro, cap)
         except asyncio.TimeoutError:
-            raise _usage(f"{args.connect}: sysid {args.sysid}: gave up after {cap:g} s") from None
+            raise UsageError(f"{args.connect}: sysid {args.sysid}: gave up after {cap:g} s") from None
     return asyncio.run(capped())
 
 
@@ -110,16 +106,16 @@ def _file_autopilot(v: VehicleState) -> str:
 def _read_mission_file(path: Path, autopilot: str = "ardupilot") -> MissionFile:
     suffix = path.suffix.lower()
     if suffix not in SUFFIXES:
-        raise _usage(f"{path}: unknown mission file type {suffix or '(none)'!r} (expected .plan or .waypoints)")
+        raise UsageError(f"{path}: unknown mission file type {suffix or '(none)'!r} (expected .plan or .waypoints)")
     try:
         text = read_text(path, "mission file")
     except InputFileError as exc:
-        raise _usage(str(exc)) from None
+        raise UsageError(str(exc)) from None
     try:
         mf = plan_loads(text, str(path)) if suffix == ".plan" else wpl_loads(text, autopilot, str(path))
         return check_sendable(mf, str(path))
     except MissionFileError as exc:
-        raise _usage(str(exc)) from None
+        raise UsageError(str(exc)) from None
 
 
 def cmd_upload(args: argparse.Namespace) -> int:
@@ -135,7 +131,7 @@ def cmd_upload(args: argparse.Namespace) -> int:
             if path.suffix.lower() == ".plan":
                 mf = parsed
                 if v.dialect in ("ardupilot", "px4") and mf.autopilot != v.dialect:
-                    raise _usage(f"{path}: a {mf.autopilot} plan, but sysid {args.sysid} is {v.dialect} "
+                    raise UsageError(f"{path}: a {mf.autopilot} plan, but sysid {args.sysid} is {v.dialect} "
                                  f"(every item would be shifted by one)")
             else:
                 mf = _read_mission_file(path, dialect)   # WPL row 0 is home: a mission item for ArduPilot only
@@ -147,13 +143,13 @@ def cmd_upload(args: argparse.Namespace) -> int:
                 if not args.no_verify and not verified:
                     got, opaque = await download_with_id(gs, args.sysid, vehicle=name)
                     if not same_items(items, got, v.dialect):
-                        raise _usage(f"vehicle {name}: uploaded, but the mission downloaded back differs")
+                        raise UsageError(f"vehicle {name}: uploaded, but the mission downloaded back differs")
                     if report.opaque_id and opaque and opaque != report.opaque_id:
-                        raise _usage(f"vehicle {name}: uploaded (opaque id {report.opaque_id:#010x}), but the "
+                        raise UsageError(f"vehicle {name}: uploaded (opaque id {report.opaque_id:#010x}), but the "
                                      f"vehicle now reports opaque id {opaque:#010x}")
                     verified = True
             except MissionError as exc:
-                raise _usage(str(exc)) from None
+                raise UsageError(str(exc)) from None
             check = ", verified by download" if verified else ""
             return (f"uploaded {path.name} to sysid {args.sysid} ({v.dialect}): {report.count} items, "
                     f"opaque id {report.opaque_id:#010x}, {report.seconds:.2f} s, {report.resends} resends{check}")
@@ -168,11 +164,11 @@ def cmd_upload(args: argparse.Namespace) -> int:
 
 def _check_out(path: Path) -> None:
     if path.suffix.lower() not in SUFFIXES:
-        raise _usage(f"--out: {path} must end in .plan or .waypoints")
+        raise UsageError(f"--out: {path} must end in .plan or .waypoints")
     if not path.parent.is_dir():
-        raise _usage(f"--out: directory {path.parent} does not exist")
+        raise UsageError(f"--out: directory {path.parent} does not exist")
     if path.is_dir():
-        raise _usage(f"--out: {path} is a directory")
+        raise UsageError(f"--out: {path} is a directory")
 
 
 def _as_item(d: dict[str, Any], seq: int) -> MissionItem:
@@ -215,7 +211,7 @@ def cmd_download(args: argparse.Namespace) -> int:
             try:
                 got, opaque = await download_with_id(gs, args.sysid, vehicle=f"sysid {args.sysid}")
             except MissionError as exc:
-                raise _usage(str(exc)) from None
+                raise UsageError(str(exc)) from None
             items = [_as_item(d, i) for i, d in enumerate(got)]
             autopilot = _file_autopilot(v)
             if autopilot == "ardupilot" and items:
@@ -237,9 +233,9 @@ def cmd_download(args: argparse.Namespace) -> int:
         text = plan_dumps(mission) if out.suffix.lower() == ".plan" else wpl_dumps(mission)
         write_atomic(out, text)
     except MissionFileError as exc:
-        raise _usage(f"--out: {exc}") from None
+        raise UsageError(f"--out: {exc}") from None
     except OSError as exc:
-        raise _usage(f"--out: cannot write {out} ({exc.strerror or exc})") from None
+        raise UsageError(f"--out: cannot write {out} ({exc.strerror or exc})") from None
     print(f"wrote {out}: {mission.count} items from sysid {args.sysid} ({mission.autopilot}), "
           f"opaque id {opaque:#010x}, {seconds:.2f} s")
     return 0

@@ -3,18 +3,17 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+from matplotlib import rcParams
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-
-from .plan import Plan  # noqa: E402
-from .scenario import Scenario  # noqa: E402
+from .plan import Plan
+from .scenario import Scenario
 
 
 def plot_plan(scenario: Scenario, plan: Plan, path: str | Path) -> None:
     """Draw the plan like the paper's Fig. 4a / Fig. 5 and save it as a PNG."""
-    fig, ax = plt.subplots(figsize=(7.5, 7.0), dpi=110)
+    fig = Figure(figsize=(7.5, 7.0), dpi=110)   # no pyplot: no GUI backend chosen or forced
+    ax = fig.subplots()
     t_end = max([plan.value if plan.objective == "makespan" else 0.0] + [r.return_time_s for r in plan.routes])
     for o in scenario.obstacles:
         xs, ys = zip(*o.polygon)
@@ -27,7 +26,7 @@ def plot_plan(scenario: Scenario, plan: Plan, path: str | Path) -> None:
         ax.plot([x0, x1], [y0, y1], ls="--", color="0.45", lw=1, zorder=2)
         ax.plot([x0], [y0], marker="o", mfc="white", mec="0.3", zorder=3)
         ax.annotate(t.id, (x0, y0), textcoords="offset points", xytext=(5, 5), fontsize=9, color="0.3")
-    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    colours = rcParams["axes.prop_cycle"].by_key()["color"]
     for i, r in enumerate(plan.routes):
         c = colours[i % len(colours)]
         xs, ys = [p[0] for p in r.path], [p[1] for p in r.path]
@@ -46,4 +45,3 @@ def plot_plan(scenario: Scenario, plan: Plan, path: str | Path) -> None:
     ax.legend(loc="best", fontsize=8)
     fig.tight_layout()
     fig.savefig(path)
-    plt.close(fig)

@@ -116,13 +116,12 @@ def _catch_points(records: list[Record]) -> list[tuple[str, float, float, float]
 
 def plot_run(records: list[Record], png_path: str | Path) -> None:
     """Planned routes (latest bold, earlier faint), flown and target tracks, catches, zones; saved as PNG."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib import rcParams
+    from matplotlib.figure import Figure
 
     start = next(iter(_events(records, "start")), {})
-    fig, ax = plt.subplots(figsize=(7.5, 7.0), dpi=110)
+    fig = Figure(figsize=(7.5, 7.0), dpi=110)   # no pyplot: no GUI backend chosen or forced
+    ax = fig.subplots()
     for o in start.get("obstacles") or []:
         xs, ys = zip(*o["polygon"])
         ax.fill(xs, ys, color="0.85", edgecolor="0.4", zorder=1)
@@ -141,7 +140,7 @@ def plot_run(records: list[Record], png_path: str | Path) -> None:
     for r in records:
         if r.get("vehicle") is not None and r["vehicle"] not in vehicle_ids:
             vehicle_ids.append(r["vehicle"])
-    palette = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    palette = rcParams["axes.prop_cycle"].by_key()["color"]
     colour = {v: palette[i % len(palette)] for i, v in enumerate(vehicle_ids)}
 
     plans = _events(records, "plan")
@@ -190,4 +189,3 @@ def plot_run(records: list[Record], png_path: str | Path) -> None:
         ax.legend(loc="best", fontsize=8)
     fig.tight_layout()
     fig.savefig(png_path)
-    plt.close(fig)

@@ -89,8 +89,8 @@ FULL = _mission([
 REPLAN = _mission([
     (0, 16, (0, 0, 0, 0), (0, 0), 0.0),
     (6, 22, (0, 0, 0, 0), (0, 0), 15.0),
-    (6, 16, (0, 0, 0, 0), _offset(-15, 15), 15.0),
-    (6, 16, (0, 0, 0, 0), _offset(-25, 5), 15.0),
+    (6, 16, (0, 0, 0, 0), _offset(-60, 60), 15.0),   # far enough that seq 2 lasts seconds
+    (6, 16, (0, 0, 0, 0), _offset(-70, 50), 15.0),
     (2, 20, (0, 0, 0, 0), (0, 0), 0.0),
 ])
 
@@ -426,7 +426,9 @@ def converse(peer: Peer, t: dict | None = None) -> dict:
     cur = peer.current()
     t["after_upload_flying"] = [cur.seq, cur.total, cur.mission_state, *_mode(peer)]
     t["set_current_2_after_upload"] = peer.command(M.MAV_CMD_DO_SET_MISSION_CURRENT, 2)
-    t["current_2_after_upload"] = peer.current(lambda m: m.seq == 2, "MISSION_CURRENT seq 2").mission_state
+    # from 4 back to 2 proves the jump; a stalled machine may first hear it once the copter is on
+    # to 3 (MISSION_CURRENT is streamed, not sent on the change), so either counts
+    t["current_2_after_upload"] = peer.current(lambda m: m.seq in (2, 3), "MISSION_CURRENT seq 2 (or 3)").mission_state
     peer.conn.mav.mission_clear_all_send(peer.ts, 1, 0)
     t["clear_flying"] = peer.wait(lambda m: m.get_type() == "MISSION_ACK", "MISSION_ACK").type
     t["rtl"] = peer.command(M.MAV_CMD_DO_SET_MODE, 1, 6)

@@ -29,7 +29,9 @@ def _problem(seed, n, k, objective, mixed, **kw):
 def test_milp_reaches_the_exact_optimum_with_a_valid_bound(seed, n, k, objective, mixed):
     p = _problem(seed, n, k, objective, mixed)
     truth = solve_exact(p).value
-    plan = solve_milp(p, time_limit_s=200, use_dp_bound=False)   # the tangent MILP alone (seed 6 needs ~30 s of CPU)
+    # the tangent MILP alone; seed 6 needs ~30 s of CPU, which a loaded 2-core machine stretched past
+    # 200 s of wall: the limit is there only to end a hang, never to decide the outcome
+    plan = solve_milp(p, time_limit_s=3600, use_dp_bound=False)
     assert plan.status == "optimal", plan.extra
     assert math.isclose(plan.value, truth, rel_tol=1e-6)
     assert plan.lower_bound <= truth * (1 + 1e-9)

@@ -8,50 +8,10 @@ import math
 
 import pytest
 
-from link_helpers import free_udp_port, sample_items
+from link_helpers import sample_items
+from loopback_peers import FAST, SYSID, Peer, with_peer
 from mtsp_mav.link.connection import mavlink as M
-from mtsp_mav.link.mission_client import MissionError, MissionTimeout, Timeouts, download, upload
-from mtsp_mav.link.station import GroundStation
-
-SYSID = 7
-FAST = Timeouts(step_s=1.0, item_s=0.1, retries=3, patience=10, adaptive=False)
-
-
-class Peer(asyncio.DatagramProtocol):
-    """A vehicle on loopback: heartbeats every 20 ms, mission served/stored by `on_message`."""
-
-    def __init__(self, gcs_port: int, items: list[dict]) -> None:
-        self.mav = M.MAVLink(None, srcSystem=SYSID, srcComponent=1)
-        self.parser = M.MAVLink(None)
-        self.dest = ("127.0.0.1", gcs_port)
-        self.items = items
-        self.transactions = 0
-        self.transport = None
-
-    def connection_made(self, transport) -> None:
-        self.transport = transport
-
-    def send(self, msg) -> None:
-        self.transport.sendto(msg.pack(self.mav), self.dest)
-
-    def datagram_received(self, data, addr) -> None:
-        for msg in self.parser.parse_buffer(data) or []:
-            if msg.get_type() != "BAD_DATA":
-                self.on_message(msg)
-
-    def on_message(self, msg) -> None:
-        raise NotImplementedError
-
-    def send_item(self, seq: int) -> None:
-        it = self.items[seq]
-        self.send(M.MAVLink_mission_item_int_message(255, 190, seq, it["frame"], it["command"], 0, 1, it["param1"],
-                                                     it["param2"], it["param3"], it["param4"], it["x"], it["y"],
-                                                     it["z"], 0))
-
-    async def beat(self) -> None:
-        while True:
-            self.send(M.MAVLink_heartbeat_message(M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_GENERIC, 0, 0, 4, 3))
-            await asyncio.sleep(0.02)
+from mtsp_mav.link.mission_client import MissionError, MissionTimeout, download, upload
 
 
 class ForgetfulServer(Peer):
@@ -102,24 +62,9 @@ class ForgetfulReceiver(Peer):
                 self.send(M.MAVLink_mission_request_int_message(255, 190, len(self.stored), 0))
 
 
-async def _with_peer(peer_cls, items, action, timeouts=FAST):
-    port = free_udp_port()
-    async with GroundStation([f"udpin:127.0.0.1:{port}"]) as gs:
-        loop = asyncio.get_running_loop()
-        transport, peer = await loop.create_datagram_endpoint(lambda: peer_cls(port, items),
-                                                              local_addr=("127.0.0.1", 0))
-        beat = asyncio.create_task(peer.beat())
-        try:
-            await gs.wait_vehicle(SYSID, 10.0)
-            return await action(gs), peer
-        finally:
-            beat.cancel()
-            transport.close()
-
-
 def test_download_restarts_a_transaction_the_peer_dropped():
     items = sample_items(6)
-    got, peer = asyncio.run(_with_peer(ForgetfulServer, items, lambda gs: download(gs, SYSID, timeouts=FAST)))
+    got, peer = asyncio.run(with_peer(ForgetfulServer, items, lambda gs: download(gs, SYSID, timeouts=FAST)))
     assert [(g["seq"], g["command"], g["x"], g["y"]) for g in got] == \
         [(i["seq"], i["command"], i["x"], i["y"]) for i in items]
     assert peer.transactions == 2
@@ -127,7 +72,7 @@ def test_download_restarts_a_transaction_the_peer_dropped():
 
 def test_upload_restarts_a_transaction_the_peer_dropped():
     items = sample_items(6)
-    report, peer = asyncio.run(_with_peer(ForgetfulReceiver, items, lambda gs: upload(gs, SYSID, items, timeouts=FAST)))
+    report, peer = asyncio.run(with_peer(ForgetfulReceiver, items, lambda gs: upload(gs, SYSID, items, timeouts=FAST)))
     assert report.count == 6 and peer.transactions == 2
     assert [(m.seq, m.command, m.x, m.y) for m in peer.stored] == [(i["seq"], i["command"], i["x"], i["y"]) for i in items]
 
@@ -145,7 +90,7 @@ def test_restarts_are_bounded():
         with pytest.raises(MissionTimeout, match="item 3.*restarted 2 times"):
             await download(gs, SYSID, timeouts=FAST)
 
-    _, peer = asyncio.run(_with_peer(Forgets, sample_items(6), action))
+    _, peer = asyncio.run(with_peer(Forgets, sample_items(6), action))
     assert peer.transactions == 1 + FAST.restarts
 
 
@@ -168,4 +113,4 @@ def test_download_of_impossible_items_is_a_one_line_error(field, value, legacy):
         with pytest.raises(MissionError, match=f"^vehicle sysid {SYSID}: mission download item 1: field {field} is"):
             await download(gs, SYSID, timeouts=FAST)
 
-    asyncio.run(_with_peer(Bad, sample_items(3), action))
+    asyncio.run(with_peer(Bad, sample_items(3), action))

@@ -36,7 +36,15 @@ ITEM_FIELDS = ("seq", "frame", "command", "current", "autocontinue", "param1", "
 T = TypeVar("T")
 
 STALE_ERRORS = 3   # MISSION_ACK(ERROR)s tolerated before the last item is sent (see upload)
+STALE_ACKS = 6     # refusing MISSION_ACKs a download ignores as leftovers of an earlier transaction
+FINAL_ACK_RESENDS = 3   # resends of the last item without its final ACK before the check by download
 NO_SPACE_RETRIES, NO_SPACE_PAUSE_S = 3, 1.0   # NO_SPACE to a COUNT: tried again after a pause
+
+# MISSION_ACK results that only ever answer an item of an upload: never a vehicle's answer to a download
+ITEM_ONLY_RESULTS = frozenset({
+    mavlink.MAV_MISSION_ACCEPTED, mavlink.MAV_MISSION_UNSUPPORTED_FRAME, mavlink.MAV_MISSION_NO_SPACE,
+    mavlink.MAV_MISSION_INVALID, mavlink.MAV_MISSION_INVALID_SEQUENCE, mavlink.MAV_MISSION_OPERATION_CANCELLED,
+    *range(mavlink.MAV_MISSION_INVALID_PARAM1, mavlink.MAV_MISSION_INVALID_PARAM7 + 1)})
 
 
 def result_name(code: int) -> str:
@@ -79,6 +87,18 @@ class Timeouts:
     adaptive: bool = True
     min_item_s: float = 0.02
     restarts: int = 2         # whole-transaction restarts when the vehicle is alive but stopped answering
+    requests_per_item: int = 5   # an upload answers at most this many requests per item (+ patience) ...
+    bound_s: float = 30.0        # ... and takes at most bound_s + per_item_s per item of wall time
+    per_item_s: float = 0.5
+
+    def transfer_bound_s(self, count: int) -> float:
+        """The wall time one transfer of `count` items may take, restarts and check included: a
+        hostile or broken peer that keeps it going (endless requests) cannot hold anyone longer."""
+        return self.bound_s + self.per_item_s * count
+
+    def max_requests(self, count: int) -> int:
+        """How many item requests an upload of `count` items answers before it is ended."""
+        return self.requests_per_item * count + self.patience
 
 
 @dataclass(frozen=True)
@@ -200,14 +220,46 @@ async def _restarting(attempt: Callable[[], Awaitable[T]], timeouts: Timeouts) -
 
 async def upload(gs: GroundStation, sysid: int, items: Sequence[Any], *, mission_type: int = 0,
                  timeouts: Timeouts = Timeouts(), vehicle: str | None = None, compid: int = 1) -> UploadReport:
-    """Upload `items` (MISSION_ITEM_INT fields) to vehicle `sysid`; raises MissionError on failure."""
+    """Upload `items` (MISSION_ITEM_INT fields) to vehicle `sysid`; raises MissionError on failure.
+    The whole transfer (restarts and the check by download included) is bounded in wall time by
+    `timeouts.transfer_bound_s(len(items))`."""
     name = _name(gs, sysid, vehicle)
     v = gs.vehicles.get(sysid)
     if v is not None and v.conflict:
         raise MissionError(name, f"upload refused: {v.conflict}; an impostor or a duplicate sysid "
                                  f"(connect to the real vehicle alone)")
     fields = [{**item_fields(it), "seq": i, "mission_type": mission_type} for i, it in enumerate(items)]
-    return await _restarting(lambda: _upload_once(gs, sysid, fields, name, mission_type, timeouts, compid), timeouts)
+    bound = timeouts.transfer_bound_s(len(fields))
+    try:
+        async with asyncio.timeout(bound):
+            return await _restarting(lambda: _upload_once(gs, sysid, fields, name, mission_type, timeouts, compid),
+                                     timeouts)
+    except TimeoutError as exc:
+        if isinstance(exc, MissionError):
+            raise
+        _cancel(gs, sysid, compid, mission_type)
+        raise MissionTimeout(name, f"mission upload did not finish within {bound:g} s, its bound for "
+                                   f"{len(fields)} items") from None
+
+
+def _cancel(gs: GroundStation, sysid: int, compid: int, mission_type: int,
+            result: int = mavlink.MAV_MISSION_OPERATION_CANCELLED) -> None:
+    """End the vehicle's side of a transfer we give up (MISSION_ACK with an error, as the protocol says)."""
+    gs.send(sysid, gs.mav(sysid).mission_ack_encode(sysid, compid, result, mission_type))
+
+
+class _Waits:
+    """When the current wait for an answer ends: messages that are not an answer (stale ACKs,
+    other mission types, a flood of anything) do not make it longer."""
+
+    def __init__(self) -> None:
+        self.until = 0.0
+
+    def start(self, seconds: float) -> None:
+        self.until = time.monotonic() + seconds
+
+    async def next(self, q: asyncio.Queue) -> Any | None:
+        return await _next(q, max(0.0, self.until - time.monotonic()))
 
 
 async def _upload_once(gs: GroundStation, sysid: int, fields: list[dict[str, Any]], name: str, mission_type: int,
@@ -217,8 +269,9 @@ async def _upload_once(gs: GroundStation, sysid: int, fields: list[dict[str, Any
     mav = gs.mav(sysid)
     pacer = _Pacer(timeouts)
     started = time.monotonic()
-    resends = 0
+    resends = requests = final_resends = 0
     patience = _Patience(gs, sysid, timeouts)
+    waits = _Waits()
     last: int | None = None          # None: the COUNT is the last thing sent; else the seq of the last item sent
     sent_at = started
     ahead = -1                       # the highest seq offered unasked since the vehicle's last request
@@ -236,18 +289,27 @@ async def _upload_once(gs: GroundStation, sysid: int, fields: list[dict[str, Any
                                                    f["autocontinue"], f["param1"], f["param2"], f["param3"],
                                                    f["param4"], f["x"], f["y"], f["z"], mission_type))
 
+    def verify() -> Awaitable[UploadReport]:
+        return _verify(gs, sysid, fields, name, mission_type, timeouts, started, resends, pacer)
+
+    def ended(why: str) -> MissionError:
+        _cancel(gs, sysid, compid, mission_type, mavlink.MAV_MISSION_INVALID_SEQUENCE)
+        return MissionError(name, f"mission upload ended: {why}")
+
     with gs.listen(sysid, "MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK") as q:
         send_count()
+        waits.start(pacer.item_wait(0, patience.alive()))
         while True:
-            # a repeated COUNT is harmless (the vehicle carries on or restarts), so it is paced like items
-            wait = pacer.item_wait(patience.unanswered, patience.alive())
-            patience.waiting()
-            msg = await _next(q, wait)
+            msg = await waits.next(q)
             if msg is None:
+                # a repeated COUNT is harmless (the vehicle carries on or restarts), so it is paced like items
+                if last_item_sent and count > 0:
+                    final_resends += 1
+                    if final_resends > FINAL_ACK_RESENDS:
+                        return await verify()   # the final ACK was lost, or the vehicle never re-ACKs: ask it
                 if patience.exhausted():
                     if last_item_sent and count > 0:
-                        return await _verify(gs, sysid, fields, name, mission_type, timeouts, started, resends,
-                                             pacer)
+                        return await verify()
                     raise MissionTimeout(name, f"mission upload timed out after {resends} resends "
                                                f"({'waiting for the first request' if last is None else f'after item {last}'})",
                                          patience.heard_lately())
@@ -264,6 +326,8 @@ async def _upload_once(gs: GroundStation, sysid: int, fields: list[dict[str, Any
                     for s in range(last, ahead + 1):
                         send_item(s)
                 sent_at = time.monotonic()
+                patience.waiting()
+                waits.start(pacer.item_wait(patience.unanswered, patience.alive()))
                 continue
             if getattr(msg, "mission_type", 0) != mission_type:
                 continue
@@ -279,25 +343,35 @@ async def _upload_once(gs: GroundStation, sysid: int, fields: list[dict[str, Any
                     no_space += 1   # ArduPilot's storage is not ready for a second or two after boot
                     await asyncio.sleep(NO_SPACE_PAUSE_S)
                     send_count()
+                    waits.start(pacer.item_wait(0, patience.alive()))
                     continue
                 if msg.type == mavlink.MAV_MISSION_ERROR:
                     if last_item_sent and count > 0:
                         # ArduPilot answers items resent after it stored the mission with ERROR: check
-                        return await _verify(gs, sysid, fields, name, mission_type, timeouts, started, resends,
-                                             pacer)
+                        return await verify()
                     stale_errors += 1
                     if stale_errors <= STALE_ERRORS:
                         continue   # likely those ERRORs of the previous upload, still arriving
+                if msg.type == mavlink.MAV_MISSION_OPERATION_CANCELLED and last is not None:
+                    # the vehicle gave our transaction up (its own timeout): start it again
+                    raise MissionTimeout(name, f"the vehicle cancelled the upload after item {last}", True)
                 raise MissionResultError(name, "upload", msg.type)
             seq = msg.seq
             if not 0 <= seq < count:
-                continue
+                raise ended(f"the vehicle asked for item {seq} of a {count}-item mission")
+            requests += 1
+            if requests > timeouts.max_requests(count):
+                raise ended(f"the vehicle asked for {requests} items of a {count}-item mission "
+                            f"(at most {timeouts.max_requests(count)} are answered)")
             patience.answered()
             if (last is None and seq == 0 and resends == 0) or (last is not None and seq == last + 1):
                 pacer.observe(time.monotonic() - sent_at)
             send_item(seq)
             sent_at = time.monotonic()
             last = ahead = seq
+            final_resends = 0
+            patience.waiting()
+            waits.start(pacer.item_wait(patience.unanswered, patience.alive()))
 
 
 async def _verify(gs: GroundStation, sysid: int, fields: list[dict[str, Any]], name: str, mission_type: int,
@@ -305,7 +379,7 @@ async def _verify(gs: GroundStation, sysid: int, fields: list[dict[str, Any]], n
     """The final ACK never came: download and compare, so a stored mission is not taken for a failure."""
     try:
         got, opaque = await download_with_id(gs, sysid, mission_type=mission_type, timeouts=timeouts, vehicle=name,
-                                             _pacer=pacer, _stale_errors=True)
+                                             _pacer=pacer)
     except MissionError as exc:
         raise MissionTimeout(name, f"no final MISSION_ACK, and the check by download failed: {exc.detail}",
                              getattr(exc, "peer_alive", False)) from None
@@ -326,37 +400,52 @@ async def download(gs: GroundStation, sysid: int, *, mission_type: int = 0, time
 
 async def download_with_id(gs: GroundStation, sysid: int, *, mission_type: int = 0, timeouts: Timeouts = Timeouts(),
                            vehicle: str | None = None, compid: int = 1,
-                           _pacer: _Pacer | None = None, _stale_errors: bool = False) -> tuple[list[dict[str, Any]], int]:
+                           _pacer: _Pacer | None = None) -> tuple[list[dict[str, Any]], int]:
     """Download, also returning the opaque mission id the vehicle sent with its MISSION_COUNT.
-    (`_pacer`: round trips already measured, e.g. by the upload this download checks;
-    `_stale_errors`: ignore MISSION_ACK(ERROR), which ArduPilot sends for every final item resent
-    after it stored the upload, and which may still be arriving when the check starts.)"""
+    (`_pacer`: round trips already measured, e.g. by the upload this download checks.)
+
+    MISSION_ACKs are matched to the transaction: results that only answer an upload's items
+    (ACCEPTED, NO_SPACE, INVALID_SEQUENCE, CANCELLED, INVALID_PARAMn, ...) are leftovers of an
+    earlier upload and never end a download; a refusal that could be the answer (ERROR, DENIED,
+    UNSUPPORTED) ends it only after `STALE_ACKS` of them (ArduPilot answers every item resent
+    after it stored an upload with ERROR, and those may still arrive). Each transaction is
+    bounded by `timeouts.transfer_bound_s` of the vehicle's count."""
     name = _name(gs, sysid, vehicle)
     pacer = _pacer or _Pacer(timeouts)
-    ignore = (mavlink.MAV_MISSION_ERROR,) if _stale_errors else ()
-    return await _restarting(lambda: _download_once(gs, sysid, name, mission_type, timeouts, compid, pacer, ignore),
+    return await _restarting(lambda: _download_once(gs, sysid, name, mission_type, timeouts, compid, pacer),
                              timeouts)
 
 
 async def _download_once(gs: GroundStation, sysid: int, name: str, mission_type: int, timeouts: Timeouts,
-                         compid: int, pacer: _Pacer, ignore: tuple[int, ...]) -> tuple[list[dict[str, Any]], int]:
+                         compid: int, pacer: _Pacer) -> tuple[list[dict[str, Any]], int]:
     """One download transaction (MISSION_REQUEST_LIST to our ACK)."""
     mav = gs.mav(sysid)
+    refusals = [0]   # refusing ACKs seen in this transaction
     with gs.listen(sysid, "MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_ACK") as q:
         count_msg = await _exchange(
             gs, sysid, q, lambda: gs.send(sysid, mav.mission_request_list_encode(sysid, compid, mission_type)),
             lambda m: m.get_type() == "MISSION_COUNT" and getattr(m, "mission_type", 0) == mission_type,
-            pacer.item_wait, timeouts, name, "download (MISSION_COUNT)", ignore)
+            pacer.item_wait, timeouts, name, "download (MISSION_COUNT)", refusals, mission_type)
+        bound = timeouts.transfer_bound_s(count_msg.count)
         items: list[dict[str, Any]] = []
-        for seq in range(count_msg.count):
-            t0 = time.monotonic()
-            msg = await _exchange(
-                gs, sysid, q, lambda: gs.send(sysid, mav.mission_request_int_encode(sysid, compid, seq, mission_type)),
-                lambda m, seq=seq: m.get_type() in ("MISSION_ITEM_INT", "MISSION_ITEM") and m.seq == seq
-                and getattr(m, "mission_type", 0) == mission_type,
-                pacer.item_wait, timeouts, name, f"download (item {seq})", ignore)
-            pacer.observe(time.monotonic() - t0)
-            items.append(_item_dict(msg, name))
+        try:
+            async with asyncio.timeout(bound):
+                for seq in range(count_msg.count):
+                    t0 = time.monotonic()
+                    msg = await _exchange(
+                        gs, sysid, q,
+                        lambda: gs.send(sysid, mav.mission_request_int_encode(sysid, compid, seq, mission_type)),
+                        lambda m, seq=seq: m.get_type() in ("MISSION_ITEM_INT", "MISSION_ITEM") and m.seq == seq
+                        and getattr(m, "mission_type", 0) == mission_type,
+                        pacer.item_wait, timeouts, name, f"download (item {seq})", refusals, mission_type)
+                    pacer.observe(time.monotonic() - t0)
+                    items.append(_item_dict(msg, name))
+        except TimeoutError as exc:
+            if isinstance(exc, MissionError):
+                raise
+            _cancel(gs, sysid, compid, mission_type)
+            raise MissionTimeout(name, f"mission download did not finish within {bound:g} s, its bound for "
+                                       f"{count_msg.count} items") from None
         gs.send(sysid, mav.mission_ack_encode(sysid, compid, mavlink.MAV_MISSION_ACCEPTED, mission_type))
     return items, opaque_id(count_msg)
 
@@ -374,24 +463,36 @@ def _item_dict(msg: Any, name: str) -> dict[str, Any]:
 
 
 async def _exchange(gs: GroundStation, sysid: int, q: asyncio.Queue, send, accept, wait_for, timeouts: Timeouts,
-                    name: str, what: str, ignore: tuple[int, ...] = ()) -> Any:
-    """Send, wait for an accepted answer, resend on silence; a refusing MISSION_ACK raises."""
+                    name: str, what: str, refusals: list[int] | None = None, mission_type: int = 0) -> Any:
+    """Send, wait for an accepted answer, resend on silence. A MISSION_ACK of this mission type that
+    could refuse the request is answered by asking again, and raises once `refusals[0]` passes
+    STALE_ACKS (None: at the first);
+    anything else that is not the answer does not extend the wait."""
     patience = _Patience(gs, sysid, timeouts)
+    waits = _Waits()
     send()
+    waits.start(wait_for(patience.unanswered, patience.alive()))
     while True:
-        patience.waiting()
-        msg = await _next(q, wait_for(patience.unanswered, patience.alive()))
+        msg = await waits.next(q)
         if msg is None:
             if patience.exhausted():
                 raise MissionTimeout(name, f"mission {what} timed out after {patience.unanswered - 1} resends",
                                      patience.heard_lately())
             send()
+            patience.waiting()
+            waits.start(wait_for(patience.unanswered, patience.alive()))
             continue
         if accept(msg):
             return msg
-        if msg.get_type() == "MISSION_ACK" and msg.type not in (mavlink.MAV_MISSION_ACCEPTED,
-                                                                 mavlink.MAV_MISSION_INVALID_SEQUENCE, *ignore):
-            raise MissionResultError(name, what.split(" ")[0], msg.type)
+        if msg.get_type() != "MISSION_ACK" or getattr(msg, "mission_type", 0) != mission_type \
+                or msg.type in ITEM_ONLY_RESULTS:
+            continue
+        if refusals is not None:
+            refusals[0] += 1
+            if refusals[0] <= STALE_ACKS:
+                send()      # perhaps the leftover of an earlier transaction: ask again; a real refusal
+                continue    # comes back at once each time, so it still ends the transfer within a few round trips
+        raise MissionResultError(name, what.split(" ")[0], msg.type)
 
 
 async def clear(gs: GroundStation, sysid: int, *, mission_type: int = 0, timeouts: Timeouts = Timeouts(),

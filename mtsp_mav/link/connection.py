@@ -7,7 +7,11 @@ MAVLink 2 is forced (extension fields such as mission_type and signing need it).
 from __future__ import annotations
 
 import asyncio
+import contextlib
+import errno
 import os
+import socket
+import time
 from typing import Any, Callable
 
 os.environ["MAVLINK20"] = "1"   # before pymavlink is imported anywhere: MAVLink 2 framing
@@ -81,18 +85,51 @@ def _pymavlink_url(url: str) -> tuple[str, int]:
     return url, 115200
 
 
+MAVLINK_MAGIC = (0xFD, 0xFE)   # every MAVLink 2 / 1 frame, so every MAVLink datagram, starts with one
+READ_BUDGET = 64               # messages handled per wake-up of the event loop (a flood cannot starve it)
+DROP_BUDGET = 1024             # datagrams dropped unparsed per wake-up before the loop gets its turn
+RECEIVE_BUFFER = 4 << 20       # bytes asked for the listening socket's receive buffer
+UNTRUSTED_PER_S = 200          # datagrams per second parsed from addresses that never sent a valid message
+
+
 class _AddressedSocket:
-    """A UDP socket that remembers the source address of the datagram it read last (pymavlink's
-    listening UDP link does not say who sent a message; the station needs it to spot impostors)."""
+    """A listening UDP socket that remembers the source address of the datagram it read last
+    (pymavlink's listening UDP link does not say who sent a message; the station needs it to spot
+    impostors), and sheds garbage before pymavlink parses it: a datagram that does not start with
+    a MAVLink magic byte is dropped, and from addresses that never sent a valid message (`trust`)
+    at most UNTRUSTED_PER_S datagrams a second are parsed. Parsing is what costs (pymavlink looks
+    at junk byte by byte); reading and dropping does not, so a flood of 10k datagrams a second
+    neither fills the socket's buffer (where the vehicles' own packets would be lost) nor holds
+    the event loop."""
 
     def __init__(self, sock: Any) -> None:
         self._sock = sock
         self.last_source: tuple[str, int] | None = None
+        self.trusted: set[tuple[str, int]] = set()
+        self.dropped = 0
+        self._allowance, self._allowance_at = float(UNTRUSTED_PER_S), time.monotonic()
+
+    def trust(self, source: tuple[str, int]) -> None:
+        self.trusted.add(source)
+
+    def _untrusted_allowed(self) -> bool:
+        now = time.monotonic()
+        self._allowance = min(float(UNTRUSTED_PER_S), self._allowance + (now - self._allowance_at) * UNTRUSTED_PER_S)
+        self._allowance_at = now
+        if self._allowance < 1.0:
+            return False
+        self._allowance -= 1.0
+        return True
 
     def recvfrom(self, n: int) -> tuple[bytes, Any]:
-        data, addr = self._sock.recvfrom(n)
-        self.last_source = (addr[0], addr[1])
-        return data, addr
+        for _ in range(DROP_BUDGET):
+            data, addr = self._sock.recvfrom(n)   # BlockingIOError when empty: pymavlink reads that as no data
+            source = (addr[0], addr[1])
+            if data and data[0] in MAVLINK_MAGIC and (source in self.trusted or self._untrusted_allowed()):
+                self.last_source = source
+                return data, addr
+            self.dropped += 1
+        raise BlockingIOError(errno.EAGAIN, "garbage shed; the event loop gets its turn")
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self._sock, name)
@@ -112,6 +149,8 @@ class Link:
             raise LinkError(f"{url}: cannot open MAVLink connection ({exc})") from None
         self.url = url
         if getattr(self.conn, "udp_server", False):
+            with contextlib.suppress(OSError):   # room for bursts (the kernel caps it at net.core.rmem_max)
+                self.conn.port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECEIVE_BUFFER)
             self.conn.port = _AddressedSocket(self.conn.port)
         self.conn.WIRE_PROTOCOL_VERSION = "2.0"
         self.on_message = on_message
@@ -144,21 +183,63 @@ class Link:
         loop.add_reader(self.conn.fd, self._readable)
 
     def _readable(self) -> None:
-        while True:
+        for _ in range(READ_BUDGET):   # then back to the loop; it calls again while data is waiting
             try:
-                msg = self.conn.recv_msg()
+                msgs = self._datagram() if isinstance(getattr(self.conn, "port", None), _AddressedSocket) \
+                    else [self.conn.recv_msg()]
             except (OSError, ConnectionError):
                 return
-            if msg is None:
+            if not msgs or msgs[0] is None:
                 return
-            if msg.get_type() == "BAD_DATA":
-                self.rejected += 1
-                continue
-            self.received += 1
-            if self.timestamps is not None:
-                self.timestamps.maybe_save()
-            if self.on_message is not None:
-                self.on_message(self, msg)
+            for msg in msgs:
+                self._handle(msg)
+
+    def _datagram(self) -> list[Any] | None:
+        """The messages of one datagram of a listening UDP link (None: nothing waiting). A datagram
+        holds whole frames, so what a junk datagram leaves in the parser is dropped before the next
+        one: it would swallow the start of a real packet."""
+        data = self.conn.recv()
+        if not data:
+            return None
+        mav = self.conn.mav
+        mav.buf, mav.buf_index, mav.have_prefix_error = bytearray(), 0, False
+        mav.expected_length = mavlink.HEADER_LEN_V1 + 2
+        try:
+            msgs = mav.parse_buffer(data) or []
+        except Exception:   # pymavlink raises assorted errors on junk it half-parsed
+            msgs = []
+        for msg in msgs:
+            self.conn.post_message(msg)
+        return msgs or [mavlink.MAVLink_bad_data(bytearray(data[:8]), "junk datagram")]
+
+    def _handle(self, msg: Any) -> None:
+        kind = msg.get_type()
+        if kind == "BAD_DATA" or kind.startswith("UNKNOWN"):
+            # (an unknown message id has no CRC_EXTRA, so pymavlink cannot check it: junk passes as one)
+            self.rejected += 1
+            self._forget_sender()
+            return
+        self._trust_sender()
+        self.received += 1
+        if self.timestamps is not None:
+            self.timestamps.maybe_save()
+        if self.on_message is not None:
+            self.on_message(self, msg)
+
+    def _trust_sender(self) -> None:
+        port = getattr(self.conn, "port", None)
+        if isinstance(port, _AddressedSocket) and port.last_source is not None:
+            port.trust(port.last_source)
+
+    def _forget_sender(self) -> None:
+        """pymavlink's listening link sends to every address it read a datagram from: one that sent
+        only garbage is not a peer (a flood would get our heartbeats, commands and RTLs too)."""
+        port = getattr(self.conn, "port", None)
+        if isinstance(port, _AddressedSocket) and port.last_source not in port.trusted:
+            clients = getattr(self.conn, "clients", None)
+            for addr in [a for a in (clients or ()) if (a[0], a[1]) == port.last_source]:
+                clients.discard(addr)
+                getattr(self.conn, "clients_last_alive", {}).pop(addr, None)
 
     def send(self, msg: Any) -> None:
         """Pack (and sign, if configured) and send one message."""

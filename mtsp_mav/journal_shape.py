@@ -122,7 +122,7 @@ class Summary(_Record):
 
 MODELS: dict[str, type[BaseModel]] = {
     "start": Start, "report": Report, "estimate": _Targeted, "miss": _Targeted, "target_timeout": _Targeted,
-    "vehicle": VehicleAt, "catch": Catch, "home": Home, "link_lost": LinkLost, "plan": PlanEvent,
+    "vehicle": VehicleAt, "catch": Catch, "home": Home, "link_lost": LinkLost, "link_back": LinkLost, "plan": PlanEvent,
     "replan": Replan, "summary": Summary,
 }
 

@@ -129,16 +129,40 @@ def _why_dropped(target: dict[str, Any]) -> str:
     return " (dropped: every report rejected)" if "flagged_at" in target else " (dropped: silent)"
 
 
+SIGNAL_EXIT = {"SIGINT": 130, "SIGTERM": 143}
+END_STATES = {"returning": "returning home (RTL confirmed), not home yet", "landed": "landed away from home",
+              "rtl_unconfirmed": "RTL not confirmed: it may still be flying its mission",
+              "flying": "not sent home"}
+
+
+def _vehicle_missing(v: dict[str, Any]) -> str | None:
+    """What is wrong with a vehicle at the end of a run (None: home, or never flown)."""
+    state = v.get("state") or ("home" if v.get("home_time") is not None else "flying")
+    if state in ("home", "not flown") or (v.get("lost") and "state" not in v):
+        return None
+    return f"vehicle {v['id']}{' (link lost)' if v.get('lost') else ''} {END_STATES.get(state, state)}"
+
+
 def _exit_status(summary: dict[str, Any]) -> int:
-    """0 only for a run that did its job (every target caught, every vehicle with a link home);
-    otherwise one line saying what is missing, and 1 (130 after Ctrl-C)."""
+    """0 only for a run that did its job (every target caught, every vehicle it flew home); otherwise
+    one line saying how the run stopped and what is missing, with each vehicle's state (returning,
+    RTL not confirmed, ...), and 1 (130 after SIGINT, 143 after SIGTERM: an interrupted run never
+    exits 0)."""
     missing = [f"target {t['id']} not caught" + _why_dropped(t) for t in summary["targets"] if t["caught_by"] is None]
-    missing += [f"vehicle {v['id']} not home" for v in summary["vehicles"] if not v["lost"] and v["home_time"] is None]
-    if summary.get("interrupted"):
-        print(f"mtsp-mav: run interrupted{': ' + '; '.join(missing) if missing else ''}", file=sys.stderr)
-        return 130
+    missing += [m for m in map(_vehicle_missing, summary["vehicles"]) if m is not None]
+    stopped = summary.get("stopped") or ("SIGINT" if summary.get("interrupted") else "done")
+    detail = f": {'; '.join(missing)}" if missing else ""
+    if stopped in SIGNAL_EXIT:
+        print(f"mtsp-mav: run interrupted ({stopped}){detail}", file=sys.stderr)
+        return SIGNAL_EXIT[stopped]
+    if stopped == "deadline":
+        print(f"mtsp-mav: run stopped at its time limit (supervisor.max_duration){detail}", file=sys.stderr)
+        return 1
+    if stopped != "done":
+        print(f"mtsp-mav: run stopped by an {stopped}{detail}", file=sys.stderr)
+        return 1
     if missing:
-        print(f"mtsp-mav: run incomplete: {'; '.join(missing)}", file=sys.stderr)
+        print(f"mtsp-mav: run incomplete{detail}", file=sys.stderr)
         return 1
     return 0
 

@@ -71,7 +71,7 @@ async def run_with_mocks(scenario: Scenario, opts: RunOptions, *, prepare=None) 
             with Journal(opts.journal_path) as journal:
                 sup = Supervisor(scenario, gs, driver, reports, journal, mode=opts.mode, sysids=sysids,
                                  log=_log(opts), on_tick=opts.on_tick)
-                summary = await sup.run()
+                summary = await supervise(sup)
                 summary["truth"] = {t: fleet.target_position(t) for t in target_ids} if live_targets else {}
                 return summary
 
@@ -123,10 +123,15 @@ async def _warm_up(driver: SteppedDriver, gs: GroundStation, sysids) -> None:
 
 
 async def _wait_telemetry(gs: GroundStation, keeper: StreamKeeper, sysids: Sequence[int], timeout_s: float) -> None:
-    """Every vehicle heard and sending positions with a fix, or a one-line error naming the first that is not."""
-    if not await gs.wait_for(lambda: all(keeper.streaming(s) and gs.vehicles[s].east_m is not None
-                                         for s in sysids if s in gs.vehicles) and all(s in gs.vehicles for s in sysids),
-                             timeout_s):
+    """Every vehicle heard and sending positions with a fix, or a one-line error naming the first that is
+    not; a vehicle that disagrees with the run about signing is named at once (it would never answer)."""
+    def signing() -> str | None:
+        return next((p for p in map(gs.signing_problem, sysids) if p is not None), None)
+    if not await gs.wait_for(lambda: signing() is not None or (all(
+            keeper.streaming(s) and gs.vehicles[s].east_m is not None for s in sysids if s in gs.vehicles)
+            and all(s in gs.vehicles for s in sysids)), timeout_s) or signing() is not None:
+        if signing() is not None:
+            raise SupervisorError(signing())
         for s in sysids:
             if s not in gs.vehicles:
                 raise SupervisorError(f"vehicle sysid {s}: no heartbeat within {timeout_s:g} s")
@@ -153,19 +158,48 @@ async def run_live(scenario: Scenario, opts: RunOptions) -> dict[str, Any]:
         with Journal(opts.journal_path) as journal:
             sup = Supervisor(scenario, gs, driver, reports, journal, mode=opts.mode, log=_log(opts),
                              on_tick=opts.on_tick)
-            task = asyncio.create_task(sup.run())
-            stop = asyncio.Event()
-            loop = asyncio.get_running_loop()
-            with contextlib.suppress(NotImplementedError, RuntimeError):
-                loop.add_signal_handler(signal.SIGINT, stop.set)
-            stopper = asyncio.create_task(stop.wait())
-            done, _ = await asyncio.wait({task, stopper}, return_when=asyncio.FIRST_COMPLETED)
-            if task in done:
-                stopper.cancel()
-                return task.result()
+            return await supervise(sup)
+
+
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+async def supervise(sup: Supervisor) -> dict[str, Any]:
+    """Run the loop to its end; every other way out goes through `Supervisor.finish` too, so the
+    vehicles it flew are sent home and the summary is written: SIGINT or SIGTERM (the loop is
+    cancelled, then RTL), or a fatal error once a vehicle flew (RTL, and the error in the summary;
+    before any vehicle flew the error is raised as it is)."""
+    task = asyncio.create_task(sup.run())
+    stop = asyncio.Event()
+    caught: list[str] = []
+    loop = asyncio.get_running_loop()
+
+    def on_signal(sig: signal.Signals) -> None:
+        caught.append(sig.name)
+        stop.set()
+    installed = []
+    for sig in STOP_SIGNALS:
+        with contextlib.suppress(NotImplementedError, RuntimeError, ValueError):
+            loop.add_signal_handler(sig, on_signal, sig)
+            installed.append(sig)
+    stopper = asyncio.create_task(stop.wait())
+    try:
+        done, _ = await asyncio.wait({task, stopper}, return_when=asyncio.FIRST_COMPLETED)
+        if task not in done:
             task.cancel()
             with contextlib.suppress(asyncio.CancelledError):
                 await task
-            print("interrupted: commanding RTL for every vehicle", file=sys.stderr)
-            await sup.return_all()
-            return {**sup._summary(), "interrupted": True}
+            print(f"interrupted ({caught[0]}): commanding RTL for every vehicle", file=sys.stderr)
+            return await sup.finish(caught[0])
+        exc = task.exception()
+        if exc is None:
+            return task.result()
+        if not any(sup.flown(f) for f in sup.fly.values()):
+            raise exc
+        why = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        print(f"mtsp-mav: run failed: {why}: commanding RTL for every vehicle", file=sys.stderr)
+        return await sup.finish(f"error: {why}")
+    finally:
+        stopper.cancel()
+        for sig in installed:
+            loop.remove_signal_handler(sig)

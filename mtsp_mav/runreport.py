@@ -46,7 +46,9 @@ def summary_from_journal(records: list[Record]) -> dict[str, Any]:
     for c in _events(records, "catch"):
         caught.setdefault(c["target"], c)
     home = {h["vehicle"]: h["t"] for h in _events(records, "home")}
-    lost = {x["vehicle"] for x in _events(records, "link_lost")}
+    lost: set[str] = set()   # lost at the end: a link_lost not followed by a link_back
+    for x in (r for r in records if r.get("event") in ("link_lost", "link_back")):
+        (lost.add if x["event"] == "link_lost" else lost.discard)(x["vehicle"])
     plans = _events(records, "plan")
     return {
         "scenario": start.get("scenario"),
@@ -78,10 +80,11 @@ def print_summary(summary: dict[str, Any], console: Console | None = None) -> No
                         _s(t.get("time")))
     console.print(targets)
     vehicles = Table(title="vehicles", title_justify="left")
-    for col, just in (("vehicle", "left"), ("home at s", "right"), ("link", "left")):
+    for col, just in (("vehicle", "left"), ("home at s", "right"), ("link", "left"), ("at the end", "left")):
         vehicles.add_column(col, justify=just)   # type: ignore[arg-type]
     for v in summary.get("vehicles") or []:
-        vehicles.add_row(str(v["id"]), _s(v.get("home_time")), "LOST" if v.get("lost") else "ok")
+        vehicles.add_row(str(v["id"]), _s(v.get("home_time")), "LOST" if v.get("lost") else "ok",
+                         _s(v.get("state")))
     console.print(vehicles)
     replans = summary.get("replans") or []
     if replans:

@@ -54,6 +54,9 @@ HEARD_S = 1.5             # wall seconds: a vehicle silent this long gets no upl
 ADOPT_GAIN_S, ADOPT_GAIN_FRACTION = 1.0, 0.01   # a new plan must beat the flying one by this much (hysteresis)
 START_LATE_S = 1.0        # a start this long after its plan calls for a new plan
 CONFIRM_CURRENT_S = 3.0   # mission seconds to wait for MISSION_CURRENT (about 1 Hz) before setting it again
+RTL_ROUNDS = 3            # RTL commands at the end of a run before a vehicle is reported not returning
+RTL_CONFIRM_S = 3.0       # mission seconds for its heartbeat to show the return after an accepted RTL
+RETURN_MODES = frozenset({"RTL", "LAND"})
 
 
 @dataclass(frozen=True)
@@ -187,6 +190,7 @@ class Flying:
     mission: Mission | None = None
     lost: bool = False
     started: bool = False
+    start_tried: bool = False           # a start began (it may have armed the vehicle before it was cut short)
     started_at: float | None = None     # mission time its start was accepted
     home_time: float | None = None
     last_pos: tuple[float, float] | None = None
@@ -235,6 +239,7 @@ class Supervisor:
         self.on_tick = on_tick
         self.log = log or (lambda _msg: None)
         self.t = 0.0
+        self.end_states: dict[str, str] = {}   # flown vehicle -> its state once the run is over (return_all)
 
     # -- the loop ----------------------------------------------------------------------------------
     async def run(self) -> dict[str, Any]:
@@ -269,8 +274,8 @@ class Supervisor:
                 self.on_tick(self)
             if self.t > deadline:
                 self.log(f"stopping: mission time {self.t:.0f} s passed the limit {deadline:.0f} s")
-                break
-        return self._summary()
+                return await self.finish("deadline")
+        return await self.finish("done")
 
     # -- observe -----------------------------------------------------------------------------------
     def _state(self, f: Flying) -> VehicleState | None:
@@ -353,7 +358,7 @@ class Supervisor:
                 self.journal.write("link_lost", self.t, vehicle=f.id)
                 self.pending.append(Reason(f"link to {f.id} lost", forced=True))
                 continue
-            if f.lost:
+            if f.lost and not self._link_back(f, v):
                 continue
             # the sweep since the previous sample is a straight line only over a short gap: a loop slowed
             # down by a busy machine must not draw a line through a target the vehicle flew around
@@ -377,6 +382,18 @@ class Supervisor:
             self._check_reached(f, v, targets, radius)
             self._check_home(f, pos)
         self._check_silent_targets()
+
+    def _link_back(self, f: Flying, v: VehicleState) -> bool:
+        """A lost vehicle heard again (its own heartbeat within the link timeout) is used again: it
+        goes back into the plan from where it is now (the station has asked for its streams again)."""
+        if v.lost or self.t - v.last_heartbeat_s > self.cfg.link_timeout_s:
+            return False
+        f.lost = False
+        f.last_pos = None   # no catch is swept across the silence
+        self.journal.write("link_back", self.t, vehicle=f.id)
+        self.log(f"t={self.t:7.1f}s  link to {f.id} back")
+        self.pending.append(Reason(f"link to {f.id} back", forced=True))
+        return True
 
     def _check_reached(self, f: Flying, v: VehicleState, targets: dict[str, TargetNow], radius: float) -> None:
         """An intercept item reached with no catch is a miss: the target goes back into the plan."""
@@ -701,6 +718,7 @@ class Supervisor:
         async def start(f: Flying) -> None:
             # a vehicle that keeps its own waypoint radius still flies; catches are judged by closest approach
             speed = self.scenario.vehicle(f.id).speed_mps
+            f.start_tried = True
             await self._command(f, f"waypoint radius {radius:g} m, speed {speed:g} m/s",
                                 lambda: configure_waypoints(self.gs, f.sysid, radius_m=radius, speed_mps=speed,
                                                             vehicle=f.id))
@@ -731,12 +749,54 @@ class Supervisor:
                 f.route = Route(f.id, (), f.route.return_time_s, ())
                 await self._command(f, "RTL", lambda: commands.return_to_launch(self.gs, f.sysid, vehicle=f.id))
 
-    async def return_all(self) -> None:
-        """RTL for every vehicle (Ctrl-C)."""
-        for f in self.fly.values():
-            if not f.lost and f.sysid in self.gs.vehicles:
-                await self._command(f, "RTL", lambda: commands.return_to_launch(self.gs, f.sysid, vehicle=f.id,
-                                                                                 retries=2))
+    def flown(self, f: Flying) -> bool:
+        """Whether the run flew this vehicle: started by it, or armed (a start cut short is still a flight)."""
+        v = self._state(f)
+        return f.started or f.start_tried or (v is not None and v.armed)
+
+    def _returning(self, f: Flying, since: float = -math.inf) -> str | None:
+        """What the vehicle's own heartbeat (one heard after `since`, station clock) says of its way
+        home: "returning" (RTL, or landing), "landed" (disarmed on the ground), or None (neither, or
+        not heard)."""
+        v = self._state(f)
+        if v is None or v.last_heartbeat_s <= since:
+            return None
+        if commands.mode_name(v) in RETURN_MODES:
+            return "returning"
+        return "landed" if not v.armed and v.landed_state in (None, 1) and (v.relative_alt_m or 0.0) < 1.0 else None
+
+    async def return_all(self) -> dict[str, str]:
+        """Every vehicle the run flew and that is not home is sent home, all at once, lost or not
+        (a link back for a moment is enough): RTL until its heartbeat confirms it, at most
+        RTL_ROUNDS commands (each resent by the command protocol). Each flown vehicle's state at
+        the end ("home", "returning", "landed", "rtl_unconfirmed") is kept for the summary."""
+        flown = [f for f in self.fly.values() if self.flown(f)]
+        todo = [f for f in flown if f.home_time is None]
+        since = math.inf   # no RTL sent yet: nothing is confirmed
+        for _ in range(RTL_ROUNDS):
+            # (a heartbeat from before the RTL does not confirm it: it may predate a start cut short)
+            todo = [f for f in todo if self._returning(f, since) is None]
+            if not todo:
+                break
+            since = self.gs.clock()
+            await asyncio.gather(*(self._command(f, "RTL", lambda f=f: commands.return_to_launch(
+                self.gs, f.sysid, vehicle=f.id, retries=2)) for f in todo))
+            for _tick in range(max(1, round(RTL_CONFIRM_S / self.driver.step_s))):
+                if all(self._returning(f, since) for f in todo):
+                    break
+                await self.driver.tick()   # (stepped mocks: their clock, and heartbeats, move only when ticked)
+        self.end_states = {f.id: "home" if f.home_time is not None else self._returning(f, since) or "rtl_unconfirmed"
+                           for f in flown}
+        for vid, state in self.end_states.items():
+            if state == "rtl_unconfirmed":
+                self.log(f"{vid}: RTL not confirmed after {RTL_ROUNDS} tries: it may still be flying its mission")
+        return self.end_states
+
+    async def finish(self, stopped: str) -> dict[str, Any]:
+        """Every way out of a run ends here: "done", "deadline", "SIGINT", "SIGTERM" or "error: ...";
+        every flown vehicle not home is sent home, then the summary is written."""
+        await self.return_all()
+        return self._summary(stopped)
 
     # -- finish ------------------------------------------------------------------------------------
     def _finished(self) -> bool:
@@ -754,7 +814,12 @@ class Supervisor:
             obstacles=[{"id": o.id, "polygon": [list(p) for p in o.polygon]} for o in self.scenario.obstacles],
             objective=self.scenario.objective)
 
-    def _summary(self) -> dict[str, Any]:
+    def _end_state(self, f: Flying) -> str:
+        if f.home_time is not None:
+            return "home"
+        return self.end_states.get(f.id, "flying" if self.flown(f) else "not flown")
+
+    def _summary(self, stopped: str = "done") -> dict[str, Any]:
         homes = [f.home_time for f in self.fly.values() if f.home_time is not None]
         summary = {
             "scenario": self.scenario.name,
@@ -763,7 +828,9 @@ class Supervisor:
                          **({"dropped_at": self.out.dropped[t]} if t in self.out.dropped else {}),
                          **({"flagged_at": self.out.flagged[t]} if t in self.out.flagged else {})}
                         for t in self.known_targets],
-            "vehicles": [{"id": f.id, "home_time": f.home_time, "lost": f.lost} for f in self.fly.values()],
+            "vehicles": [{"id": f.id, "home_time": f.home_time, "lost": f.lost, "flown": self.flown(f),
+                          "state": self._end_state(f)} for f in self.fly.values()],
+            "stopped": stopped,
             "replans": self.out.replans,
             "rejected_reports": dict(self.estimator.rejected),
             "makespan_planned": self.out.makespan_planned,

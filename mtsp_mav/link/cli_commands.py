@@ -80,7 +80,8 @@ async def _connected(args: argparse.Namespace, signing: Signing | None) -> tuple
     except TimeoutError:
         await gs.close()
         others = sorted(gs.vehicles)
-        hint = (f" (heard sysid {', '.join(map(str, others))} instead)" if others else
+        problem = gs.signing_problem(args.sysid)
+        hint = (f" ({problem})" if problem else f" (heard sysid {', '.join(map(str, others))} instead)" if others else
                 " (is the URL right, the vehicle up" + (", the signing key the vehicle's?)" if signing else "?)"))
         raise _usage(f"{args.connect}: no heartbeat from sysid {args.sysid} within {args.timeout:g} s{hint}") from None
     except BaseException:

@@ -51,6 +51,29 @@ def opaque_id(msg: Any) -> int:
     return extension_u32(msg, OPAQUE_OFFSET[msg.get_type()])
 
 
+SIGNING_NOTES = {
+    "unsigned": "sends unsigned packets, which this signed run refuses: give the vehicle the signing key, "
+                "or run without one",
+    "other key": "signs its packets with another key: they fail this run's signing key (not the vehicle's)",
+    "no key": "signs its packets, but this run has no signing key: the vehicle will refuse what we send "
+              "(give --signing-key)",
+}
+
+
+def signing_note(frame: bytes, we_sign: bool, accepted: bool) -> tuple[int, str] | None:
+    """(sysid, key of SIGNING_NOTES) when a frame shows that the peer and we disagree about signing:
+    refused by our signing as unsigned or as signed with another key, or signed while we have no
+    key (the peer will refuse our unsigned packets); None when they agree."""
+    if len(frame) < 10 or frame[0] != 0xFD:
+        return (frame[3], "unsigned") if we_sign and not accepted and len(frame) > 3 and frame[0] == 0xFE else None
+    signed = bool(frame[2] & 0x01)
+    if we_sign and not accepted:
+        return frame[5], "other key" if signed else "unsigned"
+    if not we_sign and accepted and signed:
+        return frame[5], "no key"
+    return None
+
+
 class LinkError(OSError):
     """A connection that cannot be opened: one line naming the URL."""
 
@@ -165,6 +188,8 @@ class Link:
         self._loop: asyncio.AbstractEventLoop | None = None
         self.received = 0
         self.rejected = 0
+        self.signing_notes: dict[int, str] = {}   # sysid -> how it and we disagree on signing (SIGNING_NOTES)
+        self.on_signing_note: Callable[[], None] | None = None
 
     @property
     def last_source(self) -> str:
@@ -217,14 +242,25 @@ class Link:
         if kind == "BAD_DATA" or kind.startswith("UNKNOWN"):
             # (an unknown message id has no CRC_EXTRA, so pymavlink cannot check it: junk passes as one)
             self.rejected += 1
+            if "signature" in str(getattr(msg, "reason", "")):
+                self._note_signing(bytes(msg.data), accepted=False)
             self._forget_sender()
             return
+        if self.signing is None and len(self.signing_notes) < 256:
+            self._note_signing(bytes(msg.get_msgbuf()[:10]), accepted=True)
         self._trust_sender()
         self.received += 1
         if self.timestamps is not None:
             self.timestamps.maybe_save()
         if self.on_message is not None:
             self.on_message(self, msg)
+
+    def _note_signing(self, frame: bytes, accepted: bool) -> None:
+        note = signing_note(frame, self.signing is not None, accepted)
+        if note is not None and note[0] not in self.signing_notes and len(self.signing_notes) < 256:
+            self.signing_notes[note[0]] = note[1]
+            if self.on_signing_note is not None:
+                self.on_signing_note()
 
     def _trust_sender(self) -> None:
         port = getattr(self.conn, "port", None)

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 from typing import Any, Callable, Iterable, Iterator
 
 from ..geodesy import Origin
-from .connection import Link, mavlink, opaque_id
+from .connection import SIGNING_NOTES, Link, mavlink, opaque_id
 from .signing import Signing
 from .statustext import Pending, reassemble
 from .vehicle_clock import VehicleClock
@@ -141,6 +141,7 @@ class GroundStation:
             for url in self.urls:
                 link = Link(url, source_system=self.sysid, source_component=self.compid,
                             signing=self.signing, on_message=self._on_message)
+                link.on_signing_note = self._notify
                 self.links.append(link)
                 link.start(loop)
         except Exception:
@@ -187,6 +188,15 @@ class GroundStation:
         v = self.vehicles.get(sysid)
         for link in ([v.link] if v is not None else self.links):
             link.send(msg)
+
+    def signing_problem(self, sysid: int) -> str | None:
+        """One line when `sysid` and this station disagree about signing (it sends unsigned packets
+        to a signed station, signs with another key, or signs while we have none), else None."""
+        for link in self.links:
+            note = link.signing_notes.get(sysid)
+            if note is not None:
+                return f"vehicle sysid {sysid} {SIGNING_NOTES[note]}"
+        return None
 
     def heard_since(self, sysid: int, t_monotonic: float) -> bool:
         """Whether any packet from `sysid` arrived after `t_monotonic` (a sign of life)."""

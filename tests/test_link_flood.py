@@ -4,7 +4,6 @@ from that vehicle; garbage from others is not evidence, and gets none of our pac
 from __future__ import annotations
 
 import asyncio
-import random
 import sys
 
 import pytest

@@ -268,6 +268,33 @@ def _observe_until_landed(tcp_url: str, sysid: int, home_en: tuple[float, float]
         conn.close()
 
 
+def airborne(journal: Path, n: int) -> bool:
+    """`n` copters above 8 m, by the run's own journal (read as it is written)."""
+    if not journal.exists():
+        return False
+    alts: dict[str, float] = {}
+    for line in journal.read_text().splitlines():
+        rec = json.loads(line) if line.endswith("}") else {}
+        if rec.get("event") == "vehicle":
+            alts[rec["vehicle"]] = rec["alt"] or 0.0
+    return len(alts) == n and all(a > 8.0 for a in alts.values())
+
+
+def signal_when_airborne(proc: subprocess.Popen, journal: Path, sig: int | None, timeout_s: float) -> tuple[str, str]:
+    """Send `sig` to the run once both copters are up (None: let it end by itself); its output."""
+    try:
+        if sig is not None:
+            end = time.monotonic() + 240
+            while not airborne(journal, 2):   # (the journal is the run's own record; read until both are up)
+                assert proc.poll() is None and time.monotonic() < end, proc.stderr.read() if proc.poll() else "timeout"
+                time.sleep(0.5)
+            proc.send_signal(sig)
+        return proc.communicate(timeout=timeout_s)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+
+
 def test_ctrl_c_puts_every_copter_in_rtl_and_they_land_at_home(tmp_path):
     doc = sitl_scenario(2, TARGETS[:4])
     scn_file = tmp_path / "s.yaml"
@@ -284,25 +311,7 @@ def test_ctrl_c_puts_every_copter_in_rtl_and_they_land_at_home(tmp_path):
         cmd = [sys.executable, "-m", "mtsp_mav", "replay", str(tracks), "--scenario", str(scn_file),
                "--journal", str(journal), "--quiet", *[a for v in sitl.vehicles for a in ("--vehicle", f"{v.spec.sysid}={v.url}")]]
         proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
-        try:
-            def airborne() -> bool:
-                if not journal.exists():
-                    return False
-                alts: dict[str, float] = {}
-                for line in journal.read_text().splitlines():
-                    rec = json.loads(line) if line.endswith("}") else {}
-                    if rec.get("event") == "vehicle":
-                        alts[rec["vehicle"]] = rec["alt"] or 0.0
-                return len(alts) == 2 and all(a > 8.0 for a in alts.values())
-            end = time.monotonic() + 240
-            while not airborne():   # (the journal is the run's own record; read until both are up)
-                assert proc.poll() is None and time.monotonic() < end, proc.stderr.read() if proc.poll() else "timeout"
-                time.sleep(0.5)
-            proc.send_signal(signal.SIGINT)
-            out, err = proc.communicate(timeout=120)
-        finally:
-            if proc.poll() is None:
-                proc.kill()
+        out, err = signal_when_airborne(proc, journal, signal.SIGINT, timeout_s=120)
         assert proc.returncode == 130, err
         assert "Traceback" not in err
         seen = [_observe_until_landed(v.tcp_url, v.spec.sysid, HOMES[i], 180) for i, v in enumerate(sitl.vehicles)]

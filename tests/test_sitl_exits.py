@@ -9,7 +9,6 @@ import math
 import signal
 import subprocess
 import sys
-import time
 
 import pytest
 import yaml
@@ -17,21 +16,9 @@ import yaml
 from mtsp_mav.sitl import SitlFleet
 
 from test_sitl_ardupilot import (HOMES, LAUNCHER, ROOT, SPEEDUP, TARGETS, _observe_until_landed, pytestmark,  # noqa: F401
-                                 sitl_scenario, spec_at)
+                                 signal_when_airborne, sitl_scenario, spec_at)
 
 INSTANCES = range(10, 20)
-
-
-def _airborne(journal) -> bool:
-    """Both copters above 8 m, by the run's own journal."""
-    if not journal.exists():
-        return False
-    alts: dict[str, float] = {}
-    for line in journal.read_text().splitlines():
-        rec = json.loads(line) if line.endswith("}") else {}
-        if rec.get("event") == "vehicle":
-            alts[rec["vehicle"]] = rec["alt"] or 0.0
-    return len(alts) == 2 and all(a > 8.0 for a in alts.values())
 
 
 @pytest.mark.parametrize("how", ["SIGTERM", "deadline"])
@@ -47,17 +34,7 @@ def test_sigterm_and_the_time_limit_leave_every_copter_returning_home(tmp_path, 
         cmd = [sys.executable, "-m", "mtsp_mav", "run", str(scn_file), "--journal", str(journal), "--quiet", "--json",
                *[a for v in sitl.vehicles for a in ("--vehicle", f"{v.spec.sysid}={v.url}")]]
         proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
-        try:
-            if how == "SIGTERM":
-                end = time.monotonic() + 240
-                while not _airborne(journal):   # a test-side deadline only
-                    assert proc.poll() is None and time.monotonic() < end, proc.stderr.read() if proc.poll() else "timeout"
-                    time.sleep(0.5)
-                proc.send_signal(signal.SIGTERM)
-            out, err = proc.communicate(timeout=400)
-        finally:
-            if proc.poll() is None:
-                proc.kill()
+        out, err = signal_when_airborne(proc, journal, signal.SIGTERM if how == "SIGTERM" else None, timeout_s=400)
         assert proc.returncode == (143 if how == "SIGTERM" else 1), err
         assert "Traceback" not in err
         seen = [_observe_until_landed(v.tcp_url, v.spec.sysid, HOMES[i], 180) for i, v in enumerate(sitl.vehicles)]

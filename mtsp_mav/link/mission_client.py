@@ -229,17 +229,25 @@ async def upload(gs: GroundStation, sysid: int, items: Sequence[Any], *, mission
         raise MissionError(name, f"upload refused: {v.conflict}; an impostor or a duplicate sysid "
                                  f"(connect to the real vehicle alone)")
     fields = [{**item_fields(it), "seq": i, "mission_type": mission_type} for i, it in enumerate(items)]
-    bound = timeouts.transfer_bound_s(len(fields))
+    return await _within_bound(
+        _restarting(lambda: _upload_once(gs, sysid, fields, name, mission_type, timeouts, compid), timeouts),
+        gs, sysid, compid, mission_type, name, "upload", len(fields), timeouts)
+
+
+async def _within_bound(work: Awaitable[T], gs: GroundStation, sysid: int, compid: int, mission_type: int, name: str,
+                        what: str, count: int, timeouts: Timeouts) -> T:
+    """`work` given `timeouts.transfer_bound_s(count)` of wall time; past it, the vehicle's side of the
+    transfer is cancelled and the transfer is a MissionTimeout."""
+    bound = timeouts.transfer_bound_s(count)
     try:
         async with asyncio.timeout(bound):
-            return await _restarting(lambda: _upload_once(gs, sysid, fields, name, mission_type, timeouts, compid),
-                                     timeouts)
+            return await work
     except TimeoutError as exc:
         if isinstance(exc, MissionError):
             raise
         _cancel(gs, sysid, compid, mission_type)
-        raise MissionTimeout(name, f"mission upload did not finish within {bound:g} s, its bound for "
-                                   f"{len(fields)} items") from None
+        raise MissionTimeout(name, f"mission {what} did not finish within {bound:g} s, its bound for "
+                                   f"{count} items") from None
 
 
 def _cancel(gs: GroundStation, sysid: int, compid: int, mission_type: int,
@@ -426,26 +434,19 @@ async def _download_once(gs: GroundStation, sysid: int, name: str, mission_type:
             gs, sysid, q, lambda: gs.send(sysid, mav.mission_request_list_encode(sysid, compid, mission_type)),
             lambda m: m.get_type() == "MISSION_COUNT" and getattr(m, "mission_type", 0) == mission_type,
             pacer.item_wait, timeouts, name, "download (MISSION_COUNT)", refusals, mission_type)
-        bound = timeouts.transfer_bound_s(count_msg.count)
         items: list[dict[str, Any]] = []
-        try:
-            async with asyncio.timeout(bound):
-                for seq in range(count_msg.count):
-                    t0 = time.monotonic()
-                    msg = await _exchange(
-                        gs, sysid, q,
-                        lambda: gs.send(sysid, mav.mission_request_int_encode(sysid, compid, seq, mission_type)),
-                        lambda m, seq=seq: m.get_type() in ("MISSION_ITEM_INT", "MISSION_ITEM") and m.seq == seq
-                        and getattr(m, "mission_type", 0) == mission_type,
-                        pacer.item_wait, timeouts, name, f"download (item {seq})", refusals, mission_type)
-                    pacer.observe(time.monotonic() - t0)
-                    items.append(_item_dict(msg, name))
-        except TimeoutError as exc:
-            if isinstance(exc, MissionError):
-                raise
-            _cancel(gs, sysid, compid, mission_type)
-            raise MissionTimeout(name, f"mission download did not finish within {bound:g} s, its bound for "
-                                       f"{count_msg.count} items") from None
+
+        async def fetch() -> None:
+            for seq in range(count_msg.count):
+                t0 = time.monotonic()
+                msg = await _exchange(
+                    gs, sysid, q, lambda: gs.send(sysid, mav.mission_request_int_encode(sysid, compid, seq, mission_type)),
+                    lambda m, seq=seq: m.get_type() in ("MISSION_ITEM_INT", "MISSION_ITEM") and m.seq == seq
+                    and getattr(m, "mission_type", 0) == mission_type,
+                    pacer.item_wait, timeouts, name, f"download (item {seq})", refusals, mission_type)
+                pacer.observe(time.monotonic() - t0)
+                items.append(_item_dict(msg, name))
+        await _within_bound(fetch(), gs, sysid, compid, mission_type, name, "download", count_msg.count, timeouts)
         gs.send(sysid, mav.mission_ack_encode(sysid, compid, mavlink.MAV_MISSION_ACCEPTED, mission_type))
     return items, opaque_id(count_msg)
 

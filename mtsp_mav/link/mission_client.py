@@ -311,7 +311,7 @@ async def _upload_once(gs: GroundStation, sysid: int, fields: list[dict[str, Any
             msg = await waits.next(q)
             if msg is None:
                 # a repeated COUNT is harmless (the vehicle carries on or restarts), so it is paced like items
-                if last_item_sent and count > 0:
+                if last == count - 1:   # the vehicle asked for the last item, and has not ACKed it
                     final_resends += 1
                     if final_resends > FINAL_ACK_RESENDS:
                         return await verify()   # the final ACK was lost, or the vehicle never re-ACKs: ask it

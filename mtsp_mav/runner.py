@@ -198,7 +198,10 @@ async def supervise(sup: Supervisor) -> dict[str, Any]:
             raise exc
         why = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         print(f"mtsp-mav: run failed: {why}: commanding RTL for every vehicle", file=sys.stderr)
-        return await sup.finish(f"error: {why}")
+        try:
+            return await sup.finish(f"error: {why}")
+        except Exception:
+            raise exc from None   # (the way home failed too: the first error is the one to report)
     finally:
         stopper.cancel()
         for sig in installed:

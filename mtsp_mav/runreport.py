@@ -96,6 +96,8 @@ def print_summary(summary: dict[str, Any], console: Console | None = None) -> No
         console.print(table)
     else:
         console.print("no re-plans")
+    if summary.get("stopped") not in (None, "done"):
+        console.print(f"stopped: {_s(summary.get('stopped'))}")
     console.print(f"makespan planned {_s(summary.get('makespan_planned'), '{:.3f}')} s, "
                   f"realised {_s(summary.get('makespan_realised'), '{:.3f}')} s")
 

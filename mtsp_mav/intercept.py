@@ -20,7 +20,11 @@ def catch_delay(dx: ArrayLike, dy: ArrayLike, vx: ArrayLike, vy: ArrayLike, spee
     Requires |v| < speed (validated at scenario load); returns 0 where d = 0.
     """
     dx, dy, vx, vy, s = (np.asarray(x, dtype=np.float64) for x in (dx, dy, vx, vy, speed))
-    a = s * s - (vx * vx + vy * vy)
+    return delay_of(dx, dy, vx, vy, s * s - (vx * vx + vy * vy))
+
+
+def delay_of(dx: Array, dy: Array, vx: Array, vy: Array, a: Array) -> Array:
+    """catch_delay on float arrays with a = speed^2 - |v|^2 given (the planners' fast path keeps a per target)."""
     b = dx * vx + dy * vy
     dd = dx * dx + dy * dy
     root = np.sqrt(b * b + a * dd)

@@ -16,8 +16,8 @@ catch exactly when it falls inside the segment, and the true catch lies in the f
 (in time, ending after t) whose line catch falls before its end. Everything is vectorised
 over numpy broadcasting, in the shape the subset DP passes.
 
-Plug in with `with_tracks(problem, tracks)` (it sets `Problem.motion`); every planner and the
-evaluator then time everything along the tracks. Catch durations along a track are not convex,
+Plug in with `with_tracks(problem, tracks)` (it sets `Problem.motion`, a `timing.Timing`);
+every planner and the evaluator then time everything along the tracks. Catch durations along a track are not convex,
 so the tangent MILP is not built for such problems (`milp` gives the DP's bound and plan, or the
 heuristic's); zones cannot be combined with a motion.
 """
@@ -31,7 +31,8 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .intercept import catch_delay, travel_time
+from .intercept import catch_delay
+from .timing import CLOSED_FORM
 
 Array = NDArray[np.float64]
 Point = tuple[float, float, float]
@@ -138,8 +139,7 @@ class PiecewiseMotion:
         return self.tracks[j].catch(px, py, t, float(problem.speed[k]))
 
     def go_home(self, problem: Any, k: int, px: ArrayLike, py: ArrayLike, t: ArrayLike) -> Array:
-        return np.asarray(t, dtype=np.float64) + travel_time(px, py, problem.home[k, 0], problem.home[k, 1],
-                                                             problem.speed[k])
+        return CLOSED_FORM.go_home(problem, k, px, py, t)   # straight home: the tracks change only the targets
 
 
 def with_tracks(problem: Any, tracks: Mapping[str, Sequence[Point]] | Sequence[Sequence[Point]], *,

@@ -1,12 +1,11 @@
 """The numeric form of a scenario that every planner works on, with its exact timing model.
 
 A Problem is arrays (targets' positions and velocities, vehicles' speeds, starts, start
-times and homes) plus two timing functions, `catch` and `go_home`, that every planner and
-the evaluator share, so that no two parts of the program can disagree about a time.
-No-fly zones plug in here: when the scenario has zones, the timing functions route
-around them. So do other target motions: when `motion` is set (e.g. a
-`piecewise.PiecewiseMotion`), its `catch` and `target_at` take precedence over the
-constant-velocity closed form (motion and zones are not combined).
+times and homes) plus its timing model (`timing`, see `mtsp_mav.timing`), which every
+planner and the evaluator share, so that no two parts of the program can disagree about a
+time: the constant-velocity closed form, or the no-fly zones (paths around them), or a
+target motion when `motion` is set (e.g. a `piecewise.PiecewiseMotion`; motion and zones
+are not combined).
 """
 from __future__ import annotations
 
@@ -16,8 +15,8 @@ from typing import Any, Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .intercept import catch_time, travel_time
 from .scenario import Scenario
+from .timing import CLOSED_FORM, Timing
 
 Array = NDArray[np.float64]
 
@@ -53,30 +52,26 @@ class Problem:
     def k(self) -> int:
         return len(self.vehicle_ids)
 
+    @property
+    def timing(self) -> Timing:
+        """The timing model: the target motion if set, else the zones if any, else the closed form."""
+        if self.motion is not None:
+            return self.motion
+        if self.zones is not None:
+            return self.zones
+        return CLOSED_FORM
+
     def target_at(self, j: int, t: ArrayLike) -> tuple[Array, Array]:
         """Target j's position at absolute time t."""
-        if self.motion is not None:
-            return self.motion.target_at(self, j, t)
-        t = np.asarray(t, dtype=np.float64)
-        with np.errstate(invalid="ignore"):   # t = inf (never caught) with a zero velocity component: nan, not a warning
-            return self.tpos[j, 0] + self.tvel[j, 0] * t, self.tpos[j, 1] + self.tvel[j, 1] * t
+        return self.timing.target_at(self, j, t)
 
     def catch(self, k: int, j: int, px: ArrayLike, py: ArrayLike, t: ArrayLike) -> Array:
         """Earliest time vehicle k, at (px, py) at time t, can catch target j (vectorised)."""
-        if self.motion is not None:
-            return self.motion.catch(self, k, j, px, py, t)
-        if self.zones is not None:
-            return self.zones.catch(self, k, j, px, py, t)
-        return catch_time(px, py, t, self.tpos[j, 0], self.tpos[j, 1], self.tvel[j, 0], self.tvel[j, 1],
-                          self.speed[k])
+        return self.timing.catch(self, k, j, px, py, t)
 
     def go_home(self, k: int, px: ArrayLike, py: ArrayLike, t: ArrayLike) -> Array:
         """Time vehicle k, at (px, py) at time t, reaches its home (vectorised)."""
-        if self.motion is not None:
-            return self.motion.go_home(self, k, px, py, t)
-        if self.zones is not None:
-            return self.zones.go_home(self, k, px, py, t)
-        return np.asarray(t, dtype=np.float64) + travel_time(px, py, self.home[k, 0], self.home[k, 1], self.speed[k])
+        return self.timing.go_home(self, k, px, py, t)
 
     def corners(self, k: int, p: Sequence[float], t0: float, q: Sequence[float], t1: float) -> list[tuple[float, float, float]]:
         """Zone corners (east, north, time) that vehicle k turns at between p at t0 and q at t1."""

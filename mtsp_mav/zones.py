@@ -79,6 +79,7 @@ from shapely.ops import unary_union
 
 from .intercept import catch_time
 from .scenario import ScenarioError
+from .timing import ClosedForm
 
 Array = NDArray[np.float64]
 
@@ -553,6 +554,12 @@ class FreeSpace:
             np.minimum.at(first, r[vis], B[r[vis], k[vis]])
             out[sl] = first
         return out
+
+    # targets keep their constant velocity: zones change only the vehicles' paths (timing.Timing)
+    positions = staticmethod(ClosedForm.positions)
+
+    def target_at(self, problem: Any, j: int, t: ArrayLike) -> tuple[Array, Array]:
+        return ClosedForm.positions(problem, j, t)
 
     def go_home(self, problem: Any, k: int, px: ArrayLike, py: ArrayLike, t: ArrayLike) -> Array:
         """Time vehicle k, at p at time t, reaches its home along the shortest free path."""

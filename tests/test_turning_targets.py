@@ -1,5 +1,5 @@
 """Every method times turning targets (piecewise tracks, Problem.motion) as the exact DP does
-(issue 19, "Latent"): each plan's value is its routes re-timed independently along the tracks
+(issues 19 and 14: one timing model, `mtsp_mav.timing`): each plan's value is its routes re-timed independently along the tracks
 (grid search and bisection, test_piecewise.true_catch), no bound exceeds the DP's optimum (the DP
 with tracks is checked against brute force in test_piecewise), and `optimal` only at it."""
 import math
@@ -15,14 +15,15 @@ from mtsp_mav.planners.milp import solve_milp
 from mtsp_mav.problem import problem_from_scenario
 
 from helpers import random_scenario
-from test_piecewise import true_catch, true_pos
+from test_piecewise import brute_force_tracks, true_catch, true_pos
 
 
-def turning_problem(seed: int, objective: str):
+def turning_problem(seed: int, objective: str, n: int = 6, k: int | None = None):
     """Targets that keep their scenario velocity until a turn at 2-8 s, then double back
     (turned by 120-240 degrees), and stop at t = 300 s; the constant-velocity prior is wrong."""
     rng = np.random.default_rng(500 + seed)
-    base = problem_from_scenario(random_scenario(rng, 6, 1 + seed % 3, objective=objective, speed_ratio=(0.3, 0.6)))
+    k = 1 + seed % 3 if k is None else k
+    base = problem_from_scenario(random_scenario(rng, n, k, objective=objective, speed_ratio=(0.3, 0.6)))
     tracks = []
     for j in range(base.n):
         t1 = float(rng.uniform(2, 8))
@@ -53,6 +54,7 @@ def methods(p):
     yield "milp", solve(p, SolveParams(method="milp", time_limit_s=5))
     yield "milp without the DP bound", solve_milp(p, time_limit_s=5, use_dp_bound=False)
     yield "paper", solve(p, SolveParams(method="paper", time_limit_s=5))
+    yield "bnp", solve(p, SolveParams(method="bnp", time_limit_s=5))
 
 
 @pytest.mark.parametrize("seed,objective", [(0, "makespan"), (1, "total"), (2, "makespan"), (3, "total")])
@@ -71,6 +73,21 @@ def test_every_method_times_turning_targets_as_the_dp(seed, objective):
         if plan.status == "optimal":
             assert plan.value == pytest.approx(truth, rel=1e-6), what
     assert simple_lower_bound(p) <= truth + tol
+
+
+@pytest.mark.parametrize("seed,objective", [(4, "makespan"), (5, "total")])
+def test_every_method_meets_brute_force_on_turning_targets(seed, objective):
+    """Four turning targets, two vehicles: the optimum over every assignment and order, timed by
+    grid search and bisection along the tracks, is what every certified method returns, and no
+    method's bound is above it."""
+    p, tracks = turning_problem(seed, objective, n=4, k=2)
+    truth = brute_force_tracks(p, tracks, [tuple(p.tvel[j]) for j in range(p.n)])
+    tol = 1e-7 * truth
+    for what, plan in methods(p):
+        assert plan.value >= truth - tol, what
+        assert plan.lower_bound <= truth + tol, f"{what}: bound {plan.lower_bound} above the optimum {truth}"
+        if plan.status == "optimal":
+            assert plan.value == pytest.approx(truth, rel=1e-7), what
 
 
 @pytest.mark.parametrize("seed", range(3))

@@ -18,51 +18,14 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from ..intercept import catch_time, travel_time
+from ..intercept import travel_time
 from ..problem import Problem
+from ..timing import catch_many, positions, zone_free
 
 Array = NDArray[np.float64]
 
 # Tangent lines are lowered by this relative amount, so that rounding can never push one above tau.
 TANGENT_SLACK = 1e-9
-
-
-def constant_velocity(problem: Problem) -> bool:
-    """Whether every target moves at its constant velocity (tpos, tvel) with no zones: the closed forms apply."""
-    return problem.zones is None and problem.motion is None
-
-
-def catch_many(problem: Problem, k: int, j, px, py, t) -> Array:
-    """problem.catch for an array of target indices j (broadcast with px, py, t)."""
-    j = np.asarray(j, dtype=np.int64)
-    if constant_velocity(problem):
-        tp, tv = problem.tpos, problem.tvel
-        return catch_time(px, py, t, tp[j, 0], tp[j, 1], tv[j, 0], tv[j, 1], problem.speed[k])
-    return _per_target(lambda u, pxu, pyu, tu: problem.catch(k, u, pxu, pyu, tu), j, px, py, t)
-
-
-def positions(problem: Problem, j, t) -> tuple[Array, Array]:
-    """problem.target_at for an array of target indices j (broadcast with t)."""
-    j = np.asarray(j, dtype=np.int64)
-    t = np.asarray(t, dtype=np.float64)
-    if problem.motion is None:
-        with np.errstate(invalid="ignore"):   # t = inf with a zero velocity component: nan, as target_at
-            return problem.tpos[j, 0] + problem.tvel[j, 0] * t, problem.tpos[j, 1] + problem.tvel[j, 1] * t
-    x = _per_target(lambda u, tu: problem.target_at(u, tu)[0], j, t)
-    y = _per_target(lambda u, tu: problem.target_at(u, tu)[1], j, t)
-    return x, y
-
-
-def _per_target(f, j: NDArray[np.int64], *args) -> Array:
-    """f(u, *args restricted to j == u) for every distinct target u, scattered back into j's broadcast shape."""
-    shape = np.broadcast_shapes(j.shape, *(np.shape(a) for a in args))
-    jb = np.broadcast_to(j, shape)
-    ab = [np.broadcast_to(np.asarray(a, dtype=np.float64), shape) for a in args]
-    out = np.empty(shape)
-    for u in np.unique(jb):
-        m = jb == u
-        out[m] = f(int(u), *(a[m] for a in ab))
-    return out
 
 
 def vehicle_classes(problem: Problem) -> list[list[int]]:
@@ -81,14 +44,10 @@ def vehicle_classes(problem: Problem) -> list[list[int]]:
 def tau(problem: Problem, k: int, i, j, t) -> Array:
     """Zone-free catch duration tau_ij(t) for vehicle k (vectorised over i, j, t), along the
     problem's target motion (constant velocity, or Problem.motion)."""
-    i = np.asarray(i, dtype=np.int64)
-    j = np.asarray(j, dtype=np.int64)
+    free = zone_free(problem)
     t = np.asarray(t, dtype=np.float64)
-    px, py = positions(problem, i, t)
-    if problem.motion is not None:
-        return catch_many(problem, k, j, px, py, t) - t
-    tp, tv = problem.tpos, problem.tvel
-    return catch_time(px, py, t, tp[j, 0], tp[j, 1], tv[j, 0], tv[j, 1], problem.speed[k]) - t
+    px, py = positions(problem, i, t, free)
+    return catch_many(problem, k, j, px, py, t, free) - t
 
 
 def require_tangents(problem: Problem) -> None:
@@ -118,7 +77,7 @@ def tau_tangent(problem: Problem, k: int, i, j, a) -> tuple[Array, Array]:
 
 def home_time(problem: Problem, k: int, i, t) -> Array:
     """Zone-free time to fly home from target i's position at time t."""
-    px, py = positions(problem, i, t)
+    px, py = positions(problem, i, t, zone_free(problem))
     return travel_time(px, py, problem.home[k, 0], problem.home[k, 1], problem.speed[k])
 
 

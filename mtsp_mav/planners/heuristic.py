@@ -24,7 +24,8 @@ import numpy as np
 from ..evaluate import build_plan, orders_value
 from ..plan import Plan
 from ..problem import Problem
-from .arcs import catch_many, constant_velocity, positions, simple_lower_bound
+from ..timing import catch_and_place
+from .arcs import simple_lower_bound
 
 EPS = 1e-9
 
@@ -39,36 +40,12 @@ class Evaluator:
 
     def __init__(self, problem: Problem):
         self.p = problem
-        self.qx, self.qy = problem.tpos[:, 0].copy(), problem.tpos[:, 1].copy()
-        self.vx, self.vy = problem.tvel[:, 0].copy(), problem.tvel[:, 1].copy()
-        v2 = self.vx ** 2 + self.vy ** 2
-        self.a = [float(s) ** 2 - v2 for s in problem.speed]
 
     def _step(self, k, j, x, y, t):
         """Advance states (x, y, t) by catching targets j (entries < 0 leave the state unchanged)."""
         m = j >= 0
-        jj = np.where(m, j, 0)
-        vx, vy = self.vx[jj], self.vy[jj]
-        if constant_velocity(self.p):   # closed form of intercept.catch_delay, inlined for speed
-            dx = self.qx[jj] + vx * t - x
-            dy = self.qy[jj] + vy * t - y
-            a = self.a[k][jj]
-            b = dx * vx + dy * vy
-            dd = dx * dx + dy * dy
-            big = np.sqrt(b * b + a * dd) + np.abs(b)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                tau = np.where(b >= 0, big / a, dd / big)
-            tn = t + np.where(dd > 0, tau, 0.0)
-        else:
-            tn = catch_many(self.p, k, jj, x, y, t)
-        qx, qy = self.at(jj, tn)
+        tn, qx, qy = catch_and_place(self.p, k, np.where(m, j, 0), x, y, t)
         return np.where(m, qx, x), np.where(m, qy, y), np.where(m, tn, t)
-
-    def at(self, j, t) -> tuple[np.ndarray, np.ndarray]:
-        """Positions of targets j at times t (the problem's motion)."""
-        if self.p.motion is None:
-            return self.qx[j] + self.vx[j] * t, self.qy[j] + self.vy[j] * t
-        return positions(self.p, j, t)
 
     def home(self, k, x, y, t):
         return self.p.go_home(k, x, y, t)
@@ -132,8 +109,7 @@ class Evaluator:
         c = np.asarray(cands, dtype=np.int64)[:, None]
         shape = (len(cands), L + 1)
         c = np.broadcast_to(c, shape)
-        t = catch_many(self.p, k, c, xs[None, :], ys[None, :], ts[None, :])
-        x, y = self.at(c, t)
+        t, x, y = catch_and_place(self.p, k, c, xs[None, :], ys[None, :], ts[None, :])
         pad = np.append(np.asarray(route, dtype=np.int64), -1)
         pos = np.broadcast_to(np.arange(L + 1)[None, :], shape)
         x, y, t = self._suffix(k, pad, pos, x, y, t)

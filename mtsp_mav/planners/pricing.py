@@ -24,8 +24,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from ..intercept import catch_time
 from ..problem import Problem
+from ..timing import catch_and_place
 
 WINDOW = 24       # neighbours in time order compared for subset-memory dominance
 STORE_LAYERS = 2  # earlier layers a new label is compared with (with positive duals, shorter labels rarely dominate)
@@ -159,21 +159,6 @@ def _start(problem: Problem, spec: PricingSpec) -> _Layer:
                   np.array([spec.idle]), np.zeros(1), np.zeros(1, dtype=np.int64))
 
 
-def catch_pairs(problem: Problem, k: int, j: NDArray[np.int64], x, y, t):
-    """Catch time and place of targets j (an array) from states (x, y, t) by vehicle k."""
-    if problem.zones is None and problem.motion is None:
-        tp, tv = problem.tpos, problem.tvel
-        tc = catch_time(x, y, t, tp[j, 0], tp[j, 1], tv[j, 0], tv[j, 1], problem.speed[k])
-        return tc, tp[j, 0] + tv[j, 0] * tc, tp[j, 1] + tv[j, 1] * tc
-    tc, xc, yc = np.empty(len(j)), np.empty(len(j)), np.empty(len(j))
-    for u in np.unique(j):
-        m = j == u
-        tc[m] = problem.catch(k, int(u), x[m], y[m], t[m])
-        xu, yu = problem.target_at(int(u), tc[m])
-        xc[m], yc[m] = xu, yu
-    return tc, xc, yc
-
-
 def _extend(problem: Problem, spec: PricingSpec, cur: _Layer, pi: NDArray[np.float64], near: bool):
     """Every label of `cur` extended by every target it may catch next (with `near`, only the near
     ones), within the cap."""
@@ -183,7 +168,7 @@ def _extend(problem: Problem, spec: PricingSpec, cur: _Layer, pi: NDArray[np.flo
     if near and spec.near is not None:
         ok &= spec.near[cur.last]
     li, j = np.nonzero(ok)
-    tj, xj, yj = catch_pairs(problem, spec.k, j, cur.x[li], cur.y[li], cur.t[li])
+    tj, xj, yj = catch_and_place(problem, spec.k, j, cur.x[li], cur.y[li], cur.t[li])
     h = np.asarray(problem.go_home(spec.k, xj, yj, tj), dtype=np.float64)
     ok = h <= spec.cap
     li, j = li[ok], j[ok]

@@ -115,15 +115,23 @@ def test_bnp_is_a_method_and_auto_names_it():
 
 
 @pytest.mark.parametrize("objective", ["makespan", "total"])
-def test_with_no_fly_zones_the_plan_is_valid_and_never_claimed_optimal(objective):
+def test_with_no_fly_zones_optimal_only_where_fifo_holds(objective):
+    """With zones, bnp certifies only where FIFO is shown (zones_fifo), and then at the DP's optimum
+    (the DP's own certificate with zones is checked against brute force in test_fuzz_certificates)."""
     from test_zones_exact import zone_scenario
+    from mtsp_mav.planners.branch_price import zones_fifo
     for seed in range(2):
         problem = problem_from_scenario(zone_scenario(seed, 5, 2, objective))
         plan = solve_branch_price(problem, time_limit_s=LIMIT)
-        truth = solve_exact(problem).value
-        assert plan.status == "feasible"   # FIFO is not guaranteed with zones: no certificate
+        dp = solve_exact(problem)
+        truth = dp.value
         assert plan.lower_bound <= truth * (1 + 1e-9)
         assert plan.value >= truth * (1 - 1e-9)
+        if zones_fifo(problem, plan.value):
+            assert dp.status == "optimal"
+            assert plan.status == "optimal" and math.isclose(plan.value, truth, rel_tol=1e-6)
+        else:
+            assert plan.status == "feasible"
         orders = [list(map(problem.target_ids.index, plan.orders[v])) for v in problem.vehicle_ids]
         assert math.isclose(plan.value, orders_value(problem, orders), rel_tol=1e-12)
 

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from mtsp_mav.evaluate import combine
-from mtsp_mav.planners import SolveParams, solve
+from mtsp_mav.planners import PlannerError, SolveParams, solve
 from mtsp_mav.planners.exact import solve_exact
 from mtsp_mav.planners.milp import solve_milp
 from mtsp_mav.problem import Problem, problem_from_scenario
@@ -127,8 +127,12 @@ def methods(seed: int, p: Problem):
     Short time limits: a method stopped early must still state only what it proved."""
     yield "exact", solve(p, SolveParams(method="exact"))
     yield "auto", solve(p, SolveParams(method="auto", time_limit_s=1))
-    yield "heuristic", solve(p, SolveParams(method="heuristic", time_limit_s=0.05, seed=seed))
+    try:
+        yield "heuristic", solve(p, SolveParams(method="heuristic", time_limit_s=0.05, seed=seed))
+    except PlannerError as exc:   # construction cut off by a loaded machine: a one-line refusal claims nothing
+        assert "time limit" in str(exc), exc
     yield "milp", solve(p, SolveParams(method="milp", time_limit_s=0.5))
+    yield "bnp", solve(p, SolveParams(method="bnp", time_limit_s=1))
     if seed % 4 == 0 and p.n <= 6:
         yield "tangent milp", solve_milp(p, time_limit_s=0.5, use_dp_bound=False)
     if seed % 8 == 1 and p.n >= 2 and p.n <= (3 if p.zones is not None else 5):

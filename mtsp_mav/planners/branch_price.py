@@ -18,8 +18,9 @@ Branching: the number of routes of a class, then arcs (i -> j, depot included) p
 Pricing: `pricing.price` (beam first, exact to prove) over ng-routes; where the LP uses a
 route that meets a target twice, the neighbourhoods grow until it cannot (`solve_node`).
 Warm start: the heuristic's routes; a restricted-master IP over the columns so far gives
-incumbents. With no-fly zones FIFO is not guaranteed, so the status stays `feasible` and
-the bound is the simple one (`arcs.simple_lower_bound`).
+incumbents. With no-fly zones the result is a proof only where FIFO is shown for every catch
+window (`zones_fifo`, targets whose tracks stay in one free sojourn); elsewhere the status
+stays `feasible` and the bound is the simple one (`arcs.simple_lower_bound`).
 """
 from __future__ import annotations
 
@@ -35,7 +36,7 @@ from numpy.typing import NDArray
 from ..evaluate import build_plan, orders_value, route_times
 from ..plan import Plan
 from ..problem import Problem
-from .arcs import vehicle_classes
+from .arcs import horizon, vehicle_classes
 from .pricing import PricingSpec, augment_ng, near_matrix, ng_feasible, ng_neighbourhoods, price
 
 EPS = 1e-6          # integrality and LP tolerances
@@ -508,6 +509,17 @@ def solve_makespan(ctx: Context, orders: list[list[int]], progress) -> tuple[lis
     return best, lb, True
 
 
+def zones_fifo(problem: Problem, upper: float) -> bool:
+    """Whether, with no-fly zones, every catch is FIFO in every plan of value <= upper (the final
+    incumbent): each target's track meets at most one free sojourn over its catch window
+    (`fifo.is_fifo`, the exact DP's one-label rule). Then the pricing's dominance (an earlier
+    label completes no later) holds for every route of such a plan, so every bound of the tree
+    is valid for the plans that could beat the incumbent, as without zones."""
+    from .. import fifo
+    hz = horizon(problem, upper)
+    return fifo.is_fifo(problem, hz.lo, min(float(hz.hi.max()), problem.zones.horizon_s))
+
+
 def solve_branch_price(problem: Problem, time_limit_s: float = 30.0, gap: float = 1e-6, seed: int = 0,
                        warm_start: Sequence[Sequence[int]] | None = None,
                        progress: Callable[[str, float, float], None] | None = None,
@@ -537,8 +549,8 @@ def solve_branch_price(problem: Problem, time_limit_s: float = 30.0, gap: float 
     solver = solve_total if problem.objective == "total" else solve_makespan
     best, lb, finished = solver(ctx, orders, progress)
     status = None
-    if problem.zones is not None:   # FIFO not guaranteed with zones: nothing above is a proof
-        from .arcs import simple_lower_bound
+    if problem.zones is not None and not zones_fifo(problem, orders_value(problem, best)):
+        from .arcs import simple_lower_bound   # FIFO not shown: nothing above is a proof
         status, lb = "feasible", min(lb, simple_lower_bound(problem))
     extra = {**ctx.stats, "columns": len(ctx.pool), **({} if finished else {"stopped": "time limit"})}
     return build_plan(problem, best, method="bnp", lower_bound=lb, solve_seconds=time.perf_counter() - t0,

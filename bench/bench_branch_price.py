@@ -4,12 +4,14 @@
     .venv/bin/python bench/bench_branch_price.py gap     [--seeds 3 --limit 60]   # n=40 K=5, both objectives
     .venv/bin/python bench/bench_branch_price.py case N K OBJECTIVE [--seeds 5 --limit 60]
     .venv/bin/python bench/bench_branch_price.py mixed [--seeds 5 --limit 60]     # n=20 K=3, mixed vehicles
+    .venv/bin/python bench/bench_branch_price.py zones [--seeds 3 --limit 60]     # n=12, 16 K=3, 3 no-fly zones
 
 Instances: bench_planners.instance (identical vehicles at the origin at 10 m/s, targets uniform
 in a 400 m square at 20-40 % of the vehicle speed, seeds 0..seeds-1). Per seed a row; per case
 a summary: how many proven optimal, median and worst seconds, worst gap. `mixed`: the same
 targets, vehicles of 8-12 m/s starting anywhere within 100 m of the origin at 0-5 s, half of
-them with another home. Prints Markdown.
+them with another home. `zones`: bench_zones.instance (3 star-shaped zones, targets at 0.5-3 m/s,
+vehicles at 10 m/s from the origin). Prints Markdown.
 """
 from __future__ import annotations
 
@@ -40,6 +42,13 @@ def mixed_instance(n: int, k: int, seed: int, objective: str):
                                home=home)
 
 
+def zones_instance(n: int, k: int, seed: int, objective: str):
+    """bench_zones.instance with three no-fly zones."""
+    from bench_zones import instance as zoned
+    from mtsp_mav.problem import problem_from_scenario
+    return problem_from_scenario(zoned(seed, 3, n, k, objective))
+
+
 def case(n: int, k: int, objective: str, seeds: int, limit: float, make=instance) -> str:
     secs, gaps, optimal = [], [], 0
     for seed in range(seeds):
@@ -59,7 +68,7 @@ def case(n: int, k: int, objective: str, seeds: int, limit: float, make=instance
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("what", choices=("targets", "gap", "case", "mixed"))
+    ap.add_argument("what", choices=("targets", "gap", "case", "mixed", "zones"))
     ap.add_argument("args", nargs="*")
     ap.add_argument("--seeds", type=int, default=None)
     ap.add_argument("--limit", type=float, default=60.0)
@@ -73,11 +82,14 @@ def main() -> None:
         cases, seeds = [(40, 5, "makespan"), (40, 5, "total")], a.seeds or 3
     elif a.what == "mixed":
         cases, seeds = [(20, 3, "makespan"), (20, 3, "total")], a.seeds or 5
+    elif a.what == "zones":
+        cases = [(12, 3, "makespan"), (12, 3, "total"), (16, 3, "makespan"), (16, 3, "total")]
+        seeds = a.seeds or 3
     else:
         cases, seeds = [(int(a.args[0]), int(a.args[1]), a.args[2])], a.seeds or 5
     print("| n | K | objective | seed | seconds | value | lower bound | gap | status | nodes |")
     print("|---|---|---|---|---|---|---|---|---|---|")
-    make = mixed_instance if a.what == "mixed" else instance
+    make = {"mixed": mixed_instance, "zones": zones_instance}.get(a.what, instance)
     summary = [case(n, k, obj, seeds, a.limit, make) for n, k, obj in cases]
     print()
     print("| n | K | objective | proven optimal | median s | worst s | worst gap |")

@@ -129,6 +129,7 @@ def methods(seed: int, p: Problem):
     yield "auto", solve(p, SolveParams(method="auto", time_limit_s=1))
     yield "heuristic", solve(p, SolveParams(method="heuristic", time_limit_s=0.05, seed=seed))
     yield "milp", solve(p, SolveParams(method="milp", time_limit_s=0.5))
+    yield "bnp", solve(p, SolveParams(method="bnp", time_limit_s=1))
     if seed % 4 == 0 and p.n <= 6:
         yield "tangent milp", solve_milp(p, time_limit_s=0.5, use_dp_bound=False)
     if seed % 8 == 1 and p.n >= 2 and p.n <= (3 if p.zones is not None else 5):

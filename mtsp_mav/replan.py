@@ -27,6 +27,7 @@ class VehicleNow:
     north_m: float
     airborne: bool          # at mission altitude: its missions skip takeoff
     climb_s: float = 0.0    # not yet airborne: seconds until it is up (on the pad or climbing)
+    home: tuple[float, float] | None = None   # where its RTL really returns, when not the scenario's home
 
 
 @dataclass(frozen=True)
@@ -61,7 +62,7 @@ def present_scenario(scenario: Scenario, now_s: float, vehicles: Sequence[Vehicl
         if not v.airborne and math.dist(here, base.start) <= GROUND_SAME_PLACE_M:
             here = base.start   # still on its pad: position fixes jitter by centimetres
         new_vehicles.append(base.model_copy(update={
-            "start": here, "home": base.home_point,
+            "start": here, "home": v.home if v.home is not None else base.home_point,
             "start_time_s": now_s + (0.0 if v.airborne else v.climb_s), "airborne": v.airborne}))
     slowest = min((by_id[v.id].speed_mps for v in vehicles), default=math.inf)
     known = {t.id: t for t in scenario.targets}
@@ -85,16 +86,22 @@ def clamp_speed(ve: float, vn: float, max_speed: float) -> tuple[float, float]:
     return ve * k, vn * k
 
 
-def drifted(plan: Plan, targets: Mapping[str, TargetNow], threshold_m: float, after_s: float) -> list[tuple[str, float]]:
-    """Planned intercepts (still ahead of `after_s`) whose target is now predicted elsewhere."""
+def drifted(plan: Plan, targets: Mapping[str, TargetNow], threshold_m: float, after_s: float,
+            aimed: Mapping[str, tuple[float, float]] | None = None) -> list[tuple[str, float]]:
+    """Planned intercepts (still ahead of `after_s`) whose target is now predicted elsewhere than
+    the point the vehicle really flies at: `aimed` (target -> intercept as uploaded and confirmed)
+    where given, else the plan's. (A plan kept without upload moves its points by less than the
+    upload tolerance each time; measured against them, the flown point drifted unseen.)"""
     out = []
+    aimed = aimed or {}
     for r in plan.routes:
         for v in r.visits:
             est = targets.get(v.target)
             if est is None or v.time_s < after_s:
                 continue
             e, n = est.at(v.time_s)
-            d = math.hypot(e - v.position[0], n - v.position[1])
+            pe, pn = aimed.get(v.target, v.position)
+            d = math.hypot(e - pe, n - pn)
             if d > threshold_m:
                 out.append((v.target, d))
     return out
@@ -124,3 +131,77 @@ def remaining_orders(plan: Plan, vehicles: Sequence[str], targets: Sequence[str]
     keep_t, keep_v = set(targets), set(vehicles)
     orders = {v: [t for t in order if t in keep_t] for v, order in plan.orders.items() if v in keep_v}
     return {v: orders.get(v, []) for v in vehicles}
+
+
+def needs_upload(flying: Sequence[tuple[str, float, float]] | None, new: Route, tol_m: float, *,
+                 failed: bool = False, missed: bool = False) -> bool:
+    """Whether a vehicle gets its new route uploaded: it changed by more than `tol_m`, or the last
+    upload failed, or the vehicle just missed a target (issue 13: a re-plan after a miss must send
+    it back at the target even when the intercept barely moved, since it has flown past that item)."""
+    return failed or missed or route_changed(flying, new, tol_m)
+
+
+@dataclass(frozen=True)
+class Phase:
+    """How the present scenario treats a vehicle: from the air (missions skip takeoff) or from
+    the ground/its takeoff climb (missions keep the takeoff, which ends `climb_s` from now)."""
+
+    airborne: bool
+    climb_s: float
+
+
+def flight_phase(started: bool, armed: bool, rel_alt_m: float, mission_alt_m: float, was_up: bool,
+                 climb_rate_mps: float) -> Phase:
+    """A vehicle that has been up and is still armed in the air (in RTL, descending, or slowed by a
+    re-plan) is airborne from where it is, whatever its height: planned as a ground vehicle its
+    mission would take off again and be refused (issue 13). One still in its first climb keeps its
+    takeoff; one on the ground (never started, landed, disarmed) climbs from where it is."""
+    if started and armed and was_up and rel_alt_m > ON_GROUND_M:
+        return Phase(True, 0.0)
+    climbing = started and armed
+    return Phase(False, max(0.0, mission_alt_m - (max(0.0, rel_alt_m) if climbing else 0.0)) / climb_rate_mps)
+
+
+ON_GROUND_M = 0.5   # below this relative altitude a vehicle is on the ground
+
+
+def needs_start(*, has_mission: bool, usable: bool, started: bool, armed: bool, on_ground: bool,
+                has_work: bool) -> bool:
+    """Which vehicles the loop (re)starts: every usable one with a mission that is not flying
+    it: never started, or started and since landed or disarmed while targets remain on its
+    route (issue 13: a landed copter was never started again)."""
+    if not has_mission or not usable:
+        return False
+    if not started:
+        return True
+    return has_work and (not armed or on_ground)
+
+
+def landed_with_work(started: bool, armed: bool, rel_alt_m: float, was_up: bool, has_work: bool) -> bool:
+    """A started vehicle with targets still on its route that is disarmed, or back on the ground
+    after having been up (before its climb it is on the ground by design)."""
+    return started and has_work and (not armed or (was_up and rel_alt_m <= ON_GROUND_M))
+
+
+def adoption_margin_s(flying_s: float, sigma_m: float, slowest_vehicle_mps: float,
+                      fastest_target_mps: float, *, floor_s: float, fraction: float, sigmas: float) -> float:
+    """How much better a new plan must be before it replaces the flying one: real vehicles lose
+    time on every change (`floor_s`, `fraction` of the plan), and a target known to `sigma_m`
+    per axis may be up to `sigmas` x sqrt(2) x sigma_m from its estimate, which moves a catch by
+    that distance over the closing speed: a gain smaller than that is noise, and chasing it
+    makes vehicles swap routes back and forth (issue 13)."""
+    closing = max(1e-6, slowest_vehicle_mps - fastest_target_mps)
+    noise_s = sigmas * math.sqrt(2.0) * sigma_m / closing
+    return max(floor_s, fraction * flying_s, noise_s)
+
+
+def choose_plan(current_s: float | None, candidate_s: float | None, margin_s: float) -> str | None:
+    """'current' (keep the flying plan, re-timed), 'candidate' (adopt the new one) or None (neither
+    exists). The flying plan is kept whenever it still covers every target (current_s given) and
+    the candidate does not beat it by the margin: whatever triggered the re-plan, a new plan
+    no better than the old is only a change of course."""
+    if candidate_s is None:
+        return None if current_s is None else "current"
+    if current_s is None:
+        return "candidate"
+    return "candidate" if candidate_s < current_s - margin_s else "current"

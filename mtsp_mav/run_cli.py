@@ -132,8 +132,10 @@ def _why_dropped(target: dict[str, Any]) -> str:
 def _exit_status(summary: dict[str, Any]) -> int:
     """0 only for a run that did its job (every target caught, every vehicle with a link home);
     otherwise one line saying what is missing, and 1 (130 after Ctrl-C)."""
-    missing = [f"target {t['id']} not caught" + _why_dropped(t) for t in summary["targets"] if t["caught_by"] is None]
-    missing += [f"vehicle {v['id']} not home" for v in summary["vehicles"] if not v["lost"] and v["home_time"] is None]
+    missing = [f"target {t['id']} not caught" + (f" ({t['why']})" if t.get("why") else _why_dropped(t))
+               for t in summary["targets"] if t["caught_by"] is None]
+    missing += [f"vehicle {v['id']} not home" + (f" (cannot be used: {v['unusable']})" if v.get("unusable") else "")
+                for v in summary["vehicles"] if not v["lost"] and v["home_time"] is None]
     if summary.get("interrupted"):
         print(f"mtsp-mav: run interrupted{': ' + '; '.join(missing) if missing else ''}", file=sys.stderr)
         return 130

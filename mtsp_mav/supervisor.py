@@ -15,11 +15,13 @@ journal as it happens.
 from __future__ import annotations
 
 import asyncio
+import collections
 import math
 import time
 from dataclasses import dataclass, field, replace
 from typing import Any, Callable, Protocol, Sequence
 
+from . import catch as catch_test
 from .evaluate import build_plan
 from .journal import Journal
 from .link import commands
@@ -36,8 +38,8 @@ from .plan import Plan, Route
 from .pursuit import aim, in_range
 from .planners import AUTO_EXACT_MAX, PlannerError, SolveParams, params_from_scenario, solve
 from .problem import problem_from_scenario
-from .replan import (TargetNow, VehicleNow, closest_approach, drifted, present_scenario, remaining_orders,
-                     route_changed)
+from .replan import (TargetNow, VehicleNow, adoption_margin_s, choose_plan, closest_approach, drifted,
+                     flight_phase, landed_with_work, needs_start, needs_upload, present_scenario, remaining_orders)
 from .scenario import Scenario
 from .tracks.gate import GatedEstimator, Verdict, gate_for
 
@@ -54,6 +56,9 @@ HEARD_S = 1.5             # wall seconds: a vehicle silent this long gets no upl
 ADOPT_GAIN_S, ADOPT_GAIN_FRACTION = 1.0, 0.01   # a new plan must beat the flying one by this much (hysteresis)
 START_LATE_S = 1.0        # a start this long after its plan calls for a new plan
 CONFIRM_CURRENT_S = 3.0   # mission seconds to wait for MISSION_CURRENT (about 1 Hz) before setting it again
+MAX_FAILURES = 3          # failed uploads or starts in a row after which the plan stops counting on a vehicle
+FIX_HISTORY_S = 3.0       # mission seconds of position fixes kept per vehicle (a report may confirm a pass)
+OFFSET_NOTE_M = 2.0       # a vehicle this far from its scenario start is planned from where it is, saying so
 
 
 @dataclass(frozen=True)
@@ -63,12 +68,6 @@ class Reason:
 
     text: str
     forced: bool = False
-
-
-def worth_switching(flying_s: float, candidate_s: float) -> bool:
-    """Whether a new plan is enough better than the flying one, re-timed, to be worth a change of
-    course: real vehicles lose time on every turn, so near-ties would make them dither."""
-    return candidate_s < flying_s - max(ADOPT_GAIN_S, ADOPT_GAIN_FRACTION * flying_s)
 
 
 class SupervisorError(RuntimeError):
@@ -200,6 +199,13 @@ class Flying:
     logged_at: float = -math.inf        # when its position last went to the journal
     pursuing: str | None = None         # the target it is flown at on guidance (close-in pursuit)
     pursuit_since: float = 0.0
+    was_up: bool = False                # reached its mission altitude since its (re)start
+    missed: bool = False                # missed or flew past a target since its last upload
+    failures: int = 0                   # failed uploads or starts in a row
+    last_failure: str = ""
+    unusable: str | None = None         # why the plan no longer counts on it
+    home_en: tuple[float, float] | None = None   # where its RTL returns, when not its scenario home
+    fixes: collections.deque = field(default_factory=lambda: collections.deque(maxlen=64))   # (t, e, n)
 
 
 @dataclass
@@ -207,6 +213,7 @@ class Outcome:
     """The run as the summary reports it."""
 
     caught: dict[str, tuple[str, float]] = field(default_factory=dict)
+    evidence: dict[str, str] = field(default_factory=dict)   # target -> "report" | "prediction"
     dropped: dict[str, float] = field(default_factory=dict)
     flagged: dict[str, float] = field(default_factory=dict)
     replans: list[dict[str, Any]] = field(default_factory=list)
@@ -231,6 +238,10 @@ class Supervisor:
         self.plan_error: str | None = None
         self.out = Outcome()
         self.pending: list[Reason] = []
+        self.fresh: list[tuple[TargetReport, float | None]] = []
+        self.last_command_error: dict[str, str] = {}
+        self.suspended: set[str] = set()   # flagged for silence: out of the plan until heard again   # reports of this tick (and the estimate's sigma)
+        self.t_start = 0.0
         self.last_replan_t = -math.inf
         self.on_tick = on_tick
         self.log = log or (lambda _msg: None)
@@ -239,7 +250,7 @@ class Supervisor:
     # -- the loop ----------------------------------------------------------------------------------
     async def run(self) -> dict[str, Any]:
         """Run to completion (every target caught or dropped, every vehicle home or lost); the summary."""
-        self.t = self.driver.now()
+        self.t = self.t_start = self.driver.now()
         self._journal_start()
         for f in self.fly.values():
             await self.gs.wait_vehicle(f.sysid, timeout_s=15.0)
@@ -278,6 +289,8 @@ class Supervisor:
 
     def _observe(self) -> None:
         for r in self.reports.take(self.t):
+            if r.target in self.out.caught and self.out.evidence.get(r.target) == "prediction":
+                self.fresh.append((r, None))   # a report may still confirm a catch made on prediction
             if r.target in self.out.caught or r.target in self.out.dropped:
                 continue
             if r.target not in self.known_targets:
@@ -289,6 +302,10 @@ class Supervisor:
                 continue
             est = self.estimator.estimate(r.target)
             self.last_report[r.target] = r.t_s
+            if r.target in self.suspended:
+                self.suspended.discard(r.target)
+                self.pending.append(Reason(f"target {r.target} heard again", forced=True))
+            self.fresh.append((r, est.pos_sigma_m))
             self.journal.write("report", self.t, target=r.target, east=r.east_m, north=r.north_m,
                                vel=None if r.vel_east_mps is None else [r.vel_east_mps, r.vel_north_mps],
                                source=r.source)
@@ -315,9 +332,7 @@ class Supervisor:
     def _targets_now(self) -> dict[str, TargetNow]:
         """Every target still to catch, at its estimate (or the scenario's prior before any report)."""
         out: dict[str, TargetNow] = {}
-        for tid in self.known_targets:
-            if tid in self.out.caught or tid in self.out.dropped:
-                continue
+        for tid in self._remaining_targets():
             est = self.estimator.estimate(tid, self.t)
             if est is not None:
                 out[tid] = TargetNow(tid, self.t, est.east_m, est.north_m, est.vel_east_mps, est.vel_north_mps)
@@ -328,17 +343,42 @@ class Supervisor:
                     out[tid] = TargetNow(tid, self.t, e, n, *prior.velocity)
         return out
 
+    def _sigma(self, tid: str) -> float | None:
+        """The per-axis sigma of a target's estimate now; None for a target never heard (prior only)."""
+        est = self.estimator.estimate(tid, self.t)
+        return None if est is None else est.pos_sigma_m
+
     def _vehicles_now(self) -> list[VehicleNow]:
+        """Every vehicle the plan may count on, from where it is and what it is doing (`replan.flight_phase`)."""
         out = []
         for f in self.fly.values():
             v = self._state(f)
-            if f.lost or v is None or v.east_m is None:
+            if f.lost or f.unusable or v is None or v.east_m is None:
                 continue
             alt = vehicle_altitude(self.scenario, f.id)
-            up = f.started and (v.relative_alt_m or 0.0) >= AIRBORNE_FRACTION * alt
-            climb = 0.0 if up else max(0.0, alt - max(0.0, v.relative_alt_m or 0.0)) / self.cfg.climb_rate_mps
-            out.append(VehicleNow(f.id, v.east_m, v.north_m, up, climb))
+            rel = v.relative_alt_m or 0.0
+            phase = flight_phase(f.started, v.armed, rel, alt, f.was_up, self.cfg.climb_rate_mps)
+            out.append(VehicleNow(f.id, v.east_m, v.north_m, phase.airborne, phase.climb_s, self._home_of(f, v)))
         return out
+
+    def _home_of(self, f: Flying, v: VehicleState) -> tuple[float, float] | None:
+        """Where an RTL finish really brings the vehicle: where it armed. A vehicle whose scenario home is
+        its start but that stands (or armed) elsewhere, e.g. a GPS offset of a few metres, is planned
+        from there rather than having every mission refused (issue 17); said once on stderr."""
+        base = self.scenario.vehicle(f.id)
+        if self.scenario.mission.finish != "rtl" or math.dist(base.start, base.home_point) > 1e-6:
+            return None
+        if not f.started and not v.armed:
+            here = (v.east_m, v.north_m)
+            off = math.dist(here, base.start)
+            if off <= OFFSET_NOTE_M:
+                return None
+            if f.home_en is None or math.dist(f.home_en, here) > OFFSET_NOTE_M:
+                self.log(f"t={self.t:7.1f}s  {f.id} is {off:.1f} m from its scenario start: planned from where it "
+                         f"is, its RTL home there")
+                self.journal.write("vehicle_offset", self.t, vehicle=f.id, offset_m=off)
+            f.home_en = here
+        return f.home_en
 
     # -- confirm -----------------------------------------------------------------------------------
     def _confirm(self) -> None:
@@ -350,6 +390,7 @@ class Supervisor:
                 continue
             if not f.lost and self.t - v.last_heartbeat_s > self.cfg.link_timeout_s:
                 f.lost = True
+                f.upload_failed_at = None   # (issue 17: a lost vehicle's failed upload is not retried forever)
                 self.journal.write("link_lost", self.t, vehicle=f.id)
                 self.pending.append(Reason(f"link to {f.id} lost", forced=True))
                 continue
@@ -362,21 +403,75 @@ class Supervisor:
             if pos_t - prev_t > MAX_SWEEP_S:
                 prev, prev_t = pos, pos_t - self.driver.step_s
             f.last_pos, f.last_pos_t = pos, pos_t
-            for tid, est in targets.items():
-                if tid in self.out.caught:
-                    continue
-                d = closest_approach(prev, pos, est.at(prev_t), est.at(pos_t))
-                if d <= radius and f.started:
-                    self.out.caught[tid] = (f.id, self.t)
-                    self.journal.write("catch", self.t, target=tid, vehicle=f.id, distance_m=d)
-                    self.log(f"t={self.t:7.1f}s  {f.id} caught {tid}")
-                    planned = next((r.vehicle for r in (self.plan.routes if self.plan else ())
-                                    if any(x.target == tid for x in r.visits)), f.id)
-                    if planned != f.id:
-                        self.pending.append(Reason(f"{tid} caught by {f.id} instead of {planned}", forced=True))
+            f.fixes.append((pos_t, *pos))
+            while f.fixes and f.fixes[0][0] < pos_t - FIX_HISTORY_S:
+                f.fixes.popleft()
+            self._note_phase(f, v)
+            if f.started:
+                sweep = catch_test.sweep_allowance(prev, pos, pos_t - prev_t, self.scenario.vehicle(f.id).speed_mps)
+                for tid, est in targets.items():
+                    if tid in self.out.caught:
+                        continue
+                    sigma = self._sigma(tid)
+                    d = closest_approach(prev, pos, est.at(prev_t), est.at(pos_t))
+                    if catch_test.caught(catch_test.Pass(d, sweep, sigma if sigma is not None else math.inf), radius):
+                        self._record_catch(tid, f, d, "prediction")
             self._check_reached(f, v, targets, radius)
             self._check_home(f, pos)
+        self._confirm_by_reports(radius)
         self._check_silent_targets()
+
+    def _confirm_by_reports(self, radius: float) -> None:
+        """A report near a started vehicle's flown path is a catch confirmed by a report, or makes one
+        made on prediction so (`catch.report_near_path`)."""
+        fresh, self.fresh = self.fresh, []
+        for r, sigma in fresh:
+            if r.target in self.out.dropped or self.out.evidence.get(r.target) == "report":
+                continue
+            est = self.estimator.estimate(r.target)
+            vel = (est.vel_east_mps, est.vel_north_mps) if est is not None else (0.0, 0.0)
+            sig = sigma if sigma is not None else (est.pos_sigma_m if est is not None else 0.0)
+            by = self.out.caught.get(r.target, (None,))[0]
+            for f in self.fly.values():
+                if f.lost or not f.started or (by is not None and f.id != by):
+                    continue
+                near = catch_test.report_near_path(list(f.fixes), r.t_s, (r.east_m, r.north_m), vel,
+                                                   self.scenario.vehicle(f.id).speed_mps, radius, sig)
+                if near is not None and near[0] <= radius:
+                    if by is None:   # (journalled at the pass, which was up to REPORT_WINDOW_S ago)
+                        self._record_catch(r.target, f, max(0.0, near[0]), "report", at=near[1])
+                    else:
+                        self.out.evidence[r.target] = "report"
+                        self.journal.write("catch_confirmed", self.t, target=r.target, vehicle=f.id, by="report")
+                    break
+
+    def _record_catch(self, tid: str, f: Flying, d: float, evidence: str, at: float | None = None) -> None:
+        at = self.t if at is None else at
+        self.out.caught[tid] = (f.id, at)
+        self.out.evidence[tid] = evidence
+        self.journal.write("catch", at, target=tid, vehicle=f.id, distance_m=d, evidence=evidence)
+        self.log(f"t={self.t:7.1f}s  {f.id} caught {tid} ({evidence})")
+        planned = next((r.vehicle for r in (self.plan.routes if self.plan else ())
+                        if any(x.target == tid for x in r.visits)), f.id)
+        if planned != f.id:
+            self.pending.append(Reason(f"{tid} caught by {f.id} instead of {planned}", forced=True))
+
+    def _has_work(self, f: Flying) -> bool:
+        remaining = set(self._remaining_targets())
+        return any(x.target in remaining for x in (f.route.visits if f.route else ()))
+
+    def _note_phase(self, f: Flying, v: VehicleState) -> None:
+        """Up once at mission altitude; a started vehicle back on the ground with work to do is no
+        longer started (it is started again: `replan.needs_start`), and its next upload is forced."""
+        rel = v.relative_alt_m or 0.0
+        if f.started and v.armed and f.mission is not None and rel >= AIRBORNE_FRACTION * f.mission.altitude_m:
+            f.was_up = True
+        settled = f.started_at is not None and self.t - f.started_at > CONFIRM_CURRENT_S   # (armed shows a beat late)
+        if settled and landed_with_work(f.started, v.armed, rel, f.was_up, self._has_work(f)):
+            f.started, f.was_up, f.missed = False, False, True
+            f.pursuing = None
+            self.journal.write("landed", self.t, vehicle=f.id, armed=v.armed)
+            self.pending.append(Reason(f"{f.id} landed with targets to catch: start it again", forced=True))
 
     def _check_reached(self, f: Flying, v: VehicleState, targets: dict[str, TargetNow], radius: float) -> None:
         """An intercept item reached with no catch is a miss: the target goes back into the plan."""
@@ -393,6 +488,7 @@ class Supervisor:
                 del f.reached_at[tid]
             elif self.t - at >= MISS_GRACE_S:   # it passed the point and the target was not there
                 del f.reached_at[tid]
+                f.missed = True
                 self.journal.write("miss", self.t, target=tid, vehicle=f.id)
                 self.pending.append(Reason(f"{f.id} missed {tid}", forced=True))
 
@@ -409,9 +505,11 @@ class Supervisor:
             self.log(f"t={self.t:7.1f}s  {f.id} home")
 
     def _check_silent_targets(self) -> None:
+        """A target silent for the timeout is dropped (or flagged); one never heard counts from the start
+        of the run (issue 17: silent from t = 0, all were "caught" against their predicted positions)."""
         for tid in list(self._remaining_targets()):
-            last = self.last_report.get(tid)
-            if last is None or tid in self.out.flagged:
+            last = self.last_report.get(tid, self.t_start)
+            if tid in self.out.flagged:
                 continue
             if self.t - last > self.cfg.target_timeout_s:
                 action = self.cfg.on_target_timeout
@@ -419,11 +517,15 @@ class Supervisor:
                 if action == "drop":
                     self.out.dropped[tid] = self.t
                     self.pending.append(Reason(f"target {tid} silent for {self.t - last:.1f} s: dropped", forced=True))
-                else:
+                else:   # out of the plan until it is heard again: a target nobody hears cannot be caught
                     self.out.flagged[tid] = self.t
+                    self.suspended.add(tid)
+                    self.pending.append(Reason(f"target {tid} silent for {self.t - last:.1f} s: flagged, "
+                                               f"set aside until heard again", forced=True))
 
     def _remaining_targets(self) -> list[str]:
-        return [t for t in self.known_targets if t not in self.out.caught and t not in self.out.dropped]
+        return [t for t in self.known_targets if t not in self.out.caught and t not in self.out.dropped
+                and t not in self.suspended]
 
     # -- decide ------------------------------------------------------------------------------------
     def _triggers(self) -> list[Reason]:
@@ -433,19 +535,28 @@ class Supervisor:
         if self.plan is not None and self.t - self.last_replan_t >= self.cfg.min_replan_interval_s:
             targets = self._targets_now()
             pursued = {f.pursuing for f in self.fly.values() if f.pursuing is not None}
-            for tid, d in drifted(self.plan, targets, self.cfg.drift_threshold_m, self.t):
+            for tid, d in drifted(self.plan, targets, self.cfg.drift_threshold_m, self.t, self._aimed()):
                 if tid not in pursued:   # (a pursuit follows the target wherever it goes)
                     reasons.append(Reason(f"intercept of {tid} drifted {d:.1f} m"))
             for r in self.plan.routes:
                 for x in r.visits:
                     if x.target in targets and x.target not in pursued and x.time_s < self.t - OVERDUE_S \
-                            and not self.fly[r.vehicle].lost:
+                            and not self.fly[r.vehicle].lost and not self.fly[r.vehicle].unusable:
                         reasons.append(Reason(f"{x.target} not caught at its planned {x.time_s:.1f} s"))
             reasons += self._late_vehicles(targets)
-        if any(f.upload_failed_at is not None and not f.lost for f in self.fly.values()) and \
+        for f in self.fly.values() if self.t - self.last_replan_t >= self.cfg.min_replan_interval_s else ():
+            if not f.lost and not f.unusable and f.expect_seq is None and self._flew_past(f):
+                reasons.append(Reason(f"{f.id} is not flying at its next target (mode "
+                                      f"{commands.mode_name(self._state(f))}, item {self._state(f).mission_seq})"))
+        if any(f.upload_failed_at is not None and not f.lost and not f.unusable for f in self.fly.values()) and \
                 self.t - self.last_replan_t >= self.cfg.min_replan_interval_s:
             reasons.append(Reason("retry failed upload", forced=True))
         return reasons
+
+    def _aimed(self) -> dict[str, tuple[float, float]]:
+        """Target -> the intercept point its vehicle really flies at: as uploaded and acknowledged."""
+        return {t.target_id: (t.east, t.north) for f in self.fly.values() if f.mission is not None and not f.lost
+                for t in f.mission.targets}
 
     def _late_vehicles(self, targets: dict[str, TargetNow]) -> list[Reason]:
         """A vehicle whose arrival at its next intercept point would miss the target by more than the threshold."""
@@ -489,11 +600,9 @@ class Supervisor:
         first = self.plan is None
         candidate = await self._solve(problem, now_scn, wait=first)
         current = self._current_from_present(problem)
-        forced = any(r.forced for r in reasons)
-        chosen = candidate
-        if candidate is None or (current is not None and not forced and not worth_switching(current.value,
-                                                                                           candidate.value)):
-            chosen = current if current is not None else candidate
+        pick = choose_plan(None if current is None else current.value, None if candidate is None else candidate.value,
+                           self._adoption_margin(current.value if current is not None else 0.0, vehicles, targets))
+        chosen = current if pick == "current" else candidate
         if chosen is None:
             self.log("no plan could be made; vehicles keep their missions")
             return
@@ -506,6 +615,14 @@ class Supervisor:
                                     "path": [list(p) for p in r.path]} for r in chosen.routes])
         await self._act(now_scn, chosen)
         self.plan = chosen
+
+    def _adoption_margin(self, flying_s: float, vehicles: Sequence[VehicleNow], targets: Sequence[TargetNow]) -> float:
+        """Hysteresis (`replan.adoption_margin_s`): the largest estimate sigma over the closing speed."""
+        sigmas = [s for s in (self._sigma(t.id) for t in targets) if s is not None]
+        slowest = min(self.scenario.vehicle(v.id).speed_mps for v in vehicles)
+        fastest = max(math.hypot(t.vel_east_mps, t.vel_north_mps) for t in targets)
+        return adoption_margin_s(flying_s, max(sigmas, default=0.0), slowest, min(fastest, 0.98 * slowest),
+                                 floor_s=ADOPT_GAIN_S, fraction=ADOPT_GAIN_FRACTION, sigmas=catch_test.ESTIMATE_SIGMAS)
 
     async def _solve(self, problem, now_scn: Scenario, *, wait: bool) -> Plan | None:
         """Plan within the re-plan budget, in a worker thread so the loop keeps running; a solve that
@@ -565,19 +682,21 @@ class Supervisor:
                 continue
             flying = None if f.mission is None else [(t.target_id, t.east, t.north) for t in f.mission.targets
                                                      if t.target_id not in self.out.caught]
-            if not route_changed(flying, r, moving if f.started else still) and f.upload_failed_at is None:
-                f.route = r
+            if not needs_upload(flying, r, moving if f.started else still, failed=f.upload_failed_at is not None,
+                                missed=f.missed or self._flew_past(f)):
+                f.route = r   # (the mission it flies is unchanged within the tolerance: `_aimed` keeps its points)
                 continue
             try:
-                changed[r.vehicle] = build_route_mission(now_scn, r)
+                changed[r.vehicle] = build_route_mission(self._mission_scenario(now_scn, f), r)
                 routes[r.vehicle] = r
             except TranslateError as exc:
                 self.journal.write("upload", self.t, vehicle=r.vehicle, items=0, ok=False, error=str(exc))
+                self._failed(f, f"its mission cannot be made: {exc}")
         for vid in [v for v in changed if not self._heard_lately(self.fly[v])]:
             # a vehicle gone quiet would hold the whole loop for the protocol's timeouts: try it later
             del changed[vid]
-            self.fly[vid].upload_failed_at = self.t
             self.journal.write("upload", self.t, vehicle=vid, items=0, ok=False, error="vehicle not heard lately")
+            self._failed(self.fly[vid], "not heard lately")
         if not changed:
             return
         results = await upload_all(self.gs, {self.fly[v].sysid: [mavlink_fields(it, self.fly[v].sysid) for it in m.items]
@@ -589,10 +708,10 @@ class Supervisor:
             ok = not isinstance(res, Exception)
             self.journal.write("upload", self.t, vehicle=vid, items=m.count, ok=ok, error=None if ok else str(res))
             if not ok:
-                f.upload_failed_at = self.t
                 self.log(f"t={self.t:7.1f}s  upload to {vid} failed: {res}")
+                self._failed(f, f"upload failed: {res}")
                 continue
-            f.upload_failed_at = None
+            f.upload_failed_at, f.failures, f.missed = None, 0, False
             f.pursuing = None   # the new mission takes over (pursuit resumes if its next target is close)
             f.mission, f.route = m, routes[vid]
             if f.route.visits:
@@ -601,6 +720,43 @@ class Supervisor:
             f.mission_id = res.opaque_id
             if f.started:
                 await self._point_at_first_item(f)
+
+    def _mission_scenario(self, now_scn: Scenario, f: Flying) -> Scenario:
+        """The scenario a vehicle's mission is made from: a vehicle taking off again away from its home
+        (it landed somewhere with targets left) would RTL to where it re-armed, so its mission flies
+        home and lands there instead."""
+        v = now_scn.vehicle(f.id)
+        if (now_scn.mission.finish != "rtl" or v.airborne or f.started_at is None
+                or math.dist(v.start, v.home_point) <= 1e-6):
+            return now_scn
+        return now_scn.model_copy(update={"mission": now_scn.mission.model_copy(update={"finish": "land"})})
+
+    def _flew_past(self, f: Flying) -> bool:
+        """Not flying at its next target: its current item is past that intercept (it flew by, or
+        was set further on), or it is returning or landing (RTL, LAND) with targets on its route."""
+        v = self._state(f)
+        if f.mission is None or v is None or f.pursuing is not None or not f.started:
+            return False
+        remaining = set(self._remaining_targets())
+        nxt = next((t.seq for t in f.mission.targets if t.target_id in remaining), None)
+        if nxt is None:
+            return False
+        if commands.mode_name(v) in ("RTL", "LAND"):
+            return True
+        return v.mission_seq is not None and v.mission_seq > nxt + 1   # (+1: its run-out, flown while the catch may come)
+
+    def _failed(self, f: Flying, why: str) -> None:
+        """One more failed upload or start; after MAX_FAILURES in a row the plan stops counting on the
+        vehicle, says why, and gives its targets to the others (issue 17)."""
+        f.failures += 1
+        f.last_failure = why
+        f.upload_failed_at = self.t
+        if f.failures >= MAX_FAILURES and f.unusable is None:
+            f.unusable = f"{f.failures} failures in a row, the last: {why}"
+            f.upload_failed_at = None
+            self.journal.write("unusable", self.t, vehicle=f.id, reason=f.unusable)
+            self.log(f"t={self.t:7.1f}s  {f.id} cannot be used: {f.unusable}; its targets go to the others")
+            self.pending.append(Reason(f"{f.id} cannot be used ({why})", forced=True))
 
     async def _point_at_first_item(self, f: Flying) -> None:
         """After an upload to a flying vehicle: set the current item (neither ArduPilot nor PX4 does the
@@ -688,6 +844,7 @@ class Supervisor:
             return True
         except (CommandError, MissionError, StartError, ValueError) as exc:
             self.journal.write("command", self.driver.now(), vehicle=f.id, command=what, ok=False, error=str(exc))
+            self.last_command_error[f.id] = str(exc)
             self.log(f"t={self.t:7.1f}s  {f.id}: {what} failed: {exc}")
             return False
 
@@ -704,14 +861,31 @@ class Supervisor:
             await self._command(f, f"waypoint radius {radius:g} m, speed {speed:g} m/s",
                                 lambda: configure_waypoints(self.gs, f.sysid, radius_m=radius, speed_mps=speed,
                                                             vehicle=f.id))
+            restart = f.started_at is not None
             f.started = await self._command(f, "mission start", lambda: start_mission(
                 self.gs, f.sysid, vehicle=f.id, ready_timeout_s=self.cfg.ready_timeout_s))
             if f.started:
-                f.started_at = self.driver.now()
-        waiting = [f for f in self.fly.values() if f.mission is not None and not f.lost and not f.started]
+                f.started_at, f.was_up = self.driver.now(), False
+                if restart:   # (a finished mission stays finished through an upload until its item is set)
+                    await self._point_at_first_item(f)
+            else:
+                self._failed(f, f"start refused: {self._last_error(f)}")
+        waiting = [f for f in self.fly.values() if self._needs_start(f)]
         await asyncio.gather(*(start(f) for f in waiting))
         if any(f.started for f in waiting):
             self._replan_if_start_was_late()
+
+    def _needs_start(self, f: Flying) -> bool:
+        v = self._state(f)
+        armed = v is not None and v.armed
+        on_ground = v is None or (v.relative_alt_m or 0.0) <= 0.5
+        ready = f.mission is not None and not (f.started_at is not None and f.missed)   # (a restart: once re-uploaded)
+        return needs_start(has_mission=ready, usable=not f.lost and f.unusable is None,
+                           started=f.started, armed=armed, on_ground=on_ground, has_work=self._has_work(f))
+
+    def _last_error(self, f: Flying) -> str:
+        """The vehicle's last refusal as journalled by `_command`."""
+        return self.last_command_error.get(f.id, "refused")
 
     def _heard_lately(self, f: Flying) -> bool:
         """Any packet from the vehicle within the last HEARD_S wall seconds."""
@@ -740,9 +914,9 @@ class Supervisor:
 
     # -- finish ------------------------------------------------------------------------------------
     def _finished(self) -> bool:
-        if self._remaining_targets() and any(not f.lost for f in self.fly.values()):
+        if self._remaining_targets() and any(not f.lost and f.unusable is None for f in self.fly.values()):
             return False
-        return all(f.lost or f.home_time is not None or not f.started for f in self.fly.values())
+        return all(f.lost or f.unusable or f.home_time is not None or not f.started for f in self.fly.values())
 
     def _journal_start(self) -> None:
         origin = self.scenario.origin
@@ -754,16 +928,37 @@ class Supervisor:
             obstacles=[{"id": o.id, "polygon": [list(p) for p in o.polygon]} for o in self.scenario.obstacles],
             objective=self.scenario.objective)
 
+    def _why_not_caught(self, tid: str) -> str:
+        """One phrase for the summary: why the run ended with this target not caught."""
+        if tid in self.out.flagged and tid in self.out.dropped:
+            return "dropped: every report rejected"
+        if tid in self.out.dropped or tid in self.suspended:
+            what = "dropped" if tid in self.out.dropped else "flagged"
+            return f"{what}: silent" if tid in self.last_report else f"{what}: never heard"
+        owner = next((r.vehicle for r in (self.plan.routes if self.plan else ()) if any(x.target == tid for x in r.visits)),
+                     None)
+        f = self.fly.get(owner) if owner else None
+        if f is not None and f.unusable:
+            return f"its vehicle {f.id} cannot be used: {f.unusable}"
+        if f is not None and f.lost:
+            return f"link to its vehicle {f.id} lost"
+        if not any(not g.lost and g.unusable is None for g in self.fly.values()):
+            return "no usable vehicle left"
+        return f"not caught when the run stopped at {self.t:.0f} s" + (f" (planned for {owner})" if owner else "")
+
     def _summary(self) -> dict[str, Any]:
         homes = [f.home_time for f in self.fly.values() if f.home_time is not None]
         summary = {
             "scenario": self.scenario.name,
             "targets": [{"id": t, "caught_by": self.out.caught[t][0] if t in self.out.caught else None,
                          "time": self.out.caught[t][1] if t in self.out.caught else None,
+                         **({"evidence": self.out.evidence[t]} if t in self.out.evidence else
+                            {"why": self._why_not_caught(t)}),
                          **({"dropped_at": self.out.dropped[t]} if t in self.out.dropped else {}),
                          **({"flagged_at": self.out.flagged[t]} if t in self.out.flagged else {})}
                         for t in self.known_targets],
-            "vehicles": [{"id": f.id, "home_time": f.home_time, "lost": f.lost} for f in self.fly.values()],
+            "vehicles": [{"id": f.id, "home_time": f.home_time, "lost": f.lost,
+                          **({"unusable": f.unusable} if f.unusable else {})} for f in self.fly.values()],
             "replans": self.out.replans,
             "rejected_reports": dict(self.estimator.rejected),
             "makespan_planned": self.out.makespan_planned,

@@ -1,0 +1,252 @@
+"""Seeded stress test of the closed loop (issue 13): does it leave a target behind, and how far from
+the clairvoyant optimum does it end?
+
+    .venv/bin/python bench/bench_stress.py [--quick] [--scenarios N] [--no-write]
+
+Scenarios (`make_scenario(seed)`): K = 2-5 vehicles at 10 m/s starting 10 m apart at the centre
+of a 400 m square, n = 4-12 targets placed uniformly in it (at least 40 m from the centre) at
+1-4 m/s, each making 1-3 unannounced manoeuvres (a turn of 60-150 degrees, a stop, or a new
+speed of 1-4 m/s) at random times in the first 40 s. Each scenario is flown four ways, all with
+`run_with_mocks` (stepped clock, seeded):
+
+- `legs`: the mock targets fly the manoeuvres as `sim.targets.*.legs` and report over MAVLink
+  at 2 Hz with 1 m noise (as `mtsp-mav demo --scenario`);
+- `csv`: the same true tracks sampled at 2 Hz with 1 m Gaussian noise per axis, written as a
+  CSV and read back with `read_tracks` (as `mtsp-mav replay`);
+
+each with the project's defaults (no `mission:` / `supervisor:` sections) and with tuned
+settings (the demo's: capture radius 3 m, drift threshold 8 m, altitude step 5 m).
+
+The clairvoyant reference is the exact subset DP (`solve_exact`) on the true tracks: the legs
+integrated here (`true_track`, not by the mocks) and given to `piecewise.with_tracks`, so its
+catch times are exact meetings on the real motion; the vehicles start from their pads at
+t0 + altitude / climb rate (t0 = the loop's first plan, climb 3 m/s as the mock's default), as in
+bench_clairvoyant.py. Its optimality is certified by the DP itself (`status: optimal`); its
+value is cross-checked by `retime_independently`, which re-times the clairvoyant routes with
+this file's own closed-form leg-by-leg catch (no project code). Realised = the summary's
+`makespan_realised` (last vehicle within 3 m of home) over runs that caught every target.
+"""
+from __future__ import annotations
+
+import argparse
+import asyncio
+import dataclasses
+import math
+import random
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from mtsp_mav.mission import vehicle_altitude  # noqa: E402
+from mtsp_mav.piecewise import with_tracks  # noqa: E402
+from mtsp_mav.planners.exact import solve_exact  # noqa: E402
+from mtsp_mav.problem import problem_from_scenario  # noqa: E402
+from mtsp_mav.runner import RunOptions, run_with_mocks  # noqa: E402
+from mtsp_mav.scenario import Scenario, scenario_from_dict  # noqa: E402
+from mtsp_mav.tracks.sources import read_tracks  # noqa: E402
+
+from results import machine_line, replace_section  # noqa: E402
+
+SPEED, HALF, WINDOW_S, RATE_HZ, NOISE_M, CLIMB = 10.0, 200.0, 40.0, 2.0, 1.0, 3.0
+TUNED = {"mission": {"capture_radius": 3.0, "altitude_step": 5.0}, "supervisor": {"drift_threshold": 8.0}}
+HORIZON_S = 1.0e4
+
+
+def make_scenario(seed: int, tuned: bool = False) -> Scenario:
+    rng = random.Random(seed)
+    k, n = rng.randint(2, 5), rng.randint(4, 12)
+    vehicles = [{"id": f"uav{i + 1}", "sysid": i + 1, "speed": SPEED, "start": [10.0 * i - 5.0 * (k - 1), 0.0],
+                 "autopilot": "ardupilot" if i % 2 == 0 else "px4"} for i in range(k)]
+    targets, sim_targets = [], {}
+    for j in range(n):
+        while True:
+            p = [round(rng.uniform(-HALF, HALF), 1), round(rng.uniform(-HALF, HALF), 1)]
+            if math.hypot(*p) >= 40.0:
+                break
+        spd, h = rng.uniform(1.0, 4.0), rng.uniform(0, 2 * math.pi)
+        vel = [round(spd * math.cos(h), 3), round(spd * math.sin(h), 3)]
+        legs = [{"t": 0, "velocity": vel}]
+        times = sorted(round(rng.uniform(2.0, WINDOW_S), 1) for _ in range(rng.randint(1, 3)))
+        for t in times:
+            ve, vn = legs[-1]["velocity"]
+            kind = rng.choice(["turn", "stop", "speed"])
+            if kind == "turn" or (kind == "speed" and ve == vn == 0.0):
+                turn = rng.choice([-1, 1]) * rng.uniform(math.pi / 3, 5 * math.pi / 6)
+                if ve == vn == 0.0:
+                    ve, vn = spd, 0.0
+                c, s = math.cos(turn), math.sin(turn)
+                new = [ve * c - vn * s, ve * s + vn * c]
+            elif kind == "stop":
+                new = [0.0, 0.0]
+            else:
+                f = rng.uniform(1.0, 4.0) / math.hypot(ve, vn)
+                new = [ve * f, vn * f]
+            if t > legs[-1]["t"]:
+                legs.append({"t": t, "velocity": [round(new[0], 3), round(new[1], 3)]})
+        tid = f"T{j + 1}"
+        targets.append({"id": tid, "sysid": 101 + j, "position": p, "velocity": vel})
+        sim_targets[tid] = {"rate_hz": RATE_HZ, "noise_m": NOISE_M, "legs": legs}
+    doc = {"name": f"stress-{seed}", "objective": "makespan",
+           "origin": {"lat": 47.397742, "lon": 8.545594, "alt": 488.0},
+           "vehicles": vehicles, "targets": targets,
+           "sim": {"seed": seed, "vehicles": {v["id"]: {"climb_rate": CLIMB} for v in vehicles},
+                   "targets": sim_targets}}
+    if tuned:
+        doc.update(TUNED)
+    return scenario_from_dict(doc)
+
+
+def true_track(scn: Scenario, tid: str) -> list[tuple[float, float, float]]:
+    """(t, east, north) at t = 0, every leg's start and HORIZON_S: exact for legs (integrated here)."""
+    start = next(t for t in scn.targets if t.id == tid)
+    legs = scn.sim["targets"][tid]["legs"]
+    pts, (e, n), t_prev, vel = [(0.0, *start.position)], start.position, 0.0, tuple(legs[0]["velocity"])
+    for leg in legs[1:] + [{"t": HORIZON_S, "velocity": (0.0, 0.0)}]:
+        t = float(leg["t"])
+        e, n = e + vel[0] * (t - t_prev), n + vel[1] * (t - t_prev)
+        pts.append((t, e, n))
+        t_prev, vel = t, tuple(leg["velocity"])
+    return pts
+
+
+def _at(track, t: float) -> tuple[float, float]:
+    for (t0, e0, n0), (t1, e1, n1) in zip(track, track[1:]):
+        if t <= t1:
+            f = 0.0 if t1 == t0 else (max(t, t0) - t0) / (t1 - t0)
+            return e0 + f * (e1 - e0), n0 + f * (n1 - n0)
+    return track[-1][1:]
+
+
+def catch_on_track(p: tuple[float, float], t_from: float, s: float, track) -> float:
+    """Earliest t >= t_from with |track(t) - p| = s (t - t_from): leg by leg, closed form."""
+    for (t0, e0, n0), (t1, e1, n1) in zip(track, track[1:]):
+        if t1 < t_from:
+            continue
+        a = max(t0, t_from)
+        ve, vn = (e1 - e0) / (t1 - t0), (n1 - n0) / (t1 - t0)
+        qe, qn = _at(track, a)
+        dx, dy, r0 = qe - p[0], qn - p[1], s * (a - t_from)
+        # |d + v tau| = r0 + s tau, tau in [0, t1 - a]
+        A, B, C = ve * ve + vn * vn - s * s, 2 * (dx * ve + dy * vn) - 2 * r0 * s, dx * dx + dy * dy - r0 * r0
+        if C <= 0:
+            return a
+        disc = B * B - 4 * A * C
+        if disc >= 0:
+            roots = sorted(r for r in ((-B - math.sqrt(disc)) / (2 * A), (-B + math.sqrt(disc)) / (2 * A)) if r >= 0)
+            if roots and roots[0] <= t1 - a + 1e-9:
+                return a + roots[0]
+    raise ValueError("no catch within the horizon")
+
+
+def retime_independently(scn: Scenario, start_times, orders: dict[str, list[str]], tracks) -> float:
+    """Makespan of the given orders with this file's own catch (no project timing code)."""
+    worst = 0.0
+    for v, t in zip(scn.vehicles, start_times):
+        here = tuple(v.start)
+        for tid in orders.get(v.id, []):
+            t = catch_on_track(here, t, v.speed_mps, tracks[tid])
+            here = _at(tracks[tid], t)
+        worst = max(worst, t + math.dist(here, v.home_point) / v.speed_mps)
+    return worst
+
+
+def write_csv(scn: Scenario, tracks, path: Path, seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    rows = ["time,target,east,north"]
+    for k in range(int(120 * RATE_HZ) + 1):
+        t = k / RATE_HZ
+        for tid, tr in tracks.items():
+            e, n = _at(tr, t)
+            rows.append(f"{t:.2f},{tid},{e + rng.normal(0, NOISE_M):.3f},{n + rng.normal(0, NOISE_M):.3f}")
+    path.write_text("\n".join(rows) + "\n")
+
+
+def run_one(seed: int, tuned: bool, source: str) -> dict:
+    scn = make_scenario(seed, tuned)
+    tracks = {t.id: true_track(scn, t.id) for t in scn.targets}
+    with tempfile.TemporaryDirectory() as tmp:
+        opts = RunOptions(mode="demo" if source == "legs" else "replay", journal_path=Path(tmp) / "j.jsonl",
+                          seed=seed, quiet=True)
+        if source == "csv":
+            csv = Path(tmp) / "tracks.csv"
+            write_csv(scn, tracks, csv, seed)
+            opts = dataclasses.replace(opts, recorded=read_tracks(csv, scn, allow_new=True))
+        wall = time.perf_counter()
+        summary = asyncio.run(run_with_mocks(scn, opts))
+        wall = time.perf_counter() - wall
+    t0 = summary["replans"][0]["t"]
+    starts = np.array([t0 + vehicle_altitude(scn, v.id) / CLIMB for v in scn.vehicles])
+    base = problem_from_scenario(scn)
+    clair = solve_exact(with_tracks(dataclasses.replace(base, start_time=starts), tracks, before="hold"))
+    check = retime_independently(scn, starts, clair.orders, tracks)
+    assert abs(check - clair.value) < 1e-3 * clair.value, (seed, check, clair.value)
+    caught = sum(1 for t in summary["targets"] if t["caught_by"])
+    return {"seed": seed, "tuned": tuned, "source": source, "k": len(scn.vehicles), "n": len(scn.targets),
+            "caught": caught, "realised": summary["makespan_realised"], "clairvoyant": clair.value,
+            "clair_status": clair.status, "replans": len(summary["replans"]) - 1, "wall": wall,
+            "by_report": sum(1 for t in summary["targets"] if t.get("evidence") == "report"),
+            "unusable": [v["id"] for v in summary["vehicles"] if v.get("unusable")]}
+
+
+def _stats(rows: list[dict]) -> str:
+    total = sum(r["n"] for r in rows)
+    caught = sum(r["caught"] for r in rows)
+    full = [r for r in rows if r["caught"] == r["n"] and r["realised"]]
+    ratios = [r["realised"] / r["clairvoyant"] for r in full]
+    ratio = f"median {statistics.median(ratios):.3f}, worst {max(ratios):.3f}" if ratios else "-"
+    return (f"{caught}/{total} targets caught ({100.0 * caught / total:.1f} %), {len(full)}/{len(rows)} runs "
+            f"complete; realised/clairvoyant {ratio}; re-plans median {statistics.median(r['replans'] for r in rows):.0f}")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--quick", action="store_true", help="12 scenarios instead of 36")
+    ap.add_argument("--scenarios", type=int, default=None)
+    ap.add_argument("--first-seed", type=int, default=0)
+    ap.add_argument("--no-write", action="store_true")
+    args = ap.parse_args()
+    count = args.scenarios or (12 if args.quick else 36)
+    rows = []
+    for seed in range(args.first_seed, args.first_seed + count):
+        for tuned in (False, True):
+            for source in ("legs", "csv"):
+                r = run_one(seed, tuned, source)
+                rows.append(r)
+                ratio = "-" if not r["realised"] else f"{r['realised'] / r['clairvoyant']:.3f}"
+                print(f"seed {seed} {'tuned' if tuned else 'default'} {source}: K={r['k']} n={r['n']} caught "
+                      f"{r['caught']}/{r['n']} realised {r['realised']} clairvoyant {r['clairvoyant']:.1f} "
+                      f"ratio {ratio} re-plans {r['replans']} unusable {r['unusable']} ({r['wall']:.1f} s)",
+                      file=sys.stderr, flush=True)
+    flags = (" --quick" if args.quick else "") + (f" --scenarios {args.scenarios}" if args.scenarios else "")
+    lines = [machine_line(), "",
+             f"Command: `.venv/bin/python bench/bench_stress.py{flags}` ({count} scenarios, seeds "
+             f"{args.first_seed}-{args.first_seed + count - 1}, 4 runs each)", "",
+             "See the docstring of bench/bench_stress.py for the scenarios and the clairvoyant reference "
+             "(exact DP on the true tracks, certified optimal, re-timed by the bench's own catch code).", "",
+             "| settings | targets | result |", "|---|---|---|"]
+    for tuned in (False, True):
+        for source in ("legs", "csv"):
+            sel = [r for r in rows if r["tuned"] == tuned and r["source"] == source]
+            lines.append(f"| {'tuned' if tuned else 'default'} | {source} | {_stats(sel)} |")
+    lines += ["", f"All default runs: {_stats([r for r in rows if not r['tuned']])}.",
+              f"All tuned runs: {_stats([r for r in rows if r['tuned']])}.", "",
+              "Runs not complete or worse than 1.10: " + (", ".join(
+                  f"seed {r['seed']} {'tuned' if r['tuned'] else 'default'} {r['source']} "
+                  f"({r['caught']}/{r['n']}, {'-' if not r['realised'] else '%.3f' % (r['realised'] / r['clairvoyant'])})"
+                  for r in rows if r["caught"] < r["n"] or not r["realised"] or r["realised"] / r["clairvoyant"] > 1.10)
+                  or "none") + "."]
+    body = "\n".join(lines)
+    print(body)
+    if not args.no_write:
+        replace_section("Closed-loop stress", body)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,126 @@
+"""The closed loop's pure decisions (issue 13 and issue 17's supervisor items), checked against hand
+geometry and hand arithmetic: catch test and evidence, flight phase, (re)starts, uploads after a
+miss, hysteresis, drift against the confirmed mission, planning from where a vehicle really is."""
+import math
+
+import pytest
+
+from mtsp_mav import catch
+from mtsp_mav.plan import Plan, Route, Visit
+from mtsp_mav.replan import (ON_GROUND_M, TargetNow, VehicleNow, adoption_margin_s, choose_plan, drifted,
+                             flight_phase, landed_with_work, needs_start, needs_upload, present_scenario)
+from mtsp_mav.scenario import scenario_from_dict
+
+
+def test_sweep_allowance_is_zero_on_a_straight_leg_and_the_corner_distance_through_a_turn():
+    assert catch.sweep_allowance((0, 0), (2, 0), 0.2, 10.0) == pytest.approx(0.0)
+    # 0.2 s at 10 m/s = 2 m of path between fixes (0, 0) and (1, 1): the path via the corner (1, 0)
+    # is exactly 2 m long, and the corner lies sqrt(2)/2 from the chord
+    assert catch.sweep_allowance((0, 0), (1, 1), 0.2, 10.0) == pytest.approx(math.sqrt(2) / 2)
+    # the most a 2 m path can stray from a zero-length chord is half of it
+    assert catch.sweep_allowance((0, 0), (0, 0), 0.2, 10.0) == pytest.approx(1.0)
+
+
+def test_a_catch_needs_a_confirmed_estimate():
+    near = catch.Pass(distance_m=0.5, sweep_m=0.0, sigma_m=math.inf)   # never heard: prior only
+    assert not catch.caught(near, 2.0)
+    assert not catch.caught(catch.Pass(0.5, 0.0, 2.5), 2.0)           # silent long enough to be vaguer than 2 m
+    assert catch.caught(catch.Pass(0.5, 0.0, 0.4), 2.0)
+    # issue 17: passes 79 m and 104 m from the vehicle are never catches
+    assert not catch.caught(catch.Pass(79.0, 1.0, 1.9), 2.0)
+
+
+def test_the_catch_test_allows_for_the_sweep_and_the_estimate_and_no_more():
+    # issue 13 step 1: a real pass measured 3.1 m from the loop's estimate through a turn between fixes
+    assert catch.caught(catch.Pass(3.1, 0.7, 0.3), 2.0)                # 2 + 0.7 + 2 x 0.3 = 3.3
+    assert not catch.caught(catch.Pass(3.4, 0.7, 0.3), 2.0)
+    assert not catch.caught(catch.Pass(2.1, 0.0, 0.0), 2.0)
+
+
+def test_a_report_confirms_a_pass_near_the_flown_path():
+    fixes = [(10.0, 0.0, 0.0), (10.2, 2.0, 0.0), (10.4, 4.0, 0.0)]
+    # a stationary target reported at (3, 1.5) at t = 10.3: the path passes 1.5 m from it; the
+    # report's sigma 0.25 takes 0.5 m off, straight legs nothing
+    d, at = catch.report_near_path(fixes, 10.3, (3.0, 1.5), (0.0, 0.0), 10.0, 2.0, 0.25)
+    assert d == pytest.approx(1.0) and at == 10.2   # (x = 2 and x = 4 are equally near: the earlier fix)
+    # moving north at 1 m/s: over 10.2..10.4 the offset target - vehicle is (1 - 2s, 1.4 + 0.2s), least
+    # at s = 3.44 / 8.08 (derivative zero); the same time matters, not just the same place
+    d, at = catch.report_near_path(fixes, 10.3, (3.0, 1.5), (0.0, 1.0), 10.0, 2.0, 0.0)
+    s = 3.44 / 8.08
+    assert d == pytest.approx(math.hypot(1 - 2 * s, 1.4 + 0.2 * s))
+    assert catch.report_near_path(fixes, 13.0, (3.0, 1.5), (0.0, 0.0), 10.0, 2.0, 0.0) is None   # too late
+
+
+def test_flight_phase_plans_a_descending_vehicle_from_the_air():
+    # issue 13: in RTL at 12 m after having been up: airborne, no takeoff
+    p = flight_phase(True, True, 12.0, 30.0, True, 3.0)
+    assert p.airborne and p.climb_s == 0.0
+    # still in its first climb at 12 m of 30: keeps its takeoff, 6 s to go
+    p = flight_phase(True, True, 12.0, 30.0, False, 3.0)
+    assert not p.airborne and p.climb_s == pytest.approx(6.0)
+    # landed and disarmed after having been up: climbs the whole way again
+    p = flight_phase(True, False, 0.0, 30.0, True, 3.0)
+    assert not p.airborne and p.climb_s == pytest.approx(10.0)
+    p = flight_phase(False, False, 0.0, 30.0, False, 3.0)
+    assert not p.airborne and p.climb_s == pytest.approx(10.0)
+
+
+def test_which_vehicles_need_a_start_or_a_restart():
+    kw = dict(has_mission=True, usable=True, armed=True, on_ground=False, has_work=True)
+    assert needs_start(started=False, **kw)
+    assert not needs_start(started=True, **kw)                                     # flying its mission
+    assert needs_start(started=True, **{**kw, "armed": False, "on_ground": True})  # landed and disarmed
+    assert not needs_start(started=True, **{**kw, "armed": False, "on_ground": True, "has_work": False})
+    assert not needs_start(started=False, **{**kw, "usable": False})
+    assert not needs_start(started=False, **{**kw, "has_mission": False})
+    assert landed_with_work(True, True, ON_GROUND_M / 2, True, True)
+    assert not landed_with_work(True, True, ON_GROUND_M / 2, False, True)   # on its pad before the climb
+    assert landed_with_work(True, False, 20.0, False, True)                 # disarmed
+    assert not landed_with_work(True, True, 20.0, True, True)
+
+
+def _route(points):
+    visits = tuple(Visit(t, float(time), (float(e), float(n))) for t, time, e, n in points)
+    return Route("a", visits, 100.0, ((0.0, 0.0, 0.0),) + tuple((float(e), float(n), float(time))
+                                                                for _, time, e, n in points))
+
+
+def test_a_replan_after_a_miss_uploads_even_if_the_intercept_barely_moved():
+    new = _route([("T1", 20.0, 50.0, 0.3)])
+    flying = [("T1", 50.0, 0.0)]
+    assert not needs_upload(flying, new, 1.0)
+    assert needs_upload(flying, new, 1.0, missed=True)
+    assert needs_upload(flying, new, 1.0, failed=True)
+    assert needs_upload(flying, _route([("T1", 20.0, 51.5, 0.0)]), 1.0)
+
+
+def test_hysteresis_margin_is_what_the_estimate_uncertainty_explains():
+    # sigma 1.5 m per axis, 2 sigmas, closing speed 10 - 4 = 6 m/s: 2 x sqrt(2) x 1.5 / 6 = 0.707 s
+    m = adoption_margin_s(50.0, 1.5, 10.0, 4.0, floor_s=0.1, fraction=0.0, sigmas=2.0)
+    assert m == pytest.approx(2 * math.sqrt(2) * 1.5 / 6)
+    assert adoption_margin_s(50.0, 0.0, 10.0, 4.0, floor_s=1.0, fraction=0.01, sigmas=2.0) == pytest.approx(1.0)
+    assert adoption_margin_s(500.0, 0.0, 10.0, 4.0, floor_s=1.0, fraction=0.01, sigmas=2.0) == pytest.approx(5.0)
+    assert choose_plan(60.0, 59.5, 0.707) == "current"     # swapping routes on noise
+    assert choose_plan(60.0, 59.2, 0.707) == "candidate"
+    assert choose_plan(None, 70.0, 0.707) == "candidate"   # the flying plan no longer covers the targets
+    assert choose_plan(60.0, None, 0.707) == "current"
+    assert choose_plan(None, None, 0.707) is None
+
+
+def test_drift_is_measured_from_the_point_the_vehicle_really_flies_at():
+    plan = Plan("s", "makespan", 100.0, 0.0, "feasible", "kept", 0.0, (_route([("T1", 20.0, 50.0, 0.0)]),))
+    est = {"T1": TargetNow("T1", 0.0, 50.0, 2.9, 0.0, 0.0)}
+    assert drifted(plan, est, 5.0, 0.0) == []
+    # the plan's point moved with the estimate (kept without upload), the uploaded one did not: 7.9 m
+    plan2 = Plan("s", "makespan", 100.0, 0.0, "feasible", "kept", 0.0, (_route([("T1", 20.0, 50.0, 2.9)]),))
+    moved = drifted(plan2, {"T1": TargetNow("T1", 0.0, 50.0, 7.9, 0.0, 0.0)}, 5.0, 0.0, {"T1": (50.0, 0.0)})
+    assert moved == [("T1", pytest.approx(7.9))]
+
+
+def test_a_vehicle_a_few_metres_off_its_start_is_planned_from_where_it_is():
+    scn = scenario_from_dict({"name": "s", "vehicles": [{"id": "a", "speed": 10, "start": [0, 0]}],
+                              "targets": [{"id": "T", "position": [50, 0]}]})
+    now = present_scenario(scn, 1.0, [VehicleNow("a", 3.0, 0.0, False, 10.0, home=(3.0, 0.0))],
+                           [TargetNow("T", 1.0, 50.0, 0.0, 0.0, 0.0)])
+    v = now.vehicle("a")
+    assert tuple(v.start) == (3.0, 0.0) and tuple(v.home_point) == (3.0, 0.0)

@@ -1,0 +1,123 @@
+"""Issue 13's failure chain and issue 17's supervisor faults, each against the mocks (sitl_mocks)
+with the project's default mission and supervisor settings; the fault is injected into the mock
+vehicle at a fixed mission time, and the truth is the mocks' own positions."""
+import asyncio
+import math
+
+from mtsp_mav.journal import read_journal
+from mtsp_mav.runner import RunOptions, run_with_mocks
+from mtsp_mav.scenario import scenario_from_dict
+
+ORIGIN = {"lat": 47.397742, "lon": 8.545594, "alt": 488.0}
+
+
+def scenario(vehicles=None, targets=None, **sim):
+    vehicles = vehicles or [{"id": "a", "sysid": 1, "speed": 10.0, "start": [0, 0], "autopilot": "ardupilot"}]
+    targets = targets or [{"id": "T1", "sysid": 101, "position": [150, 0], "velocity": [0.0, 0.5]},
+                          {"id": "T2", "sysid": 102, "position": [120, 60], "velocity": [-0.5, 0.0]}]
+    return scenario_from_dict({
+        "name": "loop-regression", "origin": ORIGIN, "vehicles": vehicles, "targets": targets,
+        "supervisor": {"max_duration": 200.0},
+        "sim": {"seed": 5, "vehicles": {v["id"]: {"climb_rate": 3.0} for v in vehicles},
+                "targets": {t["id"]: {"rate_hz": 2, "noise_m": 1.0} for t in targets}, **sim}})
+
+
+def run(scn, tmp_path, at_s=None, inject=None, prepare=None):
+    """Run the loop; at mission time `at_s` call inject(supervisor, mock vehicle sims) once."""
+    holder, truth = {}, {}
+
+    def keep(fleet):
+        holder["fleet"] = fleet
+        if prepare is not None:
+            prepare(fleet)
+
+    def on_tick(sup):
+        fleet = holder["fleet"]
+        truth[round(sup.t, 6)] = {v.id: fleet.vehicle(v.id).position[:2] for v in scn.vehicles}
+        if inject is not None and sup.t >= at_s and not holder.get("done"):
+            holder["done"] = True
+            inject(sup, {v: fleet.vehicles[v].sim for v in fleet.vehicles})
+
+    journal = tmp_path / "run.jsonl"
+    summary = asyncio.run(asyncio.wait_for(
+        run_with_mocks(scn, RunOptions("demo", journal, quiet=True, on_tick=on_tick), prepare=keep), 300))
+    return summary, read_journal(journal), truth, holder["fleet"]
+
+
+def true_pass(truth, fleet, vehicle, target, t, window=0.4):
+    """Least true distance, vehicle to target, over the ticks within `window` s of t, interpolated
+    linearly between ticks (50 points a step) against the target's true position."""
+    ticks = sorted(k for k in truth if abs(k - t) <= window + 1e-9)
+    best = math.inf
+    for t0, t1 in zip(ticks, ticks[1:]):
+        (e0, n0), (e1, n1) = truth[t0][vehicle], truth[t1][vehicle]
+        for i in range(51):
+            f = i / 50
+            te, tn = fleet.target_position(target, t0 + f * (t1 - t0))
+            best = min(best, math.hypot(e0 + f * (e1 - e0) - te, n0 + f * (n1 - n0) - tn))
+    return best
+
+
+def assert_all_caught_for_real(summary, records, truth, fleet, slack=1.5):
+    assert all(t["caught_by"] for t in summary["targets"]), summary["targets"]
+    radius = 2.0   # the default capture radius
+    for rec in (r for r in records if r["event"] == "catch"):
+        assert true_pass(truth, fleet, rec["vehicle"], rec["target"], rec["t"]) <= radius + slack, rec
+
+
+def test_a_vehicle_set_past_its_intercept_is_sent_back_without_landing(tmp_path):
+    """Issue 13 step 2: the re-plan after a miss changed nothing, so nothing was uploaded, the vehicle
+    (already past the item) flew its RTL and landed. Here it is set to its finish item at 16 s."""
+    scn = scenario()
+
+    def skip(sup, sims):
+        sims["a"].set_current(sup.fly["a"].mission.finish_seq)
+    summary, records, truth, fleet = run(scn, tmp_path, 16.0, skip)
+    after = [r for r in records if r["t"] >= 16.0]
+    assert not [r for r in after if r["event"] == "landed"]
+    first_upload = next(r for r in after if r["event"] == "upload")
+    assert first_upload["vehicle"] == "a" and first_upload["ok"] and first_upload["t"] < 20.0
+    assert_all_caught_for_real(summary, records, truth, fleet)
+    assert all(v["home_time"] is not None for v in summary["vehicles"])
+
+
+def test_a_vehicle_that_landed_with_targets_left_is_started_again(tmp_path):
+    """Issue 13 step 3: a started vehicle that landed and disarmed was never started again."""
+    scn = scenario()
+
+    def land(sup, sims):
+        sims["a"].body.u = 0.0
+        sims["a"]._landed_disarm()
+    summary, records, truth, fleet = run(scn, tmp_path, 16.0, land)
+    landed = [r for r in records if r["event"] == "landed"]
+    assert landed and {r["vehicle"] for r in landed} == {"a"} and landed[0]["t"] >= 16.0
+    starts = [r for r in records if r["event"] == "command" and r["command"] == "mission start" and r["ok"]]
+    assert starts[0]["t"] < 16.0 and starts[-1]["t"] > 16.0
+    assert_all_caught_for_real(summary, records, truth, fleet)
+
+
+def test_a_vehicle_in_rtl_with_targets_left_is_planned_from_the_air(tmp_path):
+    """Issue 13: a vehicle descending in RTL was planned as a ground vehicle and its mission refused
+    ("finish rtl returns to where it armed"); the plan counting on it was never uploaded."""
+    scn = scenario(vehicles=[{"id": "a", "sysid": 1, "speed": 10.0, "start": [20, 0], "autopilot": "ardupilot"}])
+
+    def rtl(sup, sims):
+        sims["a"].set_mode("RTL")
+    summary, records, truth, fleet = run(scn, tmp_path, 16.0, rtl)
+    refused = [r for r in records if r["event"] == "upload" and not r["ok"]]
+    assert refused == []
+    assert not [r for r in records if r["event"] == "landed"]
+    assert_all_caught_for_real(summary, records, truth, fleet)
+
+
+def test_a_real_pass_through_a_turn_at_the_acceptance_radius_is_a_catch(tmp_path):
+    """Issue 13 step 1: the vehicle turns at its waypoint acceptance radius (2 m, the capture radius
+    too) before the intercept point; the fixes fall before and after the turn, so the straight line
+    between them ran further from the target than the vehicle really passed: a false miss."""
+    scn = scenario(targets=[{"id": "T1", "sysid": 101, "position": [101.1, 0], "velocity": [0.0, 0.0]},
+                            {"id": "T2", "sysid": 102, "position": [40, 40], "velocity": [0.0, 0.0]}])
+    scn = scn.model_copy(update={"mission": scn.mission.model_copy(update={"run_out_m": 0.0}),
+                                 "supervisor": scn.supervisor.model_copy(update={"pursuit_range_m": 0.0})})
+    summary, records, truth, fleet = run(scn, tmp_path)
+    assert not [r for r in records if r["event"] == "miss"]
+    assert_all_caught_for_real(summary, records, truth, fleet)

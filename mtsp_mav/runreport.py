@@ -73,15 +73,17 @@ def print_summary(summary: dict[str, Any], console: Console | None = None) -> No
     targets = Table(title=f"{name}: targets{note}", title_justify="left")
     for col, just in (("target", "left"), ("caught by", "left"), ("time s", "right")):
         targets.add_column(col, justify=just)   # type: ignore[arg-type]
-    for t in summary.get("targets") or []:
-        targets.add_row(str(t["id"]), _s(t.get("caught_by")) if t.get("caught_by") else "not caught",
-                        _s(t.get("time")))
+    for t in summary.get("targets") or []:   # with what confirmed the catch (report, prediction), or why not
+        how = t.get("evidence") or t.get("why")
+        who = _s(t.get("caught_by")) if t.get("caught_by") else "not caught"
+        targets.add_row(str(t["id"]), f"{who} ({how})" if how else who, _s(t.get("time")))
     console.print(targets)
     vehicles = Table(title="vehicles", title_justify="left")
     for col, just in (("vehicle", "left"), ("home at s", "right"), ("link", "left")):
         vehicles.add_column(col, justify=just)   # type: ignore[arg-type]
     for v in summary.get("vehicles") or []:
-        vehicles.add_row(str(v["id"]), _s(v.get("home_time")), "LOST" if v.get("lost") else "ok")
+        vehicles.add_row(str(v["id"]), _s(v.get("home_time")),
+                         "LOST" if v.get("lost") else (f"unusable: {v['unusable']}" if v.get("unusable") else "ok"))
     console.print(vehicles)
     replans = summary.get("replans") or []
     if replans:

@@ -121,3 +121,60 @@ def test_a_real_pass_through_a_turn_at_the_acceptance_radius_is_a_catch(tmp_path
     summary, records, truth, fleet = run(scn, tmp_path)
     assert not [r for r in records if r["event"] == "miss"]
     assert_all_caught_for_real(summary, records, truth, fleet)
+
+
+TWO = [{"id": "a", "sysid": 1, "speed": 10.0, "start": [0, 0], "autopilot": "ardupilot"},
+       {"id": "b", "sysid": 2, "speed": 10.0, "start": [10, 0], "autopilot": "ardupilot"}]
+
+
+def test_a_vehicle_that_refuses_every_mission_is_set_aside_and_its_targets_go_to_the_other(tmp_path):
+    """Issue 17: a vehicle whose uploads are refused kept its targets ("retry failed upload" re-plans
+    until the deadline) while a healthy vehicle idled."""
+    scn = scenario(vehicles=TWO, targets=[{"id": "T1", "sysid": 101, "position": [150, 0], "velocity": [0, 0.5]},
+                                          {"id": "T2", "sysid": 102, "position": [-120, 60], "velocity": [0.5, 0]}])
+    scn = scn.model_copy(update={"sim": {**scn.sim, "vehicles": {**scn.sim["vehicles"],
+                                                                 "b": {"climb_rate": 3.0, "max_items": 3}}}})
+    summary, records, truth, fleet = run(scn, tmp_path)
+    vehicles = {v["id"]: v for v in summary["vehicles"]}
+    assert "NO_SPACE" in vehicles["b"]["unusable"] and "unusable" not in vehicles["a"]
+    assert {t["caught_by"] for t in summary["targets"]} == {"a"}
+    retries = [r for rp in summary["replans"] for r in rp["reasons"] if r == "retry failed upload"]
+    assert len(retries) <= 3
+    assert_all_caught_for_real(summary, records, truth, fleet)
+    assert vehicles["a"]["home_time"] is not None and summary["makespan_realised"] < 120.0
+
+
+def test_targets_silent_from_the_start_are_never_caught_on_prediction_and_time_out(tmp_path):
+    """Issue 17: with every target silent from t = 0, all were "caught" against predicted positions."""
+    scn = scenario()
+    scn = scn.model_copy(update={"sim": {**scn.sim, "targets": {t: {"silent_at": 0.0} for t in ("T1", "T2")}}})
+    summary, records, truth, fleet = run(scn, tmp_path)
+    assert not [r for r in records if r["event"] == "catch"]
+    assert [t["why"] for t in summary["targets"]] == ["dropped: never heard"] * 2
+    assert all(t["dropped_at"] <= scn.supervisor.target_timeout_s + 2.0 for t in summary["targets"])
+
+
+def test_catches_say_whether_a_report_or_only_the_prediction_confirmed_them(tmp_path):
+    summary, records, truth, fleet = run(scenario(), tmp_path)
+    assert all(t["evidence"] in ("report", "prediction") for t in summary["targets"])
+    # a catch made on prediction becomes one confirmed by report when a report near the path follows
+    by_report = {r["target"] for r in records if (r["event"] == "catch" and r["evidence"] == "report")
+                 or r["event"] == "catch_confirmed"}
+    assert {t["id"] for t in summary["targets"] if t["evidence"] == "report"} == by_report
+    assert_all_caught_for_real(summary, records, truth, fleet)
+
+
+def test_a_vehicle_3_m_from_its_scenario_start_is_planned_from_where_it_is(tmp_path):
+    """Issue 17: with its scenario start 3 m from where the vehicle really is, every mission for it was
+    refused in translation, silently."""
+    scn = scenario()
+
+    def offset(fleet):
+        sim = fleet.vehicles["a"].sim
+        sim.body.e += 3.0
+        sim.home_en = (sim.home_en[0] + 3.0, sim.home_en[1])
+    summary, records, truth, fleet = run(scn, tmp_path, prepare=offset)
+    assert not [r for r in records if r["event"] == "upload" and not r["ok"]]
+    assert [r["vehicle"] for r in records if r["event"] == "vehicle_offset"] == ["a"]
+    assert_all_caught_for_real(summary, records, truth, fleet)
+    assert summary["vehicles"][0]["home_time"] is not None

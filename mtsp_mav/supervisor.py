@@ -669,10 +669,11 @@ class Supervisor:
         """Upload the missions that changed and point flying vehicles at their first new item."""
         # A flying copter restarts its leg from rest when its mission is replaced (ArduCopter SITL: re-plans
         # every few seconds kept copters crawling at 2 m/s), so an intercept that moved less than half the
-        # pursuit range is left to close-in pursuit, which aims at the target itself; on the ground any
-        # change is uploaded.
+        # pursuit range is left to close-in pursuit, which aims at the target itself; but never more than
+        # the drift threshold, which is measured from the uploaded point: a drift that re-plans must also
+        # upload, or the loop re-plans every interval for nothing. On the ground any change is uploaded.
         still = max(0.5, self.scenario.mission.capture_radius_m / 2)
-        moving = max(still, self.cfg.pursuit_range_m / 2)
+        moving = max(still, min(self.cfg.pursuit_range_m / 2, self.cfg.drift_threshold_m))
         changed: dict[str, Mission] = {}
         routes: dict[str, Route] = {}
         for r in plan.routes:

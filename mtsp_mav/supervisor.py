@@ -26,7 +26,7 @@ from .evaluate import build_plan
 from .journal import Journal
 from .link import commands
 from .link.commands import CommandError
-from .link.mission_client import MissionError, set_current, upload_all
+from .link.mission_client import MissionError, MissionTimeout, set_current, upload_all
 from .link.guided import steer
 from .link.start import StartError, configure_waypoints, start_mission
 from .link.station import GroundStation, TargetReport, VehicleState
@@ -263,6 +263,7 @@ class Supervisor:
             raise SupervisorError(f"no plan can be made: {self.plan_error}")
         self.out.makespan_planned = self.plan.value if self.plan else None
         await self._start_vehicles()
+        self.t_start = self.driver.now()   # (the loop did not listen while the starts waited: silence counts from here)
         deadline = self.t + (self.cfg.max_duration_s or 3.0 * (self.out.makespan_planned or 60.0) + 120.0)
         while not self._finished():
             self.t = await self.driver.tick()
@@ -697,7 +698,7 @@ class Supervisor:
             # a vehicle gone quiet would hold the whole loop for the protocol's timeouts: try it later
             del changed[vid]
             self.journal.write("upload", self.t, vehicle=vid, items=0, ok=False, error="vehicle not heard lately")
-            self._failed(self.fly[vid], "not heard lately")
+            self.fly[vid].upload_failed_at = self.t   # (silence is the link timeout's to judge, not a refusal)
         if not changed:
             return
         results = await upload_all(self.gs, {self.fly[v].sysid: [mavlink_fields(it, self.fly[v].sysid) for it in m.items]
@@ -710,7 +711,10 @@ class Supervisor:
             self.journal.write("upload", self.t, vehicle=vid, items=m.count, ok=ok, error=None if ok else str(res))
             if not ok:
                 self.log(f"t={self.t:7.1f}s  upload to {vid} failed: {res}")
-                self._failed(f, f"upload failed: {res}")
+                if isinstance(res, MissionTimeout):   # (no answer in time: the link timeout's to judge)
+                    f.upload_failed_at = self.t
+                else:
+                    self._failed(f, f"upload failed: {res}")
                 continue
             f.upload_failed_at, f.failures, f.missed = None, 0, False
             f.pursuing = None   # the new mission takes over (pursuit resumes if its next target is close)
@@ -747,8 +751,9 @@ class Supervisor:
         return v.mission_seq is not None and v.mission_seq > nxt + 1   # (+1: its run-out, flown while the catch may come)
 
     def _failed(self, f: Flying, why: str) -> None:
-        """One more failed upload or start; after MAX_FAILURES in a row the plan stops counting on the
-        vehicle, says why, and gives its targets to the others (issue 17)."""
+        """One more refused upload or start (or a mission that cannot be made); after MAX_FAILURES in a
+        row the plan stops counting on the vehicle, says why, and gives its targets to the others
+        (issue 17). A vehicle merely not heard is left to the link timeout."""
         f.failures += 1
         f.last_failure = why
         f.upload_failed_at = self.t

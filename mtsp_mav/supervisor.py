@@ -56,7 +56,7 @@ HEARD_S = 1.5             # wall seconds: a vehicle silent this long gets no upl
 ADOPT_GAIN_S, ADOPT_GAIN_FRACTION = 1.0, 0.01   # a new plan must beat the flying one by this much (hysteresis)
 START_LATE_S = 1.0        # a start this long after its plan calls for a new plan
 CONFIRM_CURRENT_S = 3.0   # mission seconds to wait for MISSION_CURRENT (about 1 Hz) before setting it again
-MAX_FAILURES = 3          # failed uploads or starts in a row after which the plan stops counting on a vehicle
+MAX_FAILURES = 3          # refused uploads or starts in a row after which the plan stops counting on a vehicle
 FIX_HISTORY_S = 3.0       # mission seconds of position fixes kept per vehicle (a report may confirm a pass)
 OFFSET_NOTE_M = 2.0       # a vehicle this far from its scenario start is planned from where it is, saying so
 
@@ -201,8 +201,7 @@ class Flying:
     pursuit_since: float = 0.0
     was_up: bool = False                # reached its mission altitude since its (re)start
     missed: bool = False                # missed or flew past a target since its last upload
-    failures: int = 0                   # failed uploads or starts in a row
-    last_failure: str = ""
+    failures: int = 0                   # refused uploads or starts in a row
     unusable: str | None = None         # why the plan no longer counts on it
     home_en: tuple[float, float] | None = None   # where its RTL returns, when not its scenario home
     fixes: collections.deque = field(default_factory=lambda: collections.deque(maxlen=64))   # (t, e, n)
@@ -238,9 +237,9 @@ class Supervisor:
         self.plan_error: str | None = None
         self.out = Outcome()
         self.pending: list[Reason] = []
-        self.fresh: list[tuple[TargetReport, float | None]] = []
+        self.fresh: list[tuple[TargetReport, float | None]] = []   # reports of this tick (and the estimate's sigma)
         self.last_command_error: dict[str, str] = {}
-        self.suspended: set[str] = set()   # flagged for silence: out of the plan until heard again   # reports of this tick (and the estimate's sigma)
+        self.suspended: set[str] = set()   # flagged for silence: out of the plan until heard again
         self.t_start = 0.0
         self.last_replan_t = -math.inf
         self.on_tick = on_tick
@@ -506,8 +505,8 @@ class Supervisor:
             self.log(f"t={self.t:7.1f}s  {f.id} home")
 
     def _check_silent_targets(self) -> None:
-        """A target silent for the timeout is dropped (or flagged); one never heard counts from the start
-        of the run (issue 17: silent from t = 0, all were "caught" against their predicted positions)."""
+        """A target silent for the timeout is dropped (or flagged); one never heard counts from when the
+        vehicles started (issue 17: silent from t = 0, all were "caught" against their predicted positions)."""
         for tid in list(self._remaining_targets()):
             last = self.last_report.get(tid, self.t_start)
             if tid in self.out.flagged:
@@ -755,7 +754,6 @@ class Supervisor:
         row the plan stops counting on the vehicle, says why, and gives its targets to the others
         (issue 17). A vehicle merely not heard is left to the link timeout."""
         f.failures += 1
-        f.last_failure = why
         f.upload_failed_at = self.t
         if f.failures >= MAX_FAILURES and f.unusable is None:
             f.unusable = f"{f.failures} failures in a row, the last: {why}"

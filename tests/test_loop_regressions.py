@@ -1,12 +1,10 @@
 """Issue 13's failure chain and issue 17's supervisor faults, each against the mocks (sitl_mocks)
 with the project's default mission and supervisor settings; the fault is injected into the mock
 vehicle at a fixed mission time, and the truth is the mocks' own positions."""
-import asyncio
 import math
 
-from mtsp_mav.journal import read_journal
-from mtsp_mav.runner import RunOptions, run_with_mocks
 from mtsp_mav.scenario import scenario_from_dict
+from test_supervisor import run as run_supervised
 
 ORIGIN = {"lat": 47.397742, "lon": 8.545594, "alt": 488.0}
 
@@ -23,25 +21,14 @@ def scenario(vehicles=None, targets=None, **sim):
 
 
 def run(scn, tmp_path, at_s=None, inject=None, prepare=None):
-    """Run the loop; at mission time `at_s` call inject(supervisor, mock vehicle sims) once."""
-    holder, truth = {}, {}
+    """Run the loop (test_supervisor.run); at mission time `at_s` call inject(supervisor, mock vehicle sims) once."""
+    done = []
 
-    def keep(fleet):
-        holder["fleet"] = fleet
-        if prepare is not None:
-            prepare(fleet)
-
-    def on_tick(sup):
-        fleet = holder["fleet"]
-        truth[round(sup.t, 6)] = {v.id: fleet.vehicle(v.id).position[:2] for v in scn.vehicles}
-        if inject is not None and sup.t >= at_s and not holder.get("done"):
-            holder["done"] = True
+    def then(sup, fleet):
+        if inject is not None and sup.t >= at_s and not done:
+            done.append(sup.t)
             inject(sup, {v: fleet.vehicles[v].sim for v in fleet.vehicles})
-
-    journal = tmp_path / "run.jsonl"
-    summary = asyncio.run(asyncio.wait_for(
-        run_with_mocks(scn, RunOptions("demo", journal, quiet=True, on_tick=on_tick), prepare=keep), 300))
-    return summary, read_journal(journal), truth, holder["fleet"]
+    return run_supervised(scn, tmp_path, prepare=prepare, then=then)
 
 
 def true_pass(truth, fleet, vehicle, target, t, window=0.4):

@@ -42,8 +42,8 @@ def scenario(**over):
     return scenario_from_dict(doc)
 
 
-def run(scn, tmp_path, prepare=None, name="run"):
-    """Run the loop; record the mocks' true positions at every tick."""
+def run(scn, tmp_path, prepare=None, name="run", then=None):
+    """Run the loop; record the mocks' true positions at every tick (then call then(sup, fleet))."""
     truth = {}
     holder = {}
 
@@ -55,6 +55,8 @@ def run(scn, tmp_path, prepare=None, name="run"):
     def on_tick(sup):
         fleet = holder["fleet"]
         truth[round(sup.t, 6)] = {v.id: fleet.vehicle(v.id).position[:2] for v in scn.vehicles}
+        if then is not None:
+            then(sup, fleet)
 
     journal = tmp_path / f"{name}.jsonl"
     summary = asyncio.run(asyncio.wait_for(

@@ -139,7 +139,8 @@ def _vehicle_missing(v: dict[str, Any]) -> str | None:
     state = v.get("state") or ("home" if v.get("home_time") is not None else "flying")
     if state in ("home", "not flown") or (v.get("lost") and "state" not in v):
         return None
-    return f"vehicle {v['id']}{' (link lost)' if v.get('lost') else ''} {END_STATES.get(state, state)}"
+    unusable = f" (cannot be used: {v['unusable']})" if v.get("unusable") else ""
+    return f"vehicle {v['id']}{' (link lost)' if v.get('lost') else ''} {END_STATES.get(state, state)}{unusable}"
 
 
 def _exit_status(summary: dict[str, Any]) -> int:
@@ -147,7 +148,8 @@ def _exit_status(summary: dict[str, Any]) -> int:
     one line saying how the run stopped and what is missing, with each vehicle's state (returning,
     RTL not confirmed, ...), and 1 (130 after SIGINT, 143 after SIGTERM: an interrupted run never
     exits 0)."""
-    missing = [f"target {t['id']} not caught" + _why_dropped(t) for t in summary["targets"] if t["caught_by"] is None]
+    missing = [f"target {t['id']} not caught" + (f" ({t['why']})" if t.get("why") else _why_dropped(t))
+               for t in summary["targets"] if t["caught_by"] is None]
     missing += [m for m in map(_vehicle_missing, summary["vehicles"]) if m is not None]
     stopped = summary.get("stopped") or ("SIGINT" if summary.get("interrupted") else "done")
     detail = f": {'; '.join(missing)}" if missing else ""

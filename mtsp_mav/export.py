@@ -43,8 +43,11 @@ _TO_FILE_FRAME = {
     mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT: mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT,
 }
 _FROM_FILE_FRAME = {v: k for k, v in _TO_FILE_FRAME.items()}
+# QGC's AltitudeMode (QGroundControlQmlGlobal::AltMode): 0 Mixed, 1 Relative, 2 Absolute,
+# 3 CalcAboveTerrain (an absolute-frame item whose AMSL altitude QGC computed from terrain data), 4 TerrainFrame
 _ALTITUDE_MODE = {mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT: 1, mavlink.MAV_FRAME_GLOBAL: 2,
-                  mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT: 3}   # QGC's AltitudeMode: Relative, AbsoluteMSL, TerrainFrame
+                  mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT: 4}
+_CALC_ABOVE_TERRAIN = 3
 
 
 class MissionFileError(MissionError):
@@ -177,11 +180,27 @@ def plan_loads(text: str, source: str = "plan") -> MissionFile:
             raise MissionFileError(f"{where}.autoContinue: expected true or false")
         if not (math.isfinite(p[4]) and math.isfinite(p[5])):
             raise MissionFileError(f"{where}.params: latitude and longitude must be numbers")
+        _check_altitude_mode(entry, where)
         items.append(MissionItem(len(items), item_frame(entry["frame"]), entry["command"], 0,
                                  int(entry["autoContinue"]), p[0], p[1], p[2], p[3], to_e7(p[4]), to_e7(p[5]), p[6]))
     speed = m.get("cruiseSpeed")
     return MissionFile(autopilot, home_lat, home_lon, h[2], tuple(items),
                        float(speed) if isinstance(speed, (int, float)) and not isinstance(speed, bool) else None)
+
+
+def _check_altitude_mode(entry: dict[str, Any], where: str) -> None:
+    """An item's `AltitudeMode`, when present, must say what its frame says (as QGC reads it):
+    1 relative (frame 3), 2 absolute (0), 4 terrain frame (10), 3 calculated above terrain (an
+    absolute frame 0 item whose params[6] is the AMSL altitude)."""
+    if "AltitudeMode" not in entry:
+        return
+    mode, frame = entry["AltitudeMode"], entry["frame"]
+    want = _ALTITUDE_MODE.get(frame)
+    ok = (mode == want or (mode == _CALC_ABOVE_TERRAIN and frame == mavlink.MAV_FRAME_GLOBAL)) \
+        and isinstance(mode, int) and not isinstance(mode, bool)
+    if not ok:
+        raise MissionFileError(f"{where}.AltitudeMode: {mode!r} does not match frame {frame} "
+                               f"(QGC: 1 relative = frame 3, 2 absolute = 0, 3 above terrain = 0, 4 terrain = 10)")
 
 
 def fence_from_plan(text: str) -> list[list[tuple[float, float]]]:

@@ -176,3 +176,29 @@ def test_plan_refuses_a_home_item_it_cannot_carry():
 def test_item_fields_and_type():
     it = missions("ardupilot").items[3]
     assert isinstance(it, MissionItem) and isinstance(it.x_lat_e7, int) and it.mission_type == 0
+
+
+@pytest.mark.parametrize("file_frame, mode", [(M.MAV_FRAME_GLOBAL_RELATIVE_ALT, 1), (M.MAV_FRAME_GLOBAL, 2),
+                                              (M.MAV_FRAME_GLOBAL_TERRAIN_ALT, 4)])
+def test_plan_altitude_mode_is_qgcs_for_the_frame(file_frame, mode):
+    # QGroundControlQmlGlobal::AltMode: 0 Mixed, 1 Relative, 2 Absolute, 3 CalcAboveTerrain, 4 TerrainFrame
+    m = missions("px4")
+    item_frame = {3: M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, 0: M.MAV_FRAME_GLOBAL_INT, 10: M.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT}
+    wp = next(i for i, it in enumerate(m.items) if it.command == M.MAV_CMD_NAV_WAYPOINT)
+    items = list(m.items)
+    items[wp] = replace(items[wp], frame=item_frame[file_frame])
+    m = replace(m, items=tuple(items))
+    doc = json.loads(plan_dumps(m))
+    entry = doc["mission"]["items"][wp]
+    assert (entry["frame"], entry["AltitudeMode"]) == (file_frame, mode)
+    assert plan_loads(json.dumps(doc)).items[wp].frame == item_frame[file_frame]
+
+
+def test_plan_reader_refuses_an_altitude_mode_that_contradicts_the_frame():
+    doc = json.loads(plan_dumps(missions("px4")))
+    entry = next(e for e in doc["mission"]["items"] if e["command"] == M.MAV_CMD_NAV_WAYPOINT)
+    entry["frame"], entry["AltitudeMode"] = M.MAV_FRAME_GLOBAL_TERRAIN_ALT, 3      # what export used to write
+    with pytest.raises(MissionFileError, match=r"AltitudeMode: 3 does not match frame 10"):
+        plan_loads(json.dumps(doc))
+    entry["frame"] = M.MAV_FRAME_GLOBAL           # QGC's "calculated above terrain": absolute frame, AMSL altitude
+    assert plan_loads(json.dumps(doc)).items[0].seq == 0

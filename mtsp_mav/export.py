@@ -277,6 +277,16 @@ def wpl_loads(text: str, autopilot: str = "ardupilot", source: str = "waypoints"
     return MissionFile(autopilot, home.x_lat_e7, home.y_lon_e7, home.z_alt_m, tuple(items))
 
 
+def for_vehicle(mf: MissionFile, dialect: str) -> tuple[MissionItem, ...]:
+    """The items a vehicle of `dialect` gets from a file. ArduPilot keeps the file's home item at
+    seq 0; PX4 and generic vehicles (MAVSDK, any other autopilot) get the mission protocol's plain
+    list, seq 0 being the first mission item: a `.plan` written for ArduPilot loses its home item,
+    as a `.waypoints` file's home row does, so both files of one mission put the same items up."""
+    if dialect == "ardupilot" or mf.autopilot != "ardupilot":
+        return mf.items
+    return tuple(replace(it, seq=it.seq - 1) for it in mf.items[1:])
+
+
 # ---------------------------------------------------------------------------------------------
 # What can be sent
 

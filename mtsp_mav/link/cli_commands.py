@@ -16,8 +16,8 @@ from pathlib import Path
 from typing import Any, Awaitable, TypeVar
 
 from ..argtypes import int_range, positive_float
-from ..export import (FIRMWARE_TYPE, MissionFile, MissionFileError, _home_item, check_sendable, item_frame,
-                      plan_dumps, plan_loads, wpl_dumps, wpl_loads, write_atomic)
+from ..export import (FIRMWARE_TYPE, MissionFile, MissionFileError, _home_item, check_sendable, for_vehicle,
+                      item_frame, plan_dumps, plan_loads, wpl_dumps, wpl_loads, write_atomic)
 from ..mission import Mission, MissionItem, mavlink_fields
 from ..textfile import InputFileError, read_text
 from .connection import LinkError, check_url, mavlink
@@ -139,7 +139,7 @@ def cmd_upload(args: argparse.Namespace) -> int:
                                  f"(every item would be shifted by one)")
             else:
                 mf = _read_mission_file(path, dialect)   # WPL row 0 is home: a mission item for ArduPilot only
-            items = [mavlink_fields(it, args.sysid) for it in mf.items]
+            items = [mavlink_fields(it, args.sysid) for it in for_vehicle(mf, v.dialect)]
             name = f"sysid {args.sysid}"
             try:
                 report = await upload(gs, args.sysid, items, vehicle=name)

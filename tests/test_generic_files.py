@@ -1,0 +1,53 @@
+"""Generic vehicles (neither ArduPilot nor PX4: here MAVSDK's MissionRawServer, a real third-party
+vehicle side) get the same items from a mission's `.plan` and its `.waypoints`: the mission
+protocol's plain list, seq 0 the first mission item, no home item (README, "Upload and download")."""
+import threading
+
+import pytest
+
+mavsdk = pytest.importorskip("mavsdk")
+from mavsdk import ComponentType, Configuration, Mavsdk  # noqa: E402
+from mavsdk.plugins.mission_raw_server.mission_raw_server import MissionRawServer  # noqa: E402
+
+from mtsp_mav.cli import main  # noqa: E402
+from mtsp_mav.export import plan_dumps, wpl_dumps  # noqa: E402
+from mtsp_mav.mission import build_missions  # noqa: E402
+
+from link_helpers import free_udp_port  # noqa: E402
+from test_mission import hand_plan, scenario  # noqa: E402
+
+KEYS = ("seq", "command", "x", "y", "param1", "param2")
+
+
+def received_by_mavsdk(path) -> list[tuple]:
+    """Upload `path` with `mtsp-mav upload` to a fresh MAVSDK vehicle; the items it received."""
+    mavsdk.log_subscribe(lambda *args: True)
+    port = free_udp_port()
+    sdk = Mavsdk(Configuration.create_with_component_type(ComponentType.AUTOPILOT))
+    got: list = []
+    arrived = threading.Event()
+    try:
+        sdk.add_any_connection(f"udpin://127.0.0.1:{port}")
+        server = MissionRawServer(sdk.server_component())
+        server.subscribe_incoming_mission(lambda result, plan, _ud: (got.append(plan), arrived.set()))
+        assert main(["upload", str(path), "--connect", f"udpout:127.0.0.1:{port}", "--sysid", "1",
+                     "--no-verify"]) == 0
+        assert arrived.wait(10), "MAVSDK never reported the mission"
+        return [tuple(getattr(it, k) for k in KEYS) for it in got[-1].mission_items]
+    finally:
+        sdk.destroy()
+
+
+@pytest.mark.parametrize("autopilot", ["ardupilot", "px4"])
+def test_plan_and_waypoints_put_the_same_items_on_a_generic_vehicle(autopilot, tmp_path, capsys):
+    m = build_missions(scenario(autopilot), hand_plan())["a"]
+    plan, wpl = tmp_path / "m.plan", tmp_path / "m.waypoints"
+    plan.write_text(plan_dumps(m))
+    wpl.write_text(wpl_dumps(m))
+    from_plan, from_wpl = received_by_mavsdk(plan), received_by_mavsdk(wpl)
+    assert "(generic)" in capsys.readouterr().out
+    # independent expectation: the mission's own items, without ArduPilot's seq 0 home item
+    body = m.items[1:] if autopilot == "ardupilot" else m.items
+    want = [(i, it.command, it.x_lat_e7, it.y_lon_e7) for i, it in enumerate(body)]
+    assert [g[:4] for g in from_plan] == want
+    assert from_wpl == from_plan

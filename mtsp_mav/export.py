@@ -27,6 +27,7 @@ from typing import Any, Sequence
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from .geodesy import from_e7, to_e7
+from .geofence import FencePolygon, check_polygon, polygons_from_degrees
 from .textfile import InputFileError, parse_json
 from .mission import (FRAME_GLOBAL_INT, MAV_CMD_NAV_WAYPOINT, Mission, MissionError, MissionItem,
                       validate_mission)
@@ -203,11 +204,44 @@ def _check_altitude_mode(entry: dict[str, Any], where: str) -> None:
                                f"(QGC: 1 relative = frame 3, 2 absolute = 0, 3 above terrain = 0, 4 terrain = 10)")
 
 
-def fence_from_plan(text: str) -> list[list[tuple[float, float]]]:
-    """The exclusion polygons of a `.plan` document's geoFence, as (lat, lon) lists."""
-    doc = json.loads(text)
-    return [[(float(a), float(b)) for a, b in poly["polygon"]]
-            for poly in doc.get("geoFence", {}).get("polygons", []) if not poly.get("inclusion", True)]
+def plan_fence(text: str, source: str = "plan") -> tuple[FencePolygon, ...]:
+    """The polygons of a `.plan` document's geoFence (exclusion and inclusion), checked: each a list of
+    3 to 255 [lat, lon] pairs in range; circles are refused (mtsp-mav does not upload them), so a
+    fence is never uploaded in part. No geoFence, or no polygons: ()."""
+    try:
+        doc = parse_json(text, source)
+    except InputFileError as exc:
+        raise MissionFileError(str(exc)) from None
+    fence = doc.get("geoFence", {}) if isinstance(doc, dict) else {}
+    if not isinstance(fence, dict):
+        raise MissionFileError(f"{source}: geoFence: expected an object")
+    if fence.get("circles"):
+        raise MissionFileError(f"{source}: geoFence.circles: circular fences are not supported (polygons only)")
+    polygons = fence.get("polygons", [])
+    if not isinstance(polygons, list):
+        raise MissionFileError(f"{source}: geoFence.polygons: expected a list")
+    return tuple(_fence_polygon(p, f"{source}: geoFence.polygons[{i}]") for i, p in enumerate(polygons))
+
+
+def _fence_polygon(entry: Any, where: str) -> FencePolygon:
+    if not isinstance(entry, dict) or not isinstance(entry.get("polygon"), list):
+        raise MissionFileError(f"{where}: expected an object with a polygon list")
+    inclusion = entry.get("inclusion", True)          # QGC's default for a polygon is an inclusion fence
+    if not isinstance(inclusion, bool):
+        raise MissionFileError(f"{where}.inclusion: expected true or false")
+    vertices = []
+    for j, pt in enumerate(entry["polygon"]):
+        ok = (isinstance(pt, list) and len(pt) == 2
+              and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in pt))
+        if not ok or not (abs(pt[0]) <= 90 and abs(pt[1]) <= 180):
+            raise MissionFileError(f"{where}.polygon[{j}]: expected [lat, lon] within +-90, +-180, got {pt!r}")
+        vertices.append((float(pt[0]), float(pt[1])))
+    (poly,) = polygons_from_degrees([vertices], inclusion)
+    try:
+        check_polygon(poly, f"{where}.polygon")
+    except ValueError as exc:
+        raise MissionFileError(str(exc)) from None
+    return poly
 
 
 # ---------------------------------------------------------------------------------------------

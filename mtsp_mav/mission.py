@@ -31,7 +31,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from .geodesy import Origin, to_e7
 from .plan import Plan, Route
-from .zones import free_space_of, path_violations
+from .zones import free_space_of, grow, path_violations, zone_polygon
 
 MAV_CMD_NAV_WAYPOINT = mavlink.MAV_CMD_NAV_WAYPOINT
 MAV_CMD_NAV_LOITER_UNLIM = mavlink.MAV_CMD_NAV_LOITER_UNLIM
@@ -328,13 +328,16 @@ def _is_visit(point: Sequence[float], visit: Any) -> bool:
 
 
 def fence_polygons(scenario: Any) -> tuple[tuple[tuple[float, float], ...], ...]:
-    """The scenario's obstacles as (lat, lon) degree polygons, for a geofence of exclusion zones."""
+    """The scenario's obstacles, each grown by `planner.obstacle_margin` as the planner grows it
+    (`zones.grow`, mitred), as (lat, lon) degree polygons (open rings, counter-clockwise): the
+    exclusion zones of the geofence (`geofence.py`). Only a grown zone's outer ring is kept."""
     if not scenario.obstacles:
         return ()
     origin = require_origin(scenario)
     out = []
-    for o in scenario.obstacles:
-        out.append(tuple(origin.to_geodetic(float(e), float(n), 0.0)[:2] for e, n in o.polygon))
+    for i, o in enumerate(scenario.obstacles):
+        ring = grow(zone_polygon(i, o), scenario.planner.obstacle_margin_m).exterior.coords[:-1]
+        out.append(tuple(origin.to_geodetic(float(e), float(n), 0.0)[:2] for e, n in ring))
     return tuple(out)
 
 

@@ -25,6 +25,7 @@ from .journal import Journal
 from .link import commands
 from .link.commands import CommandError
 from .link.mission_client import MissionError, set_current, upload_all
+from .link.fence import upload_fence
 from .link.guided import steer
 from .link.start import StartError, configure_waypoints, start_mission
 from .link.station import GroundStation, TargetReport, VehicleState
@@ -32,6 +33,8 @@ from .link.vehicle_clock import VehicleClock
 from .mission import (MAV_CMD_NAV_TAKEOFF, Mission, MissionError as TranslateError, build_route_mission,
                       mavlink_fields, vehicle_altitude)
 from .geodesy import to_e7
+from .geofence import polygons_from_degrees
+from .mission import fence_polygons
 from .plan import Plan, Route
 from .pursuit import aim, in_range
 from .planners import AUTO_EXACT_MAX, PlannerError, SolveParams, params_from_scenario, solve
@@ -243,6 +246,7 @@ class Supervisor:
         self._journal_start()
         for f in self.fly.values():
             await self.gs.wait_vehicle(f.sysid, timeout_s=15.0)
+        await self._upload_fences()
         if not isinstance(self.driver, SteppedDriver):   # (stepped: the warm-up steps brought positions in)
             await self.gs.wait_for(lambda: all(self.gs.vehicles[f.sysid].east_m is not None
                                                for f in self.fly.values()), 15.0)
@@ -271,6 +275,28 @@ class Supervisor:
                 self.log(f"stopping: mission time {self.t:.0f} s passed the limit {deadline:.0f} s")
                 break
         return self._summary()
+
+    async def _upload_fences(self) -> None:
+        """The no-fly zones, grown by the margin (`mission.fence_polygons`), as every vehicle's
+        geofence, once, before any mission starts, checked by download. A vehicle that refuses it or
+        gives back another fence stops the run (SupervisorError naming it): the one safeguard the
+        autopilot can enforce by itself is not skipped silently. Without zones nothing is sent and
+        every vehicle keeps its own fence."""
+        polygons = polygons_from_degrees(fence_polygons(self.scenario))
+        if not polygons:
+            return
+        fleet = list(self.fly.values())
+        results = await asyncio.gather(*(upload_fence(self.gs, f.sysid, polygons, vehicle=f.id) for f in fleet),
+                                       return_exceptions=True)
+        for f, res in zip(fleet, results):
+            if isinstance(res, BaseException) and not isinstance(res, MissionError):
+                raise res
+            ok = not isinstance(res, BaseException)
+            self.journal.write("fence", self.driver.now(), vehicle=f.id, polygons=len(polygons),
+                               vertices=res.items if ok else None, ok=ok, error=None if ok else str(res))
+        failed = [res for res in results if isinstance(res, MissionError)]
+        if failed:
+            raise SupervisorError(f"geofence not in place: {failed[0]}")
 
     # -- observe -----------------------------------------------------------------------------------
     def _state(self, f: Flying) -> VehicleState | None:

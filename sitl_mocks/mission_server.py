@@ -18,6 +18,7 @@ Behaviour follows the real autopilots (see /work/shared/MAVLINK_NOTES.md):
 * download: MISSION_REQUEST_LIST -> MISSION_COUNT(opaque id); MISSION_REQUEST_INT is
   answered with MISSION_ITEM_INT and legacy MISSION_REQUEST with MISSION_ITEM.
 * MISSION_CLEAR_ALL -> MISSION_ACK (ArduPilot refuses, ERROR, while flying AUTO).
+* fences (mission_type 1): checked and stored as the firmware does (``fence_store``).
 * dialects: ArduPilot stores HOME at seq 0 (overwritten by the vehicle) and returns items
   in its stored form (``ardupilot_stored``: per-command params, frames 3/0/10 for
   6/5/11, cm altitudes, non-positional items in frame 0 at 0,0,0), with opaque id 0;
@@ -35,6 +36,7 @@ from typing import Callable, Literal
 
 import numpy as np
 
+from . import fence_store
 from .wire import mavlink, mission_ack, mission_count
 
 Dialect = Literal["ardupilot", "px4"]
@@ -323,7 +325,7 @@ class MissionServer:
                 out.append(self._request(up, now))
             return out
         item = Item.from_msg(msg)
-        problem = self._check(item)
+        problem = fence_store.check_item(item, self.dialect) if mtype == M.MAV_MISSION_TYPE_FENCE else self._check(item)
         if problem is not None:
             self._upload = None
             self.log.append(f"upload refused at seq {item.seq}: result {problem}")
@@ -347,7 +349,12 @@ class MissionServer:
         return None
 
     def _store(self, partner, mtype, items: tuple[Item, ...], now) -> list[M.MAVLink_message]:
-        if self.dialect == "ardupilot" and mtype == 0:
+        if mtype == M.MAV_MISSION_TYPE_FENCE:
+            if self.dialect == "ardupilot" and not fence_store.valid_fence(items):
+                self.log.append("fence refused: validation failed")   # ArduPilot: "Fence validation failed"
+                return [self._ack(partner, M.MAV_MISSION_ERROR, mtype)]
+            items = tuple(fence_store.stored(i, self.dialect) for i in items)
+        elif self.dialect == "ardupilot" and mtype == 0:
             items = tuple(self._ardupilot_form(i) for i in items)
         elif mtype == 0:
             items = tuple(px4_stored(i) for i in items)

@@ -8,7 +8,7 @@ import pytest
 from pymavlink import mavwp
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from mtsp_mav.export import (MissionFileError, fence_from_plan, plan_dict, plan_dumps, plan_loads, render_files,
+from mtsp_mav.export import (MissionFileError, plan_dict, plan_fence, plan_dumps, plan_loads, render_files,
                              write_atomic, wpl_dumps, wpl_loads)
 from mtsp_mav.mission import MissionItem, build_missions, same_items
 
@@ -79,8 +79,9 @@ def test_plan_document_follows_qgc_format():
     assert doc["geoFence"]["polygons"] == [{"version": 1, "inclusion": False,
                                            "polygon": [[47.0, 8.0], [47.1, 8.0], [47.1, 8.1]]}]
     assert doc["geoFence"]["version"] == 2 and doc["rallyPoints"] == {"version": 2, "points": []}
-    assert fence_from_plan(plan_dumps(m, fence=[((47.0, 8.0), (47.1, 8.0), (47.1, 8.1))])) == [
-        [(47.0, 8.0), (47.1, 8.0), (47.1, 8.1)]]
+    (poly,) = plan_fence(plan_dumps(m, fence=[((47.0, 8.0), (47.1, 8.0), (47.1, 8.1))]))
+    assert poly.vertices == ((470000000, 80000000), (471000000, 80000000), (471000000, 81000000))
+    assert not poly.inclusion
 
 
 def test_plan_nan_is_written_as_null_and_json_stays_valid():
@@ -202,3 +203,20 @@ def test_plan_reader_refuses_an_altitude_mode_that_contradicts_the_frame():
         plan_loads(json.dumps(doc))
     entry["frame"] = M.MAV_FRAME_GLOBAL           # QGC's "calculated above terrain": absolute frame, AMSL altitude
     assert plan_loads(json.dumps(doc)).items[0].seq == 0
+
+
+@pytest.mark.parametrize("fence, message", [
+    ({"circles": [{"circle": {"center": [47, 8], "radius": 5}}], "polygons": []}, r"geoFence.circles: circular"),
+    ({"polygons": [{"inclusion": False, "polygon": [[47, 8], [47.1, 8]]}]}, r"polygons\[0\].polygon: 2 vertices"),
+    ({"polygons": [{"inclusion": False, "polygon": [[47, 8], [47.1, 8], [91, 8]]}]}, r"polygon\[2\]: expected"),
+    ({"polygons": [{"inclusion": False, "polygon": [[47, 8], [47.1, 8], [47, "x"]]}]}, r"polygon\[2\]: expected"),
+    ({"polygons": [{"inclusion": "no", "polygon": [[47, 8], [47.1, 8], [47, 8.1]]}]}, r"inclusion: expected"),
+    ({"polygons": [{"inclusion": False, "polygon": [[47 + i * 1e-4, 8 + (i % 2) * 1e-4] for i in range(256)]}]},
+     r"256 vertices, more than the 255"),
+    ({"polygons": {"a": 1}}, r"geoFence.polygons: expected a list"),
+])
+def test_plan_fence_reader_names_the_bad_field(fence, message):
+    doc = json.loads(plan_dumps(missions("ardupilot")))
+    doc["geoFence"] = {"version": 2, "circles": [], **fence}
+    with pytest.raises(MissionFileError, match=message):
+        plan_fence(json.dumps(doc), "f.plan")

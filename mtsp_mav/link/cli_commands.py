@@ -17,10 +17,12 @@ from typing import Any, Awaitable, TypeVar
 
 from ..argtypes import int_range, positive_float
 from ..export import (FIRMWARE_TYPE, MissionFile, MissionFileError, _home_item, check_sendable, for_vehicle,
-                      item_frame, plan_dumps, plan_loads, wpl_dumps, wpl_loads, write_atomic)
+                      item_frame, plan_dumps, plan_fence, plan_loads, wpl_dumps, wpl_loads, write_atomic)
+from ..geofence import FencePolygon
 from ..mission import Mission, MissionItem, mavlink_fields
 from ..textfile import InputFileError, read_text
 from .connection import LinkError, check_url, mavlink
+from .fence import upload_fence
 from .mission_client import MissionError, download_with_id, same_items, upload
 from .signing import ENV_VAR, Signing, SigningKeyError, command_line_signing, load_key
 from .station import GroundStation, VehicleState
@@ -122,9 +124,20 @@ def _read_mission_file(path: Path, autopilot: str = "ardupilot") -> MissionFile:
         raise _usage(str(exc)) from None
 
 
+def _read_fence(path: Path) -> tuple[FencePolygon, ...]:
+    """A `.plan` file's geoFence polygons (checked); a `.waypoints` file has none."""
+    if path.suffix.lower() != ".plan":
+        return ()
+    try:
+        return plan_fence(read_text(path, "mission file"), str(path))
+    except (InputFileError, MissionFileError) as exc:
+        raise _usage(str(exc)) from None
+
+
 def cmd_upload(args: argparse.Namespace) -> int:
     path = Path(args.file)
     parsed = _read_mission_file(path)          # validated before anything goes on the air
+    fence = _read_fence(path)
     _check_connect(args.connect)
     signing = _signing(args)
 
@@ -142,6 +155,10 @@ def cmd_upload(args: argparse.Namespace) -> int:
             items = [mavlink_fields(it, args.sysid) for it in for_vehicle(mf, v.dialect)]
             name = f"sysid {args.sysid}"
             try:
+                # the fence first, so that the mission arrives at a vehicle that already knows its zones;
+                # a file without polygons leaves the vehicle's own fence alone
+                fenced = await upload_fence(gs, args.sysid, fence, verify=not args.no_verify,
+                                            vehicle=name) if fence else None
                 report = await upload(gs, args.sysid, items, vehicle=name)
                 verified = report.verified_by_download
                 if not args.no_verify and not verified:
@@ -155,8 +172,10 @@ def cmd_upload(args: argparse.Namespace) -> int:
             except MissionError as exc:
                 raise _usage(str(exc)) from None
             check = ", verified by download" if verified else ""
+            fence_note = f"; {fenced.line()}" if fenced is not None else ""
             return (f"uploaded {path.name} to sysid {args.sysid} ({v.dialect}): {report.count} items, "
-                    f"opaque id {report.opaque_id:#010x}, {report.seconds:.2f} s, {report.resends} resends{check}")
+                    f"opaque id {report.opaque_id:#010x}, {report.seconds:.2f} s, {report.resends} resends{check}"
+                    f"{fence_note}")
         finally:
             await gs.close()
 

@@ -15,12 +15,15 @@ params 1 and 3, NAV_LOITER_UNLIM params 1-2; NAV_LOITER_TIME param2 (heading req
 0/1; yaw goes through radians (float32 noise); float frames come back as their INT twins; items
 without a location (RTL, DO_CHANGE_SPEED, DO_JUMP, CONDITION_DELAY in MAV_FRAME_MISSION) come
 back exactly as sent. RTL in a global frame is refused ("Invalid item"). Generic vehicles are
-compared as sent, with INT and float frames taken as the same.
+compared as sent, with INT and float frames taken as the same. Fence items (mission_type FENCE)
+are compared in the fence's stored form (`geofence.stored_fence_item`).
 """
 from __future__ import annotations
 
 import math
 from typing import Any, Callable, Mapping
+
+from ..geofence import FENCE, stored_fence_item
 
 # ArduPilot: commands stored with a location (AP_Mission::stored_in_location)
 _AP_LOCATION = frozenset({16, 17, 18, 19, 21, 22, 30, 31, 82, 83, 84, 85, 94, 179, 189, 195, 201})
@@ -92,6 +95,8 @@ def stored_form(item: Mapping[str, Any], dialect: str) -> dict[str, Any] | None:
 def same_stored(sent: Mapping[str, Any], got: Mapping[str, Any], dialect: str) -> bool:
     """Whether a downloaded item is what the vehicle stores for the sent one: integers exact, params
     at float32 precision, altitude to the centimetre."""
+    if int(sent.get("mission_type", 0)) == FENCE:
+        return _same_fence_item(sent, got, dialect)
     a, b = stored_form(sent, dialect), stored_form(got, dialect)
     if a is None or b is None:
         return True
@@ -105,3 +110,11 @@ def same_stored(sent: Mapping[str, Any], got: Mapping[str, Any], dialect: str) -
         if not ((math.isnan(x) and math.isnan(y)) or math.isclose(x, y, rel_tol=1e-6, abs_tol=1e-6)):
             return False
     return True
+
+
+def _same_fence_item(sent: Mapping[str, Any], got: Mapping[str, Any], dialect: str) -> bool:
+    """A downloaded fence vertex against the one sent: exact in every field the firmware keeps."""
+    want = stored_fence_item(sent, dialect)
+    return int(got.get("mission_type", 0)) == FENCE and all(
+        math.isclose(float(got[k]), float(v), rel_tol=1e-6, abs_tol=1e-6) if isinstance(v, float) else int(got[k]) == v
+        for k, v in want.items())

@@ -173,3 +173,27 @@ def wait_for(pred, timeout: float, interval: float = 0.02, what: str = "conditio
             return value
         time.sleep(interval)
     raise TimeoutError(f"timed out waiting for {what}")
+
+
+def sent_count(fleet, ident: str) -> int:
+    """Datagrams the mock's link for `ident` has put on the wire so far (read in the mock's loop)."""
+    link = fleet._link(ident)
+    return fleet._call(lambda: link.sent)
+
+
+def sends_nothing_for(fleet, ident: str, sim_s: float, timeout: float = 60.0) -> bool:
+    """Whether `ident`'s mock sends nothing during the next `sim_s` seconds of the mocks' own clock:
+    clock-driven, so a loaded machine only makes the wall wait longer, never the check weaker."""
+    before, start = sent_count(fleet, ident), fleet.clock.now()
+    wait_for(lambda: fleet.clock.now() >= start + sim_s, timeout, what=f"{sim_s:g} sim seconds")
+    return sent_count(fleet, ident) == before
+
+
+def positions_stamped_after(gcs: "MiniGcs", t_s: float, timeout: float = 0.5) -> list:
+    """GLOBAL_POSITION_INTs from gcs's target system, read until `timeout` s of quiet, that the sender
+    stamped after sim time t_s (time_boot_ms): packets still in flight from before do not count."""
+    out = []
+    while (msg := gcs.recv("GLOBAL_POSITION_INT", timeout)) is not None:
+        if msg.time_boot_ms > t_s * 1000 + 1:
+            out.append(msg)
+    return out

@@ -97,9 +97,19 @@ def test_lost_after_silence_and_back_when_heartbeats_return(how):
                     fleet.stop_heartbeat_at("a")          # telemetry goes on; only HEARTBEAT stops
                 else:
                     fleet.kill_link_at("a")
-                assert await gs.wait_for(lambda: gs.vehicles[5].lost, 5.0)
-                # measured from the last heartbeat (which may be up to a period before t0), not from t0
-                lost_after = time.monotonic() - gs.vehicles[5].last_heartbeat_s
+                # Measured from the last heartbeat (up to a period before t0), at the moment `lost` is
+                # first seen: inside the predicate, which runs on the wake-up `_mark_lost` schedules,
+                # before the reader can take another packet. (Measured after wait_for returned, as
+                # before, a heartbeat processed in between moved last_heartbeat_s and gave ~0 s.)
+                seen: list[float] = []
+
+                def lost_now() -> bool:
+                    v = gs.vehicles[5]
+                    if v.lost and not seen:
+                        seen.append(time.monotonic() - v.last_heartbeat_s)
+                    return v.lost
+                assert await gs.wait_for(lost_now, 5.0)
+                lost_after = seen[0]
                 if how == "heartbeat_stops":   # telemetry goes on: some packet comes after the stop
                     heard_meanwhile = await gs.wait_for(lambda: gs.heard_since(5, t0 + 0.2), 5.0)
                 else:                          # nothing at all after the link died

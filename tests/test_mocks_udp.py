@@ -12,7 +12,8 @@ from pathlib import Path
 
 import pytest
 
-from mocks_helpers import FIELDS, M, MiniGcs, item, scenario, wait_for
+from mocks_helpers import (FIELDS, M, MiniGcs, item, positions_stamped_after, scenario, sends_nothing_for,
+                           wait_for)
 from mtsp_mav.geodesy import Origin
 from sitl_mocks import MockFleet
 
@@ -219,11 +220,10 @@ def test_targets_broadcast_true_positions_and_can_be_silenced():
             assert adsb.hor_velocity == round(math.hypot(1, 2) * 100)
             assert fleet.target_position("B", 20.0) == (0.0, 15.0)  # stopped after 5 s at 3 m/s
             fleet.silence_target("A")
-            time.sleep(0.2)
-            gcs.conn.recv_match(blocking=False)
-            while gcs.conn.recv_match(blocking=False) is not None:
-                pass
-            assert gcs.recv(("ADSB_VEHICLE", "GLOBAL_POSITION_INT"), 1.0) is None
+            silent_at = fleet._call(lambda: fleet.targets["A"].silent_at)
+            # the mock's own count over 5 s of its clock, and nothing stamped after the silence arrives
+            assert sends_nothing_for(fleet, "A", 5.0)
+            assert positions_stamped_after(gcs, silent_at) == []
         finally:
             gcs.close()
 
@@ -236,17 +236,25 @@ def test_heartbeat_stop_and_lost_link():
         try:
             gcs.hello()
             gcs.stream(M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 5.0)
-            fleet.stop_heartbeat_at("uav1", fleet.clock.now())
-            time.sleep(0.15)
-            while gcs.conn.recv_match(blocking=False) is not None:
-                pass
-            assert gcs.recv("HEARTBEAT", 1.0) is None  # 10 sim seconds without one
-            assert gcs.recv("GLOBAL_POSITION_INT", 1.0) is not None  # the rest still flows
+            stop = fleet.clock.now()
+            fleet.stop_heartbeat_at("uav1", stop)
+            # In arrival order (one socket to one socket on loopback keeps it): once a position stamped
+            # after the stop has arrived, no HEARTBEAT may follow, through 3 s (3 periods) of the
+            # vehicle's own clock; positions keep coming (the rest still flows).
+            after_stop = False
+            while True:
+                msg = gcs.recv(("HEARTBEAT", "GLOBAL_POSITION_INT"), 10.0)
+                assert msg is not None, "telemetry stopped with the heartbeat"
+                if msg.get_type() == "HEARTBEAT":
+                    assert not after_stop, "a HEARTBEAT sent after the stop"
+                elif msg.time_boot_ms > stop * 1000 + 1:
+                    after_stop = True
+                    if msg.time_boot_ms >= (stop + 3.0) * 1000:
+                        break
             fleet.kill_link_at("uav1")
-            time.sleep(0.15)
-            while gcs.conn.recv_match(blocking=False) is not None:
-                pass
-            assert gcs.recv(("GLOBAL_POSITION_INT", "MISSION_CURRENT"), 1.0) is None
+            lost_at = fleet._call(lambda: fleet.vehicles["uav1"].link.link_lost_at)
+            assert sends_nothing_for(fleet, "uav1", 5.0)
+            assert positions_stamped_after(gcs, lost_at) == []
         finally:
             gcs.close()
 

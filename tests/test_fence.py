@@ -193,3 +193,18 @@ def test_supervisor_stops_when_a_vehicle_refuses_the_fence(tmp_path):
     records = read_journal(tmp_path / "run.jsonl")
     assert not [r for r in records if r["event"] == "command"]        # nothing was started
     assert [r["ok"] for r in records if r["event"] == "fence" and r["vehicle"] == "b"] == [False]
+
+
+def test_upload_refuses_a_bad_fence_in_one_line_before_connecting(tmp_path, capsys):
+    scn = tmp_path / "s.json"
+    scn.write_text(json.dumps(scenario_doc()))
+    assert main(["export", str(scn), "--format", "plan", "--out", str(tmp_path)]) == 0
+    doc = json.loads((tmp_path / "fence-test-a.plan").read_text())
+    doc["geoFence"]["polygons"][0]["polygon"] = doc["geoFence"]["polygons"][0]["polygon"][:2]
+    bad = tmp_path / "bad.plan"
+    bad.write_text(json.dumps(doc))
+    capsys.readouterr()
+    # nothing listens on this port: the file is refused before any connection is tried
+    assert main(["upload", str(bad), "--connect", "udpout:127.0.0.1:9", "--sysid", "1", "--timeout", "30"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "geoFence.polygons[0].polygon: 2 vertices" in err and "Traceback" not in err

@@ -5,15 +5,14 @@ import threading
 
 import pytest
 
-mavsdk = pytest.importorskip("mavsdk")
-from mavsdk import ComponentType, Configuration, Mavsdk  # noqa: E402
-from mavsdk.plugins.mission_raw_server.mission_raw_server import MissionRawServer  # noqa: E402
+pytest.importorskip("mavsdk")
 
 from mtsp_mav.cli import main  # noqa: E402
 from mtsp_mav.export import plan_dumps, wpl_dumps  # noqa: E402
 from mtsp_mav.mission import build_missions  # noqa: E402
 
 from link_helpers import free_udp_port  # noqa: E402
+from mavsdk_helpers import mavsdk_vehicle  # noqa: E402
 from test_mission import hand_plan, scenario  # noqa: E402
 
 KEYS = ("seq", "command", "x", "y", "param1", "param2")
@@ -21,21 +20,14 @@ KEYS = ("seq", "command", "x", "y", "param1", "param2")
 
 def received_by_mavsdk(path) -> list[tuple]:
     """Upload `path` with `mtsp-mav upload` to a fresh MAVSDK vehicle; the items it received."""
-    mavsdk.log_subscribe(lambda *args: True)
     port = free_udp_port()
-    sdk = Mavsdk(Configuration.create_with_component_type(ComponentType.AUTOPILOT))
     got: list = []
     arrived = threading.Event()
-    try:
-        sdk.add_any_connection(f"udpin://127.0.0.1:{port}")
-        server = MissionRawServer(sdk.server_component())
-        server.subscribe_incoming_mission(lambda result, plan, _ud: (got.append(plan), arrived.set()))
+    with mavsdk_vehicle(port, lambda result, plan, _ud: (got.append(plan), arrived.set())):
         assert main(["upload", str(path), "--connect", f"udpout:127.0.0.1:{port}", "--sysid", "1",
                      "--no-verify"]) == 0
         assert arrived.wait(10), "MAVSDK never reported the mission"
-        return [tuple(getattr(it, k) for k in KEYS) for it in got[-1].mission_items]
-    finally:
-        sdk.destroy()
+    return [tuple(getattr(it, k) for k in KEYS) for it in got[-1].mission_items]
 
 
 @pytest.mark.parametrize("autopilot", ["ardupilot", "px4"])

@@ -113,3 +113,36 @@ def test_px4_stores_the_grown_zone_as_its_fence():
     check(out, frame=5)
     # PX4 sends an INT32 parameter bytewise in PARAM_VALUE's float: 2 is Hold mode on a breach
     assert struct.unpack("<i", struct.pack("<f", out["params"]["GF_ACTION"]))[0] == 2
+
+
+@pytest.mark.skipif(AP_LAUNCHER is None, reason="no ArduCopter SITL: set MTSP_ARDUPILOT_SITL or put "
+                                                "../shared/sitl/ardupilot-sitl beside the project")
+def test_the_supervisor_fences_a_real_copter_before_starting_it(tmp_path):
+    import json
+
+    from mtsp_mav.link.station import TargetReport
+    from mtsp_mav.runner import RunOptions, run_live
+
+    doc = zone_scenario().model_dump(by_alias=True, exclude_none=True)
+    doc["targets"] = [{"id": "T", "position": [30.0, -20.0]}]
+    doc["vehicles"][0]["altitude"] = 10
+    doc["supervisor"] = {"max_duration": 3.0, "target_timeout": 60.0}
+    scn = scenario_from_dict(doc)
+    reports = [TargetReport("T", 0, float(t), 30.0, -20.0, 0.0, 0.0, "csv") for t in range(0, 120)]
+    with SitlFleet([spec()], launcher=AP_LAUNCHER, speedup=5.0, instances=range(60, 65)) as fleet:
+        url = fleet.vehicles[0].url
+        opts = RunOptions("replay", tmp_path / "j.jsonl", vehicle_urls={1: url}, recorded=reports, quiet=True)
+        run_async(run_live(scn, opts), 300)
+
+        async def fence_now():
+            async with GroundStation([url]) as gs:
+                await gs.wait_vehicle(1, 30)
+                return await download_fence(gs, 1)
+        (poly,) = run_async(fence_now(), 60)
+    records = [json.loads(line) for line in (tmp_path / "j.jsonl").read_text().splitlines()]
+    kinds = [r["event"] for r in records]
+    fence = [r for r in records if r["event"] == "fence"]
+    assert [(r["vehicle"], r["ok"], r["vertices"]) for r in fence] == [("v", True, 4)]
+    starts = [i for i, r in enumerate(records) if r["event"] == "command" and r["command"] == "mission start"]
+    assert starts and kinds.index("fence") < starts[0]
+    assert set(poly.vertices) == by_hand() and not poly.inclusion

@@ -18,7 +18,6 @@ import pytest
 from mtsp_mav.evaluate import combine
 from mtsp_mav.planners import SolveParams, solve
 from mtsp_mav.planners.exact import solve_exact
-from mtsp_mav.planners.heuristic import solve_heuristic
 from mtsp_mav.planners.milp import solve_milp
 from mtsp_mav.problem import Problem, problem_from_scenario
 from mtsp_mav.scenario import ScenarioError, scenario_from_dict
@@ -128,10 +127,7 @@ def methods(seed: int, p: Problem):
     Short time limits: a method stopped early must still state only what it proved."""
     yield "exact", solve(p, SolveParams(method="exact"))
     yield "auto", solve(p, SolveParams(method="auto", time_limit_s=1))
-    # stopped early by an iteration count, not by the wall clock: with 0.05 s a loaded machine made its
-    # construction miss twice the limit, the documented error, and the test failed by chance (the
-    # clock's own stops are tested exactly, on a fake clock, in test_hostile_deadline.py)
-    yield "heuristic", solve_heuristic(p, time_limit_s=600.0, seed=seed, max_iterations=20)
+    yield "heuristic", solve(p, SolveParams(method="heuristic", time_limit_s=0.05, seed=seed))
     yield "milp", solve(p, SolveParams(method="milp", time_limit_s=0.5))
     if seed % 4 == 0 and p.n <= 6:
         yield "tangent milp", solve_milp(p, time_limit_s=0.5, use_dp_bound=False)

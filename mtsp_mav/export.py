@@ -27,6 +27,7 @@ from typing import Any, Sequence
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from .geodesy import from_e7, to_e7
+from .geofence import FencePolygon, check_polygon, polygons_from_degrees
 from .textfile import InputFileError, parse_json
 from .mission import (FRAME_GLOBAL_INT, MAV_CMD_NAV_WAYPOINT, Mission, MissionError, MissionItem,
                       validate_mission)
@@ -43,8 +44,11 @@ _TO_FILE_FRAME = {
     mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT: mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT,
 }
 _FROM_FILE_FRAME = {v: k for k, v in _TO_FILE_FRAME.items()}
+# QGC's AltitudeMode (QGroundControlQmlGlobal::AltMode): 0 Mixed, 1 Relative, 2 Absolute,
+# 3 CalcAboveTerrain (an absolute-frame item whose AMSL altitude QGC computed from terrain data), 4 TerrainFrame
 _ALTITUDE_MODE = {mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT: 1, mavlink.MAV_FRAME_GLOBAL: 2,
-                  mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT: 3}   # QGC's AltitudeMode: Relative, AbsoluteMSL, TerrainFrame
+                  mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT: 4}
+_CALC_ABOVE_TERRAIN = 3
 
 
 class MissionFileError(MissionError):
@@ -177,6 +181,7 @@ def plan_loads(text: str, source: str = "plan") -> MissionFile:
             raise MissionFileError(f"{where}.autoContinue: expected true or false")
         if not (math.isfinite(p[4]) and math.isfinite(p[5])):
             raise MissionFileError(f"{where}.params: latitude and longitude must be numbers")
+        _check_altitude_mode(entry, where)
         items.append(MissionItem(len(items), item_frame(entry["frame"]), entry["command"], 0,
                                  int(entry["autoContinue"]), p[0], p[1], p[2], p[3], to_e7(p[4]), to_e7(p[5]), p[6]))
     speed = m.get("cruiseSpeed")
@@ -184,11 +189,59 @@ def plan_loads(text: str, source: str = "plan") -> MissionFile:
                        float(speed) if isinstance(speed, (int, float)) and not isinstance(speed, bool) else None)
 
 
-def fence_from_plan(text: str) -> list[list[tuple[float, float]]]:
-    """The exclusion polygons of a `.plan` document's geoFence, as (lat, lon) lists."""
-    doc = json.loads(text)
-    return [[(float(a), float(b)) for a, b in poly["polygon"]]
-            for poly in doc.get("geoFence", {}).get("polygons", []) if not poly.get("inclusion", True)]
+def _check_altitude_mode(entry: dict[str, Any], where: str) -> None:
+    """An item's `AltitudeMode`, when present, must say what its frame says (as QGC reads it):
+    1 relative (frame 3), 2 absolute (0), 4 terrain frame (10), 3 calculated above terrain (an
+    absolute frame 0 item whose params[6] is the AMSL altitude)."""
+    if "AltitudeMode" not in entry:
+        return
+    mode, frame = entry["AltitudeMode"], entry["frame"]
+    want = _ALTITUDE_MODE.get(frame)
+    ok = (mode == want or (mode == _CALC_ABOVE_TERRAIN and frame == mavlink.MAV_FRAME_GLOBAL)) \
+        and isinstance(mode, int) and not isinstance(mode, bool)
+    if not ok:
+        raise MissionFileError(f"{where}.AltitudeMode: {mode!r} does not match frame {frame} "
+                               f"(QGC: 1 relative = frame 3, 2 absolute = 0, 3 above terrain = 0, 4 terrain = 10)")
+
+
+def plan_fence(text: str, source: str = "plan") -> tuple[FencePolygon, ...]:
+    """The polygons of a `.plan` document's geoFence (exclusion and inclusion), checked: each a list of
+    3 to 255 [lat, lon] pairs in range; circles are refused (mtsp-mav does not upload them), so a
+    fence is never uploaded in part. No geoFence, or no polygons: ()."""
+    try:
+        doc = parse_json(text, source)
+    except InputFileError as exc:
+        raise MissionFileError(str(exc)) from None
+    fence = doc.get("geoFence", {}) if isinstance(doc, dict) else {}
+    if not isinstance(fence, dict):
+        raise MissionFileError(f"{source}: geoFence: expected an object")
+    if fence.get("circles"):
+        raise MissionFileError(f"{source}: geoFence.circles: circular fences are not supported (polygons only)")
+    polygons = fence.get("polygons", [])
+    if not isinstance(polygons, list):
+        raise MissionFileError(f"{source}: geoFence.polygons: expected a list")
+    return tuple(_fence_polygon(p, f"{source}: geoFence.polygons[{i}]") for i, p in enumerate(polygons))
+
+
+def _fence_polygon(entry: Any, where: str) -> FencePolygon:
+    if not isinstance(entry, dict) or not isinstance(entry.get("polygon"), list):
+        raise MissionFileError(f"{where}: expected an object with a polygon list")
+    inclusion = entry.get("inclusion", True)          # QGC's default for a polygon is an inclusion fence
+    if not isinstance(inclusion, bool):
+        raise MissionFileError(f"{where}.inclusion: expected true or false")
+    vertices = []
+    for j, pt in enumerate(entry["polygon"]):
+        ok = (isinstance(pt, list) and len(pt) == 2
+              and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in pt))
+        if not ok or not (abs(pt[0]) <= 90 and abs(pt[1]) <= 180):
+            raise MissionFileError(f"{where}.polygon[{j}]: expected [lat, lon] within +-90, +-180, got {pt!r}")
+        vertices.append((float(pt[0]), float(pt[1])))
+    (poly,) = polygons_from_degrees([vertices], inclusion)
+    try:
+        check_polygon(poly, f"{where}.polygon")
+    except ValueError as exc:
+        raise MissionFileError(str(exc)) from None
+    return poly
 
 
 # ---------------------------------------------------------------------------------------------
@@ -256,6 +309,16 @@ def wpl_loads(text: str, autopilot: str = "ardupilot", source: str = "waypoints"
     home = rows[0]
     items = rows if autopilot == "ardupilot" else [replace(it, seq=it.seq - 1) for it in rows[1:]]
     return MissionFile(autopilot, home.x_lat_e7, home.y_lon_e7, home.z_alt_m, tuple(items))
+
+
+def for_vehicle(mf: MissionFile, dialect: str) -> tuple[MissionItem, ...]:
+    """The items a vehicle of `dialect` gets from a file. ArduPilot keeps the file's home item at
+    seq 0; PX4 and generic vehicles (MAVSDK, any other autopilot) get the mission protocol's plain
+    list, seq 0 being the first mission item: a `.plan` written for ArduPilot loses its home item,
+    as a `.waypoints` file's home row does, so both files of one mission put the same items up."""
+    if dialect == "ardupilot" or mf.autopilot != "ardupilot":
+        return mf.items
+    return tuple(replace(it, seq=it.seq - 1) for it in mf.items[1:])
 
 
 # ---------------------------------------------------------------------------------------------

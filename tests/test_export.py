@@ -8,7 +8,7 @@ import pytest
 from pymavlink import mavwp
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from mtsp_mav.export import (MissionFileError, fence_from_plan, plan_dict, plan_dumps, plan_loads, render_files,
+from mtsp_mav.export import (MissionFileError, plan_dict, plan_fence, plan_dumps, plan_loads, render_files,
                              write_atomic, wpl_dumps, wpl_loads)
 from mtsp_mav.mission import MissionItem, build_missions, same_items
 
@@ -79,8 +79,9 @@ def test_plan_document_follows_qgc_format():
     assert doc["geoFence"]["polygons"] == [{"version": 1, "inclusion": False,
                                            "polygon": [[47.0, 8.0], [47.1, 8.0], [47.1, 8.1]]}]
     assert doc["geoFence"]["version"] == 2 and doc["rallyPoints"] == {"version": 2, "points": []}
-    assert fence_from_plan(plan_dumps(m, fence=[((47.0, 8.0), (47.1, 8.0), (47.1, 8.1))])) == [
-        [(47.0, 8.0), (47.1, 8.0), (47.1, 8.1)]]
+    (poly,) = plan_fence(plan_dumps(m, fence=[((47.0, 8.0), (47.1, 8.0), (47.1, 8.1))]))
+    assert poly.vertices == ((470000000, 80000000), (471000000, 80000000), (471000000, 81000000))
+    assert not poly.inclusion
 
 
 def test_plan_nan_is_written_as_null_and_json_stays_valid():
@@ -176,3 +177,46 @@ def test_plan_refuses_a_home_item_it_cannot_carry():
 def test_item_fields_and_type():
     it = missions("ardupilot").items[3]
     assert isinstance(it, MissionItem) and isinstance(it.x_lat_e7, int) and it.mission_type == 0
+
+
+@pytest.mark.parametrize("file_frame, mode", [(M.MAV_FRAME_GLOBAL_RELATIVE_ALT, 1), (M.MAV_FRAME_GLOBAL, 2),
+                                              (M.MAV_FRAME_GLOBAL_TERRAIN_ALT, 4)])
+def test_plan_altitude_mode_is_qgcs_for_the_frame(file_frame, mode):
+    # QGroundControlQmlGlobal::AltMode: 0 Mixed, 1 Relative, 2 Absolute, 3 CalcAboveTerrain, 4 TerrainFrame
+    m = missions("px4")
+    item_frame = {3: M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, 0: M.MAV_FRAME_GLOBAL_INT, 10: M.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT}
+    wp = next(i for i, it in enumerate(m.items) if it.command == M.MAV_CMD_NAV_WAYPOINT)
+    items = list(m.items)
+    items[wp] = replace(items[wp], frame=item_frame[file_frame])
+    m = replace(m, items=tuple(items))
+    doc = json.loads(plan_dumps(m))
+    entry = doc["mission"]["items"][wp]
+    assert (entry["frame"], entry["AltitudeMode"]) == (file_frame, mode)
+    assert plan_loads(json.dumps(doc)).items[wp].frame == item_frame[file_frame]
+
+
+def test_plan_reader_refuses_an_altitude_mode_that_contradicts_the_frame():
+    doc = json.loads(plan_dumps(missions("px4")))
+    entry = next(e for e in doc["mission"]["items"] if e["command"] == M.MAV_CMD_NAV_WAYPOINT)
+    entry["frame"], entry["AltitudeMode"] = M.MAV_FRAME_GLOBAL_TERRAIN_ALT, 3      # what export used to write
+    with pytest.raises(MissionFileError, match=r"AltitudeMode: 3 does not match frame 10"):
+        plan_loads(json.dumps(doc))
+    entry["frame"] = M.MAV_FRAME_GLOBAL           # QGC's "calculated above terrain": absolute frame, AMSL altitude
+    assert plan_loads(json.dumps(doc)).items[0].seq == 0
+
+
+@pytest.mark.parametrize("fence, message", [
+    ({"circles": [{"circle": {"center": [47, 8], "radius": 5}}], "polygons": []}, r"geoFence.circles: circular"),
+    ({"polygons": [{"inclusion": False, "polygon": [[47, 8], [47.1, 8]]}]}, r"polygons\[0\].polygon: 2 vertices"),
+    ({"polygons": [{"inclusion": False, "polygon": [[47, 8], [47.1, 8], [91, 8]]}]}, r"polygon\[2\]: expected"),
+    ({"polygons": [{"inclusion": False, "polygon": [[47, 8], [47.1, 8], [47, "x"]]}]}, r"polygon\[2\]: expected"),
+    ({"polygons": [{"inclusion": "no", "polygon": [[47, 8], [47.1, 8], [47, 8.1]]}]}, r"inclusion: expected"),
+    ({"polygons": [{"inclusion": False, "polygon": [[47 + i * 1e-4, 8 + (i % 2) * 1e-4] for i in range(256)]}]},
+     r"256 vertices, more than the 255"),
+    ({"polygons": {"a": 1}}, r"geoFence.polygons: expected a list"),
+])
+def test_plan_fence_reader_names_the_bad_field(fence, message):
+    doc = json.loads(plan_dumps(missions("ardupilot")))
+    doc["geoFence"] = {"version": 2, "circles": [], **fence}
+    with pytest.raises(MissionFileError, match=message):
+        plan_fence(json.dumps(doc), "f.plan")

@@ -32,6 +32,7 @@ from .link.vehicle_clock import VehicleClock
 from .mission import (MAV_CMD_NAV_TAKEOFF, Mission, MissionError as TranslateError, build_route_mission,
                       mavlink_fields, vehicle_altitude)
 from .geodesy import to_e7
+from .inflight import kept_index_layout
 from .plan import Plan, Route
 from .pursuit import aim, in_range
 from .planners import AUTO_EXACT_MAX, PlannerError, SolveParams, params_from_scenario, solve
@@ -63,6 +64,12 @@ class Reason:
 
     text: str
     forced: bool = False
+
+
+def _first_item(m: Mission) -> int:
+    """The item a flying vehicle is pointed at after an upload: a vehicle still climbing goes on with
+    the new mission's takeoff, one at altitude with its first waypoint."""
+    return next((it.seq for it in m.items if it.command == MAV_CMD_NAV_TAKEOFF), m.first_seq)
 
 
 def worth_switching(flying_s: float, candidate_s: float) -> bool:
@@ -580,6 +587,7 @@ class Supervisor:
             self.journal.write("upload", self.t, vehicle=vid, items=0, ok=False, error="vehicle not heard lately")
         if not changed:
             return
+        changed = {vid: self._laid_out_for_flight(self.fly[vid], m) for vid, m in changed.items()}
         results = await upload_all(self.gs, {self.fly[v].sysid: [mavlink_fields(it, self.fly[v].sysid) for it in m.items]
                                              for v, m in changed.items()},
                                    names={self.fly[v].sysid: v for v in changed})
@@ -602,13 +610,20 @@ class Supervisor:
             if f.started:
                 await self._point_at_first_item(f)
 
+    def _laid_out_for_flight(self, f: Flying, m: Mission) -> Mission:
+        """A flying PX4 flies the new mission's item at its current index at once (an RTL there brakes it
+        to a stop): lay the mission out so that the item it will be pointed at is at that index."""
+        v = self._state(f)
+        if not f.started or v is None:
+            return m
+        return kept_index_layout(m, _first_item(m), v.mission_seq, self.scenario.mission.max_items)
+
     async def _point_at_first_item(self, f: Flying) -> None:
         """After an upload to a flying vehicle: set the current item (neither ArduPilot nor PX4 does the
         right thing alone) and leave its confirmation through MISSION_CURRENT to the following ticks."""
         m = f.mission
         assert m is not None
-        # a vehicle still climbing goes on with the new mission's takeoff; one at altitude with its first waypoint
-        await self._point_at(f, next((it.seq for it in m.items if it.command == MAV_CMD_NAV_TAKEOFF), m.first_seq))
+        await self._point_at(f, _first_item(m))
 
     async def _point_at(self, f: Flying, seq: int) -> None:
         """Set item `seq` current (confirmed through MISSION_CURRENT on the following ticks), in AUTO."""

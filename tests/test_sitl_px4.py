@@ -30,6 +30,7 @@ _WHY = ("no PX4 SITL: set MTSP_PX4_SITL or put ../shared/sitl/px4-sitl beside th
         else px4_install_problem(LAUNCHER))
 pytestmark = [pytest.mark.sitl, pytest.mark.skipif(_WHY is not None, reason=_WHY or "")]
 HOME = Origin(47.397742, 8.545594, 488.0)
+INSTANCES = range(40, 50)   # this tier's PX4 instance numbers (other users of the machine take the rest)
 
 
 def spec_at(sysid: int, east: float = 0.0, north: float = 0.0) -> SitlSpec:
@@ -52,7 +53,7 @@ ODD_MISSION = [{**it, "seq": i} for i, it in enumerate([
 
 
 def test_download_matches_px4_stored_form_and_real_differences_still_fail():
-    with Px4Fleet([spec_at(1)], launcher=LAUNCHER) as fleet:
+    with Px4Fleet([spec_at(1)], launcher=LAUNCHER, instances=INSTANCES) as fleet:
         async def go():
             async with GroundStation([fleet.vehicles[0].url]) as gs:
                 await gs.wait_vehicle(1, 60)
@@ -79,7 +80,7 @@ def test_download_matches_px4_stored_form_and_real_differences_still_fail():
 
 
 def test_telemetry_streams_unasked_or_asked_and_the_modes_decode():
-    with Px4Fleet([spec_at(1)], launcher=LAUNCHER) as fleet:
+    with Px4Fleet([spec_at(1)], launcher=LAUNCHER, instances=INSTANCES) as fleet:
         async def go():
             async with GroundStation([fleet.vehicles[0].url], origin=HOME) as gs:
                 await gs.wait_vehicle(1, 60)
@@ -108,7 +109,7 @@ def test_an_early_arm_is_refused_in_one_line_then_the_start_sequence_flies():
     mission = [{**it, "seq": i} for i, it in enumerate([
         item(22, 6, (0, 0, 0, math.nan), LAT, LON, 8.0), item(16, 6, (0, 2, 0, math.nan), round(lat * 1e7),
                                                                 round(lon * 1e7), 8.0), item(21, 6, (0, 0, 0, math.nan), round(lat * 1e7), round(lon * 1e7), 0.0)])]
-    with Px4Fleet([spec_at(1)], launcher=LAUNCHER) as fleet:
+    with Px4Fleet([spec_at(1)], launcher=LAUNCHER, instances=INSTANCES) as fleet:
         async def go():
             async with GroundStation([fleet.vehicles[0].url], origin=HOME) as gs:
                 await gs.wait_vehicle(1, 60)
@@ -147,7 +148,7 @@ def test_exported_plan_and_waypoints_upload_verified_as_px4_stores_them(tmp_path
     assert {f.suffix for f in files} == {".plan", ".waypoints"}
     # PX4 answers only the first ground-station address it hears (a second process, on another UDP
     # port, gets no heartbeat): one vehicle per file, and the upload's own verify-by-download is the check
-    with Px4Fleet([spec_at(i + 1) for i in range(len(files))], launcher=LAUNCHER) as fleet:
+    with Px4Fleet([spec_at(i + 1) for i in range(len(files))], launcher=LAUNCHER, instances=INSTANCES) as fleet:
         for f, v in zip(files, fleet.vehicles):
             up = subprocess.run([*exe, "upload", str(f), "--connect", v.url, "--sysid", str(v.spec.sysid),
                                  "--timeout", "30"], capture_output=True, text=True, timeout=60)
@@ -167,33 +168,77 @@ def waypoint(east: float, north: float, alt: float = 10.0) -> dict:
     return item(16, 6, (0, 2, 0, math.nan), round(lat * 1e7), round(lon * 1e7), alt)
 
 
-def test_a_mission_replaced_in_flight_flies_the_item_set_current_and_confirmed():
-    """In flight to item 1, a new mission is uploaded and item 0 (far west) is set current: the
-    set is confirmed through MISSION_CURRENT and the copter turns to it. Between the upload and
-    the set, what index PX4 reports is recorded (this build keeps it: see README)."""
+def _replacement_mission(north: float):
+    """The product's re-plan mission for an airborne PX4 copter with one target straight ahead, north."""
+    from mtsp_mav.mission import build_missions
+    from mtsp_mav.planners import params_from_scenario, solve
+    from mtsp_mav.problem import problem_from_scenario
+    from mtsp_mav.scenario import scenario_from_dict
+
+    scn = scenario_from_dict({
+        "name": "replace", "origin": {"lat": HOME.lat, "lon": HOME.lon, "alt": HOME.alt},
+        "vehicles": [{"id": "p1", "sysid": 1, "speed": 5.0, "start": [0, north], "home": [0, 0], "altitude": 10,
+                      "autopilot": "px4", "airborne": True}],
+        "targets": [{"id": "A", "position": [0, 160]}], "mission": {"capture_radius": 3.0, "run_out": 0.0}})
+    problem = problem_from_scenario(scn)
+    return build_missions(scn, solve(problem, params_from_scenario(scn)))["p1"]
+
+
+async def _watch(gs, v, seconds: float) -> tuple[float, set[str], set[int]]:
+    """Over `seconds` of the vehicle's telemetry: least ground speed, modes and mission indices seen."""
+    speeds, modes, seqs = [], set(), set()
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        await gs.wait_for(lambda: False, 0.2)
+        speeds.append(math.hypot(v.vel_east_mps, v.vel_north_mps))
+        modes.add(commands.mode_name(v))
+        seqs.add(v.mission_seq)
+    return min(speeds), modes, seqs
+
+
+def test_a_mission_replaced_in_flight_keeps_the_index_so_the_re_plan_lays_it_out_there():
+    """Cruising north to item 2, PX4 flies whatever the new mission holds at index 2 the moment it
+    is uploaded. The product's layout (`inflight.kept_index_layout`) puts the first waypoint there:
+    no braking, no mode change, and the set-current to that index (confirmed through
+    MISSION_CURRENT) changes nothing. The same mission unpadded has its RTL at index 2: PX4 switches
+    to RTL and brakes (what the layout avoids); set back to AUTO at the waypoint it flies on."""
+    from mtsp_mav.inflight import kept_index_layout
+
     first = [{**it, "seq": i} for i, it in enumerate([item(22, 6, (0, 0, 0, math.nan), LAT, LON, 10.0),
-                                                      waypoint(0, 90), item(20, 2, (0, 0, 0, 0))])]
-    second = [{**it, "seq": i} for i, it in enumerate([waypoint(-45, 30), waypoint(45, 30), item(20, 2, (0, 0, 0, 0))])]
-    with Px4Fleet([spec_at(1)], launcher=LAUNCHER) as fleet:
+                                                      item(178, 2, (1, 5, -1, 0)), waypoint(0, 200),
+                                                      item(20, 2, (0, 0, 0, 0))])]
+    with Px4Fleet([spec_at(1)], launcher=LAUNCHER, instances=INSTANCES) as fleet:
         async def go():
             async with GroundStation([fleet.vehicles[0].url], origin=HOME) as gs:
                 await gs.wait_vehicle(1, 60)
                 v = gs.vehicles[1]
                 await mc.upload(gs, 1, first)
                 await start_mission(gs, 1, vehicle="p1", ready_timeout_s=60)
-                assert await gs.wait_for(lambda: v.mission_seq == 1 and (v.north_m or 0) > 12, 60)
-                t0 = time.monotonic()
-                report = await mc.upload(gs, 1, second)
-                await gs.wait_for(lambda: v.mission_id == report.opaque_id, 5)   # MISSION_CURRENT of the new plan
-                between = v.mission_seq
-                await mc.set_current(gs, 1, 0)
-                confirmed_s = time.monotonic() - t0
-                turned = await gs.wait_for(lambda: (v.east_m or 0) < -15, 40)
-                return report, between, confirmed_s, turned, v.mission_seq
-        report, between, confirmed_s, turned, seq = run_async(go(), 110)
-    assert report.count == 3 and turned and seq == 0
-    print(f"PX4 in-flight replace: index between upload and set-current {between}, "
-          f"upload to confirmed current {confirmed_s:.2f} s")
+                assert await gs.wait_for(lambda: v.mission_seq == 2 and (v.north_m or 0) > 12, 60)
+                cruise, _, _ = await _watch(gs, v, 1.0)
+                plain = _replacement_mission(v.north_m)
+                laid = kept_index_layout(plain, plain.first_seq, v.mission_seq, 500)
+                report = await mc.upload(gs, 1, [mavlink_fields(it, 1) for it in laid.items])
+                after_upload = await _watch(gs, v, 2.0)
+                await mc.set_current(gs, 1, laid.first_seq)           # confirmed through MISSION_CURRENT
+                after_set = await _watch(gs, v, 2.0)
+                await mc.upload(gs, 1, [mavlink_fields(it, 1) for it in plain.items])
+                rtl = await gs.wait_for(lambda: commands.mode_name(v) == "RTL", 5)
+                braked = await gs.wait_for(lambda: math.hypot(v.vel_east_mps, v.vel_north_mps) < 0.5 * cruise, 8)
+                await mc.set_current(gs, 1, plain.first_seq)   # the product's order (supervisor._point_at); AUTO
+                await commands.set_mode(gs, 1, "AUTO")         # first would find the mission over: LOITER
+                resumed = await gs.wait_for(lambda: commands.mode_name(v) == "AUTO"
+                                            and math.hypot(v.vel_east_mps, v.vel_north_mps) > 0.75 * cruise, 20)
+                resumed = resumed or (commands.mode_name(v), v.mission_seq, v.vel_east_mps, v.vel_north_mps,
+                                      v.north_m, v.relative_alt_m)
+                return cruise, laid, plain, report, after_upload, after_set, rtl, braked, resumed
+        cruise, laid, plain, report, after_upload, after_set, rtl, braked, resumed = run_async(go(), 130)
+    assert cruise > 3.0 and laid.first_seq == 2 and plain.first_seq == 1 and report.count == plain.count + 1
+    for least, modes, seqs in (after_upload, after_set):
+        assert least > 0.75 * cruise and modes == {"AUTO"} and seqs == {2}, (cruise, least, modes, seqs)
+    assert plain.items[2].command == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH and rtl and braked and resumed is True, resumed
+    print(f"PX4 in-flight replace: cruise {cruise:.2f} m/s; laid out: least {after_upload[0]:.2f} m/s after "
+          f"the upload, {after_set[0]:.2f} m/s after the set-current; unpadded: RTL and braking")
 
 
 # -- the closed loop ---------------------------------------------------------------------------
@@ -227,7 +272,7 @@ def test_two_px4_copters_catch_every_target_one_turning(tmp_path):
     emit = scenario_from_dict({**doc, "vehicles": [{"id": "idle", "sysid": 250, "speed": 8.0, "start": [0, 0]}]})
     gcs_port = 15980 + os.getpid() % 9
     truth: list[tuple[float, dict, dict]] = []
-    with Px4Fleet([spec_at(i + 1, *HOMES[i]) for i in range(2)], launcher=LAUNCHER) as px4, \
+    with Px4Fleet([spec_at(i + 1, *HOMES[i]) for i in range(2)], launcher=LAUNCHER, instances=INSTANCES) as px4, \
             MockFleet(emit, speedup=1.0, gcs=("127.0.0.1", gcs_port)) as targets:
 
         def on_tick(sup):

@@ -23,6 +23,7 @@ import signal
 import socket
 import subprocess
 import tempfile
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Iterable
@@ -168,6 +169,11 @@ class SitlVehicle:
         """The vehicle's other MAVLink port (SERIAL0), for an independent observer."""
         return f"tcp:127.0.0.1:{5760 + 10 * self.instance}"
 
+    @property
+    def observer_url(self) -> str:
+        """A MAVLink port of the vehicle other than the ground station's, for an independent observer."""
+        return self.tcp_url
+
     def alive(self) -> bool:
         return self.proc.poll() is None
 
@@ -265,6 +271,38 @@ class Px4Vehicle(SitlVehicle):
     @property
     def tcp_url(self) -> str:
         raise SitlError("PX4 SITL has no TCP MAVLink port")
+
+    @property
+    def observer_url(self) -> str:
+        """PX4's API/offboard MAVLink instance (UDP 14580 + instance, px4-rc.mavlink): it answers whoever
+        sends to it, whatever the ground-station link (which answers only the first address it hears) does."""
+        return f"udpout:127.0.0.1:{14580 + self.instance}"
+
+
+def px4_gcs_port(vehicle: "Px4Vehicle", timeout_s: float = 60.0) -> int:
+    """A local UDP port PX4's ground-station link now sends to, for `udpin:127.0.0.1:PORT`.
+
+    PX4's UDP link answers only the first address it hears from, for as long as it runs, so a second
+    ground-station process (a second `mtsp-mav run`) cannot reach it with `udpout:`. Introduced from a
+    port of our choosing (a GCS heartbeat from it until PX4 answers there), PX4 keeps streaming to that
+    port, and every process that listens on it in turn is its ground station."""
+    from pymavlink.dialects.v20 import ardupilotmega as mav2
+
+    hb = mav2.MAVLink(None, srcSystem=255, srcComponent=190)
+    packet = hb.heartbeat_encode(mav2.MAV_TYPE_GCS, mav2.MAV_AUTOPILOT_INVALID, 0, 0, 0).pack(hb)
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        sock.bind(("127.0.0.1", 0))
+        sock.settimeout(0.5)
+        end = time.monotonic() + timeout_s
+        while time.monotonic() < end:
+            sock.sendto(packet, ("127.0.0.1", vehicle.udp_port))
+            try:
+                _, peer = sock.recvfrom(4096)
+            except (socket.timeout, ConnectionRefusedError):
+                continue
+            if peer == ("127.0.0.1", vehicle.udp_port):
+                return sock.getsockname()[1]
+    raise SitlError(f"PX4 instance {vehicle.instance} did not answer on UDP {vehicle.udp_port} in {timeout_s:g} s")
 
 
 class Px4Fleet(SitlFleet):

@@ -160,11 +160,11 @@ def _px4_params(item: Item) -> tuple[float, float, float, float]:
     if cmd == M.MAV_CMD_NAV_TAKEOFF:
         return 0.0, 0.0, 0.0, p4
     if cmd == M.MAV_CMD_NAV_LAND:
-        return 0.0, p2, 0.0, p4
+        return 0.0, p2, 0.0, p4 % 360.0 if math.isfinite(p4) else p4   # yaw kept in [0, 360): -1 is 359
     if cmd == M.MAV_CMD_NAV_LOITER_UNLIM:
         return 0.0, 0.0, p3, p4
     if cmd == M.MAV_CMD_NAV_LOITER_TIME:
-        return p1, 1.0 if p2 > 0 else 0.0, p3, p4   # heading required: a flag
+        return p1, 1.0 if p2 > 0 else 0.0, p3, 1.0 if p4 != 0 else 0.0   # heading required, exit xtrack: flags
     return p1, p2, p3, p4                  # DO_CHANGE_SPEED, RTL, DO_JUMP, CONDITION_DELAY: as sent
 
 
@@ -339,6 +339,8 @@ class MissionServer:
     def _check(self, item: Item) -> int | None:
         if item.frame not in SUPPORTED_FRAMES:
             return M.MAV_MISSION_UNSUPPORTED_FRAME
+        if self.dialect == "px4" and item.command == M.MAV_CMD_NAV_RETURN_TO_LAUNCH and item.frame in GLOBAL_FRAMES:
+            return M.MAV_MISSION_UNSUPPORTED   # PX4 SITL: "IGN MISSION_ITEM: Invalid item", the old mission kept
         if self.dialect == "ardupilot":
             params = (item.param1, item.param2, item.param3, item.param4)
             for n, value in enumerate(params, start=1):

@@ -28,8 +28,10 @@ MIN_INTERVAL_S = 0.02  # 50 Hz at most
 
 
 def px4_defaults(telemetry_hz: float) -> dict[int, float]:
-    """What the PX4 mock streams unasked: position at its telemetry rate, MISSION_CURRENT at 1 Hz."""
-    return {GLOBAL_POSITION_INT: 1.0 / telemetry_hz, MISSION_CURRENT: 1.0}
+    """What the PX4 mock streams unasked: position at its telemetry rate; MISSION_CURRENT, SYS_STATUS,
+    EXTENDED_SYS_STATE and GPS_RAW_INT at 1 Hz (PX4 SITL also streams ATTITUDE, VFR_HUD, ..., not built here)."""
+    return {GLOBAL_POSITION_INT: 1.0 / telemetry_hz, MISSION_CURRENT: 1.0, SYS_STATUS: 1.0, EXTENDED_SYS_STATE: 1.0,
+            GPS_RAW_INT: 1.0}
 
 
 @dataclass

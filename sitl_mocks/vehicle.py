@@ -145,6 +145,7 @@ class VehicleSim:
         self.active: _Active | None = None
         self.complete = False
         self.started = False
+        self.resume_set = False   # PX4: an item was set current after the mission completed
         self.reached: list[tuple[int, float]] = []
         self.hold_point = (self.body.e, self.body.n, self.body.u)
         self.rtl_phase = 0
@@ -231,6 +232,8 @@ class VehicleSim:
             return M.MISSION_STATE_NO_MISSION
         if self.complete:
             return M.MISSION_STATE_COMPLETE
+        if self.dialect == "px4" and self.mode == "AUTO":
+            return M.MISSION_STATE_ACTIVE   # PX4 SITL: ACTIVE in mission mode, even disarmed on the ground
         if not self.started:
             return M.MISSION_STATE_NOT_STARTED
         return M.MISSION_STATE_ACTIVE if self.mode == "AUTO" else M.MISSION_STATE_PAUSED
@@ -263,12 +266,26 @@ class VehicleSim:
             item = items[seq]
             self.current_seq = seq
             self.started = True
+            if item.command == M.MAV_CMD_NAV_RETURN_TO_LAUNCH and self.dialect == "px4":
+                self._px4_mission_rtl(seq)
+                return
             if item.command in NAV_COMMANDS:
                 self.active = _Active(seq, item)
                 return
             self._do_command(item)
             self._item_reached(seq)
             seq += 1
+
+    def _px4_mission_rtl(self, seq: int) -> None:
+        """PX4 SITL: a mission's RTL item switches the vehicle to RTL mode (AUTO.RTL) at once; MISSION_CURRENT
+        shows the next item, or, RTL being the last, the RTL item with the mission COMPLETE."""
+        self._item_reached(seq)
+        self.active = None
+        self.complete = seq + 1 >= len(self.items)
+        self.current_seq = seq if self.complete else seq + 1
+        self.mode, self.rtl_phase = "RTL", 0
+        self.hold_point = (self.body.e, self.body.n, self.body.u)
+        self.resume_set = False
 
     def _do_command(self, item: Item) -> None:
         if item.command == M.MAV_CMD_DO_CHANGE_SPEED and item.param2 > 0:
@@ -430,14 +447,18 @@ class VehicleSim:
                 self._text(M.MAV_SEVERITY_WARNING, "Mode change to AUTO failed: init failed")
                 return M.MAV_RESULT_FAILED
             if self.real_count == 0:
-                if self.dialect == "ardupilot" and not self.armed:  # SITL: accepted, the empty mission "completes"
+                if not self.armed:  # SITL (both): accepted disarmed; ArduPilot's empty mission "completes"
                     self.mode, self.complete, self.active = "AUTO", True, None
                     return M.MAV_RESULT_ACCEPTED
                 return self._refuse()
             if self.mode != "AUTO" or self.active is None:
+                if self.complete and self.dialect == "px4" and not self.resume_set:
+                    self.mode = "GUIDED"   # PX4 SITL: mission mode on a finished mission holds (AUTO.LOITER)
+                    self.hold_point = (self.body.e, self.body.n, self.body.u)
+                    return M.MAV_RESULT_ACCEPTED
                 if self.complete:
                     self.complete = False
-                    self.current_seq = self.first_seq
+                    self.current_seq = self.first_seq if self.dialect == "ardupilot" else self.current_seq
                 self.mode = "AUTO"
                 if self.armed:
                     self._start_item(max(self.current_seq, self.first_seq))
@@ -491,8 +512,11 @@ class VehicleSim:
             seq = 1
         if not 0 <= seq < len(self.items) or self.real_count == 0:
             return False
-        self.complete = False
         self.current_seq = seq
+        if self.dialect == "px4" and self.mode != "AUTO" and self.complete:
+            self.resume_set = True   # PX4 SITL: still COMPLETE until mission mode resumes at this item
+            return True
+        self.complete = False
         if self.mode == "AUTO" and self.armed:
             self._start_item(seq)
         else:
@@ -519,8 +543,8 @@ class VehicleSim:
                 name = self.mode_from_custom(0, int(p[1]), int(p[2]))
             else:
                 name = self.mode_from_custom(int(p[1]))
-            if name is None:
-                return M.MAV_RESULT_FAILED if self.dialect == "ardupilot" else M.MAV_RESULT_UNSUPPORTED
+            if name is None:   # PX4 SITL accepts an unknown main mode and stays in its mode
+                return M.MAV_RESULT_FAILED if self.dialect == "ardupilot" else M.MAV_RESULT_ACCEPTED
             return self.set_mode(name)
         if cmd == M.MAV_CMD_MISSION_START:
             if self.real_count == 0 and self.dialect == "px4":
@@ -557,6 +581,8 @@ class VehicleSim:
                 self.speed = min(p[1], self.params.max_speed)
             return M.MAV_RESULT_ACCEPTED
         if cmd == M.MAV_CMD_DO_SET_MISSION_CURRENT:
+            if self.dialect == "px4":   # PX4 SITL (main 2026-03): only the MISSION_SET_CURRENT message
+                return M.MAV_RESULT_UNSUPPORTED
             if self.set_current(int(p[0])):
                 return M.MAV_RESULT_ACCEPTED
             return M.MAV_RESULT_DENIED if self.dialect == "ardupilot" else M.MAV_RESULT_FAILED
@@ -720,7 +746,7 @@ class VehicleSim:
                                              round(alt * 1000), 121, 200, vel, cog, sats)
 
     def mission_current(self) -> M.MAVLink_message:
-        total = self.real_count
+        total = self.real_count if self.real_count or self.dialect == "ardupilot" else 65535   # PX4: none
         return mission_current(self.current_seq, total, self.mission_state(), int(self.mode == "AUTO"),
                                self.mission.opaque_id(0), self.mission.opaque_id(1), self.mission.opaque_id(2))
 

@@ -1,14 +1,19 @@
-"""One scripted MAVLink conversation with an ArduCopter, written with raw pymavlink.
+"""One scripted MAVLink conversation with an ArduCopter or a PX4 copter, written with raw pymavlink.
 
 It is the conformance test's independent peer: no code from ``mtsp_mav.link`` or
-``sitl_mocks``. ``converse(peer)`` talks to one vehicle (real SITL or the mock) and
+``sitl_mocks``. ``converse(peer, dialect)`` talks to one vehicle (real SITL or the mock) and
 returns a transcript: a flat dict of the answers that matter to this project (ACK
 results, which telemetry arrives, stored items, MISSION_CURRENT fields, parameter
 replies, refusal texts). Every wait is on an event (a message, or a number of the
 vehicle's own 1 Hz HEARTBEATs, i.e. vehicle time) with a generous wall deadline,
 never a sleep, so the transcript does not depend on machine load or --speedup.
 
-Run by hand against a running vehicle: ``python tests/ardupilot_conversation.py udpin:127.0.0.1:15020``.
+The PX4 script (``dialect="px4"``) shares the peer, the mission transfers and the helpers, and asks
+what differs: PX4's main/sub custom modes, arming refusals, its stored form (compared between the
+two vehicles rather than against rules written here), MISSION_CURRENT with opaque ids, and what
+an upload in flight does to the current index and mode.
+
+Run by hand against a running vehicle: ``python tests/ardupilot_conversation.py udpin:127.0.0.1:15020 [px4]``.
 """
 from __future__ import annotations
 
@@ -32,6 +37,7 @@ HOME = (-35.363261, 149.165230, 584.0)  # the SITL launcher's default home (lat,
 TELEMETRY = ("GLOBAL_POSITION_INT", "SYS_STATUS", "EXTENDED_SYS_STATE", "GPS_RAW_INT", "MISSION_CURRENT",
              "ATTITUDE", "VFR_HUD")
 TEXT_PREFIXES = ("Arm: ", "PreArm: ", "Auto: ", "Mode change")  # refusals, not "Arming motors" etc.
+PX4_TEXT_PREFIXES = ("Arming denied", "Preflight Fail")  # (a text over 50 bytes comes in chunks: prefixes only)
 BARRIER = "WPNAV_SPEED"  # a parameter every ArduCopter has, read to know a request was answered
 PREARM_BIT = 0x10000000  # MAV_SYS_STATUS_PREARM_CHECK
 SETTLE = 2  # heartbeats to let a request take effect (the mock's clock may slip 2 s of sim time at 8x)
@@ -121,6 +127,11 @@ def _cm(z: float) -> float:
     return round(float(np.float32(cm) / np.float32(100.0)), 4)
 
 
+def _num(v: float) -> float | None:
+    """A param as compared: 5 decimals; NaN as None (NaN never equals itself)."""
+    return None if math.isnan(v) else round(float(v), 5)
+
+
 def ext_u32(msg, offset: int) -> int:
     """A uint32 extension field (opaque_id / mission_id) read from the raw payload, 0 if absent."""
     buf = bytes(msg.get_msgbuf())
@@ -138,11 +149,12 @@ class Peer:
     last_hb: object = None
     last_gcs_hb: float = 0.0
     request_types: set = field(default_factory=set)
+    prefixes: tuple[str, ...] = TEXT_PREFIXES
 
     @classmethod
-    def open(cls, url: str) -> "Peer":
+    def open(cls, url: str, dialect: str = "ardupilot") -> "Peer":
         conn = mavutil.mavlink_connection(url, source_system=255, source_component=190, dialect="ardupilotmega")
-        return cls(conn)
+        return cls(conn, prefixes=PX4_TEXT_PREFIXES if dialect == "px4" else TEXT_PREFIXES)
 
     def close(self) -> None:
         self.conn.close()
@@ -201,7 +213,7 @@ class Peer:
         self.conn.mav.command_long_send(self.ts, 1, command, 0, *p)
         ack = self.wait(lambda m: m.get_type() == "COMMAND_ACK" and m.command == command, f"COMMAND_ACK {command}")
         self.collect(1)
-        return [ack.result, [t for t in self.texts if t.startswith(TEXT_PREFIXES)]]
+        return [ack.result, [t for t in self.texts if t.startswith(self.prefixes)]]
 
     def current(self, pred: Callable = lambda m: True, what: str = "MISSION_CURRENT"):
         return self.wait(lambda m: m.get_type() == "MISSION_CURRENT" and pred(m), what)
@@ -240,7 +252,7 @@ class Peer:
             msg = self.wait(lambda m: m.get_type() == "MISSION_ITEM_INT" and m.seq == seq, f"item {seq}")
             items.append({"seq": msg.seq, "frame": msg.frame, "command": msg.command, "current": msg.current,
                           "autocontinue": msg.autocontinue,
-                          "params": [round(float(v), 5) for v in (msg.param1, msg.param2, msg.param3, msg.param4)],
+                          "params": [_num(v) for v in (msg.param1, msg.param2, msg.param3, msg.param4)],
                           "x": msg.x, "y": msg.y, "z": round(float(msg.z), 4)})
         self.conn.mav.mission_ack_send(self.ts, 1, 0, 0)
         return items, ext_u32(count, 5)
@@ -273,8 +285,8 @@ class Peer:
         return self.param(lambda: self.conn.mav.param_set_send(self.ts, 1, name.encode(), value, 9), name)
 
 
-def _types(msgs: Iterable) -> list[str]:
-    return sorted({m.get_type() for m in msgs} & set(TELEMETRY))
+def _types(msgs: Iterable, kinds: Iterable[str] = TELEMETRY) -> list[str]:
+    return sorted({m.get_type() for m in msgs} & set(kinds))
 
 
 def _param(msg) -> list | None:
@@ -299,9 +311,11 @@ def _wait_armable(peer: Peer, t: dict) -> None:
     raise TimeoutError("never armable")
 
 
-def converse(peer: Peer, t: dict | None = None) -> dict:
+def converse(peer: Peer, t: dict | None = None, dialect: str = "ardupilot") -> dict:
     """The whole conversation; returns the transcript (filled into ``t`` as it goes, for diagnosis)."""
     t = {} if t is None else t
+    if dialect == "px4":
+        return converse_px4(peer, t)
     hb = peer.first_heartbeat()
     t["heartbeat"] = [hb.type, hb.autopilot, hb.custom_mode]
     t["unasked"] = _types(peer.collect(3))
@@ -434,10 +448,122 @@ def converse(peer: Peer, t: dict | None = None) -> dict:
     return t
 
 
+# -- PX4 ------------------------------------------------------------------------------------------
+
+PX4_BUILT = tuple(k for k in TELEMETRY if k not in ("ATTITUDE", "VFR_HUD"))  # (the mock builds no attitude: README)
+PX4_MODES = {"LOITER": (4, 3), "MISSION": (4, 4), "RTL": (4, 5)}  # px4_custom_mode.h (main, AUTO sub mode)
+PX4_FULL = _mission([
+    (6, 22, (3.5, 1.5, 2.5, math.nan), _offset(0, 0), 10.0),  # NAV_TAKEOFF, odd params
+    (2, 178, (1, 7.5, -1, 0.5), (0, 0), 0.0),  # DO_CHANGE_SPEED
+    (6, 16, (2.7, 2.0, 1.5, 45), _offset(25, 10), 12.34),  # NAV_WAYPOINT, hold 2.7 s, radius 2
+    (5, 16, (0, 3, 0, 0), _offset(30, -10), 601.237),  # absolute altitude
+    (3, 16, (0, 5, 0, math.nan), _offset(10, 20), 15.0),  # non-_INT relative frame
+    (6, 17, (1, 2, 12, 4), _offset(-20, 0), 11.0),  # NAV_LOITER_UNLIM radius 12
+    (6, 19, (5.5, 2, -3, 0.5), _offset(5, 5), 12.0),  # NAV_LOITER_TIME
+    (6, 21, (2.5, 3, 4, -1), _offset(0, 0), 0.0),  # NAV_LAND
+    (2, 20, (1, 2, 3, 4), (0, 0), 0.0),  # RTL in MAV_FRAME_MISSION
+])
+PX4_RTL_GLOBAL = _mission([(6, 20, (0, 0, 0, 0), (0, 0), 0.0)])  # refused: RTL in a global frame
+PX4_FLY = _mission([
+    (6, 22, (0, 0, 0, math.nan), _offset(0, 0), 10.0),
+    (6, 16, (0, 2, 0, math.nan), _offset(30, 0), 10.0),
+    (6, 16, (0, 2, 0, math.nan), _offset(250, 0), 10.0),  # far: still item 2 when the re-plan comes
+    (6, 16, (0, 2, 0, math.nan), _offset(300, 0), 10.0),
+    (2, 20, (0, 0, 0, 0), (0, 0), 0.0),
+])
+PX4_REPLAN = _mission([  # uploaded while flying item 2: its item 2 is RTL
+    (2, 178, (1, 5, -1, 0), (0, 0), 0.0),
+    (6, 16, (0, 2, 0, math.nan), _offset(250, -100), 10.0),  # far, so neither vehicle reaches it
+    (2, 20, (0, 0, 0, 0), (0, 0), 0.0),
+])
+
+
+def _px4_mode(peer: Peer, name: str) -> list:
+    """DO_SET_MODE to a PX4 mode by (main, sub): ACK result and, two heartbeats later, custom mode and armed."""
+    main, sub = PX4_MODES[name]
+    result = peer.command(M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, main, sub)[0]
+    return [result, *_mode(peer)]
+
+
+def _current(peer: Peer, opaque: int) -> list:
+    cur = peer.current()
+    return [cur.seq, cur.total, cur.mission_state, ext_u32(cur, 6) == opaque]
+
+
+def _px4_set_current(peer: Peer, seq: int, opaque: int) -> list:
+    """PX4 takes the legacy MISSION_SET_CURRENT message (the command is UNSUPPORTED: ``set_current_cmd``):
+    MISSION_CURRENT two heartbeats later."""
+    peer.conn.mav.mission_set_current_send(peer.ts, 1, seq)
+    peer.collect(SETTLE)
+    return _current(peer, opaque)
+
+
+def converse_px4(peer: Peer, t: dict) -> dict:
+    """The PX4 conversation (same peer and transfers; PX4's modes, refusals and in-flight behaviour)."""
+    hb = peer.first_heartbeat()
+    t["heartbeat"] = [hb.type, hb.autopilot]
+    t["unasked"] = _types(peer.collect(3), PX4_BUILT)
+    refusals = []
+    for _ in range(60):   # PX4 refuses while its heading estimate settles (about 5 s after start)
+        result, _ = peer.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+        if result == M.MAV_RESULT_ACCEPTED:
+            break
+        refusals.append(result)
+    t["armable_refusals"] = len(refusals)
+    t["arm_refusals_temporarily_rejected"] = all(r == M.MAV_RESULT_TEMPORARILY_REJECTED for r in refusals)
+    t["armed_on_ground"] = _mode(peer)[1]
+    t["disarm"] = peer.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 0)[0]
+    for name in ("LOITER", "RTL", "MISSION"):  # disarmed, on the ground
+        t[f"mode_{name.lower()}_disarmed"] = _px4_mode(peer, name)
+    t["mode_bad"] = [peer.command(M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 99, 0)[0], *_mode(peer)]
+    t["unknown_command"] = peer.command(31999)[0]
+    t["start_no_mission"] = peer.command(M.MAV_CMD_MISSION_START, 0, 0)[0]
+    t["current_empty"] = _current(peer, 0)[:3]
+
+    # A mission of odd items: stored form, MISSION_CURRENT, set current on the ground.
+    up = peer.upload(PX4_FULL)
+    t["upload_full"] = [up[0], up[1] != 0]
+    t["upload_request_types"] = sorted(peer.request_types)
+    items, opaque = peer.download()
+    t["download_count"] = [len(items), opaque == up[1]]
+    t["download_current_flags"] = [it.pop("current") for it in items]  # SITL flagged seq 0 in one run, none in another
+    t["download_items"] = items
+    t["current_full"] = _current(peer, up[1])
+    t["set_current_cmd"] = peer.command(M.MAV_CMD_DO_SET_MISSION_CURRENT, 3)
+    t["current_after_3"] = _px4_set_current(peer, 3, up[1])
+    t["current_after_99"] = _px4_set_current(peer, 99, up[1])
+    t["upload_rtl_global"] = peer.upload(PX4_RTL_GLOBAL)[0]
+    t["after_refused_upload"] = [len(peer.download()[0]), _current(peer, up[1])[1:]]
+
+    # Fly: GUIDED (AUTO.LOITER), arm, MISSION_START; then replace the mission in flight.
+    fly = peer.upload(PX4_FLY)
+    t["upload_fly"] = fly[0]
+    t["guided"] = _px4_mode(peer, "LOITER")[0]
+    t["arm"] = peer.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)[0]
+    t["mission_start"] = peer.command(M.MAV_CMD_MISSION_START, 0, 0)[0]
+    peer.wait(lambda m: m.get_type() == "GLOBAL_POSITION_INT" and m.relative_alt > 5000, "climb above 5 m")
+    t["flying_mode"] = _mode(peer)
+    peer.current(lambda m: m.seq == 1, "MISSION_CURRENT seq 1 (takeoff done)")
+    t["current_flying"] = _current(peer, fly[1])
+    t["set_current_cmd_flying"] = peer.command(M.MAV_CMD_DO_SET_MISSION_CURRENT, 2)
+    t["current_2_flying"] = _px4_set_current(peer, 2, fly[1])
+    t["current_99_flying"] = _px4_set_current(peer, 99, fly[1])
+    replan = peer.upload(PX4_REPLAN)
+    t["upload_flying"] = replan[0]
+    peer.collect(SETTLE)
+    t["after_upload_flying"] = [*_current(peer, replan[1]), *_mode(peer)]  # item 2 of the new mission is RTL
+    t["current_1_after_rtl"] = _px4_set_current(peer, 1, replan[1])
+    t["mission_after_rtl"] = _px4_mode(peer, "MISSION")
+    t["current_after_rtl"] = _current(peer, replan[1])[:3]
+    t["rtl"] = _px4_mode(peer, "RTL")
+    return t
+
+
 def main(argv: list[str]) -> int:
-    peer = Peer.open(argv[1])
+    dialect = argv[2] if len(argv) > 2 else "ardupilot"
+    peer = Peer.open(argv[1], dialect)
     try:
-        print(json.dumps(converse(peer), indent=1))
+        print(json.dumps(converse(peer, dialect=dialect), indent=1))
     finally:
         peer.close()
     return 0

@@ -1,4 +1,5 @@
-"""Conformance: the ArduPilot mock answers the scripted conversation as ArduCopter SITL does.
+"""Conformance: the ArduPilot mock answers the scripted conversation as ArduCopter SITL does, and the
+PX4 mock as PX4 SITL does (the same conversation module, ``dialect="px4"``).
 
 ``ardupilot_conversation.converse`` is one MAVLink conversation in raw pymavlink (connect,
 request streams, upload, download, set current, parameters, mode/arm/takeoff refusals and
@@ -15,11 +16,12 @@ import pytest
 
 from ardupilot_conversation import FULL, HOME, M, Peer, converse, stored_form
 from mocks_helpers import scenario
-from mtsp_mav.sitl import SitlError, SitlFleet, SitlSpec, find_launcher
+from mtsp_mav.sitl import Px4Fleet, SitlError, SitlFleet, SitlSpec, find_launcher, find_px4_launcher, px4_install_problem
 from sitl_mocks import MockFleet
 
 ROOT = Path(__file__).resolve().parent.parent
 ARMABLE_AFTER = 20.0  # mock: sim seconds before arming is accepted (SITL: about 20-40 s)
+PX4_ARMABLE_AFTER = 3.0  # the PX4 mock's (PX4 SITL: about 5 s after start, 1-2 s after its first heartbeat)
 
 
 def sitl_transcript(launcher: Path) -> dict:
@@ -33,16 +35,30 @@ def sitl_transcript(launcher: Path) -> dict:
             peer.close()
 
 
-def mock_transcript() -> dict:
-    """The same conversation with the ArduPilot mock, which pushes to our udpin port like SITL's --out."""
-    peer = Peer.open("udpin:127.0.0.1:0")
+def px4_sitl_transcript(launcher: Path) -> dict:
+    """Start one PX4 SITL (instance 40-49, locked; UDP 18570+N) and converse with it (PX4 script)."""
+    with Px4Fleet([SitlSpec(1, *HOME)], launcher=launcher, instances=range(40, 50)) as fleet:
+        peer = Peer.open(fleet.vehicles[0].url, "px4")
+        t: dict = {}
+        try:
+            return converse(peer, t, dialect="px4")
+        except TimeoutError as exc:
+            raise TimeoutError(f"{exc}; transcript so far: {t}") from exc
+        finally:
+            peer.close()
+
+
+def mock_transcript(dialect: str = "ardupilot") -> dict:
+    """The same conversation with the mock of `dialect`, which pushes to our udpin port like SITL's --out."""
+    peer = Peer.open("udpin:127.0.0.1:0", dialect)
     port = peer.conn.port.getsockname()[1]
     lat, lon, alt = HOME
-    sc = scenario([{"id": "uav1", "sysid": 1, "speed": 10.0, "autopilot": "ardupilot"}],
-                  sim={"vehicles": {"uav1": {"armable_after": ARMABLE_AFTER}}}, origin={"lat": lat, "lon": lon, "alt": alt})
+    armable = ARMABLE_AFTER if dialect == "ardupilot" else PX4_ARMABLE_AFTER
+    sc = scenario([{"id": "uav1", "sysid": 1, "speed": 10.0, "autopilot": dialect}],
+                  sim={"vehicles": {"uav1": {"armable_after": armable}}}, origin={"lat": lat, "lon": lon, "alt": alt})
     try:
         with MockFleet(sc, speedup=8, seed=0, gcs=f"udp:127.0.0.1:{port}"):
-            return converse(peer)
+            return converse(peer, dialect=dialect)
     finally:
         peer.close()
 
@@ -129,7 +145,52 @@ FIRMWARE = {
     "rtl": [ACCEPTED, []],
     "rtl_mode": [6, True],
 }
-NOT_COMPARED = {"armable_refusals"}  # how many refusals depends on when the test reaches that point
+# What PX4 SITL (main 2026-03, SIH quad X) answered to the PX4 script when it was written; the PX4 mock must too.
+_PX4_AUTO, _PX4_LOITER, _PX4_RTL = (4 << 16) | (4 << 24), (4 << 16) | (3 << 24), (4 << 16) | (5 << 24)
+_E7 = {"x": -353632610, "y": 1491652300}
+
+
+def _px4_item(seq, frame, command, params, x=0, y=0, z=0.0):
+    return {"seq": seq, "frame": frame, "command": command, "autocontinue": 1, "params": params, "x": x, "y": y, "z": z}
+
+
+PX4_FIRMWARE = {
+    "heartbeat": [M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_PX4],
+    "unasked": ["EXTENDED_SYS_STATE", "GLOBAL_POSITION_INT", "GPS_RAW_INT", "MISSION_CURRENT", "SYS_STATUS"],
+    "arm_refusals_temporarily_rejected": True, "armed_on_ground": True, "disarm": ACCEPTED,
+    "mode_loiter_disarmed": [ACCEPTED, _PX4_LOITER, False], "mode_rtl_disarmed": [ACCEPTED, _PX4_RTL, False],
+    "mode_mission_disarmed": [ACCEPTED, _PX4_AUTO, False],
+    "mode_bad": [ACCEPTED, _PX4_AUTO, False],  # an unknown main mode: accepted, nothing changes
+    "unknown_command": M.MAV_RESULT_UNSUPPORTED, "start_no_mission": DENIED,
+    "current_empty": [0, 65535, M.MISSION_STATE_NO_MISSION],
+    "upload_full": [M.MAV_MISSION_ACCEPTED, True], "upload_request_types": ["MISSION_REQUEST_INT"],
+    "download_count": [9, True],
+    "download_items": [
+        _px4_item(0, 6, 22, [0.0, 0.0, 0.0, None], _E7["x"], _E7["y"], 10.0),
+        _px4_item(1, 2, 178, [1.0, 7.5, -1.0, 0.5]),
+        _px4_item(2, 6, 16, [2.7, 2.0, 0.0, 45.0], -353630364, 1491653402, 12.34),
+        _px4_item(3, 5, 16, [0.0, 3.0, 0.0, 0.0], -353629915, 1491651198, 601.237),
+        _px4_item(4, 6, 16, [0.0, 5.0, 0.0, None], -353631712, 1491654503, 15.0),
+        _px4_item(5, 6, 17, [0.0, 0.0, 12.0, 4.0], -353634407, 1491652300, 11.0),
+        _px4_item(6, 6, 19, [5.5, 1.0, -3.0, 1.0], -353632161, 1491652851, 12.0),
+        _px4_item(7, 6, 21, [0.0, 3.0, 0.0, 359.0], _E7["x"], _E7["y"], 0.0),
+        _px4_item(8, 2, 20, [1.0, 2.0, 3.0, 4.0])],
+    "current_full": [0, 9, M.MISSION_STATE_ACTIVE, True],  # ACTIVE: in mission mode, disarmed
+    "set_current_cmd": [M.MAV_RESULT_UNSUPPORTED, []],
+    "current_after_3": [3, 9, M.MISSION_STATE_ACTIVE, True], "current_after_99": [3, 9, M.MISSION_STATE_ACTIVE, True],
+    "upload_rtl_global": M.MAV_MISSION_UNSUPPORTED, "after_refused_upload": [9, [9, M.MISSION_STATE_ACTIVE, True]],
+    "upload_fly": M.MAV_MISSION_ACCEPTED, "guided": ACCEPTED, "arm": ACCEPTED, "mission_start": ACCEPTED,
+    "flying_mode": [_PX4_AUTO, True], "current_flying": [1, 5, M.MISSION_STATE_ACTIVE, True],
+    "set_current_cmd_flying": [M.MAV_RESULT_UNSUPPORTED, []],
+    "current_2_flying": [2, 5, M.MISSION_STATE_ACTIVE, True], "current_99_flying": [2, 5, M.MISSION_STATE_ACTIVE, True],
+    "upload_flying": M.MAV_MISSION_ACCEPTED,
+    "after_upload_flying": [2, 3, M.MISSION_STATE_COMPLETE, True, _PX4_RTL, True],  # its RTL at the kept index
+    "current_1_after_rtl": [1, 3, M.MISSION_STATE_COMPLETE, True],
+    "mission_after_rtl": [ACCEPTED, _PX4_AUTO, True], "current_after_rtl": [1, 3, M.MISSION_STATE_ACTIVE],
+    "rtl": [ACCEPTED, _PX4_RTL, True],
+}
+NOT_COMPARED = {"armable_refusals",  # how many refusals depends on when the test reaches that point
+                "download_current_flags"}  # PX4 SITL flagged seq 0 current in one run and in none in another
 
 
 def _differences(got: dict, want: dict) -> list[str]:
@@ -150,6 +211,11 @@ def test_mock_answers_as_the_firmware_did():
     assert not diff, "\n".join(diff)
 
 
+def test_px4_mock_answers_as_the_firmware_did():
+    diff = _differences(mock_transcript("px4"), PX4_FIRMWARE)
+    assert not diff, "\n".join(diff)
+
+
 @pytest.mark.sitl
 def test_sitl_and_mock_answer_alike():
     launcher = find_launcher(repo_root=ROOT)
@@ -161,4 +227,20 @@ def test_sitl_and_mock_answer_alike():
         pytest.skip(str(exc))  # every instance number 20-39 is taken by other runs
     assert not _differences(real, FIRMWARE), "\n".join(_differences(real, FIRMWARE))
     diff = _differences(mock_transcript(), real)
+    assert not diff, "\n".join(diff)
+
+
+@pytest.mark.sitl
+def test_px4_sitl_and_mock_answer_alike():
+    launcher = find_px4_launcher(repo_root=ROOT)
+    why = "no PX4 SITL: set MTSP_PX4_SITL or put it at ../shared/sitl/px4-sitl" if launcher is None \
+        else px4_install_problem(launcher)
+    if why:
+        pytest.skip(why)
+    try:
+        real = px4_sitl_transcript(launcher)
+    except SitlError as exc:
+        pytest.skip(str(exc))  # every instance number 40-49 is taken by other runs
+    assert not _differences(real, PX4_FIRMWARE), "\n".join(_differences(real, PX4_FIRMWARE))
+    diff = _differences(mock_transcript("px4"), real)
     assert not diff, "\n".join(diff)

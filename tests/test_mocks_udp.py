@@ -34,11 +34,11 @@ def _assert_items_equal(expected, got):
 
 def _mission(n: int):
     """n varied items: takeoff, speed change, waypoints with params, a NaN yaw, loiter, RTL."""
-    out = [item(0, 22, alt=25.0), item(1, 178, p1=1.0, p2=7.5)]
+    out = [item(0, 22, alt=25.0), item(1, 178, p1=1.0, p2=7.5, frame=2)]   # (PX4 refuses RTL in a global frame)
     for k in range(2, n - 1):
         lat, lon, _ = ORIGIN.to_geodetic(13.0 * k, -7.0 * k)
         out.append(item(k, 16, lat, lon, 20.0 + k, p1=float(k % 3), p2=2.5, p4=float("nan") if k % 4 == 0 else 90.0))
-    out.append(item(n - 1, 20))
+    out.append(item(n - 1, 20, frame=2))
     for i, it in enumerate(out):
         it.seq = i
     return out
@@ -158,7 +158,8 @@ def test_commands_refused_like_the_real_autopilot(autopilot, refusal):
             assert gcs.command(M.MAV_CMD_MISSION_START, 0, 0) == no_mission
             if autopilot == "ardupilot":  # that left it in AUTO, where it refuses to arm
                 assert gcs.command(M.MAV_CMD_DO_SET_MODE, 1, 4) == M.MAV_RESULT_ACCEPTED
-            out_of_range = M.MAV_RESULT_DENIED if autopilot == "ardupilot" else M.MAV_RESULT_FAILED  # as SITL answers
+            # as SITL answers: ArduCopter DENIED; PX4 takes only the MISSION_SET_CURRENT message (UNSUPPORTED)
+            out_of_range = M.MAV_RESULT_DENIED if autopilot == "ardupilot" else M.MAV_RESULT_UNSUPPORTED
             assert gcs.command(M.MAV_CMD_DO_SET_MISSION_CURRENT, 5) == out_of_range
             assert gcs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == M.MAV_RESULT_ACCEPTED
             hb = gcs.recv("HEARTBEAT", 3.0, lambda m: m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED)
@@ -189,7 +190,8 @@ def test_px4_custom_modes_and_mission_current():
             assert hb is not None
             cur = gcs.recv("MISSION_CURRENT", 3.0, lambda m: m.mission_state == M.MISSION_STATE_ACTIVE)
             assert cur is not None and cur.total == 2
-            assert gcs.command(M.MAV_CMD_DO_SET_MISSION_CURRENT, 1) == M.MAV_RESULT_ACCEPTED
+            assert gcs.command(M.MAV_CMD_DO_SET_MISSION_CURRENT, 1) == M.MAV_RESULT_UNSUPPORTED   # as PX4 SITL
+            gcs.conn.mav.mission_set_current_send(gcs.ts, gcs.tc, 1)                          # what PX4 takes
             cur = gcs.recv("MISSION_CURRENT", 3.0, lambda m: m.seq == 1)
             assert cur is not None and fleet.vehicle("uav1").mode == "AUTO"
         finally:

@@ -289,8 +289,9 @@ def test_mission_start_refused_without_mission(dialect):
     v = _vehicle(dialect)
     expected = M.MAV_RESULT_FAILED if dialect == "ardupilot" else M.MAV_RESULT_DENIED
     assert _cmd(v, M.MAV_CMD_MISSION_START) == expected
-    # ArduCopter SITL answers an out-of-range seq DENIED (tests/test_conformance_ardupilot.py)
-    out_of_range = M.MAV_RESULT_DENIED if dialect == "ardupilot" else M.MAV_RESULT_FAILED
+    # ArduCopter SITL answers an out-of-range seq DENIED; PX4 SITL answers the command UNSUPPORTED whatever
+    # the seq (it takes MISSION_SET_CURRENT): tests/test_conformance_ardupilot.py
+    out_of_range = M.MAV_RESULT_DENIED if dialect == "ardupilot" else M.MAV_RESULT_UNSUPPORTED
     assert _cmd(v, M.MAV_CMD_DO_SET_MISSION_CURRENT, 3) == out_of_range
 
 

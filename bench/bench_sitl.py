@@ -1,14 +1,17 @@
-"""The closed loop on real ArduCopter SITL: time to armable, upload and re-plan latency, and the
-realised makespan against the clairvoyant optimum.
+"""The closed loop on real ArduCopter or PX4 SITL: time to armable, upload and re-plan latency, and
+the realised makespan against the clairvoyant optimum.
 
-    .venv/bin/python bench/bench_sitl.py [--runs 3] [--speedup 3] [--no-write]
+    .venv/bin/python bench/bench_sitl.py [--runs 3] [--speedup 3] [--px4] [--no-write]
 
-Each run starts three SITL copters (homes 25 m apart) and five constant-velocity mock targets
-stepped on mission time (`runner.targets_follow`), and flies `run_live` to the end.
+Each run starts three SITL copters (homes 25 m apart; `--px4`: PX4 SITL, real time, instances 40-49)
+and five constant-velocity mock targets stepped on mission time (`runner.targets_follow`), and flies
+`run_live` to the end.
 - Armable: mission seconds from the first position to the accepted `mission start` (the arm is
   retried until the firmware accepts it).
 - Upload latency: wall seconds of each `mission_client.upload` the loop made (monkeypatched timer).
-- Re-plan latency: wall seconds from a re-plan's start to its last upload acknowledged.
+- Re-plan latency: wall seconds from a re-plan's start to its last upload acknowledged; and, for
+  a flying copter, mission seconds from the re-plan's start to the loop's journalled confirmation
+  of the item it set current (MISSION_CURRENT, seen on a later tick of `supervisor.step`).
 - Clairvoyant: `solve_exact` on the same vehicles starting where and when they really started
   (their takeoff accepted), plus their climb at the mission's climb rate, with the targets'
   true constant-velocity motion; realised = the last copter back within 3 m of home.
@@ -35,11 +38,12 @@ from mtsp_mav.planners.exact import solve_exact  # noqa: E402
 from mtsp_mav.problem import problem_from_scenario  # noqa: E402
 from mtsp_mav.runner import RunOptions, run_live, targets_follow  # noqa: E402
 from mtsp_mav.scenario import scenario_from_dict  # noqa: E402
-from mtsp_mav.sitl import SitlFleet, SitlSpec, find_launcher, free_udp_port  # noqa: E402
+from mtsp_mav.sitl import Px4Fleet, SitlFleet, SitlSpec, find_launcher, find_px4_launcher, free_udp_port  # noqa: E402
 from mtsp_mav.geodesy import Origin  # noqa: E402
 from results import machine_line, replace_section  # noqa: E402
 
 HOME = Origin(-35.363261, 149.165230, 584.0)
+PX4_INSTANCES = range(40, 50)
 HOMES = [(0.0, 0.0), (25.0, 0.0), (0.0, 25.0)]
 TARGET_SETS = [
     [([70, 50], [0.8, 0.0]), ([-60, 60], [0.0, -0.5]), ([60, -70], [-0.5, 0.5]), ([-70, -50], [0.6, 0.3]),
@@ -51,12 +55,12 @@ TARGET_SETS = [
 ]
 
 
-def scenario_doc(targets) -> dict:
+def scenario_doc(targets, autopilot: str = "ardupilot") -> dict:
     return {
         "name": "sitl-bench", "objective": "makespan",
         "origin": {"lat": HOME.lat, "lon": HOME.lon, "alt": HOME.alt},
-        "vehicles": [{"id": f"c{i + 1}", "sysid": i + 1, "speed": 8.0, "start": list(HOMES[i]), "altitude": 15}
-                     for i in range(3)],
+        "vehicles": [{"id": f"c{i + 1}", "sysid": i + 1, "speed": 8.0, "start": list(HOMES[i]), "altitude": 15,
+                      "autopilot": autopilot} for i in range(3)],
         "targets": [{"id": f"T{j}", "sysid": 101 + j, "position": p, "velocity": v} for j, (p, v) in enumerate(targets)],
         "mission": {"capture_radius": 3.0, "altitude_step": 5.0},
         "supervisor": {"drift_threshold": 8.0, "target_timeout": 30.0},
@@ -64,9 +68,34 @@ def scenario_doc(targets) -> dict:
     }
 
 
-def one_run(launcher: Path, targets, speedup: float) -> dict:
+def fleet_for(launcher: Path, px4: bool, speedup: float):
+    """Three copters at HOMES: PX4 SITL (real time) or ArduCopter SITL at `speedup`."""
+    specs = [SitlSpec(i + 1, *HOME.to_geodetic(*HOMES[i], 0.0)[:2], HOME.alt) for i in range(3)]
+    if px4:
+        return Px4Fleet(specs, launcher=launcher, instances=PX4_INSTANCES)
+    return SitlFleet(specs, launcher=launcher, speedup=speedup)
+
+
+def confirm_latencies(records: list[dict]) -> list[float]:
+    """Mission seconds from each re-plan's start to the confirmed current item of every flying copter
+    it uploaded to (the first confirmation after the upload)."""
+    out, replan_t, started = [], None, set()
+    for k, r in enumerate(records):
+        if r["event"] == "replan":
+            replan_t = r["t"]
+        elif r["event"] == "command" and r["command"] == "mission start" and r["ok"]:
+            started.add(r["vehicle"])
+        elif r["event"] == "upload" and r["ok"] and r["vehicle"] in started and replan_t is not None:
+            done = next((c["t"] for c in records[k + 1:] if c["event"] == "command" and c["vehicle"] == r["vehicle"]
+                         and c["command"].startswith("confirmed current")), None)
+            if done is not None:
+                out.append(done - replan_t)
+    return out
+
+
+def one_run(launcher: Path, targets, speedup: float, px4: bool = False) -> dict:
     from sitl_mocks.fleet import MockFleet
-    doc = scenario_doc(targets)
+    doc = scenario_doc(targets, "px4" if px4 else "ardupilot")
     scn = scenario_from_dict(doc)
     emit = scenario_from_dict({**doc, "vehicles": [{"id": "idle", "sysid": 250, "speed": 8.0, "start": [0, 0]}]})
     uploads: list[float] = []
@@ -91,8 +120,7 @@ def one_run(launcher: Path, targets, speedup: float) -> dict:
     journal = Path(tempfile.mkdtemp(prefix="mtsp-bench-sitl-")) / "j.jsonl"
     wall0 = time.monotonic()
     try:
-        with SitlFleet([SitlSpec(i + 1, *HOME.to_geodetic(*HOMES[i], 0.0)[:2], HOME.alt) for i in range(3)],
-                       launcher=launcher, speedup=speedup) as sitl, \
+        with fleet_for(launcher, px4, speedup) as sitl, \
                 MockFleet(emit, stepped=True, gcs=("127.0.0.1", gcs_port), physics_dt=1.0) as fleet:
             opts = RunOptions("run", journal, vehicle_urls={v.spec.sysid: v.url for v in sitl.vehicles},
                               target_urls=(f"udpin:127.0.0.1:{gcs_port}",), quiet=True,
@@ -115,31 +143,36 @@ def one_run(launcher: Path, targets, speedup: float) -> dict:
     return {"caught": sum(t["caught_by"] is not None for t in summary["targets"]), "n": len(targets),
             "armable_s": max(started.values()) - start_t, "realised": realised, "clairvoyant": best.value,
             "ratio": realised / best.value if realised else None, "uploads": uploads, "replans": replans,
-            "wall_s": wall, "mission_s": records[-1]["t"]}
+            "confirms": confirm_latencies(records), "wall_s": wall, "mission_s": records[-1]["t"]}
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=3)
     ap.add_argument("--speedup", type=float, default=3.0)
+    ap.add_argument("--px4", action="store_true", help="PX4 SITL copters (real time; --speedup ignored)")
     ap.add_argument("--no-write", action="store_true")
     args = ap.parse_args()
-    launcher = find_launcher()
+    launcher = find_px4_launcher() if args.px4 else find_launcher()
     if launcher is None:
-        print("bench_sitl: no ArduCopter SITL ($MTSP_ARDUPILOT_SITL or ../shared/sitl/ardupilot-sitl)", file=sys.stderr)
+        print("bench_sitl: no SITL launcher ($MTSP_PX4_SITL / $MTSP_ARDUPILOT_SITL or ../shared/sitl/)", file=sys.stderr)
         return 2
+    speedup = 1.0 if args.px4 else args.speedup
     rows = []
     for k in range(args.runs):
-        r = one_run(launcher, TARGET_SETS[k % len(TARGET_SETS)], args.speedup)
+        r = one_run(launcher, TARGET_SETS[k % len(TARGET_SETS)], speedup, args.px4)
         rows.append(r)
-        print(json.dumps({key: v for key, v in r.items() if key not in ("uploads", "replans")}), flush=True)
+        print(json.dumps({key: v for key, v in r.items() if key not in ("uploads", "replans", "confirms")}), flush=True)
     ups = [u for r in rows for u in r["uploads"]]
     rps = [u for r in rows for u in r["replans"]]
+    cfs = [u for r in rows for u in r["confirms"]]
+    firmware = "PX4 SITL (SIH quad X, real time)" if args.px4 else f"ArduCopter SITL at --speedup {speedup:g}"
+    command = "--px4" if args.px4 else f"--speedup {speedup:g}"
     ratios = [r["ratio"] for r in rows if r["ratio"]]
     lines = [machine_line(), f"Load average at the end: {', '.join(f'{x:.1f}' for x in os.getloadavg())} "
              f"(the machine was shared).", "",
-             f"Command: `.venv/bin/python bench/bench_sitl.py --runs {args.runs} --speedup {args.speedup:g}` "
-             f"(three ArduCopter SITL copters at --speedup {args.speedup:g}, five constant-velocity targets).", "",
+             f"Command: `.venv/bin/python bench/bench_sitl.py --runs {args.runs} {command}` "
+             f"(three {firmware} copters, five constant-velocity targets).", "",
              "| run | caught | start accepted after (mission s) | realised s | clairvoyant s | ratio | wall s |",
              "|---|---|---|---|---|---|---|"]
     for k, r in enumerate(rows):
@@ -150,12 +183,16 @@ def main() -> int:
     lines += ["", f"Uploads: {len(ups)}, wall s median {statistics.median(ups):.3f}, worst {max(ups):.3f}. "
               f"Re-plans (start to last upload acknowledged): {len(rps)}, wall s median {statistics.median(rps):.3f}, "
               f"worst {max(rps):.3f}."]
+    if cfs:
+        lines.append(f"Re-plan start to a flying copter's set item confirmed through MISSION_CURRENT (mission s, "
+                     f"seen on the loop's later ticks): {len(cfs)}, median {statistics.median(cfs):.2f}, "
+                     f"worst {max(cfs):.2f}.")
     if ratios:
         lines.append(f"Realised / clairvoyant: median {statistics.median(ratios):.3f}, worst {max(ratios):.3f}.")
     text = "\n".join(lines)
     print(text)
     if not args.no_write:
-        replace_section("Closed loop on ArduCopter SITL", text)
+        replace_section("Closed loop on PX4 SITL" if args.px4 else "Closed loop on ArduCopter SITL", text)
     return 0
 
 

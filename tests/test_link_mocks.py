@@ -169,6 +169,22 @@ def test_commands_modes_and_refusals(fleet):
     assert seq == 4 or fleet.vehicle("ap").current_seq >= 4
 
 
+def test_px4_set_current_without_confirm_sends_the_message_and_the_vehicle_takes_it(fleet):
+    """PX4 answers the set-current command UNSUPPORTED (as PX4 SITL): with confirm=False the one
+    MISSION_SET_CURRENT goes out and the call returns; the vehicle's MISSION_CURRENT then shows it."""
+    async def go():
+        gs = await station(fleet, "px")
+        try:
+            await upload(gs, 2, sample_items(6), vehicle="px")
+            await set_current(gs, 2, 3, vehicle="px", confirm=False)
+            shown = await gs.wait_for(lambda: gs.vehicles[2].mission_seq == 3, 10)
+            return shown, fleet.vehicle("px").current_seq
+        finally:
+            await gs.close()
+
+    assert run(go()) == (True, 3)
+
+
 def test_signed_vehicle_ignores_unsigned_upload_but_accepts_signed():
     key = bytes(range(32))
     with MockFleet(SCENARIO, speedup=1.0, seed=2, signing_keys={"ap": key}) as fleet:

@@ -410,7 +410,9 @@ async def clear(gs: GroundStation, sysid: int, *, mission_type: int = 0, timeout
 async def set_current(gs: GroundStation, sysid: int, seq: int, *, confirm: bool = True,
                       timeouts: Timeouts = Timeouts(), vehicle: str | None = None, compid: int = 1) -> None:
     """Point the vehicle at item `seq`: MAV_CMD_DO_SET_MISSION_CURRENT, else MISSION_SET_CURRENT;
-    with `confirm`, wait until MISSION_CURRENT reports it."""
+    with `confirm`, wait until MISSION_CURRENT reports it. Without, return after the command's ACK, or,
+    for a vehicle that takes only the message (PX4), after sending it once: a re-plan then does not
+    wait seconds per vehicle; the supervisor confirms through MISSION_CURRENT on later ticks."""
     name = _name(gs, sysid, vehicle)
     mav = gs.mav(sysid)
     with gs.listen(sysid, "MISSION_CURRENT") as q:
@@ -422,7 +424,9 @@ async def set_current(gs: GroundStation, sysid: int, seq: int, *, confirm: bool 
             if exc.result not in (mavlink.MAV_RESULT_UNSUPPORTED, None):
                 raise MissionError(name, f"cannot set current mission item {seq}: {exc.reason}") from None
             fallback = True
-        if not (confirm or fallback):
+        if not confirm:
+            if fallback:   # PX4: only the message; the caller confirms through MISSION_CURRENT later
+                gs.send(sysid, mav.mission_set_current_encode(sysid, compid, seq))
             return
         deadline = time.monotonic() + (timeouts.retries + 1) * timeouts.step_s
         while time.monotonic() < deadline:

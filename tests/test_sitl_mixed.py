@@ -226,9 +226,9 @@ def mixed_fleet():
 
 
 @pytest.mark.xfail(strict=True, reason="issue 17 (faults: run_cli/runner SIGINT exit path and RTL for all "
-                                       "vehicles): on the loaded 2-core machine one run did not exit within 30 s of "
-                                       "SIGINT (no RTL sent), and in 2 of 4 runs a PX4 copter that ACKed the RTL "
-                                       "showed AUTO.MISSION on its second port afterwards; 1 of 4 passed")
+                                       "vehicles): SIGINT during a re-plan: RTL sent 13.8 s after it and the "
+                                       "process not gone 30 s after it (3 runs); in 2 earlier runs a PX4 copter that "
+                                       "ACKed the RTL showed AUTO.MISSION afterwards; 1 run of 6 passed")
 def test_mixed_fleet_ctrl_c_puts_every_copter_in_rtl(tmp_path):
     """Ctrl-C once all three are airborne: exit 130, every copter shows RTL on the test's own
     connection to its second port, and lands."""

@@ -225,10 +225,6 @@ def mixed_fleet():
                 o.close()
 
 
-@pytest.mark.xfail(strict=True, reason="issue 17 (faults: run_cli/runner SIGINT exit path and RTL for all "
-                                       "vehicles): SIGINT during a re-plan: RTL sent 13.8 s after it and the "
-                                       "process not gone 30 s after it (3 runs); in 2 earlier runs a PX4 copter that "
-                                       "ACKed the RTL showed AUTO.MISSION afterwards; 1 run of 6 passed")
 def test_mixed_fleet_ctrl_c_puts_every_copter_in_rtl(tmp_path):
     """Ctrl-C once all three are airborne: exit 130, every copter shows RTL on the test's own
     connection to its second port, and lands."""
@@ -257,7 +253,8 @@ def test_mixed_fleet_ctrl_c_puts_every_copter_in_rtl(tmp_path):
 
 def test_mixed_fleet_with_a_px4_copter_killed_catches_every_target(tmp_path):
     """The full run (A turning 25 s in); PX4 copter p3 killed once it flies its mission: its link is
-    lost, the others take its targets, every target is caught, c1 and p2 come home, exit 0."""
+    lost, the others take its targets, every target is caught, c1 and p2 come home. The run still
+    exits 1, naming p3: a vehicle that flew and was never confirmed home is not a job done."""
     from sitl_mocks.fleet import MockFleet   # the target emitters (the test's, not the product's)
 
     port = 16100 + os.getpid() % 50
@@ -273,7 +270,8 @@ def test_mixed_fleet_with_a_px4_copter_killed_catches_every_target(tmp_path):
         finally:
             if proc.poll() is None:
                 proc.kill()
-    assert proc.returncode == 0, err
+    assert proc.returncode == 1, err
+    assert "vehicle p3 (link lost)" in err and "not caught" not in err, err
     summary = json.loads(out)
     recs = records(journal)
     assert all(t["caught_by"] for t in summary["targets"]), summary["targets"]

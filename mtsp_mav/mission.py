@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any, Sequence
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
@@ -405,8 +405,3 @@ def validate_mission(mission: Mission, max_items: int) -> None:
     if len(seqs) != len(mission.targets):
         raise MissionError(f"{who}: side table lists an item twice")
 
-
-def validate_missions(missions: Mapping[str, Mission] | Iterable[Mission], max_items: int) -> None:
-    """Validate every mission (before any of them is written or sent)."""
-    for m in (missions.values() if isinstance(missions, Mapping) else missions):
-        validate_mission(m, max_items)

@@ -9,7 +9,7 @@ are not combined).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Sequence
 
 import numpy as np
@@ -37,7 +37,6 @@ class Problem:
     home: Array          # (K, 2)
     use_all_vehicles: bool = False
     zones: Any = None    # a zones.FreeSpace when the scenario has no-fly zones
-    extra: dict[str, Any] = field(default_factory=dict)
     motion: Any = None   # target motion other than constant velocity (piecewise.PiecewiseMotion)
 
     def __post_init__(self) -> None:

@@ -11,7 +11,6 @@ import asyncio
 import math
 import time
 
-from .connection import mavlink
 from .station import GroundStation
 
 

@@ -62,10 +62,6 @@ class Evaluator:
             xs[s + 1], ys[s + 1], ts[s + 1] = x, y, t
         return xs, ys, ts
 
-    def route_return(self, k: int, route: Sequence[int]) -> float:
-        xs, ys, ts = self.states(k, route)
-        return float(self.home(k, xs[-1], ys[-1], ts[-1]))
-
     def batch(self, k: int, orders: np.ndarray) -> np.ndarray:
         """Return times of a batch of orders (B, L) for vehicle k; -1 entries are skipped."""
         B = orders.shape[0]

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
-from typing import Any, Iterable, Mapping, Protocol
+from typing import Any, Mapping, Protocol
 
 import numpy as np
 
@@ -221,7 +221,7 @@ class TrackEstimator:
 
     Out-of-order reports: a report older than the target's latest fused time is ignored
     (counted in `ignored`) and the current estimate returned; reports with equal times are
-    all fused. A prior (`add_prior`, or `priors_from_scenario`) starts a track without a
+    all fused. A prior (`priors_from_scenario`, passed to the constructor) starts a track without a
     report; it does not count as a report for `last_report_time`.
     """
 
@@ -231,9 +231,6 @@ class TrackEstimator:
         self._states: dict[str, TrackState] = dict(priors or {})
         self._last_report: dict[str, float] = {}
         self.ignored = 0
-
-    def add_prior(self, target: str, state: TrackState) -> None:
-        self._states[target] = state
 
     def update(self, report: Report, noise: NoiseModel | None = None) -> Estimate:
         """Fuse one report (noise: this report's own, overriding config) and return the estimate."""
@@ -245,9 +242,6 @@ class TrackEstimator:
         self._states[report.target] = new
         self._last_report[report.target] = float(report.t_s)
         return to_estimate(report.target, new)
-
-    def update_all(self, reports: Iterable[Report]) -> list[Estimate]:
-        return [self.update(r) for r in reports]
 
     def estimate(self, target: str, t_s: float | None = None) -> Estimate | None:
         """The target's estimate at t_s (default: its latest state's time); None if unknown."""

@@ -14,12 +14,14 @@ import socket
 import time
 from typing import Any, Callable
 
-os.environ["MAVLINK20"] = "1"   # before pymavlink is imported anywhere: MAVLink 2 framing
+from pymavlink import mavutil
 
-from pymavlink import mavutil  # noqa: E402
+from .signing import Signing, TimestampStore, install_check
 
-from .signing import Signing, TimestampStore, install_check  # noqa: E402
-
+# MAVLink 2 framing, the one place it is chosen: mavutil reads MAVLINK20 when it picks its dialect,
+# so the dialect is picked again here, whoever imported mavutil first and however
+os.environ["MAVLINK20"] = "1"
+mavutil.set_dialect("ardupilotmega")
 mavlink = mavutil.mavlink
 
 MessageHandler = Callable[["Link", Any], None]

@@ -100,12 +100,30 @@ async def run_with_sitl(scenario: Scenario, opts: RunOptions, *, launcher: Path,
         return await run_live(copters, live)
 
 
+FOLLOW_S = 0.05   # wall seconds between steps of the mock targets' clock onto mission time
+
+
 def targets_follow(targets: Any, then: Callable[[Supervisor], None] | None = None) -> Callable[[Supervisor], None]:
     """An on_tick that keeps stepped mock targets on mission time. SITL's --speedup is a ceiling
-    (a busy machine runs it slower), so targets on their own clock would outrun the vehicles."""
+    (a busy machine runs it slower), so targets on their own clock would outrun the vehicles. The
+    clock is stepped by a task of its own, not only at ticks: a tick held up (an upload waiting
+    out a vehicle that died) must not freeze the targets while the copters fly on, and then jump
+    them ahead all at once."""
+    follower: list[asyncio.Task] = []
+
+    def step(t: float) -> None:
+        if t > targets.clock.now():
+            targets.clock.advance_to(t)
+
+    async def follow(sup: Supervisor) -> None:
+        while True:
+            step(sup.driver.now())
+            await asyncio.sleep(FOLLOW_S)
+
     def tick(sup: Supervisor) -> None:
-        if sup.t > targets.clock.now():
-            targets.clock.advance_to(sup.t)
+        if not follower:
+            follower.append(asyncio.get_running_loop().create_task(follow(sup)))
+        step(sup.t)
         if then is not None:
             then(sup)
     return tick

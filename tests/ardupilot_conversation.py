@@ -530,6 +530,7 @@ def converse_px4(peer: Peer, t: dict) -> dict:
     t["download_count"] = [len(items), opaque == up[1]]
     t["download_current_flags"] = [it.pop("current") for it in items]  # SITL flagged seq 0 in one run, none in another
     t["download_items"] = items
+    peer.collect(SETTLE)   # PX4 shows the new total a beat before the new state
     t["current_full"] = _current(peer, up[1])
     t["set_current_cmd"] = peer.command(M.MAV_CMD_DO_SET_MISSION_CURRENT, 3)
     t["current_after_3"] = _px4_set_current(peer, 3, up[1])

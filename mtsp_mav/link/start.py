@@ -27,7 +27,7 @@ from .params import ParamError, set_param
 from .station import GroundStation, VehicleState
 
 RETRY_S = 1.0   # wall seconds between arming attempts while the vehicle refuses
-EXPLAIN_S = 1.5   # how long a refusal's STATUSTEXT may trail its COMMAND_ACK (PX4 SITL: about 1 s)
+EXPLAIN_S = 3.0   # how long a refusal's STATUSTEXT may trail its COMMAND_ACK (PX4 SITL: about 1 s idle, over 1.5 s loaded)
 # words that mark a text as a reason not to arm (ArduPilot "PreArm: ...", "Arm: ..."; PX4
 # "Arming denied: ...", "Preflight Fail: ...")
 ARM_WORDS = ("arm", "preflight")

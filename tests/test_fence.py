@@ -18,12 +18,12 @@ from mtsp_mav.link.fence import download_fence, upload_fence
 from mtsp_mav.link.mission_client import MissionError, download, same_items, upload
 from mtsp_mav.link.station import GroundStation
 from mtsp_mav.mission import fence_polygons
-from mtsp_mav.runner import RunOptions, run_with_mocks
 from mtsp_mav.scenario import scenario_from_dict
 from mtsp_mav.supervisor import SupervisorError
 from sitl_mocks.fleet import MockFleet
 
 from link_helpers import sample_items
+from test_supervisor import run as run_supervised
 
 ORIGIN = {"lat": 47.397742, "lon": 8.545594, "alt": 488.0}
 ZONE = [[10.0, 60.0], [30.0, 60.0], [30.0, 80.0], [10.0, 80.0]]
@@ -157,16 +157,9 @@ def test_export_writes_the_grown_fence_and_upload_sends_it(fleet, tmp_path, caps
 
 
 def run_loop(doc, tmp_path, prepare=None):
-    holder = {}
-
-    def keep(f):
-        holder["fleet"] = f
-        if prepare is not None:
-            prepare(f)
-    journal = tmp_path / "run.jsonl"
-    summary = asyncio.run(asyncio.wait_for(run_with_mocks(
-        scenario_from_dict(doc), RunOptions("demo", journal, quiet=True), prepare=keep), 240))
-    return summary, read_journal(journal), holder["fleet"]
+    """test_supervisor's run on a scenario document: (summary, records, fleet)."""
+    summary, records, _, fleet = run_supervised(scenario_from_dict(doc), tmp_path, prepare=prepare)
+    return summary, records, fleet
 
 
 def test_supervisor_fences_every_vehicle_once_before_the_first_start(tmp_path):

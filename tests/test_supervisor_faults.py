@@ -3,29 +3,16 @@ is used again, and every way out of a run sends every vehicle it flew home, lost
 is the mock fleet's own state (its vehicles' modes, where they are)."""
 from __future__ import annotations
 
-import asyncio
 import os
 import signal
 
-from mtsp_mav.journal import read_journal
-from mtsp_mav.runner import RunOptions, run_with_mocks
-
-from test_supervisor import scenario
+from test_supervisor import run as run_loop, scenario
 
 
 def run(scn, tmp_path, on_tick, prepare=None):
-    holder = {}
-
-    def keep(fleet):
-        holder["fleet"] = fleet
-        if prepare is not None:
-            prepare(fleet)
-
-    journal = tmp_path / "run.jsonl"
-    summary = asyncio.run(asyncio.wait_for(run_with_mocks(
-        scn, RunOptions("demo", journal, quiet=True, on_tick=lambda sup: on_tick(sup, holder["fleet"])),
-        prepare=keep), 240))
-    return summary, read_journal(journal), holder["fleet"]
+    """test_supervisor's run, with on_tick(sup, fleet) at every tick: (summary, records, fleet)."""
+    summary, records, _, fleet = run_loop(scn, tmp_path, prepare=prepare, then=on_tick)
+    return summary, records, fleet
 
 
 def test_a_vehicle_whose_link_comes_back_is_planned_in_again(tmp_path):

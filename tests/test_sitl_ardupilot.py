@@ -183,7 +183,7 @@ def sitl_scenario(n_vehicles: int, targets: list[dict], **sections) -> dict:
     }
 
 
-@pytest.mark.xfail(strict=False, reason="known defect, open: in 1 of 3 clean CI runs on 2026-12-16 the "
+@pytest.mark.xfail(strict=False, reason="known defect, open: in 2 of 4 full runs on 2026-12-16 the "
                    "uploads to the three copters took about 15 wall s each, the loop's ticks stalled and "
                    "nothing was caught; the cause is not found yet (see the closing note)")
 def test_three_copters_catch_every_target_one_turning_one_copter_lost(tmp_path):

@@ -30,6 +30,7 @@ from mtsp_mav.mission import mavlink_fields
 from mtsp_mav.runner import RunOptions, run_live, targets_follow
 from mtsp_mav.scenario import scenario_from_dict
 from mtsp_mav.sitl import SitlFleet, SitlSpec, find_launcher
+from flight_truth import true_approach
 
 ROOT = Path(__file__).resolve().parents[1]
 LAUNCHER = find_launcher()
@@ -163,13 +164,6 @@ TARGETS = [{"id": "A", "sysid": 101, "position": [70, 50], "velocity": [0.8, 0.0
 HOMES = [(0.0, 0.0), (25.0, 0.0), (0.0, 25.0)]
 
 
-def min_distance(a0, a1, b0, b1, steps: int = 200) -> float:
-    """Least distance between two points moving linearly from a0 to a1 and b0 to b1 (sampled finely)."""
-    return min(math.dist((a0[0] + (a1[0] - a0[0]) * s, a0[1] + (a1[1] - a0[1]) * s),
-                         (b0[0] + (b1[0] - b0[0]) * s, b0[1] + (b1[1] - b0[1]) * s))
-               for s in (i / steps for i in range(steps + 1)))
-
-
 def sitl_scenario(n_vehicles: int, targets: list[dict], **sections) -> dict:
     return {
         "name": "sitl", "objective": "makespan",
@@ -229,14 +223,9 @@ def test_three_copters_catch_every_target_one_turning_one_copter_lost(tmp_path):
     assert {v["id"]: v["home_time"] is not None for v in summary["vehicles"] if not v["lost"]} == {"c1": True,
                                                                                                    "c2": True}
     # every catch is real: the copter (its own telemetry) came within reach of the target's true
-    # position over the tick that saw the catch (swept linearly only over a short gap, as the loop does)
+    # position over the ticks around the catch (swept linearly only over a short gap, as the loop does)
     for rec in (r for r in records if r["event"] == "catch"):
-        k = next(i for i, row in enumerate(truth) if row[0] == rec["t"])
-        (t0, tp0, vp0), (t1, tp1, vp1) = truth[max(0, k - 1)], truth[k]
-        v, tid = rec["vehicle"], rec["target"]
-        if t1 - t0 > 1.0 or v not in vp0:
-            t0, tp0, vp0 = t1, tp1, vp1
-        assert min_distance(vp0[v], vp1[v], tp0[tid], tp1[tid]) <= 3.0 + 2.5, rec
+        assert true_approach(truth, rec["vehicle"], rec["target"], rec["t"]) <= 3.0 + 2.5, rec
 
 
 def _observe_until_landed(tcp_url: str, sysid: int, home_en: tuple[float, float], deadline_s: float) -> dict:

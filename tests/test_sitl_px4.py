@@ -23,6 +23,7 @@ from mtsp_mav.link.station import GroundStation
 from mtsp_mav.link.telemetry import StreamKeeper
 from mtsp_mav.mission import mavlink_fields
 from mtsp_mav.sitl import Px4Fleet, SitlSpec, find_px4_launcher, px4_install_problem
+from flight_truth import true_approach
 from test_sitl_ardupilot import item, run_async   # the ArduCopter tier's helpers (not its tests)
 
 LAUNCHER = find_px4_launcher()
@@ -287,8 +288,7 @@ def test_two_px4_copters_catch_every_target_one_turning(tmp_path):
     assert all(t["caught_by"] for t in summary["targets"]), summary["targets"]
     assert all(v["home_time"] is not None and not v["lost"] for v in summary["vehicles"]), summary["vehicles"]
     for rec in (r for r in records if r["event"] == "catch"):
-        t, tpos, vpos = min(truth, key=lambda row: abs(row[0] - rec["t"]))
-        assert math.dist(vpos[rec["vehicle"]], tpos[rec["target"]]) <= 3.0 + 2.5, rec
+        assert true_approach(truth, rec["vehicle"], rec["target"], rec["t"]) <= 3.0 + 2.5, rec
     # a copter reaches a target only through close-in pursuit range (25 m): PX4's way (DO_REPOSITION) was flown
     assert any(r["event"] == "pursuit" and r["begin"] for r in records)
     (tmp_path / "summary.json").write_text(json.dumps(summary))

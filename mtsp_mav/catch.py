@@ -29,6 +29,7 @@ from .replan import closest_approach
 
 ESTIMATE_SIGMAS = 2.0     # a target is where its estimate says within this many sigma (per axis RMS)
 REPORT_WINDOW_S = 1.0     # a report within this long of a pass may confirm it
+MAX_SWEEP_S = 1.0         # mission seconds between two fixes over which a pass may be interpolated
 
 Fix = tuple[float, float, float]   # (t, east, north) of a vehicle
 
@@ -68,15 +69,16 @@ def report_near_path(fixes: Sequence[Fix], report_t: float, report_en: Sequence[
                      report_sigma_m: float) -> tuple[float, float] | None:
     """The least distance (allowances subtracted) between a report, carried along the estimated
     velocity, and the vehicle's path over the fixes within REPORT_WINDOW_S of the report, with the
-    time of the nearer fix of that sweep; None when no such fix pair exists. A distance <=
+    time of the nearer fix of that sweep; None when no such fix pair exists (fixes further apart
+    than MAX_SWEEP_S are not a sweep). A distance <=
     capture_radius_m confirms a catch by report."""
     best: tuple[float, float] | None = None
 
     def carried(t: float) -> tuple[float, float]:
         return report_en[0] + vel_en[0] * (t - report_t), report_en[1] + vel_en[1] * (t - report_t)
     for (t0, e0, n0), (t1, e1, n1) in zip(fixes, fixes[1:]):
-        if t1 < report_t - REPORT_WINDOW_S or t0 > report_t + REPORT_WINDOW_S or t1 <= t0:
-            continue
+        if t1 < report_t - REPORT_WINDOW_S or t0 > report_t + REPORT_WINDOW_S or not 0 < t1 - t0 <= MAX_SWEEP_S:
+            continue   # (over a longer gap the vehicle may have flown anywhere near the report)
         q0, q1 = carried(t0), carried(t1)
         d = closest_approach((e0, n0), (e1, n1), q0, q1)
         d -= sweep_allowance((e0, n0), (e1, n1), t1 - t0, speed_mps) + ESTIMATE_SIGMAS * report_sigma_m

@@ -54,7 +54,6 @@ MISS_GRACE_S = 1.0        # after reaching an intercept point, how long a catch 
 OVERDUE_S = 2.0           # a planned catch this far in the past without a catch calls for a new plan
 LATE_S = 0.5              # a vehicle this far off its planned time is late (else it is the target that drifted)
 PURSUIT_GIVE_UP_S = 30.0  # mission seconds of pursuit without a catch before the loop plans again
-MAX_SWEEP_S = 1.0         # mission seconds between two samples over which a catch may be interpolated
 MIN_BUDGET_S = 0.5        # wall seconds a re-plan may always take, however fast the vehicles' clock runs
 HEARD_S = 1.5             # wall seconds: a vehicle silent this long gets no upload until it is heard again
 ADOPT_GAIN_S, ADOPT_GAIN_FRACTION = 1.0, 0.01   # a new plan must beat the flying one by this much (hysteresis)
@@ -266,6 +265,8 @@ class Supervisor:
         """Run to completion (every target caught or dropped, every vehicle home or lost); the summary."""
         self.t = self.t_start = self.driver.now()
         self._journal_start()
+        if self.on_tick is not None:
+            self.on_tick(self)   # (once before the first plan too: what follows mission time starts with it)
         for f in self.fly.values():
             await self.gs.wait_vehicle(f.sysid, timeout_s=15.0)
         await self._upload_fences()
@@ -434,30 +435,43 @@ class Supervisor:
                 continue
             if f.lost and not self._link_back(f, v):
                 continue
-            # the sweep since the previous sample is a straight line only over a short gap: a loop slowed
-            # down by a busy machine must not draw a line through a target the vehicle flew around
-            pos, pos_t = (v.east_m, v.north_m), self.t
-            prev, prev_t = (f.last_pos, f.last_pos_t) if f.last_pos is not None else (pos, pos_t - self.driver.step_s)
-            if pos_t - prev_t > MAX_SWEEP_S:
-                prev, prev_t = pos, pos_t - self.driver.step_s
-            f.last_pos, f.last_pos_t = pos, pos_t
-            f.fixes.append((pos_t, *pos))
-            while f.fixes and f.fixes[0][0] < pos_t - FIX_HISTORY_S:
-                f.fixes.popleft()
+            pos = (v.east_m, v.north_m)
             self._note_phase(f, v)
-            if f.started:
-                sweep = catch_test.sweep_allowance(prev, pos, pos_t - prev_t, self.scenario.vehicle(f.id).speed_mps)
-                for tid, est in targets.items():
-                    if tid in self.out.caught:
-                        continue
-                    sigma = self._sigma(tid)
-                    d = closest_approach(prev, pos, est.at(prev_t), est.at(pos_t))
-                    if catch_test.caught(catch_test.Pass(d, sweep, sigma if sigma is not None else math.inf), radius):
-                        self._record_catch(tid, f, d, "prediction")
+            for fix in self._new_fixes(f, v):
+                self._sweep(f, fix, targets, radius)
             self._check_reached(f, v, targets, radius)
             self._check_home(f, pos)
         self._confirm_by_reports(radius)
         self._check_silent_targets()
+
+    def _new_fixes(self, f: Flying, v: VehicleState) -> list[catch_test.Fix]:
+        """The vehicle's position fixes since the last one swept (all of them: a tick held up by an
+        upload still judges every pass); after a silence or at the start, only the latest."""
+        if f.last_pos is None:
+            return list(v.track)[-1:]
+        return [fx for fx in v.track if fx[0] > f.last_pos_t]
+
+    def _sweep(self, f: Flying, fix: catch_test.Fix, targets: dict[str, TargetNow], radius: float) -> None:
+        """Sweep from the previous fix to `fix` (a straight line only over a short gap: a vehicle
+        unseen for longer may have flown around a target) and record the catches it makes."""
+        pos_t, pos = fix[0], (fix[1], fix[2])
+        prev, prev_t = (f.last_pos, f.last_pos_t) if f.last_pos is not None else (pos, pos_t - self.driver.step_s)
+        if pos_t - prev_t > catch_test.MAX_SWEEP_S:
+            prev, prev_t = pos, pos_t - self.driver.step_s
+        f.last_pos, f.last_pos_t = pos, pos_t
+        f.fixes.append(fix)
+        while f.fixes and f.fixes[0][0] < pos_t - FIX_HISTORY_S:
+            f.fixes.popleft()
+        if not f.started:
+            return
+        sweep = catch_test.sweep_allowance(prev, pos, pos_t - prev_t, self.scenario.vehicle(f.id).speed_mps)
+        for tid, est in targets.items():
+            if tid in self.out.caught:
+                continue
+            sigma = self._sigma(tid)
+            d = closest_approach(prev, pos, est.at(prev_t), est.at(pos_t))
+            if catch_test.caught(catch_test.Pass(d, sweep, sigma if sigma is not None else math.inf), radius):
+                self._record_catch(tid, f, d, "prediction", at=pos_t)
 
     def _link_back(self, f: Flying, v: VehicleState) -> bool:
         """A lost vehicle heard again (its own heartbeat within the link timeout) is used again: it

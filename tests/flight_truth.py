@@ -1,12 +1,13 @@
-"""The closed-loop SITL tests' truth: where the vehicles (their own telemetry) and the targets
-(the emitters' true positions) were at each tick, and how close a vehicle really came to a target
-around the time the loop claimed a catch. Independent of the product's catch test."""
+"""The closed-loop SITL tests' truth: every position fix each vehicle sent (the firmware's own
+telemetry, at the vehicle's own time), the targets' true motion as the emitters run it, and how
+close a vehicle really came to a target around the time the loop claimed a catch. Independent of
+the product's catch test (its sweep, allowances and estimates)."""
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from typing import Callable
 
-Row = tuple[float, dict, dict]   # (mission t_s, {target: (e, n)}, {vehicle: (e, n)})
+Fix = tuple[float, float, float]   # (mission t_s, east, north)
 
 
 def min_distance(a0, a1, b0, b1, steps: int = 200) -> float:
@@ -16,15 +17,27 @@ def min_distance(a0, a1, b0, b1, steps: int = 200) -> float:
                for s in (i / steps for i in range(steps + 1)))
 
 
-def true_approach(truth: Sequence[Row], vehicle: str, target: str, t_s: float, window_s: float = 1.0,
-                  max_gap_s: float = 1.0) -> float:
-    """How close the vehicle came to the target between the truth rows within `window_s` of `t_s`,
-    each pair of rows no more than `max_gap_s` apart swept linearly (as the loop sweeps its fixes);
-    inf when no row of that window saw the vehicle. A catch is claimed for a sweep of fixes, or at
-    the fix nearest a confirming report, not at a tick, so one sample is not the truth of it."""
-    rows = [r for r in truth if abs(r[0] - t_s) <= window_s and vehicle in r[2] and target in r[1]]
-    best = min((math.dist(r[2][vehicle], r[1][target]) for r in rows), default=math.inf)
-    for (t0, tp0, vp0), (t1, tp1, vp1) in zip(rows, rows[1:]):
-        if t1 - t0 <= max_gap_s:
-            best = min(best, min_distance(vp0[vehicle], vp1[vehicle], tp0[target], tp1[target]))
-    return best
+class FlightTruth:
+    """Collects, at every tick (`record` as the run's on_tick), the fixes each vehicle sent since
+    the last; `target_at(target, t_s)` is the target's true position at mission time t_s."""
+
+    def __init__(self, target_at: Callable[[str, float], tuple[float, float]]) -> None:
+        self.target_at = target_at
+        self.fixes: dict[str, list[Fix]] = {}
+
+    def record(self, sup) -> None:
+        for f in sup.fly.values():
+            v = sup.gs.vehicles.get(f.sysid)
+            seen = self.fixes.setdefault(f.id, [])
+            if v is not None:
+                seen += [fx for fx in v.track if not seen or fx[0] > seen[-1][0]]
+
+    def approach(self, vehicle: str, target: str, t_s: float, window_s: float = 1.0, max_gap_s: float = 1.0) -> float:
+        """How close the vehicle came to the target over its fixes within `window_s` of t_s, each
+        pair no more than `max_gap_s` apart swept linearly; inf when no fix of that window exists."""
+        rows = [fx for fx in self.fixes.get(vehicle, []) if abs(fx[0] - t_s) <= window_s]
+        best = min((math.dist(fx[1:], self.target_at(target, fx[0])) for fx in rows), default=math.inf)
+        for (t0, e0, n0), (t1, e1, n1) in zip(rows, rows[1:]):
+            if t1 - t0 <= max_gap_s:
+                best = min(best, min_distance((e0, n0), (e1, n1), self.target_at(target, t0), self.target_at(target, t1)))
+        return best

@@ -30,7 +30,7 @@ from mtsp_mav.mission import mavlink_fields
 from mtsp_mav.runner import RunOptions, run_live, targets_follow
 from mtsp_mav.scenario import scenario_from_dict
 from mtsp_mav.sitl import SitlFleet, SitlSpec, find_launcher
-from flight_truth import true_approach
+from flight_truth import FlightTruth
 
 ROOT = Path(__file__).resolve().parents[1]
 LAUNCHER = find_launcher()
@@ -193,15 +193,14 @@ def test_three_copters_catch_every_target_one_turning_one_copter_lost(tmp_path):
     # the emitters' own scenario: the same targets, and one idle mock vehicle far from the copters' sysids
     emit = scenario_from_dict({**doc, "vehicles": [{"id": "idle", "sysid": 250, "speed": 8.0, "start": [0, 0]}]})
     gcs_port = 15990 + os.getpid() % 9
-    truth: list[tuple[float, dict, dict]] = []
     killed: dict[str, float] = {}
     with SitlFleet([spec_at(i + 1, *HOMES[i]) for i in range(3)], launcher=LAUNCHER, speedup=SPEEDUP) as sitl, \
             MockFleet(emit, stepped=True, gcs=("127.0.0.1", gcs_port), physics_dt=1.0) as targets:
 
+        truth = FlightTruth(targets.target_position)   # (the targets' clock is mission time)
+
         def on_tick(sup):
-            where = {f.id: (v.east_m, v.north_m) for f in sup.fly.values()
-                     if (v := sup.gs.vehicles.get(f.sysid)) is not None and v.east_m is not None}
-            truth.append((sup.t, {t.id: targets.target_position(t.id) for t in scn.targets}, where))
+            truth.record(sup)
             c3 = sup.fly["c3"]
             if c3.started_at is not None and "c3" not in killed and sup.t - c3.started_at > 12:
                 sitl.by_sysid(3).kill()
@@ -222,10 +221,10 @@ def test_three_copters_catch_every_target_one_turning_one_copter_lost(tmp_path):
     assert any("link to c3 lost" in r for rp in summary["replans"] for r in rp["reasons"])
     assert {v["id"]: v["home_time"] is not None for v in summary["vehicles"] if not v["lost"]} == {"c1": True,
                                                                                                    "c2": True}
-    # every catch is real: the copter (its own telemetry) came within reach of the target's true
-    # position over the ticks around the catch (swept linearly only over a short gap, as the loop does)
+    # every catch is real: the copter (its own telemetry, every fix) came within reach of the target's
+    # true position around the catch (swept linearly only over a short gap, as the loop does)
     for rec in (r for r in records if r["event"] == "catch"):
-        assert true_approach(truth, rec["vehicle"], rec["target"], rec["t"]) <= 3.0 + 2.5, rec
+        assert truth.approach(rec["vehicle"], rec["target"], rec["t"]) <= 3.0 + 2.5, rec
 
 
 def _observe_until_landed(tcp_url: str, sysid: int, home_en: tuple[float, float], deadline_s: float) -> dict:

@@ -23,7 +23,7 @@ from mtsp_mav.link.station import GroundStation
 from mtsp_mav.link.telemetry import StreamKeeper
 from mtsp_mav.mission import mavlink_fields
 from mtsp_mav.sitl import Px4Fleet, SitlSpec, find_px4_launcher, px4_install_problem
-from flight_truth import true_approach
+from flight_truth import FlightTruth
 from test_sitl_ardupilot import item, run_async   # the ArduCopter tier's helpers (not its tests)
 
 LAUNCHER = find_px4_launcher()
@@ -272,14 +272,15 @@ def test_two_px4_copters_catch_every_target_one_turning(tmp_path):
     scn = scenario_from_dict(doc)
     emit = scenario_from_dict({**doc, "vehicles": [{"id": "idle", "sysid": 250, "speed": 8.0, "start": [0, 0]}]})
     gcs_port = 15980 + os.getpid() % 9
-    truth: list[tuple[float, dict, dict]] = []
     with Px4Fleet([spec_at(i + 1, *HOMES[i]) for i in range(2)], launcher=LAUNCHER, instances=INSTANCES) as px4, \
             MockFleet(emit, speedup=1.0, gcs=("127.0.0.1", gcs_port)) as targets:
 
+        offset: list[float] = []   # mission time minus the targets' own clock (both real time here)
+
         def on_tick(sup):
-            where = {f.id: (v.east_m, v.north_m) for f in sup.fly.values()
-                     if (v := sup.gs.vehicles.get(f.sysid)) is not None and v.east_m is not None}
-            truth.append((sup.t, {t.id: targets.target_position(t.id) for t in scn.targets}, where))
+            offset[:] = offset or [sup.driver.now() - targets.clock.now()]
+            truth.record(sup)
+        truth = FlightTruth(lambda tid, t: targets.target_position(tid, t - offset[0]))
 
         opts = RunOptions("run", tmp_path / "j.jsonl", vehicle_urls={v.spec.sysid: v.url for v in px4.vehicles},
                           target_urls=(f"udpin:127.0.0.1:{gcs_port}",), quiet=True, on_tick=on_tick)
@@ -288,7 +289,7 @@ def test_two_px4_copters_catch_every_target_one_turning(tmp_path):
     assert all(t["caught_by"] for t in summary["targets"]), summary["targets"]
     assert all(v["home_time"] is not None and not v["lost"] for v in summary["vehicles"]), summary["vehicles"]
     for rec in (r for r in records if r["event"] == "catch"):
-        assert true_approach(truth, rec["vehicle"], rec["target"], rec["t"]) <= 3.0 + 2.5, rec
+        assert truth.approach(rec["vehicle"], rec["target"], rec["t"]) <= 3.0 + 2.5, rec
     # a copter reaches a target only through close-in pursuit range (25 m): PX4's way (DO_REPOSITION) was flown
     assert any(r["event"] == "pursuit" and r["begin"] for r in records)
     (tmp_path / "summary.json").write_text(json.dumps(summary))

@@ -11,6 +11,7 @@ import asyncio
 import contextlib
 import math
 import time
+from collections import deque
 from dataclasses import dataclass, field
 from typing import Any, Callable, Iterable, Iterator
 
@@ -21,6 +22,9 @@ from .statustext import Pending, reassemble
 from .vehicle_clock import VehicleClock
 
 Clock = Callable[[], float]
+
+
+TRACK_FIXES = 256   # positions kept per vehicle: a tick held up for a while still sees every fix since the last
 
 
 @dataclass
@@ -43,7 +47,9 @@ class VehicleState:
     north_m: float | None = None
     vel_north_mps: float = 0.0
     vel_east_mps: float = 0.0
-    position_time_s: float | None = None
+    # (mission t_s, east_m, north_m) of its latest positions, each at the vehicle's own time when its
+    # clock is followed: the loop sweeps every fix, not only the one a tick happens to see
+    track: deque = field(default_factory=lambda: deque(maxlen=TRACK_FIXES))
     position_boot_ms: int | None = None   # the vehicle's own time_boot_ms of its latest position
     mission_seq: int | None = None
     mission_total: int | None = None
@@ -304,10 +310,15 @@ class GroundStation:
             v.lat_e7, v.lon_e7 = msg.lat, msg.lon
             v.relative_alt_m = msg.relative_alt / 1000.0
             v.vel_north_mps, v.vel_east_mps = msg.vx / 100.0, msg.vy / 100.0
-            v.position_time_s = self.clock()
             v.position_boot_ms = msg.time_boot_ms
+            if rebooted:
+                v.track.clear()
             if self.origin is not None:
                 v.east_m, v.north_m, _ = self.origin.to_local(msg.lat / 1e7, msg.lon / 1e7)
+                stamped = self.vehicle_clock.time_of(v.sysid, msg.time_boot_ms) if self.vehicle_clock else None
+                t = self.clock() if stamped is None else stamped
+                if not v.track or t > v.track[-1][0]:   # (a reordered or repeated packet adds nothing)
+                    v.track.append((t, v.east_m, v.north_m))
             if rebooted:
                 self._event(v, "rebooted")
         elif kind == "GPS_RAW_INT":

@@ -37,7 +37,7 @@ class RunOptions:
     signing: Signing | None = None
     seed: int | None = None
     quiet: bool = False
-    on_tick: Callable[[Supervisor], None] | None = None   # called after every tick (tests, live view)
+    on_tick: Callable[[Supervisor], None] | None = None   # called at the start and after every tick (tests, live view)
 
 
 def _log(opts: RunOptions):

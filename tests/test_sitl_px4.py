@@ -275,12 +275,9 @@ def test_two_px4_copters_catch_every_target_one_turning(tmp_path):
     with Px4Fleet([spec_at(i + 1, *HOMES[i]) for i in range(2)], launcher=LAUNCHER, instances=INSTANCES) as px4, \
             MockFleet(emit, speedup=1.0, gcs=("127.0.0.1", gcs_port)) as targets:
 
-        offset: list[float] = []   # mission time minus the targets' own clock (both real time here)
-
-        def on_tick(sup):
-            offset[:] = offset or [sup.driver.now() - targets.clock.now()]
-            truth.record(sup)
-        truth = FlightTruth(lambda tid, t: targets.target_position(tid, t - offset[0]))
+        # the targets run on the wall, PX4 on its own clock: their true positions are sampled at every tick
+        truth = FlightTruth.sampling(lambda: {t.id: targets.target_position(t.id) for t in scn.targets})
+        on_tick = truth.record
 
         opts = RunOptions("run", tmp_path / "j.jsonl", vehicle_urls={v.spec.sysid: v.url for v in px4.vehicles},
                           target_urls=(f"udpin:127.0.0.1:{gcs_port}",), quiet=True, on_tick=on_tick)

@@ -87,7 +87,9 @@ class Timeouts:
     adaptive: bool = True
     min_item_s: float = 0.02
     restarts: int = 2         # whole-transaction restarts when the vehicle is alive but stopped answering
-    requests_per_item: int = 5   # an upload answers at most this many requests per item (+ patience) ...
+    # an upload answers at most this many requests per item (+ patience): PX4 SITL on a loaded machine
+    # asked 46 times for 5 items (it asks again while our answers queue behind its telemetry) ...
+    requests_per_item: int = 20
     bound_s: float = 30.0        # ... and takes at most bound_s + per_item_s per item of wall time
     per_item_s: float = 0.5
 

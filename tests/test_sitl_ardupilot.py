@@ -177,9 +177,6 @@ def sitl_scenario(n_vehicles: int, targets: list[dict], **sections) -> dict:
     }
 
 
-@pytest.mark.xfail(strict=False, reason="known defect, open: in 2 of 4 full runs on 2026-12-16 the "
-                   "uploads to the three copters took about 15 wall s each, the loop's ticks stalled and "
-                   "nothing was caught; the cause is not found yet (see the closing note)")
 def test_three_copters_catch_every_target_one_turning_one_copter_lost(tmp_path):
     """Three real copters, live target reports from mock targets on their own port (one target turns),
     and copter c3 killed mid-mission: its targets go to the others and everything is caught."""

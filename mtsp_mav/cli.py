@@ -80,7 +80,7 @@ def _check_writable(path: str, suffix: str, flag: str) -> None:
 def _cmd_export(args: argparse.Namespace) -> int:
     """Plan (when given a scenario) and write per-vehicle QGC .plan and/or WPL files."""
     from .export import render_files, write_files
-    from .mission import MissionError, build_missions, fence_polygons
+    from .mission import InvalidMissionError, build_missions, fence_polygons
     from .plan import plan_from_dict
 
     source = Path(args.input)
@@ -116,7 +116,7 @@ def _cmd_export(args: argparse.Namespace) -> int:
     try:
         missions = build_missions(scenario, plan)       # every mission validated before anything is written
         files = render_files(scenario.name, missions, formats, fence_polygons(scenario))
-    except MissionError as exc:
+    except InvalidMissionError as exc:
         raise UsageError(str(exc)) from None
     if not files:
         raise UsageError("export: plan gives no vehicle anything to fly; nothing to write")

@@ -29,7 +29,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from .geodesy import from_e7, to_e7
 from .geofence import FencePolygon, check_polygon, polygons_from_degrees
 from .textfile import InputFileError, parse_json
-from .mission import (FRAME_GLOBAL_INT, MAV_CMD_NAV_WAYPOINT, Mission, MissionError, MissionItem,
+from .mission import (FRAME_GLOBAL_INT, MAV_CMD_NAV_WAYPOINT, InvalidMissionError, Mission, MissionItem,
                       validate_mission)
 
 WPL_HEADER = "QGC WPL 110"
@@ -51,7 +51,7 @@ _ALTITUDE_MODE = {mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT: 1, mavlink.MAV_FRAME_GL
 _CALC_ABOVE_TERRAIN = 3
 
 
-class MissionFileError(MissionError):
+class MissionFileError(InvalidMissionError):
     """A mission file that cannot be read: one line naming the file part and the problem."""
 
 
@@ -349,7 +349,7 @@ def check_sendable(mf: MissionFile, source: str) -> MissionFile:
                       mf.home_alt_amsl_m, 0.0, mf.cruise_speed_mps or 0.0)
     try:
         validate_mission(mission, MAX_MISSION_ITEMS)
-    except MissionError as exc:
+    except InvalidMissionError as exc:
         raise MissionFileError(str(exc).replace(f"vehicle {tag}", source, 1)) from None
     return mf
 
@@ -362,9 +362,9 @@ def file_stem(scenario_name: str, vehicle_id: str) -> str:
     """`<scenario>-<vehicle id>`, refused when it could escape the output directory."""
     stem = f"{scenario_name}-{vehicle_id}"
     if any(c in stem for c in "/\\\0") or stem.startswith(".") or not stem.isprintable():
-        raise MissionError(f"vehicle {vehicle_id!r}: file name {stem!r} is not a plain file name")
+        raise InvalidMissionError(f"vehicle {vehicle_id!r}: file name {stem!r} is not a plain file name")
     if len(stem.encode()) + len(".waypoints") > NAME_MAX:
-        raise MissionError(f"vehicle {vehicle_id[:20]!r}...: file name of {len(stem.encode())} bytes plus the "
+        raise InvalidMissionError(f"vehicle {vehicle_id[:20]!r}...: file name of {len(stem.encode())} bytes plus the "
                            f"suffix is longer than the {NAME_MAX} a file system takes")
     return stem
 

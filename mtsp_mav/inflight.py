@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from .mission import MAV_CMD_DO_CHANGE_SPEED, Mission, MissionError, validate_mission
+from .mission import MAV_CMD_DO_CHANGE_SPEED, Mission, InvalidMissionError, validate_mission
 
 
 def kept_index_layout(mission: Mission, wanted_seq: int, current_seq: int | None, max_items: int) -> Mission:
@@ -34,6 +34,6 @@ def kept_index_layout(mission: Mission, wanted_seq: int, current_seq: int | None
                       finish_seq=mission.finish_seq + pad if mission.finish_seq >= 0 else mission.finish_seq)
     try:
         validate_mission(shifted, max_items)
-    except MissionError:
+    except InvalidMissionError:
         return mission
     return shifted

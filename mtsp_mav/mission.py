@@ -54,8 +54,9 @@ _NAN_PARAM4_OK = _POSITIONAL   # ArduPilot accepts NaN only in param4 of these (
 _MATCH_TOL_M = 1e-6
 
 
-class MissionError(ValueError):
-    """A plan that cannot become a safe mission: one line naming the vehicle and the item."""
+class InvalidMissionError(ValueError):
+    """A mission, made from a plan or read from a file, that is not valid or safe to fly: one line
+    naming the vehicle and the item. (A transfer that fails is `link.mission_client.MissionError`.)"""
 
 
 @dataclass(frozen=True)
@@ -92,11 +93,6 @@ def _same(a: Any, b: Any) -> bool:
     if isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b):
         return True
     return a == b
-
-
-def same_items(a: Sequence[MissionItem], b: Sequence[MissionItem]) -> bool:
-    """True when both item lists are identical (NaN params compare equal)."""
-    return len(a) == len(b) and all(x.same_as(y) for x, y in zip(a, b))
 
 
 @dataclass(frozen=True)
@@ -172,10 +168,10 @@ def vehicle_altitude(scenario: Any, vehicle_id: str) -> float:
 
 
 def require_origin(scenario: Any) -> Origin:
-    """The scenario's geodetic anchor, or a MissionError saying it has none."""
+    """The scenario's geodetic anchor, or a InvalidMissionError saying it has none."""
     anchor = scenario.anchor
     if anchor is None:
-        raise MissionError(f"scenario {scenario.name}: no origin, so its local plan cannot become a mission "
+        raise InvalidMissionError(f"scenario {scenario.name}: no origin, so its local plan cannot become a mission "
                            f"(add origin: {{lat: .., lon: .., alt: ..}})")
     return anchor
 
@@ -188,16 +184,16 @@ def build_missions(scenario: Any, plan: Plan) -> dict[str, Mission]:
     """
     origin = require_origin(scenario)
     if plan.scenario != scenario.name:
-        raise MissionError(f"plan: made for scenario {plan.scenario!r}, not {scenario.name!r}")
+        raise InvalidMissionError(f"plan: made for scenario {plan.scenario!r}, not {scenario.name!r}")
     known = {v.id for v in scenario.vehicles}
     targets = {t.id for t in scenario.targets}
     routes: dict[str, Route] = {}
     for r in plan.routes:
         if r.vehicle not in known:
-            raise MissionError(f"plan: route for vehicle {r.vehicle!r}, which scenario {scenario.name} does not have")
+            raise InvalidMissionError(f"plan: route for vehicle {r.vehicle!r}, which scenario {scenario.name} does not have")
         for v in r.visits:
             if v.target not in targets:
-                raise MissionError(f"vehicle {r.vehicle}: plan visits target {v.target!r}, which scenario "
+                raise InvalidMissionError(f"vehicle {r.vehicle}: plan visits target {v.target!r}, which scenario "
                                    f"{scenario.name} does not have")
         routes[r.vehicle] = r
     missions: dict[str, Mission] = {}
@@ -216,7 +212,7 @@ def build_route_mission(scenario: Any, route: Route, *, origin: Origin | None = 
     cfg = scenario.mission
     dialect = vehicle.autopilot
     if dialect not in AUTOPILOTS:
-        raise MissionError(f"vehicle {vehicle.id}: unknown autopilot {dialect!r} (choose from {', '.join(AUTOPILOTS)})")
+        raise InvalidMissionError(f"vehicle {vehicle.id}: unknown autopilot {dialect!r} (choose from {', '.join(AUTOPILOTS)})")
     alt = vehicle_altitude(scenario, vehicle.id)
     px4 = dialect == "px4"
     yaw = math.nan if px4 else 0.0    # PX4 flies param4 as a heading; ArduPilot Copter ignores it
@@ -224,15 +220,15 @@ def build_route_mission(scenario: Any, route: Route, *, origin: Origin | None = 
     start_en = (float(route.path[0][0]), float(route.path[0][1])) if route.path else tuple(map(float, vehicle.start))
     if (cfg.finish == "rtl" and not vehicle.airborne
             and math.dist(home_en, tuple(map(float, vehicle.start))) > _MATCH_TOL_M):
-        raise MissionError(f"vehicle {vehicle.id}: finish rtl returns to where it armed (its start), not to its "
+        raise InvalidMissionError(f"vehicle {vehicle.id}: finish rtl returns to where it armed (its start), not to its "
                            f"home {list(home_en)}; use mission.finish land or loiter")
 
     def latlon(what: str, seq: int, east: float, north: float) -> tuple[int, int]:
         if not (math.isfinite(east) and math.isfinite(north)):
-            raise MissionError(f"vehicle {vehicle.id}, item {seq} ({what}): position ({east}, {north}) is not finite")
+            raise InvalidMissionError(f"vehicle {vehicle.id}, item {seq} ({what}): position ({east}, {north}) is not finite")
         lat, lon, _ = origin.to_geodetic(east, north, 0.0)
         if not (math.isfinite(lat) and math.isfinite(lon)):
-            raise MissionError(f"vehicle {vehicle.id}, item {seq} ({what}): position converts to non-finite "
+            raise InvalidMissionError(f"vehicle {vehicle.id}, item {seq} ({what}): position converts to non-finite "
                                f"lat/lon ({lat}, {lon})")
         return to_e7(lat), to_e7(lon)
 
@@ -286,7 +282,7 @@ def build_route_mission(scenario: Any, route: Route, *, origin: Origin | None = 
         prev = (p[0], p[1])
     if vi != len(visits):
         missing = visits[vi]
-        raise MissionError(f"vehicle {vehicle.id}: the route's path does not pass its catch of {missing.target} "
+        raise InvalidMissionError(f"vehicle {vehicle.id}: the route's path does not pass its catch of {missing.target} "
                            f"at t={missing.time_s:g} s")
     finish_seq = len(items)
     if cfg.finish == "rtl":
@@ -353,55 +349,55 @@ def validate_mission(mission: Mission, max_items: int) -> None:
     """Refuse anything that must not reach a vehicle; the message names the vehicle and item."""
     who = f"vehicle {mission.vehicle_id}"
     if mission.autopilot not in AUTOPILOTS:
-        raise MissionError(f"{who}: unknown autopilot {mission.autopilot!r}")
+        raise InvalidMissionError(f"{who}: unknown autopilot {mission.autopilot!r}")
     if not mission.items:
-        raise MissionError(f"{who}: mission has no items")
+        raise InvalidMissionError(f"{who}: mission has no items")
     if len(mission.items) > max_items:
-        raise MissionError(f"{who}: mission has {len(mission.items)} items, more than mission.max_items {max_items}")
+        raise InvalidMissionError(f"{who}: mission has {len(mission.items)} items, more than mission.max_items {max_items}")
     if not 0 <= mission.first_seq < len(mission.items):
-        raise MissionError(f"{who}: first item {mission.first_seq} is outside the mission's {len(mission.items)} items")
+        raise InvalidMissionError(f"{who}: first item {mission.first_seq} is outside the mission's {len(mission.items)} items")
     if not (math.isfinite(mission.home_alt_amsl_m) and abs(mission.home_lat_e7) <= _LAT_E7
             and abs(mission.home_lon_e7) <= _LON_E7):
-        raise MissionError(f"{who}: home position ({mission.home_lat_e7}, {mission.home_lon_e7}, "
+        raise InvalidMissionError(f"{who}: home position ({mission.home_lat_e7}, {mission.home_lon_e7}, "
                            f"{mission.home_alt_amsl_m}) is out of range")
     for i, it in enumerate(mission.items):
         where = f"{who}, item {i} ({command_name(it.command)})"
         if it.seq != i:
-            raise MissionError(f"{where}: seq {it.seq}, expected {i} (items must be numbered 0, 1, 2, ...)")
+            raise InvalidMissionError(f"{where}: seq {it.seq}, expected {i} (items must be numbered 0, 1, 2, ...)")
         if it.current not in (0, 1) or it.autocontinue not in (0, 1):
-            raise MissionError(f"{where}: current and autocontinue must be 0 or 1")
+            raise InvalidMissionError(f"{where}: current and autocontinue must be 0 or 1")
         if it.mission_type != MISSION_TYPE_MISSION:
-            raise MissionError(f"{where}: mission_type {it.mission_type}, expected {MISSION_TYPE_MISSION}")
+            raise InvalidMissionError(f"{where}: mission_type {it.mission_type}, expected {MISSION_TYPE_MISSION}")
         for name in ("param1", "param2", "param3", "param4"):
             value = getattr(it, name)
             if math.isnan(value) and name == "param4" and it.command in _NAN_PARAM4_OK:
                 continue
             if not math.isfinite(value):
-                raise MissionError(f"{where}: {name} is {value}")
+                raise InvalidMissionError(f"{where}: {name} is {value}")
         if not isinstance(it.x_lat_e7, int) or not isinstance(it.y_lon_e7, int):
-            raise MissionError(f"{where}: latitude/longitude must be degE7 integers")
+            raise InvalidMissionError(f"{where}: latitude/longitude must be degE7 integers")
         if abs(it.x_lat_e7) > _LAT_E7:
-            raise MissionError(f"{where}: latitude {it.x_lat_e7 / 1e7:.7f} out of range [-90, 90]")
+            raise InvalidMissionError(f"{where}: latitude {it.x_lat_e7 / 1e7:.7f} out of range [-90, 90]")
         if abs(it.y_lon_e7) > _LON_E7:
-            raise MissionError(f"{where}: longitude {it.y_lon_e7 / 1e7:.7f} out of range [-180, 180]")
+            raise InvalidMissionError(f"{where}: longitude {it.y_lon_e7 / 1e7:.7f} out of range [-180, 180]")
         if not math.isfinite(it.z_alt_m):
-            raise MissionError(f"{where}: altitude is {it.z_alt_m}")
+            raise InvalidMissionError(f"{where}: altitude is {it.z_alt_m}")
         home_item = mission.autopilot == "ardupilot" and i == 0
         if home_item:
             if it.command != MAV_CMD_NAV_WAYPOINT:
-                raise MissionError(f"{where}: ArduPilot missions start with the home item (NAV_WAYPOINT)")
+                raise InvalidMissionError(f"{where}: ArduPilot missions start with the home item (NAV_WAYPOINT)")
             continue
         if it.frame == FRAME_RELATIVE_ALT_INT and it.command in _FLYING and not it.z_alt_m > 0:
-            raise MissionError(f"{where}: altitude {it.z_alt_m:g} m above home must be positive")
+            raise InvalidMissionError(f"{where}: altitude {it.z_alt_m:g} m above home must be positive")
     if mission.autopilot == "ardupilot":
         takeoff_at = [it.seq for it in mission.items if it.command == MAV_CMD_NAV_TAKEOFF]
         if takeoff_at and takeoff_at != [1]:
-            raise MissionError(f"{who}, item {takeoff_at[0]} (NAV_TAKEOFF): ArduPilot needs the takeoff at item 1")
+            raise InvalidMissionError(f"{who}, item {takeoff_at[0]} (NAV_TAKEOFF): ArduPilot needs the takeoff at item 1")
     seqs = {t.seq for t in mission.targets}
     for t in mission.targets:
         if not 0 <= t.seq < len(mission.items) or mission.items[t.seq].command != MAV_CMD_NAV_WAYPOINT:
-            raise MissionError(f"{who}, item {t.seq}: side table names target {t.target_id} for an item that is "
+            raise InvalidMissionError(f"{who}, item {t.seq}: side table names target {t.target_id} for an item that is "
                                f"not a waypoint")
     if len(seqs) != len(mission.targets):
-        raise MissionError(f"{who}: side table lists an item twice")
+        raise InvalidMissionError(f"{who}: side table lists an item twice")
 

@@ -32,7 +32,7 @@ from .link.guided import steer
 from .link.start import StartError, configure_waypoints, start_mission
 from .link.station import GroundStation, TargetReport, VehicleState
 from .link.vehicle_clock import VehicleClock
-from .mission import (MAV_CMD_NAV_TAKEOFF, Mission, MissionError as TranslateError, build_route_mission,
+from .mission import (MAV_CMD_NAV_TAKEOFF, Mission, InvalidMissionError, build_route_mission,
                       mavlink_fields, vehicle_altitude)
 from .geodesy import to_e7
 from .geofence import polygons_from_degrees
@@ -774,7 +774,7 @@ class Supervisor:
             try:
                 changed[r.vehicle] = build_route_mission(self._mission_scenario(now_scn, f), r)
                 routes[r.vehicle] = r
-            except TranslateError as exc:
+            except InvalidMissionError as exc:
                 self.journal.write("upload", self.t, vehicle=r.vehicle, items=0, ok=False, error=str(exc))
                 self._failed(f, f"its mission cannot be made: {exc}")
         for vid in [v for v in changed if not self._heard_lately(self.fly[v])]:

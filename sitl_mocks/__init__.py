@@ -5,11 +5,11 @@ mtsp_mav.geodesy are used. Entry points: ``MockFleet`` (in-process, see fleet.py
 ``python -m sitl_mocks`` (see __main__.py). Clock API: clock.py.
 """
 from .clock import SimClock, Timer
-from .config import SimConfig, sim_config, target_sysids
+from .config import SimConfig, sim_config, target_sysid_of
 from .faults import LinkFaults
 from .fleet import Endpoint, MockFleet, parse_udp_address
 from .mission_server import Item, MissionServer
-from .vehicle import VehicleParams, VehicleSim, VehicleState
+from .vehicle import VehicleParams, VehicleSim, VehicleSnapshot
 
-__all__ = ["SimClock", "Timer", "SimConfig", "sim_config", "target_sysids", "LinkFaults", "Endpoint", "MockFleet",
-           "parse_udp_address", "Item", "MissionServer", "VehicleParams", "VehicleSim", "VehicleState"]
+__all__ = ["SimClock", "Timer", "SimConfig", "sim_config", "target_sysid_of", "LinkFaults", "Endpoint", "MockFleet",
+           "parse_udp_address", "Item", "MissionServer", "VehicleParams", "VehicleSim", "VehicleSnapshot"]

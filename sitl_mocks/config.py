@@ -182,7 +182,7 @@ def sim_config(scenario: Scenario, source: str = "scenario", base_dir: str | Pat
     return cfg
 
 
-def target_sysids(scenario: Scenario) -> dict[str, int]:
+def target_sysid_of(scenario: Scenario) -> dict[str, int]:
     """Targets keep their sysid; the others get free ones counting up from 101."""
     used = {x.sysid for x in (*scenario.vehicles, *scenario.targets) if x.sysid is not None}
     out: dict[str, int] = {}

@@ -28,12 +28,12 @@ from mtsp_mav.geodesy import Origin
 from mtsp_mav.scenario import Scenario, load_scenario
 
 from .clock import SimClock
-from .config import SimConfig, sim_config, target_sysids
+from .config import SimConfig, sim_config, target_sysid_of
 from .endpoint import MockTarget, MockVehicle, UdpLink
 from .faults import LinkFaults
 from .mission_server import Item
 from .targets import ConstantVelocity, Legs, Motion, Track, TargetSim, read_track_csv
-from .vehicle import VehicleParams, VehicleSim, VehicleState
+from .vehicle import VehicleParams, VehicleSim, VehicleSnapshot
 
 T = TypeVar("T")
 DEFAULT_ORIGIN = Origin(47.397742, 8.545594, 488.0)
@@ -129,7 +129,7 @@ class MockFleet:
             mock.heartbeat_stop_at = f.heartbeat_stop_at
             sim.mission.reject_next = f.reject_result
             self.vehicles[v.id] = mock
-        sysids = target_sysids(s)
+        sysids = target_sysid_of(s)
         for t in s.targets:
             tc = cfg.target(t.id)
             motion: Motion
@@ -255,7 +255,7 @@ class MockFleet:
         """Stepped mode: move simulation time forward by dt (see SimClock.advance)."""
         return self.clock.advance(dt)
 
-    def vehicle(self, vehicle_id: str) -> VehicleState:
+    def vehicle(self, vehicle_id: str) -> VehicleSnapshot:
         """Snapshot of a vehicle's true state (position in local metres e, n, up)."""
         return self._call(self.vehicles[vehicle_id].sim.snapshot)
 

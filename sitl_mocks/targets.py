@@ -101,7 +101,7 @@ class Track:
         return ((e1 - e0) / (t1 - t0), (n1 - n0) / (t1 - t0))
 
 
-class TrackFileError(ValueError):
+class TrackCsvError(ValueError):
     """A recorded track file is unreadable or malformed (message names file and row)."""
 
 
@@ -112,11 +112,11 @@ def read_track_csv(path: Path, target_id: str, origin: Origin) -> Track:
             rows = list(csv.DictReader(fh))
             header = set(rows[0].keys()) if rows else set()
     except OSError as exc:
-        raise TrackFileError(f"{path}: cannot read track file ({exc.strerror})") from None
+        raise TrackCsvError(f"{path}: cannot read track file ({exc.strerror})") from None
     geo = {"time", "target", "lat", "lon"} <= header
     local = {"time", "target", "east", "north"} <= header
     if not (geo or local):
-        raise TrackFileError(f"{path}: needs columns time,target,lat,lon or time,target,east,north")
+        raise TrackCsvError(f"{path}: needs columns time,target,lat,lon or time,target,east,north")
     points: list[tuple[float, float, float]] = []
     for row_no, row in enumerate(rows, start=2):
         if row["target"].strip() != target_id:
@@ -128,14 +128,14 @@ def read_track_csv(path: Path, target_id: str, origin: Origin) -> Track:
             else:
                 e, n = float(row["east"]), float(row["north"])
         except (TypeError, ValueError):
-            raise TrackFileError(f"{path}: row {row_no}: not a number") from None
+            raise TrackCsvError(f"{path}: row {row_no}: not a number") from None
         if not all(math.isfinite(v) for v in (t, e, n)):
-            raise TrackFileError(f"{path}: row {row_no}: not a finite number")
+            raise TrackCsvError(f"{path}: row {row_no}: not a finite number")
         if points and t <= points[-1][0]:
-            raise TrackFileError(f"{path}: row {row_no}: time {t:g} does not increase for target {target_id}")
+            raise TrackCsvError(f"{path}: row {row_no}: time {t:g} does not increase for target {target_id}")
         points.append((t, e, n))
     if not points:
-        raise TrackFileError(f"{path}: no rows for target {target_id}")
+        raise TrackCsvError(f"{path}: no rows for target {target_id}")
     return Track(tuple(points))
 
 

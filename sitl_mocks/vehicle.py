@@ -89,7 +89,7 @@ class VehicleParams:
 
 
 @dataclass(frozen=True)
-class VehicleState:
+class VehicleSnapshot:
     """Read-only snapshot of a mock vehicle's true state (for tests and the supervisor)."""
 
     id: str
@@ -763,8 +763,8 @@ class VehicleSim:
         return M.MAVLink_autopilot_version_message(caps, 0, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, self.sysid,
                                                    [0] * 18)
 
-    def snapshot(self) -> VehicleState:
+    def snapshot(self) -> VehicleSnapshot:
         b = self.body
-        return VehicleState(self.id, self.sysid, self.now, (b.e, b.n, b.u), (b.ve, b.vn, b.vu), self.armed, self.mode,
+        return VehicleSnapshot(self.id, self.sysid, self.now, (b.e, b.n, b.u), (b.ve, b.vn, b.vu), self.armed, self.mode,
                             self.current_seq, self.mission_state(), self.mission.stored(0), self.mission.opaque_id(0), self.speed,
                             tuple(self.reached), self.home_en, self.landed)

@@ -10,11 +10,16 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from mtsp_mav.export import (MissionFileError, plan_dict, plan_fence, plan_dumps, plan_loads, render_files,
                              write_atomic, wpl_dumps, wpl_loads)
-from mtsp_mav.mission import MissionItem, build_missions, same_items
+from mtsp_mav.mission import MissionItem, build_missions
 
 from test_mission import hand_plan, scenario
 
 M = mavlink
+
+
+def same_item_list(a, b) -> bool:
+    """Item for item the same (NaN params compare equal: `MissionItem.same_as`)."""
+    return len(a) == len(b) and all(x.same_as(y) for x, y in zip(a, b))
 
 
 def missions(autopilot, finish="rtl"):
@@ -43,7 +48,7 @@ def test_plan_round_trip_is_exact(autopilot):
     for _ in range(50):
         m = random_mission(rng, autopilot)
         back = plan_loads(plan_dumps(m))
-        assert back.autopilot == autopilot and same_items(back.items, m.items)
+        assert back.autopilot == autopilot and same_item_list(back.items, m.items)
         assert (back.home_lat_e7, back.home_lon_e7, back.home_alt_amsl_m) == (
             m.home_lat_e7, m.home_lon_e7, m.home_alt_amsl_m)
 
@@ -54,7 +59,7 @@ def test_wpl_round_trip_is_exact(autopilot):
     for _ in range(50):
         m = random_mission(rng, autopilot)
         back = wpl_loads(wpl_dumps(m), autopilot)
-        assert same_items(back.items, m.items)
+        assert same_item_list(back.items, m.items)
         assert (back.home_lat_e7, back.home_lon_e7, back.home_alt_amsl_m) == (
             m.home_lat_e7, m.home_lon_e7, m.home_alt_amsl_m)
 

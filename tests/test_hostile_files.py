@@ -171,9 +171,9 @@ def test_export_writes_every_file_or_none(tmp_path):
 
 def test_file_stem_too_long_for_a_file_name():
     from mtsp_mav.export import file_stem
-    from mtsp_mav.mission import MissionError
+    from mtsp_mav.mission import InvalidMissionError
     assert file_stem("s", "u" * 200) == "s-" + "u" * 200
-    with pytest.raises(MissionError, match="longer than the 255"):
+    with pytest.raises(InvalidMissionError, match="longer than the 255"):
         file_stem("s", "u" * 250)
 
 

@@ -6,7 +6,7 @@ import pymap3d
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from mtsp_mav.mission import (MissionError, build_missions, fence_polygons, mavlink_fields,
+from mtsp_mav.mission import (InvalidMissionError, build_missions, fence_polygons, mavlink_fields,
                               validate_mission)
 from mtsp_mav.plan import Plan, Route, Visit
 from mtsp_mav.planners import params_from_scenario, solve
@@ -129,7 +129,7 @@ def test_finishes(finish, tail):
 
 
 def test_rtl_with_a_home_apart_from_the_start_is_refused():
-    with pytest.raises(MissionError, match="vehicle a: finish rtl"):
+    with pytest.raises(InvalidMissionError, match="vehicle a: finish rtl"):
         build_missions(scenario(home=[40.0, 40.0]), hand_plan(home=(40.0, 40.0)))
     m = build_missions(scenario(home=[40.0, 40.0], finish="land"), hand_plan(home=(40.0, 40.0)))["a"]
     assert math.dist(local(m.items[-1]), (40.0, 40.0)) < 0.012
@@ -174,12 +174,12 @@ def test_paper_scenarios_waypoints_are_the_planned_intercepts(name):
 
 
 def test_no_origin_is_a_clear_error():
-    with pytest.raises(MissionError, match="scenario t: no origin"):
+    with pytest.raises(InvalidMissionError, match="scenario t: no origin"):
         build_missions(scenario(origin=None), hand_plan())
 
 
 def test_max_items_names_the_vehicle():
-    with pytest.raises(MissionError, match=r"vehicle a: mission has 8 items, more than mission.max_items 7"):
+    with pytest.raises(InvalidMissionError, match=r"vehicle a: mission has 8 items, more than mission.max_items 7"):
         build_missions(scenario(max_items=7), hand_plan())
 
 
@@ -196,7 +196,7 @@ def test_validation_names_vehicle_and_item():
         (bad(3, seq=7), r"vehicle a, item 3 .*: seq 7, expected 3"),
     ]
     for mission, pattern in cases:
-        with pytest.raises(MissionError, match=pattern):
+        with pytest.raises(InvalidMissionError, match=pattern):
             validate_mission(mission, 500)
     validate_mission(bad(4, param4=math.nan), 500)     # NaN yaw is fine on a waypoint
 
@@ -207,15 +207,15 @@ def test_non_finite_plan_position_is_refused_by_name():
     path = list(a.path)
     path[1] = (math.nan, 0.0, 3.0)
     broken = replace(plan, routes=(replace(a, path=tuple(path)), plan.routes[1]))
-    with pytest.raises(MissionError, match=r"vehicle a, item 3 \(corner\): position \(nan, 0.0\) is not finite"):
+    with pytest.raises(InvalidMissionError, match=r"vehicle a, item 3 \(corner\): position \(nan, 0.0\) is not finite"):
         build_missions(scenario(), broken)
 
 
 def test_plan_for_another_scenario_or_unknown_vehicle_is_refused():
-    with pytest.raises(MissionError, match="made for scenario 'x'"):
+    with pytest.raises(InvalidMissionError, match="made for scenario 'x'"):
         build_missions(scenario(), replace(hand_plan(), scenario="x"))
     plan = hand_plan()
-    with pytest.raises(MissionError, match="vehicle 'zz'"):
+    with pytest.raises(InvalidMissionError, match="vehicle 'zz'"):
         build_missions(scenario(), replace(plan, routes=(replace(plan.routes[0], vehicle="zz"),)))
 
 
@@ -257,5 +257,5 @@ def test_catch_missing_from_the_path_is_refused():
     plan = hand_plan()
     a = plan.routes[0]
     broken = replace(plan, routes=(replace(a, path=a.path[:2] + a.path[3:]), plan.routes[1]))
-    with pytest.raises(MissionError, match="vehicle a: the route's path does not pass its catch of T1"):
+    with pytest.raises(InvalidMissionError, match="vehicle a: the route's path does not pass its catch of T1"):
         build_missions(scenario(), broken)

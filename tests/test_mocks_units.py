@@ -11,11 +11,11 @@ from mocks_helpers import M, item, scenario
 from mtsp_mav.geodesy import Origin
 from mtsp_mav.scenario import ScenarioError
 from sitl_mocks.clock import SimClock
-from sitl_mocks.config import sim_config, target_sysids
+from sitl_mocks.config import sim_config, target_sysid_of
 from sitl_mocks.faults import FaultPipe, LinkFaults
 from sitl_mocks.kinematics import PointMass
 from sitl_mocks.mission_server import MissionServer
-from sitl_mocks.targets import Legs, Track, TargetSim, TrackFileError, read_track_csv
+from sitl_mocks.targets import Legs, Track, TargetSim, TrackCsvError, read_track_csv
 from sitl_mocks.vehicle import VehicleSim
 from sitl_mocks.wire import extension_u32
 
@@ -382,7 +382,7 @@ def test_track_csv_both_forms(tmp_path):
     assert e == pytest.approx(100.0, abs=0.01) and n == pytest.approx(50.0, abs=0.01)
     loc = tmp_path / "loc.csv"
     loc.write_text("time,target,east,north\n0,A,1,2\n5,A,x,2\n")
-    with pytest.raises(TrackFileError, match="row 3"):
+    with pytest.raises(TrackCsvError, match="row 3"):
         read_track_csv(loc, "A", ORIGIN)
 
 
@@ -435,4 +435,4 @@ def test_target_sysids_are_free_and_deterministic():
     sc = scenario([{"id": "u1", "speed": 10.0, "sysid": 101}],
                   [{"id": "A", "position": [0.0, 0.0]}, {"id": "B", "position": [0.0, 0.0], "sysid": 102},
                    {"id": "C", "position": [0.0, 0.0]}])
-    assert target_sysids(sc) == {"A": 103, "B": 102, "C": 104}
+    assert target_sysid_of(sc) == {"A": 103, "B": 102, "C": 104}

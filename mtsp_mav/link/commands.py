@@ -33,7 +33,8 @@ def result_name(code: int | None) -> str:
     return entry.name if entry is not None else f"MAV_RESULT_{code}"
 
 
-def command_name(cmd: int) -> str:
+def _full_name(cmd: int) -> str:
+    """MAV_CMD number -> its full enum name (MAV_CMD_NAV_WAYPOINT), for refusals."""
     entry = mavlink.enums["MAV_CMD"].get(cmd)
     return entry.name if entry is not None else f"MAV_CMD_{cmd}"
 
@@ -42,7 +43,7 @@ class CommandError(RuntimeError):
     """A command the vehicle refused (`result` set) or never acknowledged (`result` None)."""
 
     def __init__(self, vehicle: str, cmd: int, result: int | None) -> None:
-        self.reason = f"{command_name(cmd)} {'refused: ' if result is not None else ''}{result_name(result)}"
+        self.reason = f"{_full_name(cmd)} {'refused: ' if result is not None else ''}{result_name(result)}"
         super().__init__(f"vehicle {vehicle}: {self.reason}")
         self.vehicle, self.command, self.result = vehicle, cmd, result
 

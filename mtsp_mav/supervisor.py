@@ -26,7 +26,7 @@ from .evaluate import build_plan
 from .journal import Journal
 from .link import commands
 from .link.commands import CommandError
-from .link.mission_client import MissionError, MissionTimeout, UploadReport, set_current, upload
+from .link.mission_client import MissionError, MissionTimeout, set_current, upload_all
 from .link.fence import upload_fence
 from .link.guided import steer
 from .link.start import StartError, configure_waypoints, start_mission
@@ -91,7 +91,6 @@ class Driver(Protocol):
 
     step_s: float
     rate: float      # mission seconds per wall second
-    waits_for_loop: bool   # the clock stands still while the loop works (transfers take no mission time)
 
     def now(self) -> float: ...
 
@@ -101,8 +100,6 @@ class Driver(Protocol):
 class LiveDriver:
     """Ticks for real vehicles: mission time is the given clock (wall seconds since the start, or
     the vehicles' own seconds), one step of it per tick whatever its rate against the wall."""
-
-    waits_for_loop = False
 
     def __init__(self, step_s: float, clock: Any = None) -> None:
         self.step_s = step_s
@@ -124,8 +121,6 @@ class SteppedDriver:
     """Mock vehicles on a stepped simulation clock: advance one step, then wait until every
     responsive vehicle has reported its position from within that step (a barrier; the step
     is the telemetry period), so a run does not depend on how fast the machine is."""
-
-    waits_for_loop = True
 
     def __init__(self, clock: Any, gs: GroundStation, sysids: Sequence[int], step_s: float,
                  barrier_s: float = 1.0) -> None:
@@ -223,17 +218,6 @@ class Flying:
     unusable: str | None = None         # why the plan no longer counts on it
     home_en: tuple[float, float] | None = None   # where its RTL returns, when not its scenario home
     fixes: collections.deque = field(default_factory=lambda: collections.deque(maxlen=64))   # (t, e, n)
-    transfer: "Transfer | None" = None       # its upload in flight (the loop goes on meanwhile)
-    queued: tuple[Mission, Route] | None = None   # the mission to upload once the one in flight ends
-
-
-@dataclass
-class Transfer:
-    """An upload running in the background: the mission, the route it flies, and the task."""
-
-    mission: Mission
-    route: Route
-    task: asyncio.Task
 
 
 @dataclass
@@ -300,7 +284,6 @@ class Supervisor:
         while not self._finished():
             self.t = await self.driver.tick()
             self._observe()
-            settled = await self._settle_transfers()
             self._confirm()
             await self._confirm_current()
             await self._pursue()
@@ -309,7 +292,6 @@ class Supervisor:
                 await self._replan(reasons)
                 if self.out.makespan_planned is None and self.plan is not None:
                     self.out.makespan_planned = self.plan.value
-            if reasons or settled:
                 await self._start_vehicles()   # a vehicle whose first upload failed starts once it has a mission
             if self.on_tick is not None:
                 self.on_tick(self)
@@ -695,7 +677,7 @@ class Supervisor:
                                     "visits": [{"target": x.target, "time": x.time_s, "position": list(x.position)}
                                                for x in r.visits],
                                     "path": [list(p) for p in r.path]} for r in chosen.routes])
-        await self._act(now_scn, chosen, wait=first)   # (the first missions are waited for: nothing flies before)
+        await self._act(now_scn, chosen)
         self.plan = chosen
 
     def _adoption_margin(self, flying_s: float, vehicles: Sequence[VehicleNow], targets: Sequence[TargetNow]) -> float:
@@ -747,9 +729,8 @@ class Supervisor:
                           method="kept", lower_bound=-math.inf, solve_seconds=0.0, status="feasible")
 
     # -- act ---------------------------------------------------------------------------------------
-    async def _act(self, now_scn: Scenario, plan: Plan, *, wait: bool = False) -> None:
-        """Upload the missions that changed (in the background, `_begin_transfer`; with `wait`, to the end)
-        and point flying vehicles at their first new item once uploaded."""
+    async def _act(self, now_scn: Scenario, plan: Plan) -> None:
+        """Upload the missions that changed and point flying vehicles at their first new item."""
         # A flying copter restarts its leg from rest when its mission is replaced (ArduCopter SITL: re-plans
         # every few seconds kept copters crawling at 2 m/s), so an intercept that moved less than half the
         # pursuit range is left to close-in pursuit, which aims at the target itself; but never more than
@@ -764,9 +745,8 @@ class Supervisor:
             if not r.visits and not f.started:
                 f.route = r
                 continue
-            sent = f.transfer.mission if f.transfer is not None else f.mission   # (in flight: as good as sent)
-            flying = None if sent is None else [(t.target_id, t.east, t.north) for t in sent.targets
-                                                if t.target_id not in self.out.caught]
+            flying = None if f.mission is None else [(t.target_id, t.east, t.north) for t in f.mission.targets
+                                                     if t.target_id not in self.out.caught]
             if not needs_upload(flying, r, moving if f.started else still, failed=f.upload_failed_at is not None,
                                 missed=f.missed or self._flew_past(f)):
                 f.route = r   # (the mission it flies is unchanged within the tolerance: `_aimed` keeps its points)
@@ -778,75 +758,37 @@ class Supervisor:
                 self.journal.write("upload", self.t, vehicle=r.vehicle, items=0, ok=False, error=str(exc))
                 self._failed(f, f"its mission cannot be made: {exc}")
         for vid in [v for v in changed if not self._heard_lately(self.fly[v])]:
-            # a vehicle gone quiet would hold its transfer for the protocol's timeouts: try it later
+            # a vehicle gone quiet would hold the whole loop for the protocol's timeouts: try it later
             del changed[vid]
             self.journal.write("upload", self.t, vehicle=vid, items=0, ok=False, error="vehicle not heard lately")
             self.fly[vid].upload_failed_at = self.t   # (silence is the link timeout's to judge, not a refusal)
+        if not changed:
+            return
+        changed = {vid: self._laid_out_for_flight(self.fly[vid], m) for vid, m in changed.items()}
+        results = await upload_all(self.gs, {self.fly[v].sysid: [mavlink_fields(it, self.fly[v].sysid) for it in m.items]
+                                             for v, m in changed.items()},
+                                   names={self.fly[v].sysid: v for v in changed})
         for vid, m in changed.items():
             f = self.fly[vid]
-            f.queued = (m, routes[vid])   # (a newer plan replaces one not yet sent)
-            if f.transfer is None:
-                self._begin_transfer(f)
-        if wait or self.driver.waits_for_loop:
-            await self._settle_transfers(wait=True)
-
-    def _begin_transfer(self, f: Flying) -> None:
-        """Upload the vehicle's queued mission in the background: a slow or dying vehicle holds its
-        own transfer, never the loop (which goes on judging catches and flying the others)."""
-        assert f.queued is not None
-        m, route = f.queued
-        f.queued = None
-        m = self._laid_out_for_flight(f, m)   # (laid out for the item it flies now, not when it was planned)
-        items = [mavlink_fields(it, f.sysid) for it in m.items]
-
-        async def send() -> UploadReport | MissionError:
-            try:
-                return await upload(self.gs, f.sysid, items, vehicle=f.id)
-            except MissionError as exc:
-                return exc
-        f.transfer = Transfer(m, route, asyncio.get_running_loop().create_task(send()))
-
-    async def _settle_transfers(self, *, wait: bool | None = None) -> bool:
-        """Take in the uploads that ended (with `wait`, or on a clock that waits for the loop, all of
-        them, and those queued behind them): journal each, and point a flying vehicle at its new
-        mission. Whether any ended."""
-        wait = self.driver.waits_for_loop if wait is None else wait
-        settled = False
-        while True:
-            busy = [f for f in self.fly.values() if f.transfer is not None]
-            if wait and busy:
-                await asyncio.wait([f.transfer.task for f in busy])
-            done = [f for f in busy if f.transfer.task.done()]
-            if not done:
-                return settled
-            for f in done:
-                settled = True
-                await self._transfer_ended(f)
-                if f.queued is not None:
-                    self._begin_transfer(f)
-
-    async def _transfer_ended(self, f: Flying) -> None:
-        assert f.transfer is not None
-        m, route, res = f.transfer.mission, f.transfer.route, f.transfer.task.result()
-        f.transfer = None
-        ok = not isinstance(res, Exception)
-        self.journal.write("upload", self.t, vehicle=f.id, items=m.count, ok=ok, error=None if ok else str(res))
-        if not ok:
-            self.log(f"t={self.t:7.1f}s  upload to {f.id} failed: {res}")
-            if isinstance(res, MissionTimeout):   # (no answer in time: the link timeout's to judge)
-                f.upload_failed_at = self.t
-            else:
-                self._failed(f, f"upload failed: {res}")
-            return
-        f.upload_failed_at, f.failures, f.missed = None, 0, False
-        f.pursuing = None   # the new mission takes over (pursuit resumes if its next target is close)
-        f.mission, f.route = m, route
-        if f.route.visits:
-            f.home_time = None
-        f.reached_seen = len(self.gs.vehicles[f.sysid].reached) if f.sysid in self.gs.vehicles else 0
-        f.mission_id = res.opaque_id
-        if f.started:
-            await self._point_at_first_item(f)
+            res = results[f.sysid]
+            ok = not isinstance(res, Exception)
+            self.journal.write("upload", self.t, vehicle=vid, items=m.count, ok=ok, error=None if ok else str(res))
+            if not ok:
+                self.log(f"t={self.t:7.1f}s  upload to {vid} failed: {res}")
+                if isinstance(res, MissionTimeout):   # (no answer in time: the link timeout's to judge)
+                    f.upload_failed_at = self.t
+                else:
+                    self._failed(f, f"upload failed: {res}")
+                continue
+            f.upload_failed_at, f.failures, f.missed = None, 0, False
+            f.pursuing = None   # the new mission takes over (pursuit resumes if its next target is close)
+            f.mission, f.route = m, routes[vid]
+            if f.route.visits:
+                f.home_time = None
+            f.reached_seen = len(self.gs.vehicles[f.sysid].reached) if f.sysid in self.gs.vehicles else 0
+            f.mission_id = res.opaque_id
+            if f.started:
+                await self._point_at_first_item(f)
 
     def _mission_scenario(self, now_scn: Scenario, f: Flying) -> Scenario:
         """The scenario a vehicle's mission is made from: a vehicle taking off again away from its home
@@ -1086,13 +1028,6 @@ class Supervisor:
     async def finish(self, stopped: str) -> dict[str, Any]:
         """Every way out of a run ends here: "done", "deadline", "SIGINT", "SIGTERM" or "error: ...";
         every flown vehicle not home is sent home, then the summary is written."""
-        for f in self.fly.values():   # (an upload still in flight is given up: the vehicle is sent home)
-            f.queued = None
-            if f.transfer is not None:
-                f.transfer.task.cancel()
-                self.journal.write("upload", self.driver.now(), vehicle=f.id, items=f.transfer.mission.count,
-                                   ok=False, error="given up: the run ended")
-                f.transfer = None
         await self.return_all()
         return self._summary(stopped)
 

@@ -95,16 +95,3 @@ def test_only_the_named_vehicles_clocks_count():
     feed(clock, wall, 250, 900.0, 50.0, 1.0)
     assert clock.now() == pytest.approx(0.3, abs=1e-6)   # vehicle 1 silent: runs on only MAX_AHEAD_S
 
-
-def test_a_stamp_is_placed_at_the_vehicle_s_own_time_however_late_it_is_read():
-    """A fix read 2 wall s late (a busy loop, 5x) is where the vehicle was at its stamp, 10 mission s
-    before the clock's now; a vehicle whose clock is not followed has no such time."""
-    wall = Wall()
-    clock = VehicleClock(wall, sysids=[1])
-    wall.t += 1.0
-    clock.observe(1, 40_000)
-    boot = feed(clock, wall, 1, 40.0, 5.0, 3.0)
-    assert clock.time_of(1, round(boot * 1000)) == pytest.approx(clock.now(), abs=1e-6)
-    assert clock.time_of(1, round((boot - 10.0) * 1000)) == pytest.approx(clock.now() - 10.0, abs=1e-6)
-    clock.observe(7, 1000)
-    assert clock.time_of(7, 1000) is None

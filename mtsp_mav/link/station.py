@@ -47,8 +47,8 @@ class VehicleState:
     north_m: float | None = None
     vel_north_mps: float = 0.0
     vel_east_mps: float = 0.0
-    # (mission t_s, east_m, north_m) of its latest positions, each at the vehicle's own time when its
-    # clock is followed: the loop sweeps every fix, not only the one a tick happens to see
+    # (mission t_s, east_m, north_m) of its latest positions, as read: the loop sweeps every fix, not
+    # only the one a tick happens to see
     track: deque = field(default_factory=lambda: deque(maxlen=TRACK_FIXES))
     position_boot_ms: int | None = None   # the vehicle's own time_boot_ms of its latest position
     mission_seq: int | None = None
@@ -315,8 +315,9 @@ class GroundStation:
                 v.track.clear()
             if self.origin is not None:
                 v.east_m, v.north_m, _ = self.origin.to_local(msg.lat / 1e7, msg.lon / 1e7)
-                stamped = self.vehicle_clock.time_of(v.sysid, msg.time_boot_ms) if self.vehicle_clock else None
-                t = self.clock() if stamped is None else stamped
+                # stamped on mission time as read: a vehicle's own clock drifts from the mission clock (which
+                # follows the furthest vehicle), and a fix on it would be judged against the targets of another time
+                t = self.clock()
                 if not v.track or t > v.track[-1][0]:   # (a reordered or repeated packet adds nothing)
                     v.track.append((t, v.east_m, v.north_m))
             if rebooted:

@@ -65,12 +65,6 @@ class VehicleClock:
         if span >= MIN_RATE_SPAN_S:
             tr.rate = min(MAX_RATE, max(1e-3, (t - tr.samples[0][1]) / span))
 
-    def time_of(self, sysid: int, boot_ms: int) -> float | None:
-        """The mission time of vehicle `sysid`'s stamp `boot_ms` (after `observe`): when the vehicle says
-        it was there, not when the packet was read; None for a vehicle whose clock is not followed."""
-        tr = self._tracks.get(sysid)
-        return None if tr is None else boot_ms / 1000.0 + tr.offset_s
-
     def now(self) -> float:
         at = self.wall()
         if self._tracks:

@@ -19,6 +19,8 @@ from mocks_helpers import scenario
 from mtsp_mav.sitl import Px4Fleet, SitlError, SitlFleet, SitlSpec, find_launcher, find_px4_launcher, px4_install_problem
 from sitl_mocks import MockFleet
 
+pytestmark = pytest.mark.udp   # real MAVLink over loopback UDP
+
 ROOT = Path(__file__).resolve().parent.parent
 ARMABLE_AFTER = 20.0  # mock: sim seconds before arming is accepted (SITL: about 20-40 s)
 PX4_ARMABLE_AFTER = 3.0  # the PX4 mock's (PX4 SITL: about 5 s after start, 1-2 s after its first heartbeat)

@@ -25,6 +25,8 @@ from sitl_mocks.fleet import MockFleet
 from link_helpers import sample_items
 from test_supervisor import run as run_supervised
 
+pytestmark = pytest.mark.udp   # real MAVLink over loopback UDP
+
 ORIGIN = {"lat": 47.397742, "lon": 8.545594, "alt": 488.0}
 ZONE = [[10.0, 60.0], [30.0, 60.0], [30.0, 80.0], [10.0, 80.0]]
 MARGIN = 2.0

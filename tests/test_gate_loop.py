@@ -9,6 +9,9 @@ import json
 from mtsp_mav.cli import main
 from mtsp_mav.journal import read_journal
 from test_supervisor import scenario
+import pytest
+
+pytestmark = pytest.mark.udp   # real MAVLink over loopback UDP
 
 GLITCH_EVERY_S = 10
 

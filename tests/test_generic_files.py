@@ -5,6 +5,8 @@ import threading
 
 import pytest
 
+pytestmark = pytest.mark.udp   # real MAVLink over loopback UDP
+
 pytest.importorskip("mavsdk")
 
 from mtsp_mav.cli import main  # noqa: E402

@@ -13,6 +13,8 @@ from mtsp_mav.link.mission_client import MissionError, upload
 from mtsp_mav.link.station import GroundStation
 from test_transfer_restart import FAST, SYSID, ForgetfulReceiver
 
+pytestmark = pytest.mark.udp   # real MAVLink over loopback UDP
+
 
 class Faithful(ForgetfulReceiver):
     forget_after = 10 ** 6   # never forgets: an honest vehicle

@@ -48,6 +48,7 @@ def test_identical_inputs_give_identical_files_and_append(tmp_path):
         j.write("x", 0.0, thing=object())
 
 
+@pytest.mark.subprocess
 def test_killed_writer_leaves_a_readable_journal(tmp_path):
     path = tmp_path / "killed.jsonl"
     code = (f"import os, sys\nfrom mtsp_mav.journal import Journal\nj = Journal({str(path)!r})\n"

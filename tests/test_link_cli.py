@@ -12,6 +12,8 @@ from sitl_mocks.fleet import MockFleet
 
 from link_helpers import ardupilot_and_px4, sample_items
 
+pytestmark = pytest.mark.udp   # real MAVLink over loopback UDP
+
 SCENARIO = ardupilot_and_px4("cli-link-test")
 HOME = (473977420, 85455940, 488.0)
 

@@ -13,6 +13,8 @@ from loopback_peers import SYSID, Peer
 from mtsp_mav.link.connection import mavlink as M
 from mtsp_mav.link.station import GroundStation
 
+pytestmark = pytest.mark.udp   # real MAVLink over loopback UDP
+
 FLOODER = r"""
 import random, socket, sys, time
 port, count, rate, kind = int(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3]), sys.argv[4]

@@ -4,6 +4,8 @@ import threading
 
 import pytest
 
+pytestmark = pytest.mark.udp   # real MAVLink over loopback UDP
+
 mavsdk = pytest.importorskip("mavsdk")
 from mavsdk import ComponentType, Configuration, Mavsdk  # noqa: E402
 from mavsdk.plugins.mission_raw_server.mission_raw_server import MissionRawServer, MissionRawServerResult  # noqa: E402

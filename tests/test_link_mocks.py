@@ -15,6 +15,8 @@ from sitl_mocks.fleet import MockFleet
 
 from link_helpers import ardupilot_and_px4, sample_items
 
+pytestmark = pytest.mark.udp   # real MAVLink over loopback UDP
+
 SCENARIO = ardupilot_and_px4("link-test")
 
 

@@ -18,6 +18,8 @@ from sitl_mocks.fleet import MockFleet
 
 from link_helpers import free_udp_port, sample_items
 
+pytestmark = pytest.mark.udp   # real MAVLink over loopback UDP
+
 os.environ["MAVLINK20"] = "1"
 from pymavlink import mavutil  # noqa: E402
 

@@ -5,6 +5,9 @@ import math
 
 from mtsp_mav.scenario import scenario_from_dict
 from test_supervisor import run as run_supervised
+import pytest
+
+pytestmark = pytest.mark.udp   # real MAVLink over loopback UDP
 
 ORIGIN = {"lat": 47.397742, "lon": 8.545594, "alt": 488.0}
 

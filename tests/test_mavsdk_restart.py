@@ -6,6 +6,8 @@ import asyncio
 
 import pytest
 
+pytestmark = pytest.mark.udp   # real MAVLink over loopback UDP
+
 pytest.importorskip("mavsdk")
 from link_helpers import free_udp_port, sample_items  # noqa: E402
 from lossy_relay import LossyRelay  # noqa: E402

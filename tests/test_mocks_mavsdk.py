@@ -7,6 +7,8 @@ import time
 
 import pytest
 
+pytestmark = pytest.mark.udp   # real MAVLink over loopback UDP
+
 mavsdk = pytest.importorskip("mavsdk")
 from mavsdk import ComponentType, Configuration, Mavsdk  # noqa: E402
 from mavsdk.plugins.mission_raw import MissionItem, MissionRaw  # noqa: E402

@@ -17,6 +17,8 @@ from mocks_helpers import (FIELDS, M, MiniGcs, item, positions_stamped_after, sc
 from mtsp_mav.geodesy import Origin
 from sitl_mocks import MockFleet
 
+pytestmark = pytest.mark.udp   # real MAVLink over loopback UDP
+
 ORIGIN = Origin(47.397742, 8.545594, 488.0)
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -324,6 +326,7 @@ def _cli(*args: str, **kw):
                             stderr=subprocess.PIPE, text=True, env=env, cwd=ROOT, **kw)
 
 
+@pytest.mark.subprocess
 def test_cli_prints_endpoints_and_stops_on_ctrl_c():
     proc = _cli("--scenario", "configs/paper_two_uav.yaml", "--speedup", "20", "--base-port", "0")
     try:
@@ -338,6 +341,7 @@ def test_cli_prints_endpoints_and_stops_on_ctrl_c():
     assert "Traceback" not in proc.stderr.read()
 
 
+@pytest.mark.subprocess
 def test_cli_bad_sim_section_is_one_line_exit_2(tmp_path):
     bad = tmp_path / "bad.yaml"
     bad.write_text((ROOT / "configs/paper_single_uav.yaml").read_text() + "sim: {vehicles: {uav1: {faults: {loss: 2}}}}\n")

@@ -11,11 +11,15 @@ import subprocess
 import sys
 import time
 
+import pytest
+
 from mtsp_mav.journal import read_journal
 from mtsp_mav.runner import RunOptions, run_with_mocks
 from sitl_mocks.fleet import MockFleet
 
 from test_supervisor import scenario
+
+pytestmark = pytest.mark.udp   # real MAVLink over loopback UDP (and, for two tests, the command as a process)
 
 
 def _run_cli(scn, tmp_path, fleet, *extra):
@@ -43,6 +47,7 @@ def _until(predicate, timeout_s: float, what: str) -> None:
         time.sleep(0.05)
 
 
+@pytest.mark.subprocess
 def test_sigterm_sends_every_vehicle_home_writes_the_summary_and_exits_143(tmp_path):
     scn = scenario()
     with MockFleet(scn, speedup=1.0, seed=1) as fleet:
@@ -61,6 +66,7 @@ def test_sigterm_sends_every_vehicle_home_writes_the_summary_and_exits_143(tmp_p
     assert read_journal(tmp_path / "run.jsonl")[-1]["event"] == "summary"
 
 
+@pytest.mark.subprocess
 def test_the_time_limit_sends_every_vehicle_home_and_exits_1(tmp_path):
     scn = scenario(**{"supervisor.max_duration": 3.0})
     with MockFleet(scn, speedup=1.0, seed=1) as fleet:

@@ -107,6 +107,7 @@ def test_unparsable_files(tmp_path, capsys, text, needle):
     assert len(err) == 1 and needle in err[0]
 
 
+@pytest.mark.subprocess
 def test_subprocess_no_traceback(tmp_path):
     """The installed entry point, end to end: exit 2, one line, no traceback, nothing on stdout."""
     f = tmp_path / "s.yaml"

@@ -11,6 +11,9 @@ from mtsp_mav.link.connection import Link, mavlink
 from mtsp_mav.link.signing import Signing, load_timestamps
 from sitl_mocks.clock import SimClock
 from sitl_mocks.endpoint import UdpLink
+import pytest
+
+pytestmark = pytest.mark.udp   # real MAVLink over loopback UDP
 
 KEY = bytes(range(32))
 OTHER_KEY = bytes(range(1, 33))

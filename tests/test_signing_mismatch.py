@@ -10,6 +10,8 @@ from sitl_mocks.fleet import MockFleet
 
 from test_supervisor import scenario
 
+pytestmark = pytest.mark.udp   # real MAVLink over loopback UDP
+
 KEY_A, KEY_B = bytes(range(32)), bytes(range(1, 33))
 
 

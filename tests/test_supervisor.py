@@ -15,6 +15,8 @@ from mtsp_mav.journal import read_journal
 from mtsp_mav.runner import RunOptions, run_with_mocks
 from mtsp_mav.scenario import scenario_from_dict
 
+pytestmark = pytest.mark.udp   # real MAVLink over loopback UDP
+
 ORIGIN = {"lat": 47.397742, "lon": 8.545594, "alt": 488.0}
 
 
@@ -250,6 +252,7 @@ def test_replay_of_a_tlog_with_a_new_target(tmp_path, capsys):
     assert any("new target T9" in r for rp in summary["replans"] for r in rp["reasons"])
 
 
+@pytest.mark.subprocess
 def test_ctrl_c_during_run_commands_rtl_for_every_vehicle(tmp_path):
     """`mtsp-mav run` against mock vehicles over UDP: SIGINT mid-mission sends every vehicle home (RTL)."""
     import signal

@@ -7,6 +7,9 @@ import os
 import signal
 
 from test_supervisor import run as run_loop, scenario
+import pytest
+
+pytestmark = pytest.mark.udp   # real MAVLink over loopback UDP
 
 
 def run(scn, tmp_path, on_tick, prepare=None):

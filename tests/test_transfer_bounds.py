@@ -16,6 +16,8 @@ from mtsp_mav.link.mission_client import (FINAL_ACK_RESENDS, STALE_ACKS, Mission
                                           MissionTimeout, Timeouts, download, upload, upload_all)
 from mtsp_mav.link.station import GroundStation
 
+pytestmark = pytest.mark.udp   # real MAVLink over loopback UDP
+
 SAFETY_S = 60.0   # a test-side deadline only: a transfer that never ends fails the test instead of hanging it
 
 

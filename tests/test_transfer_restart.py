@@ -13,6 +13,8 @@ from loopback_peers import FAST, SYSID, Peer, with_peer
 from mtsp_mav.link.connection import mavlink as M
 from mtsp_mav.link.mission_client import MissionError, MissionTimeout, download, upload
 
+pytestmark = pytest.mark.udp   # real MAVLink over loopback UDP
+
 
 class ForgetfulServer(Peer):
     """Serves its mission, but in its first transaction stops answering after item `forget_after`."""

@@ -365,7 +365,7 @@ def file_stem(scenario_name: str, vehicle_id: str) -> str:
         raise InvalidMissionError(f"vehicle {vehicle_id!r}: file name {stem!r} is not a plain file name")
     if len(stem.encode()) + len(".waypoints") > NAME_MAX:
         raise InvalidMissionError(f"vehicle {vehicle_id[:20]!r}...: file name of {len(stem.encode())} bytes plus the "
-                           f"suffix is longer than the {NAME_MAX} a file system takes")
+                                  f"suffix is longer than the {NAME_MAX} a file system takes")
     return stem
 
 

@@ -168,11 +168,11 @@ def vehicle_altitude(scenario: Any, vehicle_id: str) -> float:
 
 
 def require_origin(scenario: Any) -> Origin:
-    """The scenario's geodetic anchor, or a InvalidMissionError saying it has none."""
+    """The scenario's geodetic anchor, or an InvalidMissionError saying it has none."""
     anchor = scenario.anchor
     if anchor is None:
         raise InvalidMissionError(f"scenario {scenario.name}: no origin, so its local plan cannot become a mission "
-                           f"(add origin: {{lat: .., lon: .., alt: ..}})")
+                                  f"(add origin: {{lat: .., lon: .., alt: ..}})")
     return anchor
 
 
@@ -190,11 +190,12 @@ def build_missions(scenario: Any, plan: Plan) -> dict[str, Mission]:
     routes: dict[str, Route] = {}
     for r in plan.routes:
         if r.vehicle not in known:
-            raise InvalidMissionError(f"plan: route for vehicle {r.vehicle!r}, which scenario {scenario.name} does not have")
+            raise InvalidMissionError(f"plan: route for vehicle {r.vehicle!r}, which scenario {scenario.name} "
+                                      f"does not have")
         for v in r.visits:
             if v.target not in targets:
                 raise InvalidMissionError(f"vehicle {r.vehicle}: plan visits target {v.target!r}, which scenario "
-                                   f"{scenario.name} does not have")
+                                          f"{scenario.name} does not have")
         routes[r.vehicle] = r
     missions: dict[str, Mission] = {}
     for vehicle in scenario.vehicles:
@@ -212,7 +213,8 @@ def build_route_mission(scenario: Any, route: Route, *, origin: Origin | None = 
     cfg = scenario.mission
     dialect = vehicle.autopilot
     if dialect not in AUTOPILOTS:
-        raise InvalidMissionError(f"vehicle {vehicle.id}: unknown autopilot {dialect!r} (choose from {', '.join(AUTOPILOTS)})")
+        raise InvalidMissionError(f"vehicle {vehicle.id}: unknown autopilot {dialect!r} "
+                                  f"(choose from {', '.join(AUTOPILOTS)})")
     alt = vehicle_altitude(scenario, vehicle.id)
     px4 = dialect == "px4"
     yaw = math.nan if px4 else 0.0    # PX4 flies param4 as a heading; ArduPilot Copter ignores it
@@ -221,15 +223,16 @@ def build_route_mission(scenario: Any, route: Route, *, origin: Origin | None = 
     if (cfg.finish == "rtl" and not vehicle.airborne
             and math.dist(home_en, tuple(map(float, vehicle.start))) > _MATCH_TOL_M):
         raise InvalidMissionError(f"vehicle {vehicle.id}: finish rtl returns to where it armed (its start), not to its "
-                           f"home {list(home_en)}; use mission.finish land or loiter")
+                                  f"home {list(home_en)}; use mission.finish land or loiter")
 
     def latlon(what: str, seq: int, east: float, north: float) -> tuple[int, int]:
         if not (math.isfinite(east) and math.isfinite(north)):
-            raise InvalidMissionError(f"vehicle {vehicle.id}, item {seq} ({what}): position ({east}, {north}) is not finite")
+            raise InvalidMissionError(f"vehicle {vehicle.id}, item {seq} ({what}): position ({east}, {north}) "
+                                      f"is not finite")
         lat, lon, _ = origin.to_geodetic(east, north, 0.0)
         if not (math.isfinite(lat) and math.isfinite(lon)):
             raise InvalidMissionError(f"vehicle {vehicle.id}, item {seq} ({what}): position converts to non-finite "
-                               f"lat/lon ({lat}, {lon})")
+                                      f"lat/lon ({lat}, {lon})")
         return to_e7(lat), to_e7(lon)
 
     items: list[MissionItem] = []
@@ -283,7 +286,7 @@ def build_route_mission(scenario: Any, route: Route, *, origin: Origin | None = 
     if vi != len(visits):
         missing = visits[vi]
         raise InvalidMissionError(f"vehicle {vehicle.id}: the route's path does not pass its catch of {missing.target} "
-                           f"at t={missing.time_s:g} s")
+                                  f"at t={missing.time_s:g} s")
     finish_seq = len(items)
     if cfg.finish == "rtl":
         add(MAV_CMD_NAV_RETURN_TO_LAUNCH, FRAME_MISSION)
@@ -353,13 +356,15 @@ def validate_mission(mission: Mission, max_items: int) -> None:
     if not mission.items:
         raise InvalidMissionError(f"{who}: mission has no items")
     if len(mission.items) > max_items:
-        raise InvalidMissionError(f"{who}: mission has {len(mission.items)} items, more than mission.max_items {max_items}")
+        raise InvalidMissionError(f"{who}: mission has {len(mission.items)} items, "
+                                  f"more than mission.max_items {max_items}")
     if not 0 <= mission.first_seq < len(mission.items):
-        raise InvalidMissionError(f"{who}: first item {mission.first_seq} is outside the mission's {len(mission.items)} items")
+        raise InvalidMissionError(f"{who}: first item {mission.first_seq} is outside the mission's "
+                                  f"{len(mission.items)} items")
     if not (math.isfinite(mission.home_alt_amsl_m) and abs(mission.home_lat_e7) <= _LAT_E7
             and abs(mission.home_lon_e7) <= _LON_E7):
         raise InvalidMissionError(f"{who}: home position ({mission.home_lat_e7}, {mission.home_lon_e7}, "
-                           f"{mission.home_alt_amsl_m}) is out of range")
+                                  f"{mission.home_alt_amsl_m}) is out of range")
     for i, it in enumerate(mission.items):
         where = f"{who}, item {i} ({command_name(it.command)})"
         if it.seq != i:
@@ -392,12 +397,13 @@ def validate_mission(mission: Mission, max_items: int) -> None:
     if mission.autopilot == "ardupilot":
         takeoff_at = [it.seq for it in mission.items if it.command == MAV_CMD_NAV_TAKEOFF]
         if takeoff_at and takeoff_at != [1]:
-            raise InvalidMissionError(f"{who}, item {takeoff_at[0]} (NAV_TAKEOFF): ArduPilot needs the takeoff at item 1")
+            raise InvalidMissionError(f"{who}, item {takeoff_at[0]} (NAV_TAKEOFF): "
+                                      f"ArduPilot needs the takeoff at item 1")
     seqs = {t.seq for t in mission.targets}
     for t in mission.targets:
         if not 0 <= t.seq < len(mission.items) or mission.items[t.seq].command != MAV_CMD_NAV_WAYPOINT:
             raise InvalidMissionError(f"{who}, item {t.seq}: side table names target {t.target_id} for an item that is "
-                               f"not a waypoint")
+                                      f"not a waypoint")
     if len(seqs) != len(mission.targets):
         raise InvalidMissionError(f"{who}: side table lists an item twice")
 

@@ -15,7 +15,6 @@ journal as it happens.
 from __future__ import annotations
 
 import asyncio
-import collections
 import math
 import time
 from dataclasses import dataclass, field, replace
@@ -217,7 +216,6 @@ class Flying:
     failures: int = 0                   # refused uploads or starts in a row
     unusable: str | None = None         # why the plan no longer counts on it
     home_en: tuple[float, float] | None = None   # where its RTL returns, when not its scenario home
-    fixes: collections.deque = field(default_factory=lambda: collections.deque(maxlen=64))   # (t, e, n)
 
 
 @dataclass
@@ -459,9 +457,6 @@ class Supervisor:
         if pos_t - prev_t > catch_test.MAX_SWEEP_S:
             prev, prev_t = pos, pos_t - self.driver.step_s
         f.last_pos, f.last_pos_t = pos, pos_t
-        f.fixes.append(fix)
-        while f.fixes and f.fixes[0][0] < pos_t - FIX_HISTORY_S:
-            f.fixes.popleft()
         if not f.started:
             return
         sweep = catch_test.sweep_allowance(prev, pos, pos_t - prev_t, self.scenario.vehicle(f.id).speed_mps)
@@ -472,6 +467,14 @@ class Supervisor:
             d = closest_approach(prev, pos, est.at(prev_t), est.at(pos_t))
             if catch_test.caught(catch_test.Pass(d, sweep, sigma if sigma is not None else math.inf), radius):
                 self._record_catch(tid, f, d, "prediction", at=pos_t)
+
+    def _swept_fixes(self, f: Flying) -> list[catch_test.Fix]:
+        """The station's fixes of the vehicle over the last FIX_HISTORY_S, up to the last one swept
+        (a report may confirm a pass made over them)."""
+        v = self._state(f)
+        if v is None or f.last_pos is None:
+            return []
+        return [fx for fx in v.track if self.t - FIX_HISTORY_S <= fx[0] <= f.last_pos_t]
 
     def _link_back(self, f: Flying, v: VehicleState) -> bool:
         """A lost vehicle heard again (its own heartbeat within the link timeout) is used again: it
@@ -489,6 +492,7 @@ class Supervisor:
         """A report near a started vehicle's flown path is a catch confirmed by a report, or makes one
         made on prediction so (`catch.report_near_path`)."""
         fresh, self.fresh = self.fresh, []
+        swept = {f.id: self._swept_fixes(f) for f in self.fly.values()} if fresh else {}
         for r, sigma in fresh:
             if r.target in self.out.dropped or self.out.evidence.get(r.target) == "report":
                 continue
@@ -499,7 +503,7 @@ class Supervisor:
             for f in self.fly.values():
                 if f.lost or not f.started or (by is not None and f.id != by):
                     continue
-                near = catch_test.report_near_path(list(f.fixes), r.t_s, (r.east_m, r.north_m), vel,
+                near = catch_test.report_near_path(swept[f.id], r.t_s, (r.east_m, r.north_m), vel,
                                                    self.scenario.vehicle(f.id).speed_mps, radius, sig)
                 if near is not None and near[0] <= radius:
                     if by is None:   # (journalled at the pass, which was up to REPORT_WINDOW_S ago)

@@ -70,6 +70,7 @@ class VehicleCfg(_Model):
     boot_s: NonNeg = 0.0
     armable_after: NonNeg = 0.0
     disarm_delay: NonNeg = 10.0
+    start_rejections: Annotated[int, Strict(), Field(ge=0, le=1000)] = 0
     signing_key: Annotated[str, Strict()] | None = None
     faults: VehicleFaultsCfg = VehicleFaultsCfg()
 

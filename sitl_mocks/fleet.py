@@ -116,7 +116,7 @@ class MockFleet:
             params = VehicleParams(vc.max_speed, vc.climb_rate, vc.descent_rate, vc.acceptance_radius,
                                    vc.rtl_altitude, vc.takeoff_altitude, vc.max_items, vc.telemetry_hz,
                                    boot_s=vc.boot_s, armable_after=vc.armable_after,
-                                   disarm_delay=vc.disarm_delay)
+                                   disarm_delay=vc.disarm_delay, start_rejections=vc.start_rejections)
             assert v.sysid is not None
             sim = VehicleSim(v.id, v.sysid, v.autopilot, self.origin, tuple(v.home_point), tuple(v.start),
                              v.speed_mps, v.altitude_m, v.airborne, params)

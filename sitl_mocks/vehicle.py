@@ -61,6 +61,7 @@ FORCE_DISARM = 21196
 
 
 PX4_ARM_DENIED = "Arming denied: Resolve system health failures first"   # 51 bytes: two chunks
+PX4_MISSION_REJECTED = "Switching to Mission is currently not available"   # PX4 Commander::printRejectMode
 
 
 def px4_custom_mode(main: int, sub: int) -> int:
@@ -86,6 +87,7 @@ class VehicleParams:
     not_armable_text: str = "Arm: Need Position Estimate"
     px4_not_armable_text: str = "Preflight Fail: heading estimate not stable"
     disarm_delay: float = 10.0  # ArduCopter DISARM_DELAY: armed on the ground without climbing; 0 = never
+    start_rejections: int = 0  # PX4: the first N MISSION_START answered TEMPORARILY_REJECTED (as PX4 SITL under load)
 
 
 @dataclass(frozen=True)
@@ -151,6 +153,7 @@ class VehicleSim:
         self.rtl_phase = 0
         self.now = 0.0
         self.idle_armed_s = 0.0
+        self.start_rejections_left = self.params.start_rejections
         self.outbox: list[M.MAVLink_message] = []
         self.streams = Streams(defaults=px4_defaults(self.params.telemetry_hz) if self.dialect == "px4"
                                else ardupilot_defaults(self.params.telemetry_hz))
@@ -552,6 +555,10 @@ class VehicleSim:
             if self.dialect == "px4":
                 if not self.armed:
                     return M.MAV_RESULT_DENIED
+                if self.start_rejections_left > 0:
+                    self.start_rejections_left -= 1
+                    self._text(M.MAV_SEVERITY_CRITICAL, PX4_MISSION_REJECTED)
+                    return M.MAV_RESULT_TEMPORARILY_REJECTED
                 if p[0] >= 0 and int(p[0]) < len(self.items):
                     self.current_seq = int(p[0])
                     self.complete = False

@@ -253,3 +253,38 @@ def test_px4_mock_refuses_an_early_arm_as_px4_sitl_and_the_reason_is_one_reassem
     assert result == mavlink.MAV_RESULT_TEMPORARILY_REJECTED
     assert line == ("vehicle px: not armable after 1 s: Arming denied: Resolve system health failures first; "
                     "Preflight Fail: heading estimate not stable")
+
+
+@pytest.mark.parametrize("rejections, ready_s, started", [(3, 30.0, True), (1000, 3.0, False)])
+def test_a_px4_mission_start_temporarily_rejected_is_tried_again_until_the_ready_deadline(rejections, ready_s,
+                                                                                           started):
+    """PX4 SITL under load answered MISSION_START with TEMPORARILY_REJECTED ("Switching to Mission is
+    currently not available"); MAVLink says retrying later should work, so the start tries again until
+    its deadline and only then reports the vehicle's reason."""
+    from mtsp_mav.link.start import StartError, start_mission
+    from mtsp_mav.scenario import scenario_from_dict
+
+    sc = scenario_from_dict({"name": "px4-busy", "origin": {"lat": 47.397742, "lon": 8.545594, "alt": 488.0},
+                             "vehicles": [{"id": "px", "sysid": 2, "speed": 10.0, "autopilot": "px4"}],
+                             "targets": [{"id": "T", "position": [100.0, 0.0]}],
+                             "sim": {"vehicles": {"px": {"start_rejections": rejections, "disarm_delay": 0.0}}}})
+
+    async def go(f):
+        gs = await station(f, "px")
+        try:
+            await upload(gs, 2, sample_items(6), vehicle="px")
+            try:
+                await start_mission(gs, 2, vehicle="px", ready_timeout_s=ready_s)
+            except StartError as exc:
+                return str(exc)
+            return None
+        finally:
+            await gs.close()
+    with MockFleet(sc, speedup=1.0, seed=1) as f:
+        error = run(go(f))
+        truth = f.vehicle("px")
+    if started:
+        assert error is None and truth.armed and truth.mode == "AUTO"
+    else:
+        assert error == "vehicle px: mission start refused: Switching to Mission is currently not available"
+        assert truth.mode != "AUTO"

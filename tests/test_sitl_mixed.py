@@ -251,9 +251,6 @@ def test_mixed_fleet_ctrl_c_puts_every_copter_in_rtl(tmp_path):
     assert all(landed.values()), landed
 
 
-@pytest.mark.xfail(strict=False, reason="known defect, open: in the clean CI run of 32ff0a3 on 2026-12-16 PX4 SITL "
-                   "answered MISSION_START with TEMPORARILY_REJECTED three times under load, and the loop set the "
-                   "copter aside as unusable instead of trying again later (see the closing note)")
 def test_mixed_fleet_with_a_px4_copter_killed_catches_every_target(tmp_path):
     """The full run (A turning 25 s in); PX4 copter p3 killed once it flies its mission: its link is
     lost, the others take its targets, every target is caught, c1 and p2 come home. The run still

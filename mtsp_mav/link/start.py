@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import asyncio
 import time
+from typing import Awaitable, Callable
 
 from . import commands
 from .commands import CommandError
@@ -48,10 +49,11 @@ def ready(v: VehicleState) -> bool:
 
 
 def arm_texts(gs: GroundStation, sysid: int, since: float) -> list[str]:
-    """The vehicle's texts since `since` that say why it will not arm, oldest first, each once."""
+    """The vehicle's texts since `since` that say why it will not arm, each once at its latest place,
+    oldest first (a text trailing an earlier refusal must not reorder the latest one's pair)."""
     texts = [t for t in gs.statustext_since(sysid, since) if any(w in t.lower() for w in ARM_WORDS)
              and "armed by" not in t.lower()]
-    return list(dict.fromkeys(texts))
+    return list(reversed(dict.fromkeys(reversed(texts))))
 
 
 def blocker(gs: GroundStation, v: VehicleState, since: float) -> str:
@@ -107,20 +109,44 @@ async def configure_waypoints(gs: GroundStation, sysid: int, *, radius_m: float,
 
 
 async def start_mission(gs: GroundStation, sysid: int, *, vehicle: str, ready_timeout_s: float = 120.0) -> None:
-    """GUIDED, arm (waiting until the vehicle is armable), MISSION_START; StartError on refusal."""
-    v = gs.vehicles[sysid]
-    if not v.armed:
-        await wait_ready(gs, sysid, ready_timeout_s)
-        await _step(vehicle, "mode GUIDED", commands.set_mode(gs, sysid, "GUIDED", vehicle=vehicle), gs, sysid)
-        await arm_when_able(gs, sysid, vehicle=vehicle, timeout_s=ready_timeout_s)
-    await _step(vehicle, "mission start", commands.mission_start(gs, sysid, vehicle=vehicle), gs, sysid)
+    """GUIDED, arm (waiting until the vehicle is armable), MISSION_START; StartError on refusal.
+    A step answered TEMPORARILY_REJECTED ("retrying later should work", MAVLink; PX4 SITL under load
+    refuses the switch to mission mode so) is tried again every RETRY_S until `ready_timeout_s`,
+    arming again first if the vehicle disarmed meanwhile."""
+    deadline = time.monotonic() + ready_timeout_s
+    while True:
+        if not gs.vehicles[sysid].armed:
+            await wait_ready(gs, sysid, max(0.0, deadline - time.monotonic()))
+            await _step(vehicle, "mode GUIDED", lambda: commands.set_mode(gs, sysid, "GUIDED", vehicle=vehicle),
+                        gs, sysid, deadline)
+            await arm_when_able(gs, sysid, vehicle=vehicle, timeout_s=max(0.0, deadline - time.monotonic()))
+        try:
+            await _step(vehicle, "mission start", lambda: commands.mission_start(gs, sysid, vehicle=vehicle),
+                        gs, sysid, deadline, disarmed_ends=True)
+            return
+        except _Disarmed:
+            continue
 
 
-async def _step(vehicle: str, what: str, coro, gs: GroundStation, sysid: int) -> None:
-    since = time.monotonic()
-    try:
-        await coro
-    except CommandError as exc:
-        await asyncio.sleep(0.2)
-        said = gs.statustext_since(sysid, since)
-        raise StartError(f"vehicle {vehicle}: {what} refused: {said[-1] if said else exc.reason}") from None
+class _Disarmed(Exception):
+    """The vehicle disarmed while a step was being tried again: arm it first."""
+
+
+async def _step(vehicle: str, what: str, send: Callable[[], Awaitable[object]], gs: GroundStation, sysid: int,
+                deadline: float, disarmed_ends: bool = False) -> None:
+    """One command of the start, tried again while TEMPORARILY_REJECTED and time is left; StartError
+    with the vehicle's latest text otherwise."""
+    while True:
+        since = time.monotonic()
+        try:
+            await send()
+            return
+        except CommandError as exc:
+            await asyncio.sleep(0.2)
+            said = gs.statustext_since(sysid, since)
+            why = said[-1] if said else exc.reason
+            if exc.result != mavlink.MAV_RESULT_TEMPORARILY_REJECTED or time.monotonic() + RETRY_S > deadline:
+                raise StartError(f"vehicle {vehicle}: {what} refused: {why}") from None
+        await asyncio.sleep(max(0.0, RETRY_S - (time.monotonic() - since)))
+        if disarmed_ends and not gs.vehicles[sysid].armed:
+            raise _Disarmed

@@ -62,7 +62,6 @@ RTL_ROUNDS = 3            # RTL commands at the end of a run before a vehicle is
 RTL_CONFIRM_S = 3.0       # mission seconds for its heartbeat to show the return after an accepted RTL
 RETURN_MODES = frozenset({"RTL", "LAND"})
 MAX_FAILURES = 3          # refused uploads or starts in a row after which the plan stops counting on a vehicle
-FIX_HISTORY_S = 3.0       # mission seconds of position fixes kept per vehicle (a report may confirm a pass)
 OFFSET_NOTE_M = 2.0       # a vehicle this far from its scenario start is planned from where it is, saying so
 
 
@@ -90,6 +89,7 @@ class Driver(Protocol):
 
     step_s: float
     rate: float      # mission seconds per wall second
+    waits_for_loop: bool   # the clock stands still while the loop works (planning takes no mission time)
 
     def now(self) -> float: ...
 
@@ -99,6 +99,8 @@ class Driver(Protocol):
 class LiveDriver:
     """Ticks for real vehicles: mission time is the given clock (wall seconds since the start, or
     the vehicles' own seconds), one step of it per tick whatever its rate against the wall."""
+
+    waits_for_loop = False
 
     def __init__(self, step_s: float, clock: Any = None) -> None:
         self.step_s = step_s
@@ -120,6 +122,8 @@ class SteppedDriver:
     """Mock vehicles on a stepped simulation clock: advance one step, then wait until every
     responsive vehicle has reported its position from within that step (a barrier; the step
     is the telemetry period), so a run does not depend on how fast the machine is."""
+
+    waits_for_loop = True
 
     def __init__(self, clock: Any, gs: GroundStation, sysids: Sequence[int], step_s: float,
                  barrier_s: float = 1.0) -> None:
@@ -468,13 +472,13 @@ class Supervisor:
             if catch_test.caught(catch_test.Pass(d, sweep, sigma if sigma is not None else math.inf), radius):
                 self._record_catch(tid, f, d, "prediction", at=pos_t)
 
-    def _swept_fixes(self, f: Flying) -> list[catch_test.Fix]:
-        """The station's fixes of the vehicle over the last FIX_HISTORY_S, up to the last one swept
-        (a report may confirm a pass made over them)."""
+    def _swept_fixes(self, f: Flying, since: float) -> list[catch_test.Fix]:
+        """The station's fixes of the vehicle from `since` up to the last one swept (a report may
+        confirm a pass made over them)."""
         v = self._state(f)
         if v is None or f.last_pos is None:
             return []
-        return [fx for fx in v.track if self.t - FIX_HISTORY_S <= fx[0] <= f.last_pos_t]
+        return [fx for fx in v.track if since <= fx[0] <= f.last_pos_t]
 
     def _link_back(self, f: Flying, v: VehicleState) -> bool:
         """A lost vehicle heard again (its own heartbeat within the link timeout) is used again: it
@@ -492,7 +496,10 @@ class Supervisor:
         """A report near a started vehicle's flown path is a catch confirmed by a report, or makes one
         made on prediction so (`catch.report_near_path`)."""
         fresh, self.fresh = self.fresh, []
-        swept = {f.id: self._swept_fixes(f) for f in self.fly.values()} if fresh else {}
+        # from the oldest fresh report's window on (a tick held up brings reports from long before it),
+        # with the fix before that window, which may begin a stretch of path inside it
+        since = min((r.t_s for r, _ in fresh), default=self.t) - catch_test.REPORT_WINDOW_S - catch_test.MAX_SWEEP_S
+        swept = {f.id: self._swept_fixes(f, since) for f in self.fly.values()} if fresh else {}
         for r, sigma in fresh:
             if r.target in self.out.dropped or self.out.evidence.get(r.target) == "report":
                 continue
@@ -677,6 +684,7 @@ class Supervisor:
         self.journal.write("plan", self.t, method=chosen.extra.get("auto", chosen.method), status=chosen.status,
                            value=chosen.value, lower_bound=chosen.lower_bound,
                            kept=chosen is current and chosen is not candidate,
+                           candidate=None if candidate is None else candidate.value,   # (None: late or failed)
                            routes=[{"vehicle": r.vehicle,
                                     "visits": [{"target": x.target, "time": x.time_s, "position": list(x.position)}
                                                for x in r.visits],
@@ -693,9 +701,9 @@ class Supervisor:
                                  floor_s=ADOPT_GAIN_S, fraction=ADOPT_GAIN_FRACTION, sigmas=catch_test.ESTIMATE_SIGMAS)
 
     async def _solve(self, problem, now_scn: Scenario, *, wait: bool) -> Plan | None:
-        """Plan within the re-plan budget, in a worker thread so the loop keeps running; a solve that
-        overruns the budget is abandoned (None: the vehicles keep the plan they fly). The first
-        plan is waited for: there is nothing to fly without it."""
+        """Plan within the re-plan budget, in a worker thread so the loop keeps running; on a live clock
+        a solve that overruns the budget is abandoned (None: the vehicles keep the plan they fly). The
+        first plan, and every plan on a clock that waits for the loop, is waited for."""
         params = params_from_scenario(now_scn)
         # mission seconds, so less wall time with SITL --speedup; but never below MIN_BUDGET_S of wall
         # (or the budget itself, if that is smaller)
@@ -705,6 +713,9 @@ class Supervisor:
             method = "heuristic"   # the budget is short: anytime search warm-started from the flying plan
         params = replace(params, method=method, time_limit_s=max(budget, params.time_limit_s) if wait else budget,
                          warm_start=self.plan)
+        # on a clock that waits for the loop a late plan is not late in mission time: it is always taken
+        # (abandoning it made a replay's result depend on how loaded the machine was)
+        wait = wait or self.driver.waits_for_loop
         work = asyncio.get_running_loop().run_in_executor(None, _solve_quietly, problem, params)
         try:
             result, took_s = await (work if wait else asyncio.wait_for(asyncio.shield(work), budget))

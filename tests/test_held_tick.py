@@ -17,7 +17,7 @@ ORIGIN = {"lat": 47.397742, "lon": 8.545594, "alt": 488.0}
 class HeldClock:
     """A driver whose ticks the test places by hand."""
 
-    step_s, rate = 0.2, 1.0
+    step_s, rate, waits_for_loop = 0.2, 1.0, True
 
     def __init__(self) -> None:
         self.t = 0.0
@@ -80,3 +80,13 @@ def test_no_line_is_drawn_across_a_gap_in_the_fixes(tmp_path):
     tick_at(6.0, [(6.0, 60.0, 0.0)])
     tick_at(6.2, [(6.2, 62.0, 0.0)])
     assert "T" not in sup.out.caught
+
+
+def test_a_report_made_while_the_tick_was_held_still_confirms_the_pass(tmp_path):
+    """The report of the target at 5 s arrives with the held tick at 10 s: it is matched against the
+    fixes around 5 s, not only the last few seconds before the tick, so the catch is confirmed by a
+    report and not left on prediction."""
+    sup, tick_at = _supervisor(tmp_path, _reports(12))
+    tick_at(0.0, _flight(0.0, 0.0))
+    tick_at(10.0, _flight(0.2, 10.0))
+    assert sup.out.caught["T"][0] == "a" and sup.out.evidence["T"] == "report"

@@ -121,7 +121,11 @@ def test_silent_target_is_dropped_or_flagged_and_the_others_caught(tmp_path, act
     assert_catches_are_real(summary, records, truth, fleet, 3.0, 1.5)
 
 
-def test_tiny_budget_keeps_the_vehicles_on_the_previous_plan(tmp_path):
+def test_tiny_budget_keeps_the_vehicles_on_the_previous_plan(tmp_path, monkeypatch):
+    """On a live clock (mission time runs on while the planner works) a plan later than the budget
+    is abandoned: the mocks' stepped clock is made to behave as one."""
+    from mtsp_mav.supervisor import SteppedDriver
+    monkeypatch.setattr(SteppedDriver, "waits_for_loop", False)
     scn = scenario(**{"supervisor.replan_budget": 1e-6, "supervisor.max_duration": 150.0,
                       "sim.targets.T2": {"rate_hz": 2, "noise_m": 0.3,
                                          "legs": [{"t": 0, "velocity": [1.5, 0.5]}, {"t": 8, "velocity": [0.0, -3.0]}]}})
@@ -131,7 +135,7 @@ def test_tiny_budget_keeps_the_vehicles_on_the_previous_plan(tmp_path):
     assert len(summary["replans"]) > 1                 # re-plans were wanted ...
     first = {r["vehicle"]: [v["target"] for v in r["visits"]] for r in plans[0]["routes"]}
     for later in plans[1:]:                            # ... but every later "plan" is the first one kept
-        assert later["kept"] is True
+        assert later["kept"] is True and later["candidate"] is None   # (the planner's own was late)
         orders = {r["vehicle"]: [v["target"] for v in r["visits"]] for r in later["routes"]}
         assert all(orders[v] == [t for t in first[v] if t in orders[v]] for v in orders)
     # uploads after the first carry that plan re-timed from the present (same order, fresher points)
@@ -141,6 +145,20 @@ def test_tiny_budget_keeps_the_vehicles_on_the_previous_plan(tmp_path):
     for t in summary["targets"]:
         if t["caught_by"] is not None:
             assert t["caught_by"] == owner[t["id"]], t
+
+
+def test_on_a_clock_that_waits_for_the_loop_a_late_plan_is_still_taken(tmp_path):
+    """The stepped clock stands still while the planner works, so a plan past its (tiny) budget is
+    not late in mission time: it is adopted, not thrown away (a replay's result must not depend on
+    how loaded the machine is)."""
+    scn = scenario(**{"supervisor.replan_budget": 1e-6, "supervisor.max_duration": 150.0,
+                      "sim.targets.T2": {"rate_hz": 2, "noise_m": 0.3,
+                                         "legs": [{"t": 0, "velocity": [1.5, 0.5]}, {"t": 8, "velocity": [0.0, -3.0]}]}})
+    summary, records, truth, fleet = run(scn, tmp_path)
+    plans = [r for r in records if r["event"] == "plan"]
+    assert len(plans) > 1 and all(p["candidate"] is not None for p in plans)
+    assert all(t["caught_by"] is not None for t in summary["targets"])
+    assert_catches_are_real(summary, records, truth, fleet, 3.0, 1.5)
 
 
 def _write_csv(path, scn, t_end=120.0, turn_at=10.0):

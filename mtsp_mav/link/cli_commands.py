@@ -27,6 +27,7 @@ from .fence import upload_fence
 from .mission_client import MissionError, download_with_id, same_items, upload
 from .signing import ENV_VAR, Signing, SigningKeyError, command_line_signing, load_key
 from .station import GroundStation, VehicleState
+from .waiting import within
 
 T = TypeVar("T")
 SUFFIXES = (".plan", ".waypoints")
@@ -93,7 +94,7 @@ def _run(args: argparse.Namespace, coro: Awaitable[T]) -> T:
 
     async def capped() -> T:
         try:
-            return await asyncio.wait_for(coro, cap)
+            return await within(coro, cap)
         except asyncio.TimeoutError:
             raise UsageError(f"{args.connect}: sysid {args.sysid}: gave up after {cap:g} s") from None
     return asyncio.run(capped())
@@ -204,7 +205,7 @@ async def _home(gs: GroundStation, v: VehicleState) -> tuple[int, int, float] | 
         try:
             await command(gs, v.sysid, mavlink.MAV_CMD_REQUEST_MESSAGE, (float(mavlink.MAVLINK_MSG_ID_HOME_POSITION),),
                           timeout_s=0.5, retries=2)
-            msg = await asyncio.wait_for(q.get(), 1.0)
+            msg = await within(q.get(), 1.0)
         except (CommandError, asyncio.TimeoutError):
             return None
     return int(msg.latitude), int(msg.longitude), msg.altitude / 1000.0

@@ -13,6 +13,7 @@ from typing import Any, Callable, Sequence
 
 from .connection import mavlink
 from .station import GroundStation, VehicleState
+from .waiting import within
 
 COPTER_MODES = {"STABILIZE": 0, "GUIDED": 4, "AUTO": 3, "LOITER": 5, "RTL": 6, "LAND": 9, "BRAKE": 17}
 PX4_MAIN = {"MANUAL": 1, "ALTCTL": 2, "POSCTL": 3, "AUTO": 4, "ACRO": 5, "OFFBOARD": 6, "STABILIZED": 7}
@@ -83,7 +84,7 @@ async def _send_until_ack(gs: GroundStation, sysid: int, cmd: int, encode: Calla
             wait = timeout_s
             while True:
                 try:
-                    ack = await asyncio.wait_for(q.get(), wait)
+                    ack = await within(q.get(), wait)
                 except asyncio.TimeoutError:
                     break
                 if ack.command != cmd:

@@ -28,6 +28,7 @@ from .commands import CommandError, command
 from .connection import mavlink, opaque_id
 from .station import GroundStation
 from .stored_form import same_stored
+from .waiting import next_within
 
 ITEM_FIELDS = ("seq", "frame", "command", "current", "autocontinue", "param1", "param2", "param3", "param4",
                "x", "y", "z", "mission_type")
@@ -195,13 +196,6 @@ class _Patience:
         return self.silent > self.t.retries or (self.unanswered > self.t.patience and stuck)
 
 
-async def _next(q: asyncio.Queue, timeout: float) -> Any | None:
-    try:
-        return await asyncio.wait_for(q.get(), timeout)
-    except asyncio.TimeoutError:
-        return None
-
-
 def _name(gs: GroundStation, sysid: int, vehicle: str | None) -> str:
     return vehicle or f"sysid {sysid}"
 
@@ -269,7 +263,7 @@ class _Waits:
         self.until = time.monotonic() + seconds
 
     async def next(self, q: asyncio.Queue) -> Any | None:
-        return await _next(q, max(0.0, self.until - time.monotonic()))
+        return await next_within(q, max(0.0, self.until - time.monotonic()))
 
 
 async def _upload_once(gs: GroundStation, sysid: int, fields: list[dict[str, Any]], name: str, mission_type: int,
@@ -539,7 +533,7 @@ async def set_current(gs: GroundStation, sysid: int, seq: int, *, confirm: bool 
             # ask for it rather than count on a stream (ArduPilot streams nothing unasked); the ACK is not awaited
             gs.send(sysid, mav.command_long_encode(sysid, compid, mavlink.MAV_CMD_REQUEST_MESSAGE, 0,
                                                    float(mavlink.MAVLINK_MSG_ID_MISSION_CURRENT), 0, 0, 0, 0, 0, 0))
-            msg = await _next(q, min(timeouts.step_s, max(0.0, deadline - time.monotonic())))
+            msg = await next_within(q, min(timeouts.step_s, max(0.0, deadline - time.monotonic())))
             if msg is not None and msg.seq == seq:
                 return
         raise MissionTimeout(name, f"MISSION_CURRENT never confirmed item {seq}")

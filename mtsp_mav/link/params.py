@@ -12,6 +12,7 @@ import math
 import time
 
 from .station import GroundStation
+from .waiting import within
 
 
 class ParamError(RuntimeError):
@@ -29,7 +30,7 @@ async def _exchange(gs: GroundStation, sysid: int, name: str, send, timeout_s: f
             deadline = time.monotonic() + timeout_s
             while (left := deadline - time.monotonic()) > 0:
                 try:
-                    msg = await asyncio.wait_for(q.get(), left)
+                    msg = await within(q.get(), left)
                 except asyncio.TimeoutError:
                     break
                 if msg.param_id == name:

@@ -31,6 +31,7 @@ from .link.guided import steer
 from .link.start import StartError, configure_waypoints, start_mission
 from .link.station import GroundStation, TargetReport, VehicleState
 from .link.vehicle_clock import VehicleClock
+from .link.waiting import within
 from .mission import (MAV_CMD_NAV_TAKEOFF, Mission, InvalidMissionError, build_route_mission,
                       mavlink_fields, vehicle_altitude)
 from .geodesy import to_e7
@@ -220,6 +221,8 @@ class Flying:
     failures: int = 0                   # refused uploads or starts in a row
     unusable: str | None = None         # why the plan no longer counts on it
     home_en: tuple[float, float] | None = None   # where its RTL returns, when not its scenario home
+    starting: asyncio.Task | None = None         # its start, run beside the loop on a live clock
+    passed_over: bool = False           # a plan was adopted while it was starting: bring its mission up to date
 
 
 @dataclass
@@ -294,7 +297,7 @@ class Supervisor:
                 await self._replan(reasons)
                 if self.out.makespan_planned is None and self.plan is not None:
                     self.out.makespan_planned = self.plan.value
-                await self._start_vehicles()   # a vehicle whose first upload failed starts once it has a mission
+                await self._start_vehicles(beside=True)   # one whose first upload failed, or that landed with work left
             if self.on_tick is not None:
                 self.on_tick(self)
             if self.t > deadline:
@@ -718,7 +721,7 @@ class Supervisor:
         wait = wait or self.driver.waits_for_loop
         work = asyncio.get_running_loop().run_in_executor(None, _solve_quietly, problem, params)
         try:
-            result, took_s = await (work if wait else asyncio.wait_for(asyncio.shield(work), budget))
+            result, took_s = await (work if wait else within(asyncio.shield(work), budget))
         except asyncio.TimeoutError:
             took_s = math.inf
         if not wait and took_s > budget:   # (a result that beat the event loop's timer but not the budget counts as late)
@@ -757,6 +760,9 @@ class Supervisor:
         routes: dict[str, Route] = {}
         for r in plan.routes:
             f = self.fly[r.vehicle]
+            if self._starting(f):   # (its start owns it; the mission follows once it is started)
+                f.passed_over = True
+                continue
             if not r.visits and not f.started:
                 f.route = r
                 continue
@@ -819,7 +825,7 @@ class Supervisor:
         """Not flying at its next target: its current item is past that intercept (it flew by, or
         was set further on), or it is returning or landing (RTL, LAND) with targets on its route."""
         v = self._state(f)
-        if f.mission is None or v is None or f.pursuing is not None or not f.started:
+        if f.mission is None or v is None or f.pursuing is not None or not f.started or self._starting(f):
             return False
         remaining = set(self._remaining_targets())
         nxt = next((t.seq for t in f.mission.targets if t.target_id in remaining), None)
@@ -875,7 +881,8 @@ class Supervisor:
         caught = set(self.out.caught)
         for f in self.fly.values():
             v = self._state(f)
-            if f.lost or not f.started or v is None or v.east_m is None or f.route is None or f.mission is None:
+            if f.lost or not f.started or v is None or v.east_m is None or f.route is None or f.mission is None \
+                    or self._starting(f):
                 continue
             if f.pursuing is not None and (f.pursuing in caught or f.pursuing not in targets):
                 await self._end_pursuit(f, caught)
@@ -914,7 +921,7 @@ class Supervisor:
     async def _confirm_current(self) -> None:
         """MISSION_CURRENT must show the new mission at (or past) its first item; else set it again."""
         for f in self.fly.values():
-            if f.expect_seq is None or f.lost:
+            if f.expect_seq is None or f.lost or self._starting(f):
                 continue
             v = self.gs.vehicles.get(f.sysid)
             if v is None:
@@ -939,40 +946,65 @@ class Supervisor:
             self.log(f"t={self.t:7.1f}s  {f.id}: {what} failed: {exc}")
             return False
 
-    async def _start_vehicles(self) -> None:
+    async def _start_vehicles(self, *, beside: bool = False) -> None:
         """Start every vehicle that has a mission, in parallel: wait until it can arm, GUIDED, arm,
         MISSION_START (the takeoff is the mission's first item); a refusal is journalled with the
-        vehicle's reason and the start is tried again after the next plan."""
-        mcfg = self.scenario.mission
-        radius = mcfg.acceptance_radius_m if mcfg.acceptance_radius_m is not None else mcfg.capture_radius_m
-
-        async def start(f: Flying) -> None:
-            # a vehicle that keeps its own waypoint radius still flies; catches are judged by closest approach
-            speed = self.scenario.vehicle(f.id).speed_mps
-            f.start_tried = True
-            await self._command(f, f"waypoint radius {radius:g} m, speed {speed:g} m/s",
-                                lambda: configure_waypoints(self.gs, f.sysid, radius_m=radius, speed_mps=speed,
-                                                            vehicle=f.id))
-            restart = f.started_at is not None
-            f.started = await self._command(f, "mission start", lambda: start_mission(
-                self.gs, f.sysid, vehicle=f.id, ready_timeout_s=self.cfg.ready_timeout_s))
-            if f.started:
-                f.started_at, f.was_up = self.driver.now(), False
-                if restart:   # (a finished mission stays finished through an upload until its item is set)
-                    await self._point_at_first_item(f)
-            else:
-                self._failed(f, f"start refused: {self._last_error(f)}")
+        vehicle's reason and the start is tried again after the next plan. With `beside` on a live
+        clock the starts run as tasks beside the loop: waiting for one copter to become armable (half
+        a minute and more on real firmware) must not stop the others' catches, pursuit and re-plans."""
         waiting = [f for f in self.fly.values() if self._needs_start(f)]
-        await asyncio.gather(*(start(f) for f in waiting))
+        if beside and not self.driver.waits_for_loop:
+            for f in waiting:
+                f.starting = asyncio.get_running_loop().create_task(self._start_one(f))
+                f.starting.add_done_callback(lambda task, f=f: self._started_beside(f, task))
+            return
+        await asyncio.gather(*(self._start_one(f) for f in waiting))
         if any(f.started for f in waiting):
             self._replan_if_start_was_late()
+
+    async def _start_one(self, f: Flying) -> None:
+        mcfg = self.scenario.mission
+        radius = mcfg.acceptance_radius_m if mcfg.acceptance_radius_m is not None else mcfg.capture_radius_m
+        # a vehicle that keeps its own waypoint radius still flies; catches are judged by closest approach
+        speed = self.scenario.vehicle(f.id).speed_mps
+        f.start_tried = True
+        await self._command(f, f"waypoint radius {radius:g} m, speed {speed:g} m/s",
+                            lambda: configure_waypoints(self.gs, f.sysid, radius_m=radius, speed_mps=speed,
+                                                        vehicle=f.id))
+        restart = f.started_at is not None
+        f.started = await self._command(f, "mission start", lambda: start_mission(
+            self.gs, f.sysid, vehicle=f.id, ready_timeout_s=self.cfg.ready_timeout_s))
+        if f.started:
+            f.started_at, f.was_up = self.driver.now(), False
+            if restart:   # (a finished mission stays finished through an upload until its item is set)
+                await self._point_at_first_item(f)
+        else:
+            self._failed(f, f"start refused: {self._last_error(f)}")
+
+    def _started_beside(self, f: Flying, task: asyncio.Task) -> None:
+        """A start run beside the loop has ended: plans adopted meanwhile are brought to the vehicle."""
+        f.starting = None
+        if task.cancelled():
+            return
+        if task.exception() is not None:
+            self.log(f"t={self.t:7.1f}s  {f.id}: start failed: {task.exception()}")
+            self._failed(f, f"start failed: {task.exception()}")
+            return
+        if f.started:
+            self._replan_if_start_was_late()
+        if f.passed_over:
+            f.passed_over = False
+            self.pending.append(Reason(f"{f.id} started: its mission is brought up to date", forced=True))
+
+    def _starting(self, f: Flying) -> bool:
+        return f.starting is not None and not f.starting.done()
 
     def _needs_start(self, f: Flying) -> bool:
         v = self._state(f)
         armed = v is not None and v.armed
         on_ground = v is None or (v.relative_alt_m or 0.0) <= 0.5
         ready = f.mission is not None and not (f.started_at is not None and f.missed)   # (a restart: once re-uploaded)
-        return needs_start(has_mission=ready, usable=not f.lost and f.unusable is None,
+        return not self._starting(f) and needs_start(has_mission=ready, usable=not f.lost and f.unusable is None,
                            started=f.started, armed=armed, on_ground=on_ground, has_work=self._has_work(f))
 
     def _last_error(self, f: Flying) -> str:
@@ -993,7 +1025,7 @@ class Supervisor:
     async def _send_home_all(self, vehicles: Sequence[VehicleNow]) -> None:
         for v in vehicles:
             f = self.fly[v.id]
-            if f.started and f.home_time is None and f.route is not None and f.route.visits:
+            if f.started and f.home_time is None and f.route is not None and f.route.visits and not self._starting(f):
                 f.route = Route(f.id, (), f.route.return_time_s, ())
                 await self._command(f, "RTL", lambda: commands.return_to_launch(self.gs, f.sysid, vehicle=f.id))
 
@@ -1043,6 +1075,10 @@ class Supervisor:
     async def finish(self, stopped: str) -> dict[str, Any]:
         """Every way out of a run ends here: "done", "deadline", "SIGINT", "SIGTERM" or "error: ...";
         every flown vehicle not home is sent home, then the summary is written."""
+        starts = [f.starting for f in self.fly.values() if f.starting is not None]
+        for task in starts:   # (a start beside the loop is cut short: the vehicle is sent home like the rest)
+            task.cancel()
+        await asyncio.gather(*starts, return_exceptions=True)
         await self.return_all()
         return self._summary(stopped)
 

@@ -20,6 +20,7 @@ from .journal import Journal
 from .link.signing import Signing
 from .link.station import GroundStation, TargetReport
 from .link.vehicle_clock import VehicleClock
+from .link.waiting import cancelled
 from .link.telemetry import StreamKeeper, rates_for_step
 from .scenario import Scenario
 from .supervisor import LiveReports, LiveDriver, RecordedReports, SteppedDriver, Supervisor, SupervisorError
@@ -203,9 +204,9 @@ async def supervise(sup: Supervisor) -> dict[str, Any]:
     try:
         done, _ = await asyncio.wait({task, stopper}, return_when=asyncio.FIRST_COMPLETED)
         if task not in done:
-            task.cancel()
+            await cancelled(task)
             with contextlib.suppress(asyncio.CancelledError):
-                await task
+                task.result()
             print(f"interrupted ({caught[0]}): commanding RTL for every vehicle", file=sys.stderr)
             return await sup.finish(caught[0])
         exc = task.exception()

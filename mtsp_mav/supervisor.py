@@ -31,7 +31,7 @@ from .link.guided import steer
 from .link.start import StartError, configure_waypoints, start_mission
 from .link.station import GroundStation, TargetReport, VehicleState
 from .link.vehicle_clock import VehicleClock
-from .link.waiting import within
+from .link.waiting import cancelled, within
 from .mission import (MAV_CMD_NAV_TAKEOFF, Mission, InvalidMissionError, build_route_mission,
                       mavlink_fields, vehicle_altitude)
 from .geodesy import to_e7
@@ -1076,9 +1076,8 @@ class Supervisor:
         """Every way out of a run ends here: "done", "deadline", "SIGINT", "SIGTERM" or "error: ...";
         every flown vehicle not home is sent home, then the summary is written."""
         starts = [f.starting for f in self.fly.values() if f.starting is not None]
-        for task in starts:   # (a start beside the loop is cut short: the vehicle is sent home like the rest)
-            task.cancel()
-        await asyncio.gather(*starts, return_exceptions=True)
+        # (a start beside the loop is cut short: the vehicle is sent home like the rest)
+        await asyncio.gather(*(cancelled(task) for task in starts))
         await self.return_all()
         return self._summary(stopped)
 

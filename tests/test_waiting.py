@@ -7,7 +7,7 @@ import asyncio
 
 import pytest
 
-from mtsp_mav.link.waiting import next_within, within
+from mtsp_mav.link.waiting import cancelled, next_within, within
 
 
 def _cancel_as_the_item_arrives(wait) -> tuple[bool, int]:
@@ -50,3 +50,32 @@ def test_a_timeout_is_none_for_a_queue_and_timeout_error_for_anything_else():
         assert await next_within(q, 0.01) == 5
         assert await within(asyncio.sleep(0, "done"), 1.0) == "done"
     asyncio.run(go())
+
+
+def test_a_task_that_swallows_a_cancel_is_cancelled_again_until_it_ends():
+    """As a lost cancel in wait_for does, the task below takes the first cancel and waits on: Ctrl-C
+    (runner.supervise) and the end of a run (starts beside the loop) still end it."""
+    async def go():
+        taken = []
+
+        async def stubborn():
+            try:
+                await asyncio.Event().wait()
+            except asyncio.CancelledError:
+                taken.append("first cancel swallowed")
+            await asyncio.Event().wait()
+        task = asyncio.create_task(stubborn())
+        await asyncio.sleep(0)
+        await asyncio.wait_for(cancelled(task, retry_s=0.01), 10.0)
+        return task.cancelled(), taken
+    assert asyncio.run(go()) == (True, ["first cancel swallowed"])
+
+
+def test_cancelling_a_finished_task_leaves_its_result():
+    async def go():
+        task = asyncio.create_task(asyncio.sleep(0, "done"))
+        await task
+        await cancelled(task)
+        return task.result()
+    assert asyncio.run(go()) == "done"
+

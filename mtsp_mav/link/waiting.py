@@ -32,3 +32,12 @@ async def next_within(q: asyncio.Queue, timeout_s: float) -> Any | None:
         return await within(q.get(), timeout_s)
     except TimeoutError:
         return None
+
+
+async def cancelled(task: asyncio.Task, retry_s: float = 0.5) -> None:
+    """Cancel `task` and wait until it has ended, cancelling it again every `retry_s` while it runs
+    on: a cancellation lost in the race above, or swallowed by code it calls, must not leave a
+    Ctrl-C unanswered. Whatever the task ended with is left on it."""
+    while not task.done():
+        task.cancel()
+        await asyncio.wait({task}, timeout=retry_s)

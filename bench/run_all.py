@@ -17,6 +17,9 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
+sys.path.insert(0, str(ROOT))
+
+from mtsp_mav.sitl import find_launcher, find_px4_launcher  # noqa: E402
 
 BENCHES: dict[str, list[str]] = {
     "exact": ["bench_exact.py"],
@@ -41,8 +44,6 @@ def _missing_sitl(name: str) -> bool:
     """Whether `name` needs a SITL build that is not here."""
     if not name.startswith("sitl-"):
         return False
-    sys.path.insert(0, str(ROOT))
-    from mtsp_mav.sitl import find_launcher, find_px4_launcher
     return (find_px4_launcher() if name == "sitl-px4" else find_launcher()) is None
 
 

@@ -275,7 +275,7 @@ class Supervisor:
         for f in self.fly.values():
             await self.gs.wait_vehicle(f.sysid, timeout_s=15.0)
         await self._upload_fences()
-        if not isinstance(self.driver, SteppedDriver):   # (stepped: the warm-up steps brought positions in)
+        if not self.driver.waits_for_loop:   # (stepped: the warm-up steps brought positions in)
             await self.gs.wait_for(lambda: all(self.gs.vehicles[f.sysid].east_m is not None
                                                for f in self.fly.values()), 15.0)
         self._observe()
@@ -499,10 +499,12 @@ class Supervisor:
         """A report near a started vehicle's flown path is a catch confirmed by a report, or makes one
         made on prediction so (`catch.report_near_path`)."""
         fresh, self.fresh = self.fresh, []
+        if not fresh:
+            return
         # from the oldest fresh report's window on (a tick held up brings reports from long before it),
         # with the fix before that window, which may begin a stretch of path inside it
-        since = min((r.t_s for r, _ in fresh), default=self.t) - catch_test.REPORT_WINDOW_S - catch_test.MAX_SWEEP_S
-        swept = {f.id: self._swept_fixes(f, since) for f in self.fly.values()} if fresh else {}
+        since = min(r.t_s for r, _ in fresh) - catch_test.REPORT_WINDOW_S - catch_test.MAX_SWEEP_S
+        swept = {f.id: self._swept_fixes(f, since) for f in self.fly.values()}
         for r, sigma in fresh:
             if r.target in self.out.dropped or self.out.evidence.get(r.target) == "report":
                 continue
@@ -718,13 +720,13 @@ class Supervisor:
                          warm_start=self.plan)
         # on a clock that waits for the loop a late plan is not late in mission time: it is always taken
         # (abandoning it made a replay's result depend on how loaded the machine was)
-        wait = wait or self.driver.waits_for_loop
+        awaited = wait or self.driver.waits_for_loop
         work = asyncio.get_running_loop().run_in_executor(None, _solve_quietly, problem, params)
         try:
-            result, took_s = await (work if wait else within(asyncio.shield(work), budget))
+            result, took_s = await (work if awaited else within(asyncio.shield(work), budget))
         except asyncio.TimeoutError:
             took_s = math.inf
-        if not wait and took_s > budget:   # (a result that beat the event loop's timer but not the budget counts as late)
+        if not awaited and took_s > budget:   # (a result that beat the event loop's timer but not the budget counts as late)
             self.log(f"t={self.t:7.1f}s  planner ran past its {self.cfg.replan_budget_s:g} s budget; keeping the flying plan")
             return None
         if isinstance(result, str):
@@ -986,9 +988,10 @@ class Supervisor:
         f.starting = None
         if task.cancelled():
             return
-        if task.exception() is not None:
-            self.log(f"t={self.t:7.1f}s  {f.id}: start failed: {task.exception()}")
-            self._failed(f, f"start failed: {task.exception()}")
+        exc = task.exception()
+        if exc is not None:
+            self.log(f"t={self.t:7.1f}s  {f.id}: start failed: {exc}")
+            self._failed(f, f"start failed: {exc}")
             return
         if f.started:
             self._replan_if_start_was_late()

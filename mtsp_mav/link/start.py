@@ -120,27 +120,21 @@ async def start_mission(gs: GroundStation, sysid: int, *, vehicle: str, ready_ti
             await _step(vehicle, "mode GUIDED", lambda: commands.set_mode(gs, sysid, "GUIDED", vehicle=vehicle),
                         gs, sysid, deadline)
             await arm_when_able(gs, sysid, vehicle=vehicle, timeout_s=max(0.0, deadline - time.monotonic()))
-        try:
-            await _step(vehicle, "mission start", lambda: commands.mission_start(gs, sysid, vehicle=vehicle),
-                        gs, sysid, deadline, disarmed_ends=True)
+        if await _step(vehicle, "mission start", lambda: commands.mission_start(gs, sysid, vehicle=vehicle),
+                       gs, sysid, deadline, holds=lambda: gs.vehicles[sysid].armed):
             return
-        except _Disarmed:
-            continue
-
-
-class _Disarmed(Exception):
-    """The vehicle disarmed while a step was being tried again: arm it first."""
 
 
 async def _step(vehicle: str, what: str, send: Callable[[], Awaitable[object]], gs: GroundStation, sysid: int,
-                deadline: float, disarmed_ends: bool = False) -> None:
-    """One command of the start, tried again while TEMPORARILY_REJECTED and time is left; StartError
-    with the vehicle's latest text otherwise."""
+                deadline: float, holds: Callable[[], bool] = lambda: True) -> bool:
+    """One command of the start, tried again while TEMPORARILY_REJECTED and time is left (True once
+    accepted; False if `holds` stopped holding meanwhile, e.g. the vehicle disarmed); StartError with
+    the vehicle's latest text otherwise."""
     while True:
         since = time.monotonic()
         try:
             await send()
-            return
+            return True
         except CommandError as exc:
             await asyncio.sleep(0.2)
             said = gs.statustext_since(sysid, since)
@@ -148,5 +142,5 @@ async def _step(vehicle: str, what: str, send: Callable[[], Awaitable[object]], 
             if exc.result != mavlink.MAV_RESULT_TEMPORARILY_REJECTED or time.monotonic() + RETRY_S > deadline:
                 raise StartError(f"vehicle {vehicle}: {what} refused: {why}") from None
         await asyncio.sleep(max(0.0, RETRY_S - (time.monotonic() - since)))
-        if disarmed_ends and not gs.vehicles[sysid].armed:
-            raise _Disarmed
+        if not holds():
+            return False

@@ -4,7 +4,6 @@ close a vehicle really came to a target around the time the loop claimed a catch
 the product's catch test (its sweep, allowances and estimates)."""
 from __future__ import annotations
 
-import bisect
 import math
 from typing import Callable
 
@@ -20,30 +19,14 @@ def min_distance(a0, a1, b0, b1, steps: int = 200) -> float:
 
 class FlightTruth:
     """Collects, at every tick (`record` as the run's on_tick), the fixes each vehicle sent since
-    the last; `target_at(target, t_s)` is the target's true position at mission time t_s. Targets
-    on a clock of their own (not mission time) are sampled at every tick instead (`sampling`)."""
+    the last; `target_at(target, t_s)` is the target's true position at mission time t_s (the
+    emitters' clock is stepped onto mission time)."""
 
-    def __init__(self, target_at: Callable[[str, float], tuple[float, float]] | None = None,
-                 targets_now: Callable[[], dict[str, tuple[float, float]]] | None = None) -> None:
-        self.target_at = target_at or self._sampled
-        self.targets_now = targets_now
+    def __init__(self, target_at: Callable[[str, float], tuple[float, float]]) -> None:
+        self.target_at = target_at
         self.fixes: dict[str, list[Fix]] = {}
-        self.samples: list[tuple[float, dict[str, tuple[float, float]]]] = []
-
-    @classmethod
-    def sampling(cls, targets_now: Callable[[], dict[str, tuple[float, float]]]) -> "FlightTruth":
-        return cls(targets_now=targets_now)
-
-    def _sampled(self, target: str, t_s: float) -> tuple[float, float]:
-        """The target between the two samples around t_s, linearly (they move straight between turns)."""
-        k = min(bisect.bisect_left([s[0] for s in self.samples], t_s), len(self.samples) - 1)
-        (t0, a), (t1, b) = self.samples[max(0, k - 1)], self.samples[k]
-        w = 0.0 if t1 == t0 else min(1.0, max(0.0, (t_s - t0) / (t1 - t0)))
-        return a[target][0] + w * (b[target][0] - a[target][0]), a[target][1] + w * (b[target][1] - a[target][1])
 
     def record(self, sup) -> None:
-        if self.targets_now is not None:
-            self.samples.append((sup.driver.now(), self.targets_now()))
         for f in sup.fly.values():
             v = sup.gs.vehicles.get(f.sysid)
             seen = self.fixes.setdefault(f.id, [])

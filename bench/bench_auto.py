@@ -21,9 +21,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_planners import instance  # noqa: E402
 from results import machine_line, replace_section  # noqa: E402
 
-from mtsp_mav.planners import SolveParams, choose_method, solve  # noqa: E402
-from mtsp_mav.planners.heuristic import heuristic_orders  # noqa: E402
-from mtsp_mav.planners.milp import solve_milp  # noqa: E402
+from mtsp_mav.core.planners import SolveParams, choose_method, solve  # noqa: E402
+from mtsp_mav.core.planners.heuristic import heuristic_orders  # noqa: E402
+from mtsp_mav.core.planners.milp import solve_milp  # noqa: E402
 
 
 def timed(f):

@@ -29,7 +29,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bench_planners import instance  # noqa: E402
-from mtsp_mav.planners import SolveParams, solve  # noqa: E402
+from mtsp_mav.core.planners import SolveParams, solve  # noqa: E402
 
 
 def mixed_instance(n: int, k: int, seed: int, objective: str):
@@ -45,7 +45,7 @@ def mixed_instance(n: int, k: int, seed: int, objective: str):
 def zones_instance(n: int, k: int, seed: int, objective: str):
     """bench_zones.instance with three no-fly zones."""
     from bench_zones import instance as zoned
-    from mtsp_mav.problem import problem_from_scenario
+    from mtsp_mav.core.problem import problem_from_scenario
     return problem_from_scenario(zoned(seed, 3, n, k, objective))
 
 

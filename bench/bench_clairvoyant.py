@@ -35,12 +35,12 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from mtsp_mav.evaluate import orders_value  # noqa: E402
-from mtsp_mav.mission import vehicle_altitude  # noqa: E402
-from mtsp_mav.piecewise import with_tracks  # noqa: E402
-from mtsp_mav.planners.exact import solve_exact  # noqa: E402
-from mtsp_mav.problem import problem_from_scenario  # noqa: E402
-from mtsp_mav.runner import RunOptions, run_with_mocks  # noqa: E402
+from mtsp_mav.core.evaluate import orders_value  # noqa: E402
+from mtsp_mav.core.mission import vehicle_altitude  # noqa: E402
+from mtsp_mav.core.piecewise import with_tracks  # noqa: E402
+from mtsp_mav.core.planners.exact import solve_exact  # noqa: E402
+from mtsp_mav.core.problem import problem_from_scenario  # noqa: E402
+from mtsp_mav.app.runner import RunOptions, run_with_mocks  # noqa: E402
 
 from bench_replan import make_scenario  # noqa: E402
 from results import machine_line, replace_section  # noqa: E402
@@ -151,7 +151,7 @@ def main() -> None:
         "and 40 s; reports at 2 Hz with 1 m noise; supervisor budget 1 s, drift threshold 8 m, capture radius 3 m. "
         "Realised = `makespan_realised` of `run_with_mocks` (last vehicle back within 3 m of home). "
         "Clairvoyant = `solve_exact` (certified optimum) with every target on its true track "
-        "(`mtsp_mav.piecewise.with_tracks`, points from `fleet.target_position` at t = 0, each leg breakpoint "
+        "(`mtsp_mav.core.piecewise.with_tracks`, points from `fleet.target_position` at t = 0, each leg breakpoint "
         f"and t = {HORIZON_S:g} s: exact for legs). Fair start: the supervisor plans at t0 (first tick after "
         "warm-up) and each vehicle then climbs vertically to its mission altitude at the mock's 3 m/s before "
         "flying, so clairvoyant vehicle i leaves its pad at t0 + altitude_i / 3 "

@@ -22,9 +22,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from helpers import random_scenario_dict  # noqa: E402
-from mtsp_mav.planners import PlannerError, SolveParams, solve  # noqa: E402
-from mtsp_mav.problem import problem_from_scenario  # noqa: E402
-from mtsp_mav.scenario import scenario_from_dict  # noqa: E402
+from mtsp_mav.core.planners import PlannerError, SolveParams, solve  # noqa: E402
+from mtsp_mav.core.problem import problem_from_scenario  # noqa: E402
+from mtsp_mav.core.scenario import scenario_from_dict  # noqa: E402
 
 from results import machine_line, replace_section  # noqa: E402
 

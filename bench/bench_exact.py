@@ -18,8 +18,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from helpers import random_scenario  # noqa: E402
 from results import machine_line, replace_section  # noqa: E402
 
-from mtsp_mav.planners.exact import solve_exact  # noqa: E402
-from mtsp_mav.problem import problem_from_scenario  # noqa: E402
+from mtsp_mav.core.planners.exact import solve_exact  # noqa: E402
+from mtsp_mav.core.problem import problem_from_scenario  # noqa: E402
 
 
 def main() -> None:

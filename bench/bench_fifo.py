@@ -21,9 +21,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from fifo_cases import wall_scenario  # noqa: E402
 from results import machine_line, replace_section  # noqa: E402
 
-from mtsp_mav.planners.exact import _best_orders, _tables, solve_exact  # noqa: E402
-from mtsp_mav.problem import problem_from_scenario  # noqa: E402
-from mtsp_mav.scenario import scenario_from_dict  # noqa: E402
+from mtsp_mav.core.planners.exact import _best_orders, _tables, solve_exact  # noqa: E402
+from mtsp_mav.core.problem import problem_from_scenario  # noqa: E402
+from mtsp_mav.core.scenario import scenario_from_dict  # noqa: E402
 
 SIZES = [(6, 1), (8, 1), (8, 2), (10, 1), (10, 2), (12, 1), (12, 3)]
 

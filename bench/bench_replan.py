@@ -28,10 +28,10 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-import mtsp_mav.runner as runner  # noqa: E402
-import mtsp_mav.supervisor as supervisor  # noqa: E402
-from mtsp_mav.runner import RunOptions, run_with_mocks  # noqa: E402
-from mtsp_mav.scenario import Scenario, scenario_from_dict  # noqa: E402
+import mtsp_mav.app.runner as runner  # noqa: E402
+import mtsp_mav.app.supervisor as supervisor  # noqa: E402
+from mtsp_mav.app.runner import RunOptions, run_with_mocks  # noqa: E402
+from mtsp_mav.core.scenario import Scenario, scenario_from_dict  # noqa: E402
 
 from results import machine_line, replace_section  # noqa: E402
 

@@ -32,14 +32,14 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from mtsp_mav import supervisor as supervisor_module  # noqa: E402
-from mtsp_mav.link import mission_client  # noqa: E402
-from mtsp_mav.planners.exact import solve_exact  # noqa: E402
-from mtsp_mav.problem import problem_from_scenario  # noqa: E402
-from mtsp_mav.runner import RunOptions, run_live, targets_follow  # noqa: E402
-from mtsp_mav.scenario import scenario_from_dict  # noqa: E402
-from mtsp_mav.sitl import Px4Fleet, SitlFleet, SitlSpec, find_launcher, find_px4_launcher, free_udp_port  # noqa: E402
-from mtsp_mav.geodesy import Origin  # noqa: E402
+from mtsp_mav.app import supervisor as supervisor_module  # noqa: E402
+from mtsp_mav.adapters.link import mission_client  # noqa: E402
+from mtsp_mav.core.planners.exact import solve_exact  # noqa: E402
+from mtsp_mav.core.problem import problem_from_scenario  # noqa: E402
+from mtsp_mav.app.runner import RunOptions, run_live, targets_follow  # noqa: E402
+from mtsp_mav.core.scenario import scenario_from_dict  # noqa: E402
+from mtsp_mav.adapters.sitl import Px4Fleet, SitlFleet, SitlSpec, find_launcher, find_px4_launcher, free_udp_port  # noqa: E402
+from mtsp_mav.core.geodesy import Origin  # noqa: E402
 from results import machine_line, replace_section  # noqa: E402
 
 HOME = Origin(-35.363261, 149.165230, 584.0)

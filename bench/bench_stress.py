@@ -44,13 +44,13 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from mtsp_mav.mission import vehicle_altitude  # noqa: E402
-from mtsp_mav.piecewise import with_tracks  # noqa: E402
-from mtsp_mav.planners.exact import solve_exact  # noqa: E402
-from mtsp_mav.problem import problem_from_scenario  # noqa: E402
-from mtsp_mav.runner import RunOptions, run_with_mocks  # noqa: E402
-from mtsp_mav.scenario import Scenario, scenario_from_dict  # noqa: E402
-from mtsp_mav.tracks.sources import read_tracks  # noqa: E402
+from mtsp_mav.core.mission import vehicle_altitude  # noqa: E402
+from mtsp_mav.core.piecewise import with_tracks  # noqa: E402
+from mtsp_mav.core.planners.exact import solve_exact  # noqa: E402
+from mtsp_mav.core.problem import problem_from_scenario  # noqa: E402
+from mtsp_mav.app.runner import RunOptions, run_with_mocks  # noqa: E402
+from mtsp_mav.core.scenario import Scenario, scenario_from_dict  # noqa: E402
+from mtsp_mav.adapters.track_files import read_tracks  # noqa: E402
 
 from results import machine_line, replace_section  # noqa: E402
 

@@ -18,7 +18,7 @@ sys.path.insert(0, str(root))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from bench_planners import instance  # noqa: E402
-from mtsp_mav.planners.heuristic import Heuristic  # noqa: E402
+from mtsp_mav.core.planners.heuristic import Heuristic  # noqa: E402
 
 problem = instance(50, 5, 0)
 t0 = time.process_time()

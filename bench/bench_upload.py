@@ -20,10 +20,10 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from mtsp_mav.link.connection import mavlink  # noqa: E402
-from mtsp_mav.link.mission_client import same_items, upload  # noqa: E402
-from mtsp_mav.link.station import GroundStation  # noqa: E402
-from mtsp_mav.scenario import scenario_from_dict  # noqa: E402
+from mtsp_mav.adapters.link.connection import mavlink  # noqa: E402
+from mtsp_mav.adapters.link.mission_client import same_items, upload  # noqa: E402
+from mtsp_mav.adapters.link.station import GroundStation  # noqa: E402
+from mtsp_mav.core.scenario import scenario_from_dict  # noqa: E402
 from sitl_mocks.fleet import MockFleet  # noqa: E402
 
 from results import machine_line, replace_section  # noqa: E402

@@ -25,11 +25,11 @@ from shapely.ops import unary_union
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from results import machine_line, replace_section  # noqa: E402
 
-from mtsp_mav.planners import PlannerError, SolveParams, solve  # noqa: E402
-from mtsp_mav.planners.paper_zones import solve_paper_zones  # noqa: E402
-from mtsp_mav.problem import problem_from_scenario  # noqa: E402
-from mtsp_mav.scenario import scenario_from_dict  # noqa: E402
-from mtsp_mav.zones import FreeSpace, path_violations  # noqa: E402
+from mtsp_mav.core.planners import PlannerError, SolveParams, solve  # noqa: E402
+from mtsp_mav.core.planners.paper_zones import solve_paper_zones  # noqa: E402
+from mtsp_mav.core.problem import problem_from_scenario  # noqa: E402
+from mtsp_mav.core.scenario import scenario_from_dict  # noqa: E402
+from mtsp_mav.core.zones import FreeSpace, path_violations  # noqa: E402
 
 
 def star(rng, centre, r_lo, r_hi):
@@ -177,7 +177,7 @@ def main() -> None:
             "Plans: seconds (median / worst), exact value of each instance's routes, worst excess over the "
             "exact optimum, status (and the paper model's own value). `paper` is `--method paper` as wired "
             "today (section II model, routes timed with zones); `paper+III` adds section III through the paper "
-            "hook (mtsp_mav/planners/paper_zones.py: vertex nodes, blocked leave-time windows).", "",
+            "hook (mtsp_mav/core/planners/paper_zones.py: vertex nodes, blocked leave-time windows).", "",
             "| zones | method | seconds | values | vs exact | notes |", "|---|---|---|---|---|---|", *plan_rows]
     replace_section("No-fly zones", "\n".join(body))
 

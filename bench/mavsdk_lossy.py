@@ -17,8 +17,8 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "tests"))
 from link_helpers import free_udp_port, sample_items  # noqa: E402
 from lossy_relay import LossyRelay  # noqa: E402
 from mavsdk_helpers import mavsdk_vehicle  # noqa: E402
-from mtsp_mav.link.mission_client import MissionError, download, same_items, upload  # noqa: E402
-from mtsp_mav.link.station import GroundStation  # noqa: E402
+from mtsp_mav.adapters.link.mission_client import MissionError, download, same_items, upload  # noqa: E402
+from mtsp_mav.adapters.link.station import GroundStation  # noqa: E402
 
 
 async def trial(seed: int, n_items: int) -> tuple[str, float, str, float]:

@@ -19,7 +19,7 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 sys.path.insert(0, str(ROOT))
 
-from mtsp_mav.sitl import find_launcher, find_px4_launcher  # noqa: E402
+from mtsp_mav.adapters.sitl import find_launcher, find_px4_launcher  # noqa: E402
 
 BENCHES: dict[str, list[str]] = {
     "exact": ["bench_exact.py"],

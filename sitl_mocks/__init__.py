@@ -1,7 +1,7 @@
 """Mock autopilots and target emitters that speak real MAVLink 2 over UDP (SITL stand-ins).
 
-Independent of mtsp_mav's link and mission code: only mtsp_mav.scenario and
-mtsp_mav.geodesy are used. Entry points: ``MockFleet`` (in-process, see fleet.py) and
+Independent of mtsp_mav's link and mission code: only mtsp_mav.core.scenario and
+mtsp_mav.core.geodesy are used. Entry points: ``MockFleet`` (in-process, see fleet.py) and
 ``python -m sitl_mocks`` (see __main__.py). Clock API: clock.py.
 """
 from .clock import SimClock, Timer

@@ -11,7 +11,8 @@ import asyncio
 import signal
 import sys
 
-from mtsp_mav.scenario import MAX_TIME_S, ScenarioError, load_scenario
+from mtsp_mav.core.scenario import MAX_TIME_S, ScenarioError
+from mtsp_mav.adapters.files import load_scenario
 
 from .fleet import MockFleet, parse_udp_address
 

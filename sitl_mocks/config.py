@@ -1,7 +1,7 @@
 """Schema of the scenario's ``sim:`` section, which belongs to the mocks.
 
 ``sim_config(scenario, source=..., base_dir=...)`` validates ``scenario.sim`` and returns
-a frozen ``SimConfig``; any problem raises ``mtsp_mav.scenario.ScenarioError`` with one
+a frozen ``SimConfig``; any problem raises ``mtsp_mav.core.scenario.ScenarioError`` with one
 line naming the field (``sim.targets.A.track[1].t: ...``). See sitl_mocks/README.md
 for the schema with an example.
 """
@@ -12,11 +12,11 @@ import re
 from pathlib import Path
 from typing import Annotated, Literal
 
-from mtsp_mav.scenario import (MAX_ALTITUDE_M, MAX_DISTANCE_M, MAX_SPEED_MPS, MAX_TIME_S, Scenario, ScenarioError,
+from mtsp_mav.core.scenario import (MAX_ALTITUDE_M, MAX_DISTANCE_M, MAX_SPEED_MPS, MAX_TIME_S, Scenario, ScenarioError,
                                describe_error)
 from pydantic import BaseModel, ConfigDict, Field, Strict, ValidationError, field_validator, model_validator
 
-# Bounded as the scenario's quantities are (mtsp_mav.scenario): positions and lengths within
+# Bounded as the scenario's quantities are (mtsp_mav.core.scenario): positions and lengths within
 # 1,000 km, times within 1e6 s, rates, speeds and altitudes within 1e4, velocities within
 # 300 m/s, so no mock field overflows what it is sent in (ADS-B speed is uint16 cm/s).
 Num = Annotated[float, Field(allow_inf_nan=False, ge=-MAX_DISTANCE_M, le=MAX_DISTANCE_M)]

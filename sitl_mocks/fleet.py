@@ -24,8 +24,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Literal, TypeVar
 
-from mtsp_mav.geodesy import Origin
-from mtsp_mav.scenario import Scenario, load_scenario
+from mtsp_mav.core.geodesy import Origin
+from mtsp_mav.core.scenario import Scenario
+from mtsp_mav.adapters.files import load_scenario
 
 from .clock import SimClock
 from .config import SimConfig, sim_config, target_sysid_of

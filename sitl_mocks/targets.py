@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol, Sequence
 
-from mtsp_mav.geodesy import Origin
+from mtsp_mav.core.geodesy import Origin
 
 from .wire import mavlink
 

@@ -27,7 +27,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Callable, Literal
 
-from mtsp_mav.geodesy import Origin
+from mtsp_mav.core.geodesy import Origin
 
 from .kinematics import PointMass
 from .mission_server import Item, MissionServer

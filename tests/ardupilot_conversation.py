@@ -1,6 +1,6 @@
 """One scripted MAVLink conversation with an ArduCopter or a PX4 copter, written with raw pymavlink.
 
-It is the conformance test's independent peer: no code from ``mtsp_mav.link`` or
+It is the conformance test's independent peer: no code from ``mtsp_mav.adapters.link`` or
 ``sitl_mocks``. ``converse(peer, dialect)`` talks to one vehicle (real SITL or the mock) and
 returns a transcript: a flat dict of the answers that matter to this project (ACK
 results, which telemetry arrives, stored items, MISSION_CURRENT fields, parameter

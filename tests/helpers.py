@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from mtsp_mav.scenario import Scenario, scenario_from_dict
+from mtsp_mav.core.scenario import Scenario, scenario_from_dict
 
 
 def random_scenario_dict(rng: np.random.Generator, n: int, k: int, *, objective: str = "makespan",
@@ -42,7 +42,7 @@ def random_scenario(rng: np.random.Generator, n: int, k: int, **kw: Any) -> Scen
 
 def scalar_catch(p: tuple[float, float], t: float, q0: tuple[float, float], v: tuple[float, float],
                  s: float) -> float:
-    """Closed-form catch written independently of mtsp_mav.intercept (plain quadratic formula)."""
+    """Closed-form catch written independently of mtsp_mav.core.intercept (plain quadratic formula)."""
     dx = q0[0] + v[0] * t - p[0]
     dy = q0[1] + v[1] * t - p[1]
     a = s * s - v[0] ** 2 - v[1] ** 2

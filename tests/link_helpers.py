@@ -4,8 +4,8 @@ from __future__ import annotations
 import math
 import socket
 
-from mtsp_mav.link.connection import mavlink
-from mtsp_mav.scenario import Scenario, scenario_from_dict
+from mtsp_mav.adapters.link.connection import mavlink
+from mtsp_mav.core.scenario import Scenario, scenario_from_dict
 
 
 def ardupilot_and_px4(name: str) -> Scenario:

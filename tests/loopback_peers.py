@@ -7,9 +7,9 @@ from __future__ import annotations
 import asyncio
 
 from link_helpers import free_udp_port
-from mtsp_mav.link.connection import mavlink as M
-from mtsp_mav.link.mission_client import Timeouts
-from mtsp_mav.link.station import GroundStation
+from mtsp_mav.adapters.link.connection import mavlink as M
+from mtsp_mav.adapters.link.mission_client import Timeouts
+from mtsp_mav.adapters.link.station import GroundStation
 
 SYSID = 7
 FAST = Timeouts(step_s=1.0, item_s=0.1, retries=3, patience=10, adaptive=False)

@@ -13,7 +13,7 @@ os.environ["MAVLINK20"] = "1"
 
 from pymavlink import mavutil  # noqa: E402
 
-from mtsp_mav.scenario import scenario_from_dict  # noqa: E402
+from mtsp_mav.core.scenario import scenario_from_dict  # noqa: E402
 
 M = mavutil.mavlink
 

@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 
 from helpers import random_scenario
-from mtsp_mav.evaluate import orders_value, route_times
-from mtsp_mav.planners import SolveParams, solve
-from mtsp_mav.planners.branch_price import solve_branch_price
-from mtsp_mav.planners.exact import solve_exact
-from mtsp_mav.planners.pricing import PricingSpec, price
-from mtsp_mav.problem import problem_from_scenario
+from mtsp_mav.core.evaluate import orders_value, route_times
+from mtsp_mav.core.planners import SolveParams, solve
+from mtsp_mav.core.planners.branch_price import solve_branch_price
+from mtsp_mav.core.planners.exact import solve_exact
+from mtsp_mav.core.planners.pricing import PricingSpec, price
+from mtsp_mav.core.problem import problem_from_scenario
 
 LIMIT = 600.0   # generous: these instances take well under a second; the limit is never what a test checks
 
@@ -119,7 +119,7 @@ def test_with_no_fly_zones_optimal_only_where_fifo_holds(objective):
     """With zones, bnp certifies only where FIFO is shown (zones_fifo), and then at the DP's optimum
     (the DP's own certificate with zones is checked against brute force in test_fuzz_certificates)."""
     from test_zones_exact import zone_scenario
-    from mtsp_mav.planners.branch_price import zones_fifo
+    from mtsp_mav.core.planners.branch_price import zones_fifo
     for seed in range(2):
         problem = problem_from_scenario(zone_scenario(seed, 5, 2, objective))
         plan = solve_branch_price(problem, time_limit_s=LIMIT)
@@ -137,7 +137,7 @@ def test_with_no_fly_zones_optimal_only_where_fifo_holds(objective):
 
 
 def test_ng_growth_forbids_the_cycle_and_keeps_elementary_routes():
-    from mtsp_mav.planners.pricing import augment_ng, ng_feasible
+    from mtsp_mav.core.planners.pricing import augment_ng, ng_feasible
     n = 6
     ng = np.array([1 << j for j in range(n)], dtype=np.int64)   # remember only the target itself
     cycle = (0, 1, 2, 0, 3)

@@ -6,10 +6,10 @@ import math
 import numpy as np
 import pytest
 
-from mtsp_mav.planners.exact import solve_exact
-from mtsp_mav.planners.milp import solve_milp
-from mtsp_mav.problem import problem_from_scenario
-from mtsp_mav.scenario import scenario_from_dict
+from mtsp_mav.core.planners.exact import solve_exact
+from mtsp_mav.core.planners.milp import solve_milp
+from mtsp_mav.core.problem import problem_from_scenario
+from mtsp_mav.core.scenario import scenario_from_dict
 
 
 def _index_orders(p, names):
@@ -50,8 +50,8 @@ def test_issue15_tangent_milp_with_a_late_vehicle_does_not_certify_a_worse_plan(
 
 def test_issue15_optimal_catches_lie_in_every_window_of_their_vehicle():
     """The windows the model is built on contain the optimum's catch times (at upper = the optimum)."""
-    from mtsp_mav.evaluate import route_times
-    from mtsp_mav.planners.arcs import horizon
+    from mtsp_mav.core.evaluate import route_times
+    from mtsp_mav.core.planners.arcs import horizon
     p = problem_from_scenario(scenario_from_dict(ISSUE15))
     ex = solve_exact(p)
     hz = horizon(p, ex.value)
@@ -67,8 +67,8 @@ def test_issue15_optimal_catches_lie_in_every_window_of_their_vehicle():
 
 def test_a_plan_with_an_infinite_or_nan_value_is_never_optimal():
     """use_all_vehicles with a vehicle left unused: the value is infinite, whatever the bound says."""
-    from mtsp_mav.evaluate import build_plan
-    from mtsp_mav.plan import Plan
+    from mtsp_mav.core.evaluate import build_plan
+    from mtsp_mav.core.plan import Plan
     d = {**ISSUE15, "planner": {"use_all_vehicles": True}}
     p = problem_from_scenario(scenario_from_dict(d))
     for lb in (0.0, 1e3, math.inf):
@@ -101,7 +101,7 @@ def hzc1(seed: int) -> dict:
 
 def test_issue19_hzc1_milp_through_solve_never_certifies_a_worse_plan():
     """Before the per-vehicle caps: milp (10 s) called 343.723 optimal here; the exact DP proves 342.434."""
-    from mtsp_mav.planners import SolveParams, solve
+    from mtsp_mav.core.planners import SolveParams, solve
     p = problem_from_scenario(scenario_from_dict(hzc1(1)))
     truth = solve_exact(p).value
     plan = solve(p, SolveParams(method="milp", time_limit_s=10))
@@ -137,7 +137,7 @@ def paper_fleet_case(seed: int) -> dict:
 def test_issue19_paper_with_zones_uses_every_vehicle_for_a_target(seed):
     """The fleet constraint counted a start arc to a zone corner as a used vehicle: one flew
     start -> corner -> home with no target, the value was infinite, and it was called optimal."""
-    from mtsp_mav.planners import SolveParams, solve
+    from mtsp_mav.core.planners import SolveParams, solve
     p = problem_from_scenario(scenario_from_dict(paper_fleet_case(seed)))
     plan = solve(p, SolveParams(method="paper", time_limit_s=5))
     assert all(plan.orders.values()), plan.orders

@@ -4,11 +4,11 @@ import math
 
 from PIL import Image
 
-from mtsp_mav.cli import main
-from mtsp_mav.plan import plan_from_dict, plan_to_dict
+from mtsp_mav.app.cli import main
+from mtsp_mav.core.plan import plan_from_dict, plan_to_dict
 
 from helpers import brute_force
-from mtsp_mav.scenario import load_scenario
+from mtsp_mav.adapters.files import load_scenario
 
 
 def test_plan_json_document(capsys):

@@ -16,7 +16,7 @@ import pytest
 
 from ardupilot_conversation import FULL, HOME, M, Peer, converse, stored_form
 from mocks_helpers import scenario
-from mtsp_mav.sitl import Px4Fleet, SitlError, SitlFleet, SitlSpec, find_launcher, find_px4_launcher, px4_install_problem
+from mtsp_mav.adapters.sitl import Px4Fleet, SitlError, SitlFleet, SitlSpec, find_launcher, find_px4_launcher, px4_install_problem
 from sitl_mocks import MockFleet
 
 pytestmark = pytest.mark.udp   # real MAVLink over loopback UDP

@@ -13,9 +13,9 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from mtsp_mav.scenario import scenario_from_dict
-from mtsp_mav.tracks import EstimatorConfig, NoiseModel, TrackEstimator, priors_from_scenario
-from mtsp_mav.tracks.estimate import predict, prior
+from mtsp_mav.core.scenario import scenario_from_dict
+from mtsp_mav.core.estimate import EstimatorConfig, NoiseModel, TrackEstimator, priors_from_scenario
+from mtsp_mav.core.estimate import predict, prior
 
 DT_FINE = 0.01
 

@@ -4,10 +4,10 @@ import math
 import numpy as np
 import pytest
 
-from mtsp_mav.evaluate import route_times
-from mtsp_mav.planners.exact import solve_exact
-from mtsp_mav.problem import problem_from_scenario
-from mtsp_mav.scenario import load_scenario
+from mtsp_mav.core.evaluate import route_times
+from mtsp_mav.core.planners.exact import solve_exact
+from mtsp_mav.core.problem import problem_from_scenario
+from mtsp_mav.adapters.files import load_scenario
 
 from helpers import brute_force, random_scenario
 

@@ -8,9 +8,9 @@ import pytest
 from pymavlink import mavwp
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from mtsp_mav.export import (MissionFileError, plan_dict, plan_fence, plan_dumps, plan_loads, render_files,
-                             write_atomic, wpl_dumps, wpl_loads)
-from mtsp_mav.mission import MissionItem, build_missions
+from mtsp_mav.core.export import MissionFileError, plan_dict, plan_fence, plan_dumps, plan_loads, render_files, wpl_dumps, wpl_loads
+from mtsp_mav.adapters.files import write_atomic
+from mtsp_mav.core.mission import MissionItem, build_missions
 
 from test_mission import hand_plan, scenario
 

@@ -5,8 +5,8 @@ import pytest
 import yaml
 from pymavlink import mavwp
 
-from mtsp_mav.cli import main
-from mtsp_mav.export import plan_loads, wpl_loads
+from mtsp_mav.app.cli import main
+from mtsp_mav.core.export import plan_loads, wpl_loads
 
 TWO = "configs/paper_two_uav.yaml"
 

@@ -10,16 +10,16 @@ import json
 import pymap3d
 import pytest
 
-from mtsp_mav.cli import main
-from mtsp_mav.export import plan_fence
-from mtsp_mav.geofence import FENCE, FencePolygon, fence_items, polygons_from_degrees
-from mtsp_mav.journal import read_journal
-from mtsp_mav.link.fence import download_fence, upload_fence
-from mtsp_mav.link.mission_client import MissionError, download, same_items, upload
-from mtsp_mav.link.station import GroundStation
-from mtsp_mav.mission import fence_polygons
-from mtsp_mav.scenario import scenario_from_dict
-from mtsp_mav.supervisor import SupervisorError
+from mtsp_mav.app.cli import main
+from mtsp_mav.core.export import plan_fence
+from mtsp_mav.core.geofence import FENCE, FencePolygon, fence_items, polygons_from_degrees
+from mtsp_mav.adapters.journal import read_journal
+from mtsp_mav.adapters.link.fence import download_fence, upload_fence
+from mtsp_mav.adapters.link.mission_client import MissionError, download, same_items, upload
+from mtsp_mav.adapters.link.station import GroundStation
+from mtsp_mav.core.mission import fence_polygons
+from mtsp_mav.core.scenario import scenario_from_dict
+from mtsp_mav.app.supervisor import SupervisorError
 from sitl_mocks.fleet import MockFleet
 
 from link_helpers import sample_items

@@ -17,13 +17,13 @@ import pytest
 from shapely.geometry import LineString, Point, Polygon
 from shapely.ops import unary_union
 
-from mtsp_mav import fifo
-from mtsp_mav.evaluate import route_times
-from mtsp_mav.planners import SolveParams, solve
-from mtsp_mav.planners import exact as exact_mod
-from mtsp_mav.planners.exact import solve_exact, vehicle_table
-from mtsp_mav.problem import problem_from_scenario
-from mtsp_mav.scenario import scenario_from_dict
+from mtsp_mav.core import fifo
+from mtsp_mav.core.evaluate import route_times
+from mtsp_mav.core.planners import SolveParams, solve
+from mtsp_mav.core.planners import exact as exact_mod
+from mtsp_mav.core.planners.exact import solve_exact, vehicle_table
+from mtsp_mav.core.problem import problem_from_scenario
+from mtsp_mav.core.scenario import scenario_from_dict
 
 from fifo_cases import ZF2776, ZF2776_BEST, brute_optimum, brute_tables, wall_scenario
 
@@ -238,7 +238,7 @@ def test_project_catch_agrees_with_independent_geometry(wall_cases, seed):
 
 @pytest.mark.parametrize("objective", ["makespan", "total"])
 def test_dp_bound_gives_no_bound_from_tables_whose_labels_overflowed(monkeypatch, objective):
-    from mtsp_mav.planners.bounds import dp_bound
+    from mtsp_mav.core.planners.bounds import dp_bound
     monkeypatch.setattr(exact_mod, "LABEL_BUDGET", 1)
     p = problem_from_scenario(scenario_from_dict({**ZF2776, "objective": objective}))
     got = dp_bound(p, 30.0)
@@ -258,7 +258,7 @@ def test_zf2776_time_limit_before_the_labelled_run_gives_feasible_and_a_valid_bo
 def test_tangent_milp_alone_is_a_relaxation_without_fifo(wall_cases, seed):
     """Zone-free tangents under-estimate every leg and the catch times are only bounded below, so the
     MILP's bound holds whatever FIFO does; checked where the one-label DP misses the optimum."""
-    from mtsp_mav.planners.milp import solve_milp
+    from mtsp_mav.core.planners.milp import solve_milp
     doc, p, _, truth = wall_cases[seed]
     plan = solve_milp(p, time_limit_s=3.0, use_dp_bound=False)
     assert plan.lower_bound <= truth * (1 + 1e-8) + 1e-8 <= plan.value * (1 + 1e-8) + 2e-8

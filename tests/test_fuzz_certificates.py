@@ -15,12 +15,12 @@ import math
 import numpy as np
 import pytest
 
-from mtsp_mav.evaluate import combine
-from mtsp_mav.planners import SolveParams, solve
-from mtsp_mav.planners.exact import solve_exact
-from mtsp_mav.planners.milp import solve_milp
-from mtsp_mav.problem import Problem, problem_from_scenario
-from mtsp_mav.scenario import ScenarioError, scenario_from_dict
+from mtsp_mav.core.evaluate import combine
+from mtsp_mav.core.planners import SolveParams, solve
+from mtsp_mav.core.planners.exact import solve_exact
+from mtsp_mav.core.planners.milp import solve_milp
+from mtsp_mav.core.problem import Problem, problem_from_scenario
+from mtsp_mav.core.scenario import ScenarioError, scenario_from_dict
 
 SEEDS = range(240)
 REL = 1e-6          # `optimal` must equal the optimum within this relative tolerance

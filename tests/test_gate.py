@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from mtsp_mav.link.station import TargetReport
-from mtsp_mav.scenario import scenario_from_dict
-from mtsp_mav.tracks.gate import CHI2_2DOF_P1E4, GateConfig, GatedEstimator, gate_for
+from mtsp_mav.core.target_report import TargetReport
+from mtsp_mav.core.scenario import scenario_from_dict
+from mtsp_mav.core.gate import CHI2_2DOF_P1E4, GateConfig, GatedEstimator, gate_for
 
 GATE = GateConfig(speed_bound_mps=10.0, max_range_m=20_000.0)
 
@@ -119,7 +119,7 @@ def test_gate_of_a_scenario_uses_its_fastest_vehicle():
 def test_a_turn_too_sharp_for_a_tight_filter_is_reacquired_from_consistent_reports():
     # precise reports (0.3 m noise, filter told 0.5 m): a 9 m/s U-turn leaves the prediction 9 m
     # behind in half a second, far outside the innovation gate, yet possible at the speed bound
-    from mtsp_mav.tracks.estimate import EstimatorConfig
+    from mtsp_mav.core.estimate import EstimatorConfig
     est = GatedEstimator(GATE, EstimatorConfig(pos_sigma_m=0.5))
     reports, truth = _turning(False, speed=9.0, sigma=0.3)
     verdicts = {r.t_s: est.offer(r) for r in reports}

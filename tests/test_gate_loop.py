@@ -6,8 +6,8 @@ from __future__ import annotations
 import csv
 import json
 
-from mtsp_mav.cli import main
-from mtsp_mav.journal import read_journal
+from mtsp_mav.app.cli import main
+from mtsp_mav.adapters.journal import read_journal
 from test_supervisor import scenario
 import pytest
 

@@ -9,9 +9,9 @@ pytestmark = pytest.mark.udp   # real MAVLink over loopback UDP
 
 pytest.importorskip("mavsdk")
 
-from mtsp_mav.cli import main  # noqa: E402
-from mtsp_mav.export import plan_dumps, wpl_dumps  # noqa: E402
-from mtsp_mav.mission import build_missions  # noqa: E402
+from mtsp_mav.app.cli import main  # noqa: E402
+from mtsp_mav.core.export import plan_dumps, wpl_dumps  # noqa: E402
+from mtsp_mav.core.mission import build_missions  # noqa: E402
 
 from link_helpers import free_udp_port  # noqa: E402
 from mavsdk_helpers import mavsdk_vehicle  # noqa: E402

@@ -5,7 +5,7 @@ import pymap3d
 import pytest
 from pymap3d.vincenty import vdist
 
-from mtsp_mav.geodesy import Origin, from_e7, to_e7
+from mtsp_mav.core.geodesy import Origin, from_e7, to_e7
 
 ZURICH = Origin(47.397742, 8.545594, 488.0)
 

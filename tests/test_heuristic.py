@@ -5,12 +5,12 @@ import time
 import numpy as np
 import pytest
 
-from mtsp_mav.evaluate import orders_value
-from mtsp_mav.planners import SolveParams, solve
-from mtsp_mav.planners.exact import solve_exact
-from mtsp_mav.planners.heuristic import Evaluator, solve_heuristic
-from mtsp_mav.problem import problem_from_scenario
-from mtsp_mav.evaluate import route_times
+from mtsp_mav.core.evaluate import orders_value
+from mtsp_mav.core.planners import SolveParams, solve
+from mtsp_mav.core.planners.exact import solve_exact
+from mtsp_mav.core.planners.heuristic import Evaluator, solve_heuristic
+from mtsp_mav.core.problem import problem_from_scenario
+from mtsp_mav.core.evaluate import route_times
 
 from helpers import random_scenario
 

@@ -3,9 +3,9 @@ the first position they change."""
 import numpy as np
 import pytest
 
-from mtsp_mav.evaluate import route_times
-from mtsp_mav.planners.heuristic import Evaluator, _intra_moves
-from mtsp_mav.problem import problem_from_scenario
+from mtsp_mav.core.evaluate import route_times
+from mtsp_mav.core.planners.heuristic import Evaluator, _intra_moves
+from mtsp_mav.core.problem import problem_from_scenario
 
 from helpers import random_scenario
 

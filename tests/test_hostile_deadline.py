@@ -9,10 +9,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mtsp_mav.evaluate import orders_value
-from mtsp_mav.planners import PlannerError, SolveParams, solve
-from mtsp_mav.planners.heuristic import ConstructionTimeout, Heuristic
-from mtsp_mav.problem import problem_from_scenario
+from mtsp_mav.core.evaluate import orders_value
+from mtsp_mav.core.planners import PlannerError, SolveParams, solve
+from mtsp_mav.core.planners.heuristic import ConstructionTimeout, Heuristic
+from mtsp_mav.core.problem import problem_from_scenario
 
 from helpers import random_scenario
 
@@ -79,7 +79,7 @@ def test_regret_insertion_cut_short_is_completed_by_appending():
 
 
 def test_construction_timeout_reaches_the_cli_as_a_planner_error(monkeypatch):
-    import mtsp_mav.planners.heuristic as heuristic
+    import mtsp_mav.core.planners.heuristic as heuristic
     problem = problem_from_scenario(random_scenario(np.random.default_rng(7), 1000, 2))
     monkeypatch.setattr(heuristic.Heuristic, "__init__", _with_clock(heuristic.Heuristic.__init__))
     with pytest.raises(PlannerError, match="too many to construct"):
@@ -95,7 +95,7 @@ def _with_clock(init):
 def test_a_small_plan_is_completed_however_late_the_clock_reads():
     """Appending reads the clock once per APPEND_CHUNK targets: below that, a slow machine (here a
     clock that jumps an hour per read) still gets its plan, never a spurious timeout."""
-    from mtsp_mav.planners.heuristic import APPEND_CHUNK
+    from mtsp_mav.core.planners.heuristic import APPEND_CHUNK
     problem = problem_from_scenario(random_scenario(np.random.default_rng(6), APPEND_CHUNK, 3))
 
     class HourPerRead(TickingClock):
@@ -117,7 +117,7 @@ def test_warm_starts_for_other_methods_always_complete_construction():
 
 def test_appending_times_routes_as_the_evaluator_does():
     """The O(1) append keeps the same states a full re-timing of the route gives."""
-    from mtsp_mav.planners.heuristic import _State
+    from mtsp_mav.core.planners.heuristic import _State
     problem = problem_from_scenario(random_scenario(np.random.default_rng(8), 9, 3))
     h = Heuristic(problem)
     S = _State(h.ev, [[0], [], [1]])

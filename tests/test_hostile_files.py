@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from mtsp_mav.cli import main
+from mtsp_mav.app.cli import main
 from sitl_mocks.__main__ import main as mocks_main
 
 DEEP = "[" * 100_000
@@ -157,7 +157,7 @@ def test_export_second_vehicle_id_too_long_for_a_file_name(tmp_path, capsys):
 
 def test_export_writes_every_file_or_none(tmp_path):
     """A name the file system refuses among the files: nothing of the others is left behind."""
-    from mtsp_mav.export import write_files
+    from mtsp_mav.adapters.files import write_files
     out = tmp_path / "o"
     out.mkdir()
     with pytest.raises(OSError):
@@ -170,8 +170,8 @@ def test_export_writes_every_file_or_none(tmp_path):
 
 
 def test_file_stem_too_long_for_a_file_name():
-    from mtsp_mav.export import file_stem
-    from mtsp_mav.mission import InvalidMissionError
+    from mtsp_mav.core.export import file_stem
+    from mtsp_mav.core.mission import InvalidMissionError
     assert file_stem("s", "u" * 200) == "s-" + "u" * 200
     with pytest.raises(InvalidMissionError, match="longer than the 255"):
         file_stem("s", "u" * 250)

@@ -8,9 +8,9 @@ import socket
 import pytest
 
 from link_helpers import free_udp_port, sample_items
-from mtsp_mav.link.connection import mavlink as M
-from mtsp_mav.link.mission_client import MissionError, upload
-from mtsp_mav.link.station import GroundStation
+from mtsp_mav.adapters.link.connection import mavlink as M
+from mtsp_mav.adapters.link.mission_client import MissionError, upload
+from mtsp_mav.adapters.link.station import GroundStation
 from test_transfer_restart import FAST, SYSID, ForgetfulReceiver
 
 pytestmark = pytest.mark.udp   # real MAVLink over loopback UDP

@@ -2,8 +2,8 @@
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from mtsp_mav.inflight import kept_index_layout
-from mtsp_mav.mission import build_missions
+from mtsp_mav.core.inflight import kept_index_layout
+from mtsp_mav.core.mission import build_missions
 from test_mission import hand_plan, scenario
 
 SPEED, WP = mavlink.MAV_CMD_DO_CHANGE_SPEED, mavlink.MAV_CMD_NAV_WAYPOINT

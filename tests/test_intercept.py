@@ -4,7 +4,7 @@ import math
 import numpy as np
 from hypothesis import given, settings, strategies as st
 
-from mtsp_mav.intercept import catch_time
+from mtsp_mav.core.intercept import catch_time
 
 coord = st.floats(-1e4, 1e4, allow_nan=False)
 time_ = st.floats(0, 1e3, allow_nan=False)

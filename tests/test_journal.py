@@ -10,7 +10,7 @@ import sys
 import numpy as np
 import pytest
 
-from mtsp_mav.journal import Journal, JournalError, read_journal
+from mtsp_mav.adapters.journal import Journal, JournalError, read_journal
 
 
 def test_write_and_read_back_in_order_without_rounding(tmp_path):
@@ -51,7 +51,7 @@ def test_identical_inputs_give_identical_files_and_append(tmp_path):
 @pytest.mark.subprocess
 def test_killed_writer_leaves_a_readable_journal(tmp_path):
     path = tmp_path / "killed.jsonl"
-    code = (f"import os, sys\nfrom mtsp_mav.journal import Journal\nj = Journal({str(path)!r})\n"
+    code = (f"import os, sys\nfrom mtsp_mav.adapters.journal import Journal\nj = Journal({str(path)!r})\n"
             "for i in range(5):\n    j.write('vehicle', float(i), vehicle='v', east=i)\n"
             "j._fh.write('{\"event\":\"vehicle\",\"t\":5.0,\"veh')\nj._fh.flush()\nos._exit(9)\n")
     proc = subprocess.run([sys.executable, "-c", code], env={**os.environ, "PYTHONPATH": os.getcwd()})

@@ -4,10 +4,10 @@ import dataclasses
 
 import pytest
 
-from mtsp_mav.cli import main
-from mtsp_mav.export import _home_item, plan_dumps, plan_loads, wpl_dumps, wpl_loads
-from mtsp_mav.link.mission_client import same_items
-from mtsp_mav.mission import Mission, MissionItem, mavlink_fields
+from mtsp_mav.app.cli import main
+from mtsp_mav.core.export import _home_item, plan_dumps, plan_loads, wpl_dumps, wpl_loads
+from mtsp_mav.adapters.link.mission_client import same_items
+from mtsp_mav.core.mission import Mission, MissionItem, mavlink_fields
 from sitl_mocks.fleet import MockFleet
 
 from link_helpers import ardupilot_and_px4, sample_items

@@ -10,8 +10,8 @@ import pytest
 
 from link_helpers import free_udp_port
 from loopback_peers import SYSID, Peer
-from mtsp_mav.link.connection import mavlink as M
-from mtsp_mav.link.station import GroundStation
+from mtsp_mav.adapters.link.connection import mavlink as M
+from mtsp_mav.adapters.link.station import GroundStation
 
 pytestmark = pytest.mark.udp   # real MAVLink over loopback UDP
 

@@ -10,8 +10,8 @@ mavsdk = pytest.importorskip("mavsdk")
 from mavsdk import ComponentType, Configuration, Mavsdk  # noqa: E402
 from mavsdk.plugins.mission_raw_server.mission_raw_server import MissionRawServer, MissionRawServerResult  # noqa: E402
 
-from mtsp_mav.link.mission_client import upload  # noqa: E402
-from mtsp_mav.link.station import GroundStation  # noqa: E402
+from mtsp_mav.adapters.link.mission_client import upload  # noqa: E402
+from mtsp_mav.adapters.link.station import GroundStation  # noqa: E402
 
 from link_helpers import free_udp_port, sample_items  # noqa: E402
 

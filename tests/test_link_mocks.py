@@ -4,13 +4,13 @@ import time
 
 import pytest
 
-from mtsp_mav.link import commands
-from mtsp_mav.link.commands import CommandError
-from mtsp_mav.link.connection import mavlink
-from mtsp_mav.link.mission_client import (MissionResultError, MissionTimeout, Timeouts, download, same_items,
+from mtsp_mav.adapters.link import commands
+from mtsp_mav.adapters.link.commands import CommandError
+from mtsp_mav.adapters.link.connection import mavlink
+from mtsp_mav.adapters.link.mission_client import (MissionResultError, MissionTimeout, Timeouts, download, same_items,
                                           set_current, upload, upload_all)
-from mtsp_mav.link.signing import Signing
-from mtsp_mav.link.station import GroundStation
+from mtsp_mav.adapters.link.signing import Signing
+from mtsp_mav.adapters.link.station import GroundStation
 from sitl_mocks.fleet import MockFleet
 
 from link_helpers import ardupilot_and_px4, sample_items
@@ -230,8 +230,8 @@ def test_no_space_while_storage_starts_is_retried_by_the_link(fleet):
 def test_px4_mock_refuses_an_early_arm_as_px4_sitl_and_the_reason_is_one_reassembled_line():
     """PX4 SITL (tests/test_sitl_px4.py): TEMPORARILY_REJECTED, then "Arming denied: Resolve system
     health failures first" in two chunks and the failing check; the start code reports both."""
-    from mtsp_mav.link.start import StartError, arm_when_able
-    from mtsp_mav.scenario import scenario_from_dict
+    from mtsp_mav.adapters.link.start import StartError, arm_when_able
+    from mtsp_mav.core.scenario import scenario_from_dict
 
     sc = scenario_from_dict({"name": "px4-early", "origin": {"lat": 47.397742, "lon": 8.545594, "alt": 488.0},
                              "vehicles": [{"id": "px", "sysid": 2, "speed": 10.0, "autopilot": "px4"}],
@@ -261,8 +261,8 @@ def test_a_px4_mission_start_temporarily_rejected_is_tried_again_until_the_ready
     """PX4 SITL under load answered MISSION_START with TEMPORARILY_REJECTED ("Switching to Mission is
     currently not available"); MAVLink says retrying later should work, so the start tries again until
     its deadline and only then reports the vehicle's reason."""
-    from mtsp_mav.link.start import StartError, start_mission
-    from mtsp_mav.scenario import scenario_from_dict
+    from mtsp_mav.adapters.link.start import StartError, start_mission
+    from mtsp_mav.core.scenario import scenario_from_dict
 
     sc = scenario_from_dict({"name": "px4-busy", "origin": {"lat": 47.397742, "lon": 8.545594, "alt": 488.0},
                              "vehicles": [{"id": "px", "sysid": 2, "speed": 10.0, "autopilot": "px4"}],

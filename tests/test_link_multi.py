@@ -7,13 +7,13 @@ import time
 
 import pytest
 
-from mtsp_mav.link import commands
-from mtsp_mav.link.commands import CommandError
-from mtsp_mav.link.connection import mavlink
-from mtsp_mav.link.mission_client import same_items, upload, upload_all
-from mtsp_mav.link.telemetry import StreamKeeper
-from mtsp_mav.link.station import GroundStation
-from mtsp_mav.scenario import scenario_from_dict
+from mtsp_mav.adapters.link import commands
+from mtsp_mav.adapters.link.commands import CommandError
+from mtsp_mav.adapters.link.connection import mavlink
+from mtsp_mav.adapters.link.mission_client import same_items, upload, upload_all
+from mtsp_mav.adapters.link.telemetry import StreamKeeper
+from mtsp_mav.adapters.link.station import GroundStation
+from mtsp_mav.core.scenario import scenario_from_dict
 from sitl_mocks.fleet import MockFleet
 
 from link_helpers import free_udp_port, sample_items

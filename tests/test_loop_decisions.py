@@ -5,11 +5,11 @@ import math
 
 import pytest
 
-from mtsp_mav import catch
-from mtsp_mav.plan import Plan, Route, Visit
-from mtsp_mav.replan import (ON_GROUND_M, TargetNow, VehicleNow, adoption_margin_s, choose_plan, drifted,
+from mtsp_mav.core import catch
+from mtsp_mav.core.plan import Plan, Route, Visit
+from mtsp_mav.core.replan import (ON_GROUND_M, TargetNow, VehicleNow, adoption_margin_s, choose_plan, drifted,
                              flight_phase, landed_with_work, needs_start, needs_upload, present_scenario)
-from mtsp_mav.scenario import scenario_from_dict
+from mtsp_mav.core.scenario import scenario_from_dict
 
 
 def test_sweep_allowance_is_zero_on_a_straight_leg_and_the_corner_distance_through_a_turn():

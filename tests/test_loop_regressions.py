@@ -3,7 +3,7 @@ with the project's default mission and supervisor settings; the fault is injecte
 vehicle at a fixed mission time, and the truth is the mocks' own positions."""
 import math
 
-from mtsp_mav.scenario import scenario_from_dict
+from mtsp_mav.core.scenario import scenario_from_dict
 from test_supervisor import run as run_supervised
 import pytest
 

@@ -12,8 +12,8 @@ pytest.importorskip("mavsdk")
 from link_helpers import free_udp_port, sample_items  # noqa: E402
 from lossy_relay import LossyRelay  # noqa: E402
 from mavsdk_helpers import mavsdk_vehicle  # noqa: E402
-from mtsp_mav.link.mission_client import download, same_items, upload  # noqa: E402
-from mtsp_mav.link.station import GroundStation  # noqa: E402
+from mtsp_mav.adapters.link.mission_client import download, same_items, upload  # noqa: E402
+from mtsp_mav.adapters.link.station import GroundStation  # noqa: E402
 
 BLACKOUT_S = 4.0   # our requests lost this long: well past MAVSDK's transfer timeout
 

@@ -5,12 +5,12 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from mtsp_mav.evaluate import orders_value
-from mtsp_mav.planners import PlannerError, SolveParams, solve
-from mtsp_mav.planners.arcs import home_tangent, horizon, simple_lower_bound, tau, tau_tangent
-from mtsp_mav.planners.exact import solve_exact
-from mtsp_mav.planners.milp import build_tangent_model, solve_milp
-from mtsp_mav.problem import problem_from_scenario
+from mtsp_mav.core.evaluate import orders_value
+from mtsp_mav.core.planners import PlannerError, SolveParams, solve
+from mtsp_mav.core.planners.arcs import home_tangent, horizon, simple_lower_bound, tau, tau_tangent
+from mtsp_mav.core.planners.exact import solve_exact
+from mtsp_mav.core.planners.milp import build_tangent_model, solve_milp
+from mtsp_mav.core.problem import problem_from_scenario
 
 from helpers import random_scenario
 
@@ -48,7 +48,7 @@ def test_auto_reaches_the_optimum(seed):
 
 
 def test_auto_picks_exact_then_branch_and_price_then_heuristic_by_size():
-    from mtsp_mav.planners import AUTO_BNP_MAX, choose_method
+    from mtsp_mav.core.planners import AUTO_BNP_MAX, choose_method
     assert choose_method(_problem(1, 8, 2, "makespan", False)) == "exact"
     assert choose_method(_problem(1, 13, 2, "makespan", False)) == "milp"      # its DP cover bound proves
     assert choose_method(_problem(1, 40, 3, "makespan", False)) == "bnp"
@@ -56,9 +56,9 @@ def test_auto_picks_exact_then_branch_and_price_then_heuristic_by_size():
 
 
 def test_auto_takes_the_dp_for_the_total_up_to_its_limit_and_no_heuristic_before_the_dp_bound():
-    from mtsp_mav.planners import auto_warm_share, choose_method
-    from mtsp_mav.planners.bounds import DP_MAX_TARGETS
-    from mtsp_mav.planners.exact import MAX_TARGETS
+    from mtsp_mav.core.planners import auto_warm_share, choose_method
+    from mtsp_mav.core.planners.bounds import DP_MAX_TARGETS
+    from mtsp_mav.core.planners.exact import MAX_TARGETS
     assert choose_method(_problem(1, MAX_TARGETS, 2, "total", False)) == "exact"
     assert choose_method(_problem(1, MAX_TARGETS + 1, 2, "total", False)) == "bnp"
     assert auto_warm_share(_problem(1, DP_MAX_TARGETS, 2, "makespan", False)) == 0.0
@@ -129,12 +129,12 @@ def test_catch_duration_is_convex_and_tangents_underestimate(seed, a, b, lam):
     h = 1e-4
     assert abs(float(g) - (f(a + h) - f(a - h)) / (2 * h)) < 1e-4 * (1 + abs(float(g)))
     hv, hg = home_tangent(p, 0, 0, a)
-    from mtsp_mav.planners.arcs import home_time
+    from mtsp_mav.core.planners.arcs import home_time
     assert float(hv + hg * (b - a)) <= float(home_time(p, 0, 0, b)) + 1e-7 * (1 + float(hv))
 
 
 def test_horizon_contains_the_optimal_catch_times():
-    from mtsp_mav.evaluate import route_times
+    from mtsp_mav.core.evaluate import route_times
     for seed in range(5):
         p = _problem(300 + seed, 6, 2, "total" if seed % 2 else "makespan", True)
         ex = solve_exact(p)
@@ -147,7 +147,7 @@ def test_horizon_contains_the_optimal_catch_times():
 
 def test_with_no_fly_zones_the_bound_stays_valid_and_auto_uses_the_dp():
     from helpers import random_scenario_dict
-    from mtsp_mav.scenario import scenario_from_dict
+    from mtsp_mav.core.scenario import scenario_from_dict
     d = random_scenario_dict(np.random.default_rng(3), 6, 2, mixed=False, speed_ratio=(0.1, 0.3))
     d["obstacles"] = [{"id": "z1", "polygon": [[20, 20], [80, 20], [80, 80], [20, 80]]},
                       {"id": "z2", "polygon": [[-90, -60], [-30, -60], [-30, -10], [-90, -10]]}]

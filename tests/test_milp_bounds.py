@@ -4,12 +4,12 @@ import math
 import numpy as np
 import pytest
 
-from mtsp_mav.evaluate import orders_value
-from mtsp_mav.planners import SolveParams, solve
-from mtsp_mav.planners.bounds import dp_makespan_bound, makespan_cover_bound, pruned_table
-from mtsp_mav.planners.exact import solve_exact, vehicle_table
-from mtsp_mav.planners.milp import solve_milp
-from mtsp_mav.problem import problem_from_scenario
+from mtsp_mav.core.evaluate import orders_value
+from mtsp_mav.core.planners import SolveParams, solve
+from mtsp_mav.core.planners.bounds import dp_makespan_bound, makespan_cover_bound, pruned_table
+from mtsp_mav.core.planners.exact import solve_exact, vehicle_table
+from mtsp_mav.core.planners.milp import solve_milp
+from mtsp_mav.core.problem import problem_from_scenario
 
 from helpers import random_scenario
 
@@ -60,7 +60,7 @@ def test_cover_bound_with_unpruned_tables_is_the_exact_makespan(seed):
 
 def test_dp_bound_is_for_makespan_only_and_respects_the_deadline():
     assert dp_makespan_bound(_problem(1, 5, 2, objective="total"), 1e9) is None
-    from mtsp_mav.planners.bounds import dp_bound
+    from mtsp_mav.core.planners.bounds import dp_bound
     assert dp_bound(_problem(3, 5, 2, objective="total"), 1e9, deadline=0.0) is None
     assert dp_makespan_bound(_problem(2, 9, 2), 1e9, deadline=0.0) is None
 
@@ -86,7 +86,7 @@ def test_milp_at_16_targets_is_proven_optimal_by_the_dp_bound():
 
 def test_with_no_fly_zones_the_dp_bound_stays_valid():
     from helpers import random_scenario_dict
-    from mtsp_mav.scenario import scenario_from_dict
+    from mtsp_mav.core.scenario import scenario_from_dict
     d = random_scenario_dict(np.random.default_rng(3), 6, 2, mixed=False, speed_ratio=(0.1, 0.3))
     d["obstacles"] = [{"id": "z1", "polygon": [[20, 20], [80, 20], [80, 80], [20, 80]]},
                       {"id": "z2", "polygon": [[-90, -60], [-30, -60], [-30, -10], [-90, -10]]}]
@@ -99,7 +99,7 @@ def test_with_no_fly_zones_the_dp_bound_stays_valid():
 
 @pytest.mark.parametrize("seed", range(0, 30, 2))
 def test_dp_total_bound_is_valid_and_tight_and_the_lagrangian_never_exceeds_the_optimum(seed):
-    from mtsp_mav.planners.bounds import dp_bound, lagrangian_total_bound
+    from mtsp_mav.core.planners.bounds import dp_bound, lagrangian_total_bound
     n, k = 1 + seed % 9, 1 + seed % 3
     p = _problem(800 + seed, n, k, objective="total", mixed=seed % 4 == 0, use_all=seed % 5 == 0 and n >= k)
     truth = solve_exact(p).value

@@ -6,12 +6,13 @@ import pymap3d
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from mtsp_mav.mission import (InvalidMissionError, build_missions, fence_polygons, mavlink_fields,
+from mtsp_mav.core.mission import (InvalidMissionError, build_missions, fence_polygons, mavlink_fields,
                               validate_mission)
-from mtsp_mav.plan import Plan, Route, Visit
-from mtsp_mav.planners import params_from_scenario, solve
-from mtsp_mav.problem import problem_from_scenario
-from mtsp_mav.scenario import load_scenario, scenario_from_dict
+from mtsp_mav.core.plan import Plan, Route, Visit
+from mtsp_mav.core.planners import params_from_scenario, solve
+from mtsp_mav.core.problem import problem_from_scenario
+from mtsp_mav.core.scenario import scenario_from_dict
+from mtsp_mav.adapters.files import load_scenario
 
 M = mavlink
 WP, TAKEOFF, SPEED = M.MAV_CMD_NAV_WAYPOINT, M.MAV_CMD_NAV_TAKEOFF, M.MAV_CMD_DO_CHANGE_SPEED

@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 from ardupilot_conversation import Row, stored_form
 from mocks_helpers import M, item
-from mtsp_mav.geodesy import Origin
+from mtsp_mav.core.geodesy import Origin
 from sitl_mocks.mission_server import Item, ardupilot_stored
 from sitl_mocks.params import ParamTable
 from sitl_mocks.streams import GLOBAL_POSITION_INT, GPS_RAW_INT, MISSION_CURRENT, SYS_STATUS, Streams

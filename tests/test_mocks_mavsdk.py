@@ -15,7 +15,7 @@ from mavsdk.plugins.mission_raw import MissionItem, MissionRaw  # noqa: E402
 from mavsdk.plugins.telemetry import Telemetry  # noqa: E402
 
 from mocks_helpers import scenario  # noqa: E402
-from mtsp_mav.geodesy import Origin  # noqa: E402
+from mtsp_mav.core.geodesy import Origin  # noqa: E402
 from sitl_mocks import MockFleet  # noqa: E402
 
 ORIGIN = Origin(47.397742, 8.545594, 488.0)

@@ -14,7 +14,7 @@ import pytest
 
 from mocks_helpers import (FIELDS, M, MiniGcs, item, positions_stamped_after, scenario, sends_nothing_for,
                            wait_for)
-from mtsp_mav.geodesy import Origin
+from mtsp_mav.core.geodesy import Origin
 from sitl_mocks import MockFleet
 
 pytestmark = pytest.mark.udp   # real MAVLink over loopback UDP

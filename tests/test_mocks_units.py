@@ -8,8 +8,8 @@ import time
 import pytest
 
 from mocks_helpers import M, item, scenario
-from mtsp_mav.geodesy import Origin
-from mtsp_mav.scenario import ScenarioError
+from mtsp_mav.core.geodesy import Origin
+from mtsp_mav.core.scenario import ScenarioError
 from sitl_mocks.clock import SimClock
 from sitl_mocks.config import sim_config, target_sysid_of
 from sitl_mocks.faults import FaultPipe, LinkFaults

@@ -6,10 +6,10 @@ import math
 import pymap3d
 import pytest
 
-from mtsp_mav.geodesy import Origin
-from mtsp_mav.link.connection import mavlink as M
-from mtsp_mav.link.station import GroundStation, target_report
-from mtsp_mav.tracks.sources import TrackFileError, read_tlog, write_tlog
+from mtsp_mav.core.geodesy import Origin
+from mtsp_mav.adapters.link.connection import mavlink as M
+from mtsp_mav.adapters.link.station import GroundStation, target_report
+from mtsp_mav.adapters.track_files import TrackFileError, read_tlog, write_tlog
 
 ORIGIN = Origin(47.397742, 8.545594, 488.0)
 T0 = 1_700_000_000.0

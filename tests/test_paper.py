@@ -4,11 +4,11 @@ import math
 import numpy as np
 import pytest
 
-from mtsp_mav.planners import SolveParams, solve
-from mtsp_mav.planners.exact import solve_exact
-from mtsp_mav.planners.paper import breakpoints_for, build_paper_model, solve_paper
-from mtsp_mav.problem import problem_from_scenario
-from mtsp_mav.scenario import load_scenario
+from mtsp_mav.core.planners import SolveParams, solve
+from mtsp_mav.core.planners.exact import solve_exact
+from mtsp_mav.core.planners.paper import breakpoints_for, build_paper_model, solve_paper
+from mtsp_mav.core.problem import problem_from_scenario
+from mtsp_mav.adapters.files import load_scenario
 
 from helpers import random_scenario
 

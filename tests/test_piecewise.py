@@ -7,18 +7,18 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from mtsp_mav.evaluate import route_times
-from mtsp_mav.intercept import catch_time
-from mtsp_mav.piecewise import PiecewiseMotion, Segments, with_tracks
-from mtsp_mav.planners.exact import solve_exact
-from mtsp_mav.problem import problem_from_scenario
+from mtsp_mav.core.evaluate import route_times
+from mtsp_mav.core.intercept import catch_time
+from mtsp_mav.core.piecewise import PiecewiseMotion, Segments, with_tracks
+from mtsp_mav.core.planners.exact import solve_exact
+from mtsp_mav.core.problem import problem_from_scenario
 
 from helpers import random_scenario
 
 
 # -- independent truth ------------------------------------------------------------------------------
 def true_pos(track, before, t):
-    """Target position by plain scalar interpolation (written apart from mtsp_mav.piecewise)."""
+    """Target position by plain scalar interpolation (written apart from mtsp_mav.core.piecewise)."""
     t0, e0, n0 = track[0]
     if t <= t0:
         return e0 + before[0] * (t - t0), n0 + before[1] * (t - t0)

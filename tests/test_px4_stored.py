@@ -8,7 +8,7 @@ from dataclasses import asdict
 
 import pytest
 
-from mtsp_mav.link.stored_form import same_stored
+from mtsp_mav.adapters.link.stored_form import same_stored
 from sitl_mocks.mission_server import Item, px4_stored
 
 NAN = math.nan

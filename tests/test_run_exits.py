@@ -13,8 +13,8 @@ import time
 
 import pytest
 
-from mtsp_mav.journal import read_journal
-from mtsp_mav.runner import RunOptions, run_with_mocks
+from mtsp_mav.adapters.journal import read_journal
+from mtsp_mav.app.runner import RunOptions, run_with_mocks
 from sitl_mocks.fleet import MockFleet
 
 from test_supervisor import scenario

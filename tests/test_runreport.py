@@ -9,9 +9,9 @@ import pytest
 from PIL import Image
 from rich.console import Console
 
-from mtsp_mav.cli import main
-from mtsp_mav.journal import Journal, read_journal
-from mtsp_mav.runreport import plot_run, print_summary, summary_from_journal
+from mtsp_mav.app.cli import main
+from mtsp_mav.adapters.journal import Journal, read_journal
+from mtsp_mav.app.runreport import plot_run, print_summary, summary_from_journal
 
 
 def _write_run(path, *, finished: bool = True):

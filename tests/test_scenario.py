@@ -7,8 +7,8 @@ import sys
 import pytest
 import yaml
 
-from mtsp_mav.cli import main
-from mtsp_mav.scenario import load_scenario
+from mtsp_mav.app.cli import main
+from mtsp_mav.adapters.files import load_scenario
 
 BASE = {
     "name": "t", "objective": "makespan",

@@ -7,8 +7,8 @@ import socket
 import time
 
 from link_helpers import free_udp_port
-from mtsp_mav.link.connection import Link, mavlink
-from mtsp_mav.link.signing import Signing, load_timestamps
+from mtsp_mav.adapters.link.connection import Link, mavlink
+from mtsp_mav.adapters.link.signing import Signing, load_timestamps
 from sitl_mocks.clock import SimClock
 from sitl_mocks.endpoint import UdpLink
 import pytest

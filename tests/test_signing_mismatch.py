@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from mtsp_mav.cli import main
+from mtsp_mav.app.cli import main
 from sitl_mocks.fleet import MockFleet
 
 from test_supervisor import scenario

@@ -19,17 +19,17 @@ from pathlib import Path
 import pytest
 import yaml
 
-from mtsp_mav.export import wpl_loads
-from mtsp_mav.geodesy import Origin
-from mtsp_mav.link import mission_client as mc
-from mtsp_mav.link.connection import mavlink
-from mtsp_mav.link.params import ParamError, get_param, set_param
-from mtsp_mav.link.station import GroundStation
-from mtsp_mav.link.telemetry import StreamKeeper
-from mtsp_mav.mission import mavlink_fields
-from mtsp_mav.runner import RunOptions, run_live, targets_follow
-from mtsp_mav.scenario import scenario_from_dict
-from mtsp_mav.sitl import SitlFleet, SitlSpec, find_launcher
+from mtsp_mav.core.export import wpl_loads
+from mtsp_mav.core.geodesy import Origin
+from mtsp_mav.adapters.link import mission_client as mc
+from mtsp_mav.adapters.link.connection import mavlink
+from mtsp_mav.adapters.link.params import ParamError, get_param, set_param
+from mtsp_mav.adapters.link.station import GroundStation
+from mtsp_mav.adapters.link.telemetry import StreamKeeper
+from mtsp_mav.core.mission import mavlink_fields
+from mtsp_mav.app.runner import RunOptions, run_live, targets_follow
+from mtsp_mav.core.scenario import scenario_from_dict
+from mtsp_mav.adapters.sitl import SitlFleet, SitlSpec, find_launcher
 from flight_truth import FlightTruth
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -13,7 +13,7 @@ import sys
 import pytest
 import yaml
 
-from mtsp_mav.sitl import SitlFleet
+from mtsp_mav.adapters.sitl import SitlFleet
 
 from test_sitl_ardupilot import (HOMES, LAUNCHER, ROOT, SPEEDUP, TARGETS, _observe_until_landed, pytestmark,  # noqa: F401
                                  signal_when_airborne, sitl_scenario, spec_at)

@@ -12,14 +12,14 @@ import struct
 import pymap3d
 import pytest
 
-from mtsp_mav.geofence import FENCE, polygons_from_degrees
-from mtsp_mav.link import mission_client as mc
-from mtsp_mav.link.fence import download_fence, upload_fence
-from mtsp_mav.link.params import get_param
-from mtsp_mav.link.station import GroundStation
-from mtsp_mav.mission import fence_polygons
-from mtsp_mav.scenario import scenario_from_dict
-from mtsp_mav.sitl import Px4Fleet, SitlFleet, SitlSpec, find_launcher, find_px4_launcher, px4_install_problem
+from mtsp_mav.core.geofence import FENCE, polygons_from_degrees
+from mtsp_mav.adapters.link import mission_client as mc
+from mtsp_mav.adapters.link.fence import download_fence, upload_fence
+from mtsp_mav.adapters.link.params import get_param
+from mtsp_mav.adapters.link.station import GroundStation
+from mtsp_mav.core.mission import fence_polygons
+from mtsp_mav.core.scenario import scenario_from_dict
+from mtsp_mav.adapters.sitl import Px4Fleet, SitlFleet, SitlSpec, find_launcher, find_px4_launcher, px4_install_problem
 
 from test_sitl_ardupilot import item, run_async
 
@@ -120,8 +120,8 @@ def test_px4_stores_the_grown_zone_as_its_fence():
 def test_the_supervisor_fences_a_real_copter_before_starting_it(tmp_path):
     import json
 
-    from mtsp_mav.link.station import TargetReport
-    from mtsp_mav.runner import RunOptions, run_live
+    from mtsp_mav.core.target_report import TargetReport
+    from mtsp_mav.app.runner import RunOptions, run_live
 
     doc = zone_scenario().model_dump(by_alias=True, exclude_none=True)
     doc["targets"] = [{"id": "T", "position": [30.0, -20.0]}]

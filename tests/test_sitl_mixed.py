@@ -27,9 +27,9 @@ from pathlib import Path
 import pytest
 import yaml
 
-from mtsp_mav.geodesy import Origin
-from mtsp_mav.scenario import scenario_from_dict
-from mtsp_mav.sitl import (Px4Fleet, SitlFleet, SitlSpec, find_launcher, find_px4_launcher, px4_gcs_port,
+from mtsp_mav.core.geodesy import Origin
+from mtsp_mav.core.scenario import scenario_from_dict
+from mtsp_mav.adapters.sitl import (Px4Fleet, SitlFleet, SitlSpec, find_launcher, find_px4_launcher, px4_gcs_port,
                            px4_install_problem)
 
 ROOT = Path(__file__).resolve().parents[1]

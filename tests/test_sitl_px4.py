@@ -14,15 +14,15 @@ import time
 import pytest
 import yaml
 
-from mtsp_mav.export import wpl_loads
-from mtsp_mav.geodesy import Origin
-from mtsp_mav.link import commands, mission_client as mc
-from mtsp_mav.link.connection import mavlink
-from mtsp_mav.link.start import StartError, arm_when_able, start_mission
-from mtsp_mav.link.station import GroundStation
-from mtsp_mav.link.telemetry import StreamKeeper
-from mtsp_mav.mission import mavlink_fields
-from mtsp_mav.sitl import Px4Fleet, SitlSpec, find_px4_launcher, px4_install_problem
+from mtsp_mav.core.export import wpl_loads
+from mtsp_mav.core.geodesy import Origin
+from mtsp_mav.adapters.link import commands, mission_client as mc
+from mtsp_mav.adapters.link.connection import mavlink
+from mtsp_mav.adapters.link.start import StartError, arm_when_able, start_mission
+from mtsp_mav.adapters.link.station import GroundStation
+from mtsp_mav.adapters.link.telemetry import StreamKeeper
+from mtsp_mav.core.mission import mavlink_fields
+from mtsp_mav.adapters.sitl import Px4Fleet, SitlSpec, find_px4_launcher, px4_install_problem
 from flight_truth import FlightTruth
 from test_sitl_ardupilot import item, run_async   # the ArduCopter tier's helpers (not its tests)
 
@@ -171,10 +171,10 @@ def waypoint(east: float, north: float, alt: float = 10.0) -> dict:
 
 def _replacement_mission(north: float):
     """The product's re-plan mission for an airborne PX4 copter with one target straight ahead, north."""
-    from mtsp_mav.mission import build_missions
-    from mtsp_mav.planners import params_from_scenario, solve
-    from mtsp_mav.problem import problem_from_scenario
-    from mtsp_mav.scenario import scenario_from_dict
+    from mtsp_mav.core.mission import build_missions
+    from mtsp_mav.core.planners import params_from_scenario, solve
+    from mtsp_mav.core.problem import problem_from_scenario
+    from mtsp_mav.core.scenario import scenario_from_dict
 
     scn = scenario_from_dict({
         "name": "replace", "origin": {"lat": HOME.lat, "lon": HOME.lon, "alt": HOME.alt},
@@ -203,7 +203,7 @@ def test_a_mission_replaced_in_flight_keeps_the_index_so_the_re_plan_lays_it_out
     no braking, no mode change, and the set-current to that index (confirmed through
     MISSION_CURRENT) changes nothing. The same mission unpadded has its RTL at index 2: PX4 switches
     to RTL and brakes (what the layout avoids); set back to AUTO at the waypoint it flies on."""
-    from mtsp_mav.inflight import kept_index_layout
+    from mtsp_mav.core.inflight import kept_index_layout
 
     first = [{**it, "seq": i} for i, it in enumerate([item(22, 6, (0, 0, 0, math.nan), LAT, LON, 10.0),
                                                       item(178, 2, (1, 5, -1, 0)), waypoint(0, 200),
@@ -257,8 +257,8 @@ def test_two_px4_copters_catch_every_target_one_turning(tmp_path):
     import json
     import os
 
-    from mtsp_mav.runner import RunOptions, run_live, targets_follow
-    from mtsp_mav.scenario import scenario_from_dict
+    from mtsp_mav.app.runner import RunOptions, run_live, targets_follow
+    from mtsp_mav.core.scenario import scenario_from_dict
     from sitl_mocks.fleet import MockFleet   # the target emitters (the test's, not the product's)
 
     doc = {"name": "px4", "objective": "makespan", "origin": {"lat": HOME.lat, "lon": HOME.lon, "alt": HOME.alt},

@@ -6,7 +6,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from mtsp_mav.sitl import px4_install_problem, px4_relinked
+from mtsp_mav.adapters.sitl import px4_install_problem, px4_relinked
 
 
 def _fake_install(root: Path, *, flattened: bool, helper_text: str = "px4") -> Path:

@@ -8,10 +8,10 @@ import numpy as np
 import pymap3d
 import pytest
 
-from mtsp_mav.geodesy import Origin
-from mtsp_mav.link.connection import mavlink as M
-from mtsp_mav.scenario import scenario_from_dict
-from mtsp_mav.tracks.sources import TrackFileError, read_tlog, read_tracks, read_tracks_csv, write_tlog
+from mtsp_mav.core.geodesy import Origin
+from mtsp_mav.adapters.link.connection import mavlink as M
+from mtsp_mav.core.scenario import scenario_from_dict
+from mtsp_mav.adapters.track_files import TrackFileError, read_tlog, read_tracks, read_tracks_csv, write_tlog
 
 ORIGIN = Origin(47.397742, 8.545594, 488.0)
 T0 = 1_700_000_000.0   # Unix seconds of the log's first message

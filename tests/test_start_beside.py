@@ -7,9 +7,9 @@ import asyncio
 
 import pytest
 
-from mtsp_mav.journal import read_journal
-from mtsp_mav.runner import RunOptions, run_live
-from mtsp_mav.scenario import scenario_from_dict
+from mtsp_mav.adapters.journal import read_journal
+from mtsp_mav.app.runner import RunOptions, run_live
+from mtsp_mav.core.scenario import scenario_from_dict
 from sitl_mocks.fleet import MockFleet
 
 pytestmark = pytest.mark.udp   # real MAVLink over loopback UDP

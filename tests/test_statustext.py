@@ -1,7 +1,7 @@
 """STATUSTEXT reassembly against hand-made chunk sequences (PX4's, measured on SITL, and others)."""
 from __future__ import annotations
 
-from mtsp_mav.link.statustext import reassemble
+from mtsp_mav.adapters.link.statustext import reassemble
 
 FIRST = "Arming denied: Resolve system health failures firs"   # 50 bytes, as PX4 SITL sent it
 

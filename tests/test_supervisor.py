@@ -10,10 +10,10 @@ from pathlib import Path
 
 import pytest
 
-from mtsp_mav.cli import main
-from mtsp_mav.journal import read_journal
-from mtsp_mav.runner import RunOptions, run_with_mocks
-from mtsp_mav.scenario import scenario_from_dict
+from mtsp_mav.app.cli import main
+from mtsp_mav.adapters.journal import read_journal
+from mtsp_mav.app.runner import RunOptions, run_with_mocks
+from mtsp_mav.core.scenario import scenario_from_dict
 
 pytestmark = pytest.mark.udp   # real MAVLink over loopback UDP
 
@@ -124,7 +124,7 @@ def test_silent_target_is_dropped_or_flagged_and_the_others_caught(tmp_path, act
 def test_tiny_budget_keeps_the_vehicles_on_the_previous_plan(tmp_path, monkeypatch):
     """On a live clock (mission time runs on while the planner works) a plan later than the budget
     is abandoned: the mocks' stepped clock is made to behave as one."""
-    from mtsp_mav.supervisor import SteppedDriver
+    from mtsp_mav.app.supervisor import SteppedDriver
     monkeypatch.setattr(SteppedDriver, "waits_for_loop", False)
     scn = scenario(**{"supervisor.replan_budget": 1e-6, "supervisor.max_duration": 150.0,
                       "sim.targets.T2": {"rate_hz": 2, "noise_m": 0.3,
@@ -229,7 +229,7 @@ def test_replay_of_a_tlog_with_a_new_target(tmp_path, capsys):
     scenario does not list appears in a CSV replay mid-mission and is planned for and caught."""
     from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-    from mtsp_mav.tracks.sources import write_tlog
+    from mtsp_mav.adapters.track_files import write_tlog
 
     scn = scenario()
     scn_file = tmp_path / "s.json"

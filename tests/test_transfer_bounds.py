@@ -11,10 +11,10 @@ import pytest
 
 from link_helpers import free_udp_port, sample_items
 from loopback_peers import FAST, SYSID, Peer, with_peer
-from mtsp_mav.link.connection import mavlink as M
-from mtsp_mav.link.mission_client import (FINAL_ACK_RESENDS, STALE_ACKS, MissionError, MissionResultError,
+from mtsp_mav.adapters.link.connection import mavlink as M
+from mtsp_mav.adapters.link.mission_client import (FINAL_ACK_RESENDS, STALE_ACKS, MissionError, MissionResultError,
                                           MissionTimeout, Timeouts, download, upload, upload_all)
-from mtsp_mav.link.station import GroundStation
+from mtsp_mav.adapters.link.station import GroundStation
 
 pytestmark = pytest.mark.udp   # real MAVLink over loopback UDP
 

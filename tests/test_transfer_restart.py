@@ -10,8 +10,8 @@ import pytest
 
 from link_helpers import sample_items
 from loopback_peers import FAST, SYSID, Peer, with_peer
-from mtsp_mav.link.connection import mavlink as M
-from mtsp_mav.link.mission_client import MissionError, MissionTimeout, download, upload
+from mtsp_mav.adapters.link.connection import mavlink as M
+from mtsp_mav.adapters.link.mission_client import MissionError, MissionTimeout, download, upload
 
 pytestmark = pytest.mark.udp   # real MAVLink over loopback UDP
 

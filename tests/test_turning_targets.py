@@ -1,5 +1,5 @@
 """Every method times turning targets (piecewise tracks, Problem.motion) as the exact DP does
-(issues 19 and 14: one timing model, `mtsp_mav.timing`): each plan's value is its routes re-timed independently along the tracks
+(issues 19 and 14: one timing model, `mtsp_mav.core.timing`): each plan's value is its routes re-timed independently along the tracks
 (grid search and bisection, test_piecewise.true_catch), no bound exceeds the DP's optimum (the DP
 with tracks is checked against brute force in test_piecewise), and `optimal` only at it."""
 import math
@@ -7,12 +7,12 @@ import math
 import numpy as np
 import pytest
 
-from mtsp_mav.piecewise import with_tracks
-from mtsp_mav.planners import SolveParams, solve
-from mtsp_mav.planners.arcs import horizon, simple_lower_bound, tau
-from mtsp_mav.planners.exact import solve_exact
-from mtsp_mav.planners.milp import solve_milp
-from mtsp_mav.problem import problem_from_scenario
+from mtsp_mav.core.piecewise import with_tracks
+from mtsp_mav.core.planners import SolveParams, solve
+from mtsp_mav.core.planners.arcs import horizon, simple_lower_bound, tau
+from mtsp_mav.core.planners.exact import solve_exact
+from mtsp_mav.core.planners.milp import solve_milp
+from mtsp_mav.core.problem import problem_from_scenario
 
 from helpers import random_scenario
 from test_piecewise import brute_force_tracks, true_catch, true_pos

@@ -1,7 +1,7 @@
 """Mission time from the vehicles' boot-time stamps (SITL --speedup), on a hand-stepped wall clock."""
 import pytest
 
-from mtsp_mav.link.vehicle_clock import VehicleClock
+from mtsp_mav.adapters.link.vehicle_clock import VehicleClock
 
 
 class Wall:

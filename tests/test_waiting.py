@@ -7,7 +7,7 @@ import asyncio
 
 import pytest
 
-from mtsp_mav.link.waiting import cancelled, next_within, within
+from mtsp_mav.adapters.link.waiting import cancelled, next_within, within
 
 
 def _cancel_as_the_item_arrives(wait) -> tuple[bool, int]:

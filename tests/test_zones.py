@@ -11,11 +11,12 @@ import yaml
 from shapely.geometry import LineString, Point, Polygon
 from shapely.ops import unary_union
 
-from mtsp_mav.cli import main
-from mtsp_mav.planners.exact import solve_exact
-from mtsp_mav.problem import problem_from_scenario
-from mtsp_mav.scenario import ScenarioError, load_scenario, scenario_from_dict
-from mtsp_mav.zones import FreeSpace, UnreachableError, grow, path_violations
+from mtsp_mav.app.cli import main
+from mtsp_mav.core.planners.exact import solve_exact
+from mtsp_mav.core.problem import problem_from_scenario
+from mtsp_mav.core.scenario import ScenarioError, scenario_from_dict
+from mtsp_mav.adapters.files import load_scenario
+from mtsp_mav.core.zones import FreeSpace, UnreachableError, grow, path_violations
 
 
 # ------------------------------------------------------------------------------------------
@@ -37,7 +38,7 @@ def star_polygon(rng: np.random.Generator, centre, r_lo=5.0, r_hi=20.0) -> list[
 def independent_distance(union, p, x) -> float:
     """Shortest free path length p -> x: Dijkstra over ALL vertices of the zones, visibility by shapely.
 
-    Written without mtsp_mav.zones: a segment is blocked iff its interior meets the zones' interior
+    Written without mtsp_mav.core.zones: a segment is blocked iff its interior meets the zones' interior
     (shapely relate, DE-9IM 'T********'); x inside a zone is unreachable.
     """
     if union.contains(Point(x)):

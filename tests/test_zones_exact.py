@@ -9,11 +9,11 @@ import pytest
 from shapely.geometry import LineString, Polygon
 from shapely.ops import unary_union
 
-from mtsp_mav.evaluate import combine
-from mtsp_mav.planners.exact import solve_exact
-from mtsp_mav.problem import problem_from_scenario
-from mtsp_mav.scenario import scenario_from_dict
-from mtsp_mav.zones import path_violations
+from mtsp_mav.core.evaluate import combine
+from mtsp_mav.core.planners.exact import solve_exact
+from mtsp_mav.core.problem import problem_from_scenario
+from mtsp_mav.core.scenario import scenario_from_dict
+from mtsp_mav.core.zones import path_violations
 
 from test_zones import star_polygon
 

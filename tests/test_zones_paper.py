@@ -5,11 +5,11 @@ import math
 
 import pytest
 
-from mtsp_mav.planners import SolveParams, solve
-from mtsp_mav.planners.exact import solve_exact
-from mtsp_mav.planners.paper_zones import solve_paper_zones
-from mtsp_mav.problem import problem_from_scenario
-from mtsp_mav.scenario import load_scenario
+from mtsp_mav.core.planners import SolveParams, solve
+from mtsp_mav.core.planners.exact import solve_exact
+from mtsp_mav.core.planners.paper_zones import solve_paper_zones
+from mtsp_mav.core.problem import problem_from_scenario
+from mtsp_mav.adapters.files import load_scenario
 
 from test_zones_exact import _check_paths, zone_scenario
 

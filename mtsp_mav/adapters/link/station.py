@@ -15,7 +15,8 @@ from collections import deque
 from dataclasses import dataclass, field
 from typing import Any, Callable, Iterable, Iterator
 
-from ..geodesy import Origin
+from ...core.geodesy import Origin
+from ...core.target_report import TargetReport
 from .connection import SIGNING_NOTES, Link, mavlink, opaque_id
 from .signing import Signing
 from .statustext import Pending, reassemble
@@ -74,20 +75,6 @@ class VehicleState:
     def dialect(self) -> str:
         return {mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA: "ardupilot", mavlink.MAV_AUTOPILOT_PX4: "px4"}.get(
             self.autopilot, "generic")
-
-
-@dataclass(frozen=True)
-class TargetReport:
-    """A target's position (and velocity when the message has one) in the local frame, timestamped."""
-
-    target: str
-    sysid: int
-    t_s: float
-    east_m: float
-    north_m: float
-    vel_east_mps: float | None
-    vel_north_mps: float | None
-    source: str
 
 
 @dataclass

@@ -23,7 +23,7 @@ from __future__ import annotations
 import math
 from typing import Any, Callable, Mapping
 
-from ..geofence import FENCE, stored_fence_item
+from ...core.geofence import FENCE, stored_fence_item
 
 # ArduPilot: commands stored with a location (AP_Mission::stored_in_location)
 _AP_LOCATION = frozenset({16, 17, 18, 19, 21, 22, 30, 31, 82, 83, 84, 85, 94, 179, 189, 195, 201})

@@ -4,7 +4,7 @@ from __future__ import annotations
 from rich.console import Console
 from rich.table import Table
 
-from .plan import Plan
+from ..core.plan import Plan
 
 
 def plan_table(plan: Plan, console: Console | None = None) -> None:

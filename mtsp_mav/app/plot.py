@@ -6,8 +6,8 @@ from pathlib import Path
 from matplotlib import rcParams
 from matplotlib.figure import Figure
 
-from .plan import Plan
-from .scenario import Scenario
+from ..core.plan import Plan
+from ..core.scenario import Scenario
 
 
 def plot_plan(scenario: Scenario, plan: Plan, path: str | Path) -> None:

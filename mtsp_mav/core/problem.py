@@ -1,7 +1,7 @@
 """The numeric form of a scenario that every planner works on, with its exact timing model.
 
 A Problem is arrays (targets' positions and velocities, vehicles' speeds, starts, start
-times and homes) plus its timing model (`timing`, see `mtsp_mav.timing`), which every
+times and homes) plus its timing model (`timing`, see `mtsp_mav.core.timing`), which every
 planner and the evaluator share, so that no two parts of the program can disagree about a
 time: the constant-velocity closed form, or the no-fly zones (paths around them), or a
 target motion when `motion` is set (e.g. a `piecewise.PiecewiseMotion`; motion and zones

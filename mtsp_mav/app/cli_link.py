@@ -15,19 +15,20 @@ import time
 from pathlib import Path
 from typing import Any, Awaitable, TypeVar
 
-from ..argtypes import int_range, positive_float
-from ..errors import UsageError
-from ..export import (FIRMWARE_TYPE, MissionFile, MissionFileError, _home_item, check_sendable, for_vehicle,
-                      item_frame, plan_dumps, plan_fence, plan_loads, wpl_dumps, wpl_loads, write_atomic)
-from ..geofence import FencePolygon
-from ..mission import Mission, MissionItem, mavlink_fields
-from ..textfile import InputFileError, read_text
-from .connection import LinkError, check_url, mavlink
-from .fence import upload_fence
-from .mission_client import MissionError, download_with_id, same_items, upload
-from .signing import ENV_VAR, Signing, SigningKeyError, command_line_signing, load_key
-from .station import GroundStation, VehicleState
-from .waiting import within
+from .argtypes import int_range, positive_float
+from ..core.errors import UsageError
+from ..core.export import FIRMWARE_TYPE, MissionFile, MissionFileError, _home_item, check_sendable, for_vehicle, item_frame, plan_dumps, plan_fence, plan_loads, wpl_dumps, wpl_loads
+from ..adapters.files import write_atomic
+from ..core.geofence import FencePolygon
+from ..core.mission import Mission, MissionItem, mavlink_fields
+from ..core.text import InputFileError
+from ..adapters.files import read_text
+from ..adapters.link.connection import LinkError, check_url, mavlink
+from ..adapters.link.fence import upload_fence
+from ..adapters.link.mission_client import MissionError, download_with_id, same_items, upload
+from ..adapters.link.signing import ENV_VAR, Signing, SigningKeyError, command_line_signing, load_key
+from ..adapters.link.station import GroundStation, VehicleState
+from ..adapters.link.waiting import within
 
 T = TypeVar("T")
 SUFFIXES = (".plan", ".waypoints")
@@ -200,7 +201,7 @@ def _as_item(d: dict[str, Any], seq: int) -> MissionItem:
 
 async def _home(gs: GroundStation, v: VehicleState) -> tuple[int, int, float] | None:
     """HOME_POSITION (lat, lon degE7, AMSL m) on request; None if the vehicle does not answer."""
-    from .commands import CommandError, command
+    from ..adapters.link.commands import CommandError, command
     with gs.listen(v.sysid, "HOME_POSITION") as q:
         try:
             await command(gs, v.sysid, mavlink.MAV_CMD_REQUEST_MESSAGE, (float(mavlink.MAVLINK_MSG_ID_HOME_POSITION),),

@@ -29,7 +29,7 @@ import numpy as np
 Vec = tuple[float, float]
 
 class Report(Protocol):
-    """What the filter needs from a report (mtsp_mav.link.station.TargetReport has it)."""
+    """What the filter needs from a report (`core.target_report.TargetReport` has it)."""
 
     target: str
     t_s: float

@@ -15,20 +15,16 @@ Conventions of the files (those of QGroundControl, MAVProxy and Mission Planner)
 """
 from __future__ import annotations
 
-import errno
 import json
 import math
-import os
-import tempfile
 from dataclasses import dataclass, replace
-from pathlib import Path
 from typing import Any, Sequence
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from .geodesy import from_e7, to_e7
 from .geofence import FencePolygon, check_polygon, polygons_from_degrees
-from .textfile import InputFileError, parse_json
+from .text import InputFileError, parse_json
 from .mission import (FRAME_GLOBAL_INT, MAV_CMD_NAV_WAYPOINT, InvalidMissionError, Mission, MissionItem,
                       validate_mission)
 
@@ -369,51 +365,6 @@ def file_stem(scenario_name: str, vehicle_id: str) -> str:
     return stem
 
 
-def _staged(path: Path, text: str) -> str:
-    """`text` written and synced to a temporary file beside `path`; returns the temporary's name."""
-    fd, tmp = tempfile.mkstemp(prefix=".mtsp-", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-    except BaseException:
-        _unlink(tmp)
-        raise
-    return tmp
-
-
-def _unlink(path: str | Path) -> None:
-    try:
-        os.unlink(path)
-    except OSError:
-        pass
-
-
-def write_atomic(path: str | Path, text: str) -> Path:
-    """Write via a temporary file in the same directory and rename, so no half file is ever seen."""
-    return write_all({Path(path): text})[0]
-
-
-def write_all(files: dict[Path, str]) -> list[Path]:
-    """Write every file or none: all are staged to temporary files first (a name the file system
-    refuses, a full disk), and only when every one is staged are they renamed into place."""
-    for p in files:
-        if len(p.name.encode()) > NAME_MAX:
-            raise OSError(errno.ENAMETOOLONG, os.strerror(errno.ENAMETOOLONG), str(p))
-    staged: dict[Path, str] = {}
-    try:
-        for p, text in files.items():
-            staged[p] = _staged(p, text)
-        for p, tmp in staged.items():
-            os.replace(tmp, p)
-    except BaseException:
-        for tmp in staged.values():
-            _unlink(tmp)
-        raise
-    return list(files)
-
-
 def render_files(scenario_name: str, missions: dict[str, Mission], formats: Sequence[str],
                  fence: Sequence[Sequence[tuple[float, float]]] = ()) -> dict[str, str]:
     """File name -> text for every mission and format ('plan', 'wpl'); pure, nothing written."""
@@ -425,10 +376,3 @@ def render_files(scenario_name: str, missions: dict[str, Mission], formats: Sequ
         if "wpl" in formats:
             out[f"{stem}.waypoints"] = wpl_dumps(mission)
     return out
-
-
-def write_files(out_dir: str | Path, files: dict[str, str]) -> list[Path]:
-    """Write rendered files atomically into out_dir (created if missing); returns the paths."""
-    d = Path(out_dir)
-    d.mkdir(parents=True, exist_ok=True)
-    return write_all({d / name: text for name, text in files.items()})

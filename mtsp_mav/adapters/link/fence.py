@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Sequence
 
-from ..geofence import FENCE, FencePolygon, fence_items, polygons_of_items
+from ...core.geofence import FENCE, FencePolygon, fence_items, polygons_of_items
 from .mission_client import MissionError, Timeouts, download, same_items, upload
 from .station import GroundStation
 

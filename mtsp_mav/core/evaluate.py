@@ -1,6 +1,6 @@
 """Exact timing of given visiting orders: the one scorer that every planner's routes go through.
 
-The model (the seed paper's, see mtsp_mav.fifo): a route is a visiting order, every target
+The model (the seed paper's, see mtsp_mav.core.fifo): a route is a visiting order, every target
 is caught at the earliest moment after the previous catch, then the vehicle flies home. With
 targets slower than the vehicles that is also the best catch (leaving a target later never
 reaches the next one earlier) unless a target walks through a no-fly zone.

@@ -8,11 +8,11 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from .errors import UsageError
+from ..core.errors import UsageError
 from .liveview import LiveView
-from .scenario import load_scenario
+from ..adapters.files import load_scenario
 
-DEMO_SCENARIO = Path(__file__).resolve().parent / "data" / "demo.yaml"
+DEMO_SCENARIO = Path(__file__).resolve().parents[1] / "data" / "demo.yaml"
 
 
 def add_run_commands(sub: Any) -> None:
@@ -86,7 +86,7 @@ def _vehicle_urls(specs: list[str], scenario) -> dict[int, str]:
 
 def _run(coro) -> dict[str, Any]:
     """Run the loop; a run that cannot start (no plan, no vehicle answering) is a one-line error."""
-    from .link.connection import LinkError
+    from ..adapters.link.connection import LinkError
     from .supervisor import SupervisorError
     try:
         return asyncio.run(coro)
@@ -96,8 +96,8 @@ def _run(coro) -> dict[str, Any]:
 
 def _need_origin(scenario, what: str) -> None:
     """Before any vehicle is touched: the scenario must be one that missions can be made from."""
-    from .planners import PlannerError
-    from .problem import problem_from_scenario
+    from ..core.planners import PlannerError
+    from ..core.problem import problem_from_scenario
     if scenario.anchor is None:
         raise UsageError(f"{what}: scenario {scenario.name} has no origin, so no mission can be made "
                          f"(add origin: {{lat: .., lon: .., alt: ..}})")
@@ -110,7 +110,7 @@ def _need_origin(scenario, what: str) -> None:
 
 
 def _finish(summary: dict[str, Any], journal: Path, png: Path, as_json: bool) -> int:
-    from .journal import read_journal
+    from ..adapters.journal import read_journal
     from .runreport import plot_run, print_summary
     plot_run(read_journal(journal), png)
     if as_json:
@@ -176,7 +176,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     opts = RunOptions("demo", journal, seed=args.seed, quiet=args.quiet)
     if args.sitl is not None:
         from .runner import run_with_sitl
-        from .sitl import find_launcher
+        from ..adapters.sitl import find_launcher
         launcher = find_launcher(args.sitl or None)
         if launcher is None:
             raise UsageError(f"--sitl: no ArduCopter SITL launcher at {args.sitl!r}" if args.sitl else
@@ -191,7 +191,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 def cmd_replay(args: argparse.Namespace) -> int:
     from .runner import RunOptions, run_live, run_with_mocks
-    from .tracks.sources import TrackFileError, read_tracks
+    from ..adapters.track_files import TrackFileError, read_tracks
     scenario = load_scenario(args.scenario)
     _need_origin(scenario, "replay")
     try:
@@ -208,8 +208,8 @@ def cmd_replay(args: argparse.Namespace) -> int:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from .link.connection import LinkError, check_url
-    from .link.signing import SigningKeyError, command_line_signing, load_key
+    from ..adapters.link.connection import LinkError, check_url
+    from ..adapters.link.signing import SigningKeyError, command_line_signing, load_key
     from .runner import RunOptions, run_live
     scenario = load_scenario(args.scenario)
     _need_origin(scenario, "run")

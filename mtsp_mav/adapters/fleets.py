@@ -6,7 +6,7 @@ from __future__ import annotations
 from importlib.metadata import entry_points
 from typing import Any
 
-from .errors import UsageError
+from ..core.errors import UsageError
 
 GROUP = "mtsp_mav.fleets"
 

@@ -20,32 +20,33 @@ import time
 from dataclasses import dataclass, field, replace
 from typing import Any, Callable, Protocol, Sequence
 
-from . import catch as catch_test
-from .evaluate import build_plan
-from .journal import Journal
-from .link import commands
-from .link.commands import CommandError
-from .link.mission_client import MissionError, MissionTimeout, set_current, upload_all
-from .link.fence import upload_fence
-from .link.guided import steer
-from .link.start import StartError, configure_waypoints, start_mission
-from .link.station import GroundStation, TargetReport, VehicleState
-from .link.vehicle_clock import VehicleClock
-from .link.waiting import cancelled, within
-from .mission import (MAV_CMD_NAV_TAKEOFF, Mission, InvalidMissionError, build_route_mission,
+from ..core import catch as catch_test
+from ..core.evaluate import build_plan
+from ..adapters.journal import Journal
+from ..adapters.link import commands
+from ..adapters.link.commands import CommandError
+from ..adapters.link.mission_client import MissionError, MissionTimeout, set_current, upload_all
+from ..adapters.link.fence import upload_fence
+from ..adapters.link.guided import steer
+from ..adapters.link.start import StartError, configure_waypoints, start_mission
+from ..adapters.link.station import GroundStation, VehicleState
+from ..core.target_report import TargetReport
+from ..adapters.link.vehicle_clock import VehicleClock
+from ..adapters.link.waiting import cancelled, within
+from ..core.mission import (MAV_CMD_NAV_TAKEOFF, Mission, InvalidMissionError, build_route_mission,
                       mavlink_fields, vehicle_altitude)
-from .geodesy import to_e7
-from .geofence import polygons_from_degrees
-from .mission import fence_polygons
-from .inflight import kept_index_layout
-from .plan import Plan, Route
-from .pursuit import aim, in_range
-from .planners import AUTO_EXACT_MAX, PlannerError, SolveParams, params_from_scenario, solve
-from .problem import problem_from_scenario
-from .replan import (TargetNow, VehicleNow, adoption_margin_s, choose_plan, closest_approach, drifted,
+from ..core.geodesy import to_e7
+from ..core.geofence import polygons_from_degrees
+from ..core.mission import fence_polygons
+from ..core.inflight import kept_index_layout
+from ..core.plan import Plan, Route
+from ..core.pursuit import aim, in_range
+from ..core.planners import AUTO_EXACT_MAX, PlannerError, SolveParams, params_from_scenario, solve
+from ..core.problem import problem_from_scenario
+from ..core.replan import (TargetNow, VehicleNow, adoption_margin_s, choose_plan, closest_approach, drifted,
                      flight_phase, landed_with_work, needs_start, needs_upload, present_scenario, remaining_orders)
-from .scenario import Scenario
-from .tracks.gate import GatedEstimator, Verdict, gate_for
+from ..core.scenario import Scenario
+from ..core.gate import GatedEstimator, Verdict, gate_for
 
 HOME_RADIUS_M = 3.0
 VEHICLE_LOG_PERIOD_S = 1.0   # vehicle positions go to the journal about once a second

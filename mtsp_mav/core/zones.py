@@ -29,7 +29,7 @@ path (c = p for the direct segment, dist(p, p) = 0):
 
 f_c is strictly decreasing (|d/dt' |c q(t')|| <= |v| < s), so {f_c <= 0} = [T_c, inf) where
 T_c is the closed-form straight catch from c leaving at t + dist(p, c)/s
-(mtsp_mav.intercept.catch_time). Hence T* = min over c of T*_c, T*_c = inf([T_c, inf) & V_c).
+(mtsp_mav.core.intercept.catch_time). Hence T* = min over c of T*_c, T*_c = inf([T_c, inf) & V_c).
 Two facts make this cheap and exact:
 
 1. T_c >= T_p for every c (triangle inequality), so when the direct straight catch is
@@ -61,7 +61,7 @@ catch with (masks, n) arrays); corner distances of a fixed point (starts, homes)
 Earliest catch is best (FIFO) with zones whenever targets stay outside the (margin-grown)
 zones between catches, because the vehicle can then shadow the target; a target that crosses
 a zone may be better caught later on its far side. The model stays earliest-catch; where FIFO
-may fail the planners account for it (`inside_intervals` here, the rest in mtsp_mav.fifo).
+may fail the planners account for it (`inside_intervals` here, the rest in mtsp_mav.core.fifo).
 """
 from __future__ import annotations
 

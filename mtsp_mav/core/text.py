@@ -1,14 +1,13 @@
-"""Operator files read as text and parsed as JSON or YAML, every way of being bad one line.
+"""Operator documents parsed as JSON or YAML, every way of being bad one line.
 
-Every file the tools read (scenarios, plan JSON, `.plan` missions, journals, mock configs)
-goes through here, so a file that is not UTF-8, or nests deeper than any real document
-(`[` x 100000, which would blow Python's recursion limit), is refused with one line
+Every file the tools read (scenarios, plan JSON, `.plan` missions, journals, mock configs) is
+parsed here (and read by `adapters.files.read_text`), so a document that nests deeper than any
+real one (`[` x 100000, which would blow Python's recursion limit) is refused with one line
 naming the file and the problem instead of a traceback.
 """
 from __future__ import annotations
 
 import json
-from pathlib import Path
 from typing import Any
 
 import yaml
@@ -18,18 +17,6 @@ MAX_DEPTH = 64      # nesting levels: a scenario or a mission file needs fewer t
 
 class InputFileError(ValueError):
     """A file that cannot be used: the message is one line naming the file and the problem."""
-
-
-def read_text(path: str | Path, what: str = "file") -> str:
-    """The file's text as UTF-8; unreadable or non-UTF-8 files raise InputFileError."""
-    p = Path(path)
-    try:
-        return p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise InputFileError(f"{p}: cannot read {what} ({exc.strerror or exc})") from None
-    except UnicodeDecodeError as exc:
-        raise InputFileError(f"{p}: not a UTF-8 text file (byte 0x{exc.object[exc.start]:02x} "
-                             f"at offset {exc.start})") from None
 
 
 def parse_json(text: str, source: str) -> Any:

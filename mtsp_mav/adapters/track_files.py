@@ -23,10 +23,11 @@ import struct
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
-from ..geodesy import Origin
-from ..link.connection import mavlink, mavutil
-from ..link.station import TargetReport, target_report
-from ..scenario import MAX_DISTANCE_M, MAX_SPEED_MPS, MAX_TIME_S
+from ..core.geodesy import Origin
+from .link.connection import mavlink, mavutil
+from .link.station import target_report
+from ..core.target_report import TargetReport
+from ..core.scenario import MAX_DISTANCE_M, MAX_SPEED_MPS, MAX_TIME_S
 
 TARGET_MESSAGES = ("ADSB_VEHICLE", "FOLLOW_TARGET", "GLOBAL_POSITION_INT")
 _VELOCITY_COLUMNS = (("ve", "vn"), ("vel_east", "vel_north"))

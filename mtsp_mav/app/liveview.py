@@ -9,7 +9,7 @@ from rich.live import Live
 from rich.table import Table
 from rich.text import Text
 
-from .link.commands import mode_name
+from ..adapters.link.commands import mode_name
 
 
 def render(sup: Any) -> Group:

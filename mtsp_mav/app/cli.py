@@ -11,9 +11,11 @@ from pathlib import Path
 from typing import NoReturn, Sequence
 
 from .argtypes import int_range, positive_float
-from .errors import UsageError
-from .scenario import ScenarioError, load_scenario
-from .textfile import InputFileError, parse_json, read_text
+from ..core.errors import UsageError
+from ..core.scenario import ScenarioError
+from ..adapters.files import load_scenario
+from ..core.text import InputFileError, parse_json
+from ..adapters.files import read_text
 
 EXIT_BAD_INPUT = 2
 
@@ -24,9 +26,9 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _cmd_plan(args: argparse.Namespace) -> int:
-    from .planners import PlannerError, params_from_scenario, solve
-    from .plan import plan_to_json
-    from .problem import problem_from_scenario
+    from ..core.planners import PlannerError, params_from_scenario, solve
+    from ..core.plan import plan_to_json
+    from ..core.problem import problem_from_scenario
     from .report import plan_table
 
     scenario = load_scenario(args.scenario)
@@ -79,9 +81,10 @@ def _check_writable(path: str, suffix: str, flag: str) -> None:
 
 def _cmd_export(args: argparse.Namespace) -> int:
     """Plan (when given a scenario) and write per-vehicle QGC .plan and/or WPL files."""
-    from .export import render_files, write_files
-    from .mission import InvalidMissionError, build_missions, fence_polygons
-    from .plan import plan_from_dict
+    from ..core.export import render_files
+    from ..adapters.files import write_files
+    from ..core.mission import InvalidMissionError, build_missions, fence_polygons
+    from ..core.plan import plan_from_dict
 
     source = Path(args.input)
     doc = None
@@ -99,8 +102,8 @@ def _cmd_export(args: argparse.Namespace) -> int:
     else:
         if args.scenario is not None:
             raise UsageError(f"export: --scenario is only for a plan JSON; {source} is a scenario")
-        from .planners import PlannerError, params_from_scenario, solve
-        from .problem import problem_from_scenario
+        from ..core.planners import PlannerError, params_from_scenario, solve
+        from ..core.problem import problem_from_scenario
         scenario = load_scenario(source)
         if scenario.anchor is None:     # refuse before spending time planning
             raise UsageError(f"scenario {scenario.name}: no origin, so its local plan cannot become a mission "
@@ -130,12 +133,12 @@ def _cmd_export(args: argparse.Namespace) -> int:
 
 
 def _cmd_upload(args: argparse.Namespace) -> int:
-    from .link.cli_commands import cmd_upload
+    from .cli_link import cmd_upload
     return cmd_upload(args)
 
 
 def _cmd_download(args: argparse.Namespace) -> int:
-    from .link.cli_commands import cmd_download
+    from .cli_link import cmd_download
     return cmd_download(args)
 
 
@@ -143,8 +146,8 @@ def _cmd_report(args: argparse.Namespace) -> int:
     """Summarise a run journal: tables (or the summary JSON with --json) and a PNG of the run."""
     import json
 
-    from .journal import JournalError, read_journal
-    from .journal_shape import check_records
+    from ..adapters.journal import JournalError, read_journal
+    from ..core.journal_shape import check_records
     from .runreport import plot_run, print_summary, summary_from_journal
 
     png = args.png if args.png is not None else str(Path(args.journal).with_suffix(".png"))
@@ -167,7 +170,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from .planners import METHODS
+    from ..core.planners import METHODS
 
     parser = _Parser(prog="mtsp-mav", description="Plan, upload and supervise UAV intercepts of moving targets.")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -191,7 +194,7 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--out", default=".", metavar="DIR", help="output directory (created if missing)")
     e.set_defaults(func=_cmd_export)
 
-    from .link.cli_commands import add_connection_args
+    from .cli_link import add_connection_args
     u = sub.add_parser("upload", help="upload a .plan or .waypoints mission file to one vehicle")
     u.add_argument("file", metavar="FILE", help="QGC .plan or QGC WPL 110 .waypoints file")
     add_connection_args(u)

@@ -1,7 +1,7 @@
 """Certified optimum by dynamic programming over subsets of targets, vectorised with numpy.
 
 Per vehicle: T[m, j, :] are the times at which it can have caught every target in mask m,
-ending with j, each by chaining earliest catches (the model, see `mtsp_mav.fifo`). Where
+ending with j, each by chaining earliest catches (the model, see `mtsp_mav.core.fifo`). Where
 the catch is FIFO (always without zones, and with zones while the targets' tracks stay out
 of them) the earliest time is best and one label per state is exact. Where a target's
 track crosses a zone, a later arrival can lead to an earlier catch further on, so the

@@ -15,7 +15,7 @@ import os
 from pathlib import Path
 from typing import Any
 
-from .textfile import MAX_DEPTH, InputFileError, check_depth
+from ..core.text import MAX_DEPTH, InputFileError, check_depth
 
 
 class JournalError(ValueError):

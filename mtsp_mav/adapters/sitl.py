@@ -112,7 +112,7 @@ def find_launcher(explicit: str | os.PathLike | None = None, repo_root: Path | N
                   env_var: str = ENV_VAR, name: str = "ardupilot-sitl") -> Path | None:
     """The ArduPilot SITL launcher: `explicit`, else $MTSP_ARDUPILOT_SITL, else ../shared/sitl/ardupilot-sitl
     beside the project; None if none of them exists. (`env_var`/`name` pick another launcher.)"""
-    root = repo_root or Path(__file__).resolve().parents[1]
+    root = repo_root or Path(__file__).resolve().parents[2]
     for candidate in (explicit, os.environ.get(env_var), root.parent / "shared" / "sitl" / name):
         if candidate and Path(candidate).is_file() and os.access(candidate, os.X_OK):
             return Path(candidate)

@@ -8,14 +8,12 @@ targets are all refused) and every refusal is one line naming the field.
 from __future__ import annotations
 
 import math
-from pathlib import Path
 from typing import Annotated, Any, Literal
 
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, Strict, ValidationError, model_validator
 
 from .errors import ScenarioError
 from .geodesy import Origin
-from .textfile import InputFileError, parse_json, parse_yaml, read_text
 
 # What a UAV scenario can mean: every physical quantity is bounded, so that no product of them
 # overflows (a position of 1e300 or a speed of 1e-300 made the exact DP's value inf) and a value
@@ -287,14 +285,3 @@ def scenario_from_dict(data: Any, source: str = "scenario") -> Scenario:
         return _with_default_sysids(Scenario.model_validate(data))
     except ValidationError as exc:
         raise ScenarioError(f"{source}: {describe_error(exc.errors()[0])}") from None
-
-
-def load_scenario(path: str | Path) -> Scenario:
-    """Read a YAML or JSON scenario file."""
-    p = Path(path)
-    try:
-        text = read_text(p, "scenario file")
-        data = parse_json(text, str(p)) if p.suffix.lower() == ".json" else parse_yaml(text, str(p))
-    except InputFileError as exc:
-        raise ScenarioError(str(exc)) from None
-    return scenario_from_dict(data, str(p))

@@ -5,5 +5,9 @@
 - mission_client.py: mission upload / download / clear / set current
 - commands.py: COMMAND_LONG / COMMAND_INT with COMMAND_ACK, retries, arm, modes, start, RTL, land, reposition
 - signing.py: MAVLink 2 signing keys from a file or the environment
-- cli_commands.py: `mtsp-mav upload` / `mtsp-mav download` of .plan / .waypoints files
+- fence.py, stored_form.py, params.py, start.py, guided.py, telemetry.py, vehicle_clock.py, statustext.py,
+  waiting.py: geofences, stored forms, parameters, starting, guided setpoints, streams, vehicle time,
+  STATUSTEXT reassembly, bounded waits
+
+The upload / download commands that use it are the application's (`app/cli_link.py`).
 """

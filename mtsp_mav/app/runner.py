@@ -15,14 +15,15 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
-from .fleets import fleet_class
-from .journal import Journal
-from .link.signing import Signing
-from .link.station import GroundStation, TargetReport
-from .link.vehicle_clock import VehicleClock
-from .link.waiting import cancelled
-from .link.telemetry import StreamKeeper, rates_for_step
-from .scenario import Scenario
+from ..adapters.fleets import fleet_class
+from ..adapters.journal import Journal
+from ..adapters.link.signing import Signing
+from ..adapters.link.station import GroundStation
+from ..core.target_report import TargetReport
+from ..adapters.link.vehicle_clock import VehicleClock
+from ..adapters.link.waiting import cancelled
+from ..adapters.link.telemetry import StreamKeeper, rates_for_step
+from ..core.scenario import Scenario
 from .supervisor import LiveReports, LiveDriver, RecordedReports, SteppedDriver, Supervisor, SupervisorError
 
 
@@ -81,7 +82,7 @@ async def run_with_sitl(scenario: Scenario, opts: RunOptions, *, launcher: Path,
     the scenario's mock targets reporting over UDP: the loop runs as `run` does, on vehicle time."""
     MockFleet = fleet_class("mock")
 
-    from .sitl import SitlFleet, SitlSpec, free_udp_port
+    from ..adapters.sitl import SitlFleet, SitlSpec, free_udp_port
     origin = scenario.anchor
     specs = []
     for v in scenario.vehicles:

@@ -1,0 +1,1 @@
+"""What touches the world around the core: MAVLink links, files, the journal, SITL processes, fleets."""

@@ -163,7 +163,7 @@ class VehicleSim:
             "RTL_ALT": self.params.rtl_altitude * 100, "DISARM_DELAY": self.params.disarm_delay})
         self.mission = MissionServer(
             self.sysid, self.compid, self.dialect, max_items=self.params.max_items,
-            home_item=self._home_item, can_clear=self._can_clear, on_replaced=self._on_replaced,
+            home_item=self.home_item, can_clear=self._can_clear, on_replaced=self._on_replaced,
             storage_ready=lambda: not self.booting,
             rerequest_s=self.params.rerequest_s, upload_timeout_s=self.params.upload_timeout_s)
 
@@ -186,7 +186,7 @@ class VehicleSim:
     def armable(self) -> bool:
         return self.now >= self.params.armable_after
 
-    def _home_item(self) -> Item:
+    def home_item(self) -> Item:
         """Seq 0 of an ArduPilot download: the vehicle's own home, AMSL, frame 0 (0,0,0 until set)."""
         if not self.home_set:
             return Item(0, 0, M.MAV_CMD_NAV_WAYPOINT, 0, 1, 0.0, 0.0, 0.0, 0.0, 0, 0, 0.0)

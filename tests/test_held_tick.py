@@ -10,7 +10,8 @@ from mtsp_mav.adapters.journal import Journal
 from mtsp_mav.adapters.link.station import GroundStation, VehicleState
 from mtsp_mav.core.target_report import TargetReport
 from mtsp_mav.core.scenario import scenario_from_dict
-from mtsp_mav.app.supervisor import RecordedReports, Supervisor
+from mtsp_mav.adapters.report_sources import RecordedReports
+from mtsp_mav.app.supervisor import Supervisor
 
 ORIGIN = {"lat": 47.397742, "lon": 8.545594, "alt": 488.0}
 

@@ -5,7 +5,7 @@ import dataclasses
 import pytest
 
 from mtsp_mav.app.cli import main
-from mtsp_mav.core.export import _home_item, plan_dumps, plan_loads, wpl_dumps, wpl_loads
+from mtsp_mav.core.export import home_item, plan_dumps, plan_loads, wpl_dumps, wpl_loads
 from mtsp_mav.adapters.link.mission_client import same_items
 from mtsp_mav.core.mission import Mission, MissionItem, mavlink_fields
 from sitl_mocks.fleet import MockFleet
@@ -23,7 +23,7 @@ def mission(autopilot: str, n: int) -> Mission:
     items = [MissionItem(i, d["frame"], d["command"], 0, 1, d["param1"], d["param2"], d["param3"], d["param4"],
                          d["x"], d["y"], d["z"]) for i, d in enumerate(raw)]
     if autopilot == "ardupilot":
-        items[0] = _home_item(*HOME)
+        items[0] = home_item(*HOME)
     else:
         items = [dataclasses.replace(it, seq=i) for i, it in enumerate(items[1:])]
     return Mission("v", None, autopilot, tuple(items), (), 0, *HOME, 30.0, 10.0)

@@ -124,7 +124,7 @@ def test_silent_target_is_dropped_or_flagged_and_the_others_caught(tmp_path, act
 def test_tiny_budget_keeps_the_vehicles_on_the_previous_plan(tmp_path, monkeypatch):
     """On a live clock (mission time runs on while the planner works) a plan later than the budget
     is abandoned: the mocks' stepped clock is made to behave as one."""
-    from mtsp_mav.app.supervisor import SteppedDriver
+    from mtsp_mav.adapters.clocks import SteppedDriver
     monkeypatch.setattr(SteppedDriver, "waits_for_loop", False)
     scn = scenario(**{"supervisor.replan_budget": 1e-6, "supervisor.max_duration": 150.0,
                       "sim.targets.T2": {"rate_hz": 2, "noise_m": 0.3,

@@ -15,10 +15,11 @@ import os
 from pathlib import Path
 from typing import Any
 
+from ..core.errors import InputError
 from ..core.text import MAX_DEPTH, InputFileError, check_depth
 
 
-class JournalError(ValueError):
+class JournalError(InputError, ValueError):
     """A journal that cannot be read: one line naming the file and line."""
 
 

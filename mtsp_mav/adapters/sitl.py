@@ -28,6 +28,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Iterable
 
+from ..core.errors import OperationError
+
 ENV_VAR = "MTSP_ARDUPILOT_SITL"
 PX4_ENV_VAR = "MTSP_PX4_SITL"
 PX4_INSTANCES = range(40, 60)
@@ -104,7 +106,7 @@ def _build_relinked(launcher: Path, targets: dict[str, str], final: Path) -> Non
             raise
 
 
-class SitlError(RuntimeError):
+class SitlError(OperationError, RuntimeError):
     """No SITL binary, or no free instance: one line saying which."""
 
 

@@ -23,17 +23,18 @@ import struct
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
+from ..core.errors import InputError
 from ..core.geodesy import Origin
+from ..core.scenario import MAX_DISTANCE_M, MAX_SPEED_MPS, MAX_TIME_S
+from ..core.target_report import TargetReport
 from .link.connection import mavlink, mavutil
 from .link.station import target_report
-from ..core.target_report import TargetReport
-from ..core.scenario import MAX_DISTANCE_M, MAX_SPEED_MPS, MAX_TIME_S
 
 TARGET_MESSAGES = ("ADSB_VEHICLE", "FOLLOW_TARGET", "GLOBAL_POSITION_INT")
 _VELOCITY_COLUMNS = (("ve", "vn"), ("vel_east", "vel_north"))
 
 
-class TrackFileError(ValueError):
+class TrackFileError(InputError, ValueError):
     """A recorded track file that cannot be used: one line naming file, line and column."""
 
 

@@ -10,14 +10,10 @@ import sys
 from pathlib import Path
 from typing import NoReturn, Sequence
 
+from ..adapters.files import load_scenario, read_text
+from ..core.errors import MtspError, UsageError
+from ..core.text import parse_json
 from .argtypes import int_range, positive_float
-from ..core.errors import UsageError
-from ..core.scenario import ScenarioError
-from ..adapters.files import load_scenario
-from ..core.text import InputFileError, parse_json
-from ..adapters.files import read_text
-
-EXIT_BAD_INPUT = 2
 
 
 class _Parser(argparse.ArgumentParser):
@@ -26,7 +22,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _cmd_plan(args: argparse.Namespace) -> int:
-    from ..core.planners import PlannerError, params_from_scenario, solve
+    from ..core.planners import params_from_scenario, solve
     from ..core.plan import plan_to_json
     from ..core.problem import problem_from_scenario
     from .report import plan_table
@@ -37,10 +33,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     if args.plot is not None:
         _check_writable(args.plot, ".png", "--plot")
     progress = None if args.json else _stderr_progress()
-    try:
-        plan = solve(problem_from_scenario(scenario), _with_progress(params, progress))
-    except PlannerError as exc:
-        raise UsageError(str(exc)) from None
+    plan = solve(problem_from_scenario(scenario), _with_progress(params, progress))
     if args.json:
         print(plan_to_json(plan))
     else:
@@ -83,7 +76,7 @@ def _cmd_export(args: argparse.Namespace) -> int:
     """Plan (when given a scenario) and write per-vehicle QGC .plan and/or WPL files."""
     from ..core.export import render_files
     from ..adapters.files import write_files
-    from ..core.mission import InvalidMissionError, build_missions, fence_polygons
+    from ..core.mission import build_missions, fence_polygons
     from ..core.plan import plan_from_dict
 
     source = Path(args.input)
@@ -102,25 +95,19 @@ def _cmd_export(args: argparse.Namespace) -> int:
     else:
         if args.scenario is not None:
             raise UsageError(f"export: --scenario is only for a plan JSON; {source} is a scenario")
-        from ..core.planners import PlannerError, params_from_scenario, solve
+        from ..core.planners import params_from_scenario, solve
         from ..core.problem import problem_from_scenario
         scenario = load_scenario(source)
         if scenario.anchor is None:     # refuse before spending time planning
             raise UsageError(f"scenario {scenario.name}: no origin, so its local plan cannot become a mission "
                              f"(add origin: {{lat: .., lon: .., alt: ..}})")
-        try:
-            plan = solve(problem_from_scenario(scenario), params_from_scenario(scenario))
-        except PlannerError as exc:
-            raise UsageError(str(exc)) from None
+        plan = solve(problem_from_scenario(scenario), params_from_scenario(scenario))
     formats = ("plan", "wpl") if args.format == "both" else (args.format,)
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise UsageError(f"--out: {out} exists and is not a directory")
-    try:
-        missions = build_missions(scenario, plan)       # every mission validated before anything is written
-        files = render_files(scenario.name, missions, formats, fence_polygons(scenario))
-    except InvalidMissionError as exc:
-        raise UsageError(str(exc)) from None
+    missions = build_missions(scenario, plan)       # every mission validated before anything is written
+    files = render_files(scenario.name, missions, formats, fence_polygons(scenario))
     if not files:
         raise UsageError("export: plan gives no vehicle anything to fly; nothing to write")
     try:
@@ -146,16 +133,13 @@ def _cmd_report(args: argparse.Namespace) -> int:
     """Summarise a run journal: tables (or the summary JSON with --json) and a PNG of the run."""
     import json
 
-    from ..adapters.journal import JournalError, read_journal
+    from ..adapters.journal import read_journal
     from ..core.journal_shape import check_records
     from .runreport import plot_run, print_summary, summary_from_journal
 
     png = args.png if args.png is not None else str(Path(args.journal).with_suffix(".png"))
     _check_writable(png, ".png", "--png")
-    try:
-        records = check_records(read_journal(args.journal), args.journal)
-    except (JournalError, ValueError) as exc:
-        raise UsageError(str(exc)) from None
+    records = check_records(read_journal(args.journal), args.journal)
     if not records:
         raise UsageError(f"{args.journal}: no events in the journal")
     summary = summary_from_journal(records)
@@ -222,9 +206,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
         return int(args.func(args) or 0)
-    except (ScenarioError, UsageError, InputFileError) as exc:
-        print(f"mtsp-mav: error: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+    except MtspError as exc:   # the one mapping from an error to an exit status
+        lines = str(exc).splitlines() or [type(exc).__name__]
+        print(f"mtsp-mav: error: {lines[0]}", file=sys.stderr)
+        return exc.exit_status
     except KeyboardInterrupt:
         print("mtsp-mav: interrupted", file=sys.stderr)
         return 130

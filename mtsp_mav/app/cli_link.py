@@ -15,20 +15,19 @@ import time
 from pathlib import Path
 from typing import Any, Awaitable, TypeVar
 
-from .argtypes import int_range, positive_float
-from ..core.errors import UsageError
-from ..core.export import FIRMWARE_TYPE, MissionFile, MissionFileError, _home_item, check_sendable, for_vehicle, item_frame, plan_dumps, plan_fence, plan_loads, wpl_dumps, wpl_loads
-from ..adapters.files import write_atomic
-from ..core.geofence import FencePolygon
-from ..core.mission import Mission, MissionItem, mavlink_fields
-from ..core.text import InputFileError
-from ..adapters.files import read_text
+from ..adapters.files import read_text, write_atomic
 from ..adapters.link.connection import LinkError, check_url, mavlink
 from ..adapters.link.fence import upload_fence
-from ..adapters.link.mission_client import MissionError, download_with_id, same_items, upload
+from ..adapters.link.mission_client import download_with_id, same_items, upload
 from ..adapters.link.signing import ENV_VAR, Signing, SigningKeyError, command_line_signing, load_key
 from ..adapters.link.station import GroundStation, VehicleState
 from ..adapters.link.waiting import within
+from ..core.errors import UsageError
+from ..core.export import (FIRMWARE_TYPE, MissionFile, MissionFileError, check_sendable, for_vehicle, home_item,
+                           item_frame, plan_dumps, plan_fence, plan_loads, wpl_dumps, wpl_loads)
+from ..core.geofence import FencePolygon
+from ..core.mission import Mission, MissionItem, mavlink_fields
+from .argtypes import int_range, positive_float
 
 T = TypeVar("T")
 SUFFIXES = (".plan", ".waypoints")
@@ -112,25 +111,16 @@ def _read_mission_file(path: Path, autopilot: str = "ardupilot") -> MissionFile:
     suffix = path.suffix.lower()
     if suffix not in SUFFIXES:
         raise UsageError(f"{path}: unknown mission file type {suffix or '(none)'!r} (expected .plan or .waypoints)")
-    try:
-        text = read_text(path, "mission file")
-    except InputFileError as exc:
-        raise UsageError(str(exc)) from None
-    try:
-        mf = plan_loads(text, str(path)) if suffix == ".plan" else wpl_loads(text, autopilot, str(path))
-        return check_sendable(mf, str(path))
-    except MissionFileError as exc:
-        raise UsageError(str(exc)) from None
+    text = read_text(path, "mission file")
+    mf = plan_loads(text, str(path)) if suffix == ".plan" else wpl_loads(text, autopilot, str(path))
+    return check_sendable(mf, str(path))
 
 
 def _read_fence(path: Path) -> tuple[FencePolygon, ...]:
     """A `.plan` file's geoFence polygons (checked); a `.waypoints` file has none."""
     if path.suffix.lower() != ".plan":
         return ()
-    try:
-        return plan_fence(read_text(path, "mission file"), str(path))
-    except (InputFileError, MissionFileError) as exc:
-        raise UsageError(str(exc)) from None
+    return plan_fence(read_text(path, "mission file"), str(path))
 
 
 def cmd_upload(args: argparse.Namespace) -> int:
@@ -153,23 +143,20 @@ def cmd_upload(args: argparse.Namespace) -> int:
                 mf = _read_mission_file(path, dialect)   # WPL row 0 is home: a mission item for ArduPilot only
             items = [mavlink_fields(it, args.sysid) for it in for_vehicle(mf, v.dialect)]
             name = f"sysid {args.sysid}"
-            try:
-                # the fence first, so that the mission arrives at a vehicle that already knows its zones;
-                # a file without polygons leaves the vehicle's own fence alone
-                fenced = await upload_fence(gs, args.sysid, fence, verify=not args.no_verify,
-                                            vehicle=name) if fence else None
-                report = await upload(gs, args.sysid, items, vehicle=name)
-                verified = report.verified_by_download
-                if not args.no_verify and not verified:
-                    got, opaque = await download_with_id(gs, args.sysid, vehicle=name)
-                    if not same_items(items, got, v.dialect):
-                        raise UsageError(f"vehicle {name}: uploaded, but the mission downloaded back differs")
-                    if report.opaque_id and opaque and opaque != report.opaque_id:
-                        raise UsageError(f"vehicle {name}: uploaded (opaque id {report.opaque_id:#010x}), but the "
+            # the fence first, so that the mission arrives at a vehicle that already knows its zones;
+            # a file without polygons leaves the vehicle's own fence alone
+            fenced = await upload_fence(gs, args.sysid, fence, verify=not args.no_verify,
+                                        vehicle=name) if fence else None
+            report = await upload(gs, args.sysid, items, vehicle=name)
+            verified = report.verified_by_download
+            if not args.no_verify and not verified:
+                got, opaque = await download_with_id(gs, args.sysid, vehicle=name)
+                if not same_items(items, got, v.dialect):
+                    raise UsageError(f"vehicle {name}: uploaded, but the mission downloaded back differs")
+                if report.opaque_id and opaque and opaque != report.opaque_id:
+                    raise UsageError(f"vehicle {name}: uploaded (opaque id {report.opaque_id:#010x}), but the "
                                      f"vehicle now reports opaque id {opaque:#010x}")
-                    verified = True
-            except MissionError as exc:
-                raise UsageError(str(exc)) from None
+                verified = True
             check = ", verified by download" if verified else ""
             fence_note = f"; {fenced.line()}" if fenced is not None else ""
             return (f"uploaded {path.name} to sysid {args.sysid} ({v.dialect}): {report.count} items, "
@@ -230,15 +217,12 @@ def cmd_download(args: argparse.Namespace) -> int:
         gs, v = await _connected(args, signing)
         try:
             t0 = time.monotonic()
-            try:
-                got, opaque = await download_with_id(gs, args.sysid, vehicle=f"sysid {args.sysid}")
-            except MissionError as exc:
-                raise UsageError(str(exc)) from None
+            got, opaque = await download_with_id(gs, args.sysid, vehicle=f"sysid {args.sysid}")
             items = [_as_item(d, i) for i, d in enumerate(got)]
             autopilot = _file_autopilot(v)
             if autopilot == "ardupilot" and items:
                 home = (items[0].x_lat_e7, items[0].y_lon_e7, items[0].z_alt_m)
-                items[0] = _home_item(*home)      # seq 0 is the vehicle's home; the file keeps it as the home
+                items[0] = home_item(*home)      # seq 0 is the vehicle's home; the file keeps it as the home
             else:
                 home = await _home(gs, v)
                 if home is None:

@@ -8,9 +8,9 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from ..adapters.files import load_scenario
 from ..core.errors import UsageError
 from .liveview import LiveView
-from ..adapters.files import load_scenario
 
 DEMO_SCENARIO = Path(__file__).resolve().parents[1] / "data" / "demo.yaml"
 
@@ -85,25 +85,23 @@ def _vehicle_urls(specs: list[str], scenario) -> dict[int, str]:
 
 
 def _run(coro) -> dict[str, Any]:
-    """Run the loop; a run that cannot start (no plan, no vehicle answering) is a one-line error."""
-    from ..adapters.link.connection import LinkError
-    from .supervisor import SupervisorError
+    """Run the loop; a run that cannot start (no plan, no vehicle answering: an OperationError,
+    which `main` reports) is a one-line error, and so is a wait that timed out."""
     try:
         return asyncio.run(coro)
-    except (SupervisorError, TimeoutError, LinkError) as exc:
-        raise UsageError(str(exc).splitlines()[0]) from None
+    except TimeoutError as exc:
+        raise UsageError(str(exc).splitlines()[0] if str(exc) else "a wait timed out") from None
 
 
 def _need_origin(scenario, what: str) -> None:
     """Before any vehicle is touched: the scenario must be one that missions can be made from."""
-    from ..core.planners import PlannerError
     from ..core.problem import problem_from_scenario
     if scenario.anchor is None:
         raise UsageError(f"{what}: scenario {scenario.name} has no origin, so no mission can be made "
                          f"(add origin: {{lat: .., lon: .., alt: ..}})")
     try:
         problem = problem_from_scenario(scenario)   # zone geometry and reachability are checked here
-    except (ValueError, PlannerError) as exc:
+    except ValueError as exc:   # (the ScenarioErrors among them are MtspErrors too)
         raise UsageError(str(exc).splitlines()[0]) from None
     if scenario.planner.use_all_vehicles and problem.n < problem.k:
         raise UsageError(f"planner.use_all_vehicles: {problem.k} vehicles cannot all be used with {problem.n} targets")
@@ -191,12 +189,12 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 def cmd_replay(args: argparse.Namespace) -> int:
     from .runner import RunOptions, run_live, run_with_mocks
-    from ..adapters.track_files import TrackFileError, read_tracks
+    from ..adapters.track_files import read_tracks
     scenario = load_scenario(args.scenario)
     _need_origin(scenario, "replay")
     try:
         reports = read_tracks(args.tracks, scenario, allow_new=True)
-    except (TrackFileError, OSError) as exc:
+    except OSError as exc:   # (a TrackFileError is an MtspError, which `main` reports)
         raise UsageError(str(exc).splitlines()[0]) from None
     if not reports:
         raise UsageError(f"{args.tracks}: no target reports in the file")
@@ -209,7 +207,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
 
 def cmd_run(args: argparse.Namespace) -> int:
     from ..adapters.link.connection import LinkError, check_url
-    from ..adapters.link.signing import SigningKeyError, command_line_signing, load_key
+    from ..adapters.link.signing import command_line_signing, load_key
     from .runner import RunOptions, run_live
     scenario = load_scenario(args.scenario)
     _need_origin(scenario, "run")
@@ -217,10 +215,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     missing = [v.id for v in scenario.vehicles if v.sysid not in urls]
     if missing:
         raise UsageError(f"run: no endpoint for vehicle {missing[0]} (give --vehicle SYSID=URL or vehicles[].connect)")
-    try:
-        key = load_key(args.signing_key)
-    except SigningKeyError as exc:
-        raise UsageError(str(exc)) from None
+    key = load_key(args.signing_key)
     journal, png = _paths(args, scenario.name)
     view = LiveView() if sys.stderr.isatty() and not (args.quiet or args.json) else None
     for url in args.targets:

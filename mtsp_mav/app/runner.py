@@ -15,16 +15,18 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
+from ..adapters.clocks import LiveDriver, SteppedDriver
 from ..adapters.fleets import fleet_class
 from ..adapters.journal import Journal
 from ..adapters.link.signing import Signing
 from ..adapters.link.station import GroundStation
-from ..core.target_report import TargetReport
+from ..adapters.link.telemetry import StreamKeeper, rates_for_step
 from ..adapters.link.vehicle_clock import VehicleClock
 from ..adapters.link.waiting import cancelled
-from ..adapters.link.telemetry import StreamKeeper, rates_for_step
+from ..adapters.report_sources import LiveReports, RecordedReports
 from ..core.scenario import Scenario
-from .supervisor import LiveReports, LiveDriver, RecordedReports, SteppedDriver, Supervisor, SupervisorError
+from ..core.target_report import TargetReport
+from .supervisor import Supervisor, SupervisorError
 
 
 @dataclass(frozen=True)

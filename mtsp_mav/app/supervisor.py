@@ -18,35 +18,36 @@ import asyncio
 import math
 import time
 from dataclasses import dataclass, field, replace
-from typing import Any, Callable, Protocol, Sequence
+from typing import Any, Callable, Sequence
 
-from ..core import catch as catch_test
-from ..core.evaluate import build_plan
+from ..adapters.clocks import Driver
 from ..adapters.journal import Journal
 from ..adapters.link import commands
 from ..adapters.link.commands import CommandError
-from ..adapters.link.mission_client import MissionError, MissionTimeout, set_current, upload_all
 from ..adapters.link.fence import upload_fence
 from ..adapters.link.guided import steer
+from ..adapters.link.mission_client import MissionError, MissionTimeout, set_current, upload_all
 from ..adapters.link.start import StartError, configure_waypoints, start_mission
 from ..adapters.link.station import GroundStation, VehicleState
-from ..core.target_report import TargetReport
-from ..adapters.link.vehicle_clock import VehicleClock
 from ..adapters.link.waiting import cancelled, within
-from ..core.mission import (MAV_CMD_NAV_TAKEOFF, Mission, InvalidMissionError, build_route_mission,
-                      mavlink_fields, vehicle_altitude)
+from ..adapters.report_sources import ReportSource
+from ..core import catch as catch_test
+from ..core.errors import OperationError
+from ..core.evaluate import build_plan
+from ..core.gate import GatedEstimator, Verdict, gate_for
 from ..core.geodesy import to_e7
 from ..core.geofence import polygons_from_degrees
-from ..core.mission import fence_polygons
 from ..core.inflight import kept_index_layout
+from ..core.mission import (MAV_CMD_NAV_TAKEOFF, InvalidMissionError, Mission, build_route_mission, fence_polygons,
+                            mavlink_fields, vehicle_altitude)
 from ..core.plan import Plan, Route
-from ..core.pursuit import aim, in_range
 from ..core.planners import AUTO_EXACT_MAX, PlannerError, SolveParams, params_from_scenario, solve
 from ..core.problem import problem_from_scenario
+from ..core.pursuit import aim, in_range
 from ..core.replan import (TargetNow, VehicleNow, adoption_margin_s, choose_plan, closest_approach, drifted,
-                     flight_phase, landed_with_work, needs_start, needs_upload, present_scenario, remaining_orders)
+                           flight_phase, landed_with_work, needs_start, needs_upload, present_scenario, remaining_orders)
 from ..core.scenario import Scenario
-from ..core.gate import GatedEstimator, Verdict, gate_for
+from ..core.target_report import TargetReport
 
 HOME_RADIUS_M = 3.0
 VEHICLE_LOG_PERIOD_S = 1.0   # vehicle positions go to the journal about once a second
@@ -82,73 +83,8 @@ def _first_item(m: Mission) -> int:
     return next((it.seq for it in m.items if it.command == MAV_CMD_NAV_TAKEOFF), m.first_seq)
 
 
-class SupervisorError(RuntimeError):
+class SupervisorError(OperationError, RuntimeError):
     """A run that cannot go on (no plan can be made at all): one line for the operator."""
-
-
-class Driver(Protocol):
-    """Moves mission time on: the supervisor's only notion of time."""
-
-    step_s: float
-    rate: float      # mission seconds per wall second
-    waits_for_loop: bool   # the clock stands still while the loop works (planning takes no mission time)
-
-    def now(self) -> float: ...
-
-    async def tick(self) -> float: ...
-
-
-class LiveDriver:
-    """Ticks for real vehicles: mission time is the given clock (wall seconds since the start, or
-    the vehicles' own seconds), one step of it per tick whatever its rate against the wall."""
-
-    waits_for_loop = False
-
-    def __init__(self, step_s: float, clock: Any = None) -> None:
-        self.step_s = step_s
-        self.clock = clock if clock is not None else VehicleClock()
-
-    @property
-    def rate(self) -> float:
-        return self.clock.rate
-
-    def now(self) -> float:
-        return self.clock.now()
-
-    async def tick(self) -> float:
-        await asyncio.sleep(self.step_s / self.clock.rate)
-        return self.now()
-
-
-class SteppedDriver:
-    """Mock vehicles on a stepped simulation clock: advance one step, then wait until every
-    responsive vehicle has reported its position from within that step (a barrier; the step
-    is the telemetry period), so a run does not depend on how fast the machine is."""
-
-    waits_for_loop = True
-
-    def __init__(self, clock: Any, gs: GroundStation, sysids: Sequence[int], step_s: float,
-                 barrier_s: float = 1.0) -> None:
-        self.clock, self.gs, self.sysids, self.step_s, self.barrier_s = clock, gs, list(sysids), step_s, barrier_s
-        self.unresponsive: set[int] = set()
-        self.rate = 1.0   # (the clock waits for the loop: planning takes no mission time, budgets stay as set)
-
-    def now(self) -> float:
-        return self.clock.now()
-
-    async def tick(self) -> float:
-        t = round(self.clock.now() + self.step_s, 9)
-        self.clock.advance_to(t)
-        want = int(round((t - self.step_s) * 1000)) + 1   # the position report due within this step
-        waiting = [s for s in self.sysids if s not in self.unresponsive]
-
-        def reported(s: int) -> bool:
-            v = self.gs.vehicles.get(s)
-            return v is not None and v.position_boot_ms is not None and v.position_boot_ms >= want
-        await self.gs.wait_for(lambda: all(reported(s) for s in waiting), self.barrier_s)
-        for s in self.sysids:   # a vehicle that misses a barrier is not waited for again until it reports
-            (self.unresponsive.discard if reported(s) else self.unresponsive.add)(s)
-        return t
 
 
 def _solve_quietly(problem, params: SolveParams) -> tuple[Plan | str, float]:
@@ -159,38 +95,6 @@ def _solve_quietly(problem, params: SolveParams) -> tuple[Plan | str, float]:
     except PlannerError as exc:
         result = str(exc)
     return result, time.perf_counter() - start
-
-
-class ReportSource(Protocol):
-    def take(self, now_s: float) -> list[TargetReport]: ...
-
-
-class LiveReports:
-    """Target reports as they arrive at the ground station."""
-
-    def __init__(self, gs: GroundStation) -> None:
-        self.gs = gs
-
-    def take(self, now_s: float) -> list[TargetReport]:
-        out = []
-        while not self.gs.target_reports.empty():
-            out.append(self.gs.target_reports.get_nowait())
-        return out
-
-
-class RecordedReports:
-    """Recorded reports (CSV or .tlog) released when mission time reaches them."""
-
-    def __init__(self, reports: Sequence[TargetReport]) -> None:
-        self.pending = sorted(reports, key=lambda r: r.t_s)
-        self.i = 0
-
-    def take(self, now_s: float) -> list[TargetReport]:
-        j = self.i
-        while j < len(self.pending) and self.pending[j].t_s <= now_s:
-            j += 1
-        out, self.i = self.pending[self.i:j], j
-        return out
 
 
 @dataclass

@@ -24,9 +24,9 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from .geodesy import from_e7, to_e7
 from .geofence import FencePolygon, check_polygon, polygons_from_degrees
-from .text import InputFileError, parse_json
 from .mission import (FRAME_GLOBAL_INT, MAV_CMD_NAV_WAYPOINT, InvalidMissionError, Mission, MissionItem,
                       validate_mission)
+from .text import InputFileError, parse_json
 
 WPL_HEADER = "QGC WPL 110"
 GROUND_STATION = "mtsp-mav"
@@ -73,7 +73,8 @@ def item_frame(frame: int) -> int:
     return _FROM_FILE_FRAME.get(frame, frame)
 
 
-def _home_item(home_lat_e7: int, home_lon_e7: int, home_alt: float) -> MissionItem:
+def home_item(home_lat_e7: int, home_lon_e7: int, home_alt: float) -> MissionItem:
+    """The home row ArduPilot keeps at seq 0 (and WPL files carry first): a waypoint at the home position."""
     return MissionItem(0, FRAME_GLOBAL_INT, MAV_CMD_NAV_WAYPOINT, 0, 1, 0.0, 0.0, 0.0, 0.0,
                        home_lat_e7, home_lon_e7, float(home_alt))
 
@@ -99,7 +100,7 @@ def plan_dict(mission: Mission, fence: Sequence[Sequence[tuple[float, float]]] =
     """The QGC `.plan` document of a mission; `fence` polygons (lat, lon) become exclusion zones."""
     items = mission.items[1:] if mission.autopilot == "ardupilot" else mission.items
     if mission.autopilot == "ardupilot" and not (mission.items and mission.items[0].same_as(
-            _home_item(mission.home_lat_e7, mission.home_lon_e7, mission.home_alt_amsl_m))):
+            home_item(mission.home_lat_e7, mission.home_lon_e7, mission.home_alt_amsl_m))):
         raise MissionFileError(f"vehicle {mission.vehicle_id}, item 0: not the home item of the mission's home "
                                f"position, which a .plan file could not carry")
     out_items = []
@@ -161,7 +162,7 @@ def plan_loads(text: str, source: str = "plan") -> MissionFile:
     raw = m.get("items")
     if not isinstance(raw, list):
         raise MissionFileError(f"{source}: mission.items: expected a list")
-    items: list[MissionItem] = [_home_item(home_lat, home_lon, h[2])] if autopilot == "ardupilot" else []
+    items: list[MissionItem] = [home_item(home_lat, home_lon, h[2])] if autopilot == "ardupilot" else []
     for i, entry in enumerate(raw):
         where = f"{source}: mission.items[{i}]"
         if not isinstance(entry, dict) or entry.get("type") != "SimpleItem":
@@ -268,7 +269,7 @@ def wpl_dumps(mission: Mission) -> str:
     rows = [WPL_HEADER]
     items = list(mission.items)
     if mission.autopilot == "px4":
-        items.insert(0, _home_item(mission.home_lat_e7, mission.home_lon_e7, mission.home_alt_amsl_m))
+        items.insert(0, home_item(mission.home_lat_e7, mission.home_lon_e7, mission.home_alt_amsl_m))
     rows.extend(_wpl_row(it, i) for i, it in enumerate(items))
     return "\n".join(rows) + "\n"
 

@@ -14,6 +14,7 @@ from typing import Annotated, Any
 
 from pydantic import BaseModel, ConfigDict, Field, Strict, ValidationError
 
+from .errors import InputError
 from .scenario import describe_error
 
 Num = Annotated[float, Strict(), Field(allow_inf_nan=False)]
@@ -154,10 +155,14 @@ def _non_finite(doc: Any, where: str = "") -> str | None:
     return None
 
 
+class RecordShapeError(InputError, ValueError):
+    """A journal record without the shape the report reads: one line naming the record and the field."""
+
+
 def check_records(records: list[dict[str, Any]], source: str) -> list[dict[str, Any]]:
-    """`records` themselves when each has the shape the report reads; else ValueError in one line."""
+    """`records` themselves when each has the shape the report reads; else RecordShapeError in one line."""
     for number, record in enumerate(records, start=1):
         problem = record_problem(record)
         if problem is not None:
-            raise ValueError(f"{source}: record {number} ({record['event']}): {problem}")
+            raise RecordShapeError(f"{source}: record {number} ({record['event']}): {problem}")
     return records

@@ -29,6 +29,7 @@ from typing import Any, Sequence
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from .errors import InputError
 from .geodesy import Origin, to_e7
 from .plan import Plan, Route
 from .zones import free_space_of, grow, path_violations, zone_polygon
@@ -54,7 +55,7 @@ _NAN_PARAM4_OK = _POSITIONAL   # ArduPilot accepts NaN only in param4 of these (
 _MATCH_TOL_M = 1e-6
 
 
-class InvalidMissionError(ValueError):
+class InvalidMissionError(InputError, ValueError):
     """A mission, made from a plan or read from a file, that is not valid or safe to fly: one line
     naming the vehicle and the item. (A transfer that fails is `link.mission_client.MissionError`.)"""
 

@@ -12,10 +12,12 @@ from typing import Any
 
 import yaml
 
+from .errors import InputError
+
 MAX_DEPTH = 64      # nesting levels: a scenario or a mission file needs fewer than 10
 
 
-class InputFileError(ValueError):
+class InputFileError(InputError, ValueError):
     """A file that cannot be used: the message is one line naming the file and the problem."""
 
 

@@ -77,8 +77,8 @@ from shapely.geometry import LineString, MultiPolygon, Point, Polygon
 from shapely.geometry.polygon import orient
 from shapely.ops import unary_union
 
-from .intercept import catch_time
 from .errors import ScenarioError
+from .intercept import catch_time
 from .timing import ClosedForm
 
 Array = NDArray[np.float64]

@@ -11,6 +11,7 @@ from __future__ import annotations
 import asyncio
 from typing import Any, Callable, Sequence
 
+from ...core.errors import OperationError
 from .connection import mavlink
 from .station import GroundStation, VehicleState
 from .waiting import within
@@ -40,7 +41,7 @@ def _full_name(cmd: int) -> str:
     return entry.name if entry is not None else f"MAV_CMD_{cmd}"
 
 
-class CommandError(RuntimeError):
+class CommandError(OperationError, RuntimeError):
     """A command the vehicle refused (`result` set) or never acknowledged (`result` None)."""
 
     def __init__(self, vehicle: str, cmd: int, result: int | None) -> None:

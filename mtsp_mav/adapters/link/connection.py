@@ -16,6 +16,7 @@ from typing import Any, Callable
 
 from pymavlink import mavutil
 
+from ...core.errors import OperationError
 from .signing import Signing, TimestampStore, install_check
 
 # MAVLink 2 framing, the one place it is chosen: mavutil reads MAVLINK20 when it picks its dialect,
@@ -76,7 +77,7 @@ def signing_note(frame: bytes, we_sign: bool, accepted: bool) -> tuple[int, str]
     return None
 
 
-class LinkError(OSError):
+class LinkError(OperationError, OSError):
     """A connection that cannot be opened: one line naming the URL."""
 
 

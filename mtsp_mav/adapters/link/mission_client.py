@@ -24,6 +24,7 @@ import time
 from dataclasses import dataclass
 from typing import Any, Awaitable, Callable, Mapping, Sequence, TypeVar
 
+from ...core.errors import OperationError
 from .commands import CommandError, command
 from .connection import mavlink, opaque_id
 from .station import GroundStation
@@ -53,7 +54,7 @@ def result_name(code: int) -> str:
     return entry.name if entry is not None else f"MAV_MISSION_RESULT_{code}"
 
 
-class MissionError(RuntimeError):
+class MissionError(OperationError, RuntimeError):
     """A mission transfer that did not complete; the vehicle keeps its previous mission."""
 
     def __init__(self, vehicle: str, message: str) -> None:

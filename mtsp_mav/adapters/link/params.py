@@ -11,11 +11,12 @@ import asyncio
 import math
 import time
 
+from ...core.errors import OperationError
 from .station import GroundStation
 from .waiting import within
 
 
-class ParamError(RuntimeError):
+class ParamError(OperationError, RuntimeError):
     """A parameter that could not be read or set: one line naming the vehicle and the parameter."""
 
 

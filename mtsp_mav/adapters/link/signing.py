@@ -24,6 +24,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from ...core.errors import InputError
+
 ENV_VAR = "MTSP_MAV_SIGNING_KEY"
 STATE_ENV_VAR = "MTSP_MAV_STATE_DIR"
 NEW_STREAM_WINDOW = 6_000_000   # 60 s in the signing timestamp's 10 us units
@@ -32,7 +34,7 @@ SAVE_PERIOD_S = 1.0             # accepted timestamps are written out at most th
 Stream = tuple[int, int, int]   # (link id, sysid, compid), as pymavlink keys `stream_timestamps`
 
 
-class SigningKeyError(ValueError):
+class SigningKeyError(InputError, ValueError):
     """A key that cannot be used: one line naming its source."""
 
 

@@ -21,6 +21,7 @@ import asyncio
 import time
 from typing import Awaitable, Callable
 
+from ...core.errors import OperationError
 from . import commands
 from .commands import CommandError
 from .connection import mavlink
@@ -34,7 +35,7 @@ EXPLAIN_S = 3.0   # how long a refusal's STATUSTEXT may trail its COMMAND_ACK (P
 ARM_WORDS = ("arm", "preflight")
 
 
-class StartError(RuntimeError):
+class StartError(OperationError, RuntimeError):
     """A vehicle that could not be started: one line with the step and the vehicle's reason."""
 
 

@@ -15,6 +15,7 @@ import time
 from dataclasses import dataclass
 from typing import Callable
 
+from ..errors import InputError
 from ..plan import Plan
 from ..problem import Problem
 from .exact import MAX_TARGETS, solve_exact
@@ -33,7 +34,7 @@ AUTO_WARM_SHARE = 0.2   # share of the limit auto gives the heuristic before mil
 AUTO_BNP_MAX = 60       # branch-and-price above the DP (without zones); the heuristic beyond
 
 
-class PlannerError(ValueError):
+class PlannerError(InputError, ValueError):
     """A method that cannot run on this problem (too large, not available): one line."""
 
 

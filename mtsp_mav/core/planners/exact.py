@@ -23,10 +23,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .. import fifo
-from . import arcs
 from ..evaluate import build_plan
 from ..plan import Plan
 from ..problem import Problem
+from . import arcs
 
 MAX_TARGETS = 15   # 3^15 (set, subset) pairs is the memory ceiling on a 24 GiB machine with room to spare
 LABEL_BUDGET = 1 << 22   # (set, last target, label) entries of one table when labels are needed

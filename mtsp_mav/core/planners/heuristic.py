@@ -21,6 +21,7 @@ from typing import Callable, Iterator, Sequence
 
 import numpy as np
 
+from ..errors import InputError
 from ..evaluate import build_plan, orders_value
 from ..plan import Plan
 from ..problem import Problem
@@ -30,7 +31,7 @@ from .arcs import simple_lower_bound
 EPS = 1e-9
 
 
-class ConstructionTimeout(ValueError):
+class ConstructionTimeout(InputError, ValueError):
     """The first complete plan could not be built within the time limit: the problem is too large
     for it (a plan cut short would leave targets out, so there is none to return)."""
 

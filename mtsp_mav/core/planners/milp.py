@@ -31,6 +31,7 @@ from typing import Callable, Sequence
 import numpy as np
 import pulp
 
+from ..errors import OperationError
 from ..evaluate import build_plan, orders_value, route_times
 from ..plan import Plan
 from ..problem import Problem
@@ -40,7 +41,7 @@ from .arcs import (TANGENT_SLACK, Horizon, argmin_convex, home_tangent, horizon,
 Progress = Callable[[str, float, float], None]
 
 
-class MilpUnavailable(RuntimeError):
+class MilpUnavailable(OperationError, RuntimeError):
     """The requested MILP solver is not installed."""
 
 

@@ -25,6 +25,12 @@ bench_clairvoyant.py. Its optimality is certified by the DP itself (`status: opt
 value is cross-checked by `retime_independently`, which re-times the clairvoyant routes with
 this file's own closed-form leg-by-leg catch (no project code). Realised = the summary's
 `makespan_realised` (last vehicle within 3 m of home) over runs that caught every target.
+
+Every claimed catch is also scored against the truth: the mock vehicles' true positions, sampled
+at every tick of the stepped clock, against the targets' true tracks. A *false catch* is a claim
+whose true closest approach (within 1.5 s of the claim, swept linearly between samples) exceeds
+the capture radius; a *late claim* is a target that some vehicle truly came within the capture
+radius of more than 3 s before the loop claimed it (a real pass the loop did not count).
 """
 from __future__ import annotations
 
@@ -168,19 +174,68 @@ def write_csv(scn: Scenario, tracks, path: Path, seed: int) -> None:
     path.write_text("\n".join(rows) + "\n")
 
 
+def _segment_gap(a0, a1, b0, b1) -> float:
+    """Least distance between two points moving linearly a0->a1 and b0->b1 over the same interval."""
+    de, dn = a0[0] - b0[0], a0[1] - b0[1]
+    ve, vn = (a1[0] - a0[0]) - (b1[0] - b0[0]), (a1[1] - a0[1]) - (b1[1] - b0[1])
+    vv = ve * ve + vn * vn
+    u = 0.0 if vv == 0 else min(1.0, max(0.0, -(de * ve + dn * vn) / vv))
+    return math.hypot(de + u * ve, dn + u * vn)
+
+
+def true_approach(samples, track, t_from: float, t_to: float) -> float:
+    """How close a vehicle (true samples (t, e, n)) came to a target's true track in [t_from, t_to]."""
+    rows = [s for s in samples if t_from <= s[0] <= t_to]
+    best = min((math.dist(s[1:], _at(track, s[0])) for s in rows), default=math.inf)
+    for (t0, *p0), (t1, *p1) in zip(rows, rows[1:]):
+        best = min(best, _segment_gap(p0, p1, _at(track, t0), _at(track, t1)))
+    return best
+
+
+def first_true_pass(samples_by_vehicle, track, radius: float) -> float | None:
+    """The first sample time at which any vehicle was truly within `radius` of the target."""
+    hits = [t0 for rows in samples_by_vehicle.values() for (t0, *p0), (t1, *p1) in zip(rows, rows[1:])
+            if _segment_gap(p0, p1, _at(track, t0), _at(track, t1)) <= radius]
+    return min(hits, default=None)
+
+
+def score_catches(records, samples, tracks, radius: float) -> dict:
+    """False catches and late claims (module docstring), from the journal's catch records."""
+    catches = [r for r in records if r["event"] == "catch"]
+    approaches = [true_approach(samples[r["vehicle"]], tracks[r["target"]], r["t"] - 1.5, r["t"] + 1.5)
+                  for r in catches]
+    late = 0
+    for r in catches:
+        first = first_true_pass(samples, tracks[r["target"]], radius)
+        late += first is not None and r["t"] - first > 3.0
+    return {"false_catches": sum(a > radius + 0.05 for a in approaches), "late_claims": late,
+            "worst_approach": max(approaches, default=0.0)}
+
+
 def run_one(seed: int, tuned: bool, source: str) -> dict:
+    import json
     scn = make_scenario(seed, tuned)
     tracks = {t.id: true_track(scn, t.id) for t in scn.targets}
+    samples: dict[str, list[tuple[float, float, float]]] = {v.id: [] for v in scn.vehicles}
+    fleet_box = []
+
+    def sample(_sup) -> None:
+        if fleet_box:
+            for vid in samples:
+                snap = fleet_box[0].vehicle(vid)
+                samples[vid].append((snap.t, snap.position[0], snap.position[1]))
     with tempfile.TemporaryDirectory() as tmp:
         opts = RunOptions(mode="demo" if source == "legs" else "replay", journal_path=Path(tmp) / "j.jsonl",
-                          seed=seed, quiet=True)
+                          seed=seed, quiet=True, on_tick=sample)
         if source == "csv":
             csv = Path(tmp) / "tracks.csv"
             write_csv(scn, tracks, csv, seed)
             opts = dataclasses.replace(opts, recorded=read_tracks(csv, scn, allow_new=True))
         wall = time.perf_counter()
-        summary = asyncio.run(run_with_mocks(scn, opts))
+        summary = asyncio.run(run_with_mocks(scn, opts, prepare=fleet_box.append))
         wall = time.perf_counter() - wall
+        records = [json.loads(line) for line in opts.journal_path.read_text().splitlines()]
+    truth = score_catches(records, samples, tracks, scn.mission.capture_radius_m)
     t0 = summary["replans"][0]["t"]
     starts = np.array([t0 + vehicle_altitude(scn, v.id) / CLIMB for v in scn.vehicles])
     base = problem_from_scenario(scn)
@@ -192,7 +247,7 @@ def run_one(seed: int, tuned: bool, source: str) -> dict:
             "caught": caught, "realised": summary["makespan_realised"], "clairvoyant": clair.value,
             "clair_status": clair.status, "replans": len(summary["replans"]) - 1, "wall": wall,
             "by_report": sum(1 for t in summary["targets"] if t.get("evidence") == "report"),
-            "unusable": [v["id"] for v in summary["vehicles"] if v.get("unusable")]}
+            "unusable": [v["id"] for v in summary["vehicles"] if v.get("unusable")], **truth}
 
 
 def _stats(rows: list[dict]) -> str:
@@ -202,7 +257,9 @@ def _stats(rows: list[dict]) -> str:
     ratios = [r["realised"] / r["clairvoyant"] for r in full]
     ratio = f"median {statistics.median(ratios):.3f}, worst {max(ratios):.3f}" if ratios else "-"
     return (f"{caught}/{total} targets caught ({100.0 * caught / total:.1f} %), {len(full)}/{len(rows)} runs "
-            f"complete; realised/clairvoyant {ratio}; re-plans median {statistics.median(r['replans'] for r in rows):.0f}")
+            f"complete; realised/clairvoyant {ratio}; re-plans median {statistics.median(r['replans'] for r in rows):.0f}; "
+            f"false catches {sum(r['false_catches'] for r in rows)} (worst true approach "
+            f"{max(r['worst_approach'] for r in rows):.2f} m), late claims {sum(r['late_claims'] for r in rows)}")
 
 
 def main() -> None:
@@ -222,7 +279,8 @@ def main() -> None:
                 ratio = "-" if not r["realised"] else f"{r['realised'] / r['clairvoyant']:.3f}"
                 print(f"seed {seed} {'tuned' if tuned else 'default'} {source}: K={r['k']} n={r['n']} caught "
                       f"{r['caught']}/{r['n']} realised {r['realised']} clairvoyant {r['clairvoyant']:.1f} "
-                      f"ratio {ratio} re-plans {r['replans']} unusable {r['unusable']} ({r['wall']:.1f} s)",
+                      f"ratio {ratio} re-plans {r['replans']} unusable {r['unusable']} false {r['false_catches']} "
+                      f"(worst {r['worst_approach']:.2f} m) late {r['late_claims']} ({r['wall']:.1f} s)",
                       file=sys.stderr, flush=True)
     flags = (" --quick" if args.quick else "") + (f" --scenarios {args.scenarios}" if args.scenarios else "")
     lines = [machine_line(), "",

@@ -3,6 +3,7 @@ geometry and hand arithmetic: catch test and evidence, flight phase, (re)starts,
 miss, hysteresis, drift against the confirmed mission, planning from where a vehicle really is."""
 import math
 
+import numpy as np
 import pytest
 
 from mtsp_mav.core import catch
@@ -30,25 +31,76 @@ def test_a_catch_needs_a_confirmed_estimate():
     assert not catch.caught(catch.Pass(79.0, 1.0, 1.9), 2.0)
 
 
-def test_the_catch_test_allows_for_the_sweep_and_the_estimate_and_no_more():
-    # issue 13 step 1: a real pass measured 3.1 m from the loop's estimate through a turn between fixes
-    assert catch.caught(catch.Pass(3.1, 0.7, 0.3), 2.0)                # 2 + 0.7 + 2 x 0.3 = 3.3
-    assert not catch.caught(catch.Pass(3.4, 0.7, 0.3), 2.0)
-    assert not catch.caught(catch.Pass(2.1, 0.0, 0.0), 2.0)
+def test_within_probability_is_the_rice_cdf():
+    # closed form with the offset at zero: the Rayleigh CDF
+    for sigma in (0.3, 1.0, 2.5):
+        assert catch.within_probability(0.0, sigma, 2.0) == pytest.approx(1 - math.exp(-4.0 / (2 * sigma ** 2)), abs=1e-6)
+    # anywhere else against Monte Carlo (200 000 draws: standard error under 0.0012)
+    rng = np.random.default_rng(7)
+    for d, sigma in ((1.5, 1.0), (3.0, 1.0), (2.0, 0.05), (0.7, 2.0), (40.0, 3.0)):
+        e = rng.normal(0.0, sigma, (200_000, 2))
+        mc = float(np.mean(np.hypot(d + e[:, 0], e[:, 1]) <= 2.0))
+        assert catch.within_probability(d, sigma, 2.0) == pytest.approx(mc, abs=0.006), (d, sigma)
+    assert catch.within_probability(2.0 - 1e-6, 0.0, 2.0) == 1.0 and catch.within_probability(2.0 + 1e-6, 0.0, 2.0) == 0.0
+
+
+def test_a_pass_is_a_catch_when_it_more_likely_than_not_came_within_the_radius():
+    # certain evidence: exactly distance - sweep <= radius
+    assert catch.caught(catch.Pass(2.7, 0.7, 0.0), 2.0) and not catch.caught(catch.Pass(2.75, 0.7, 0.0), 2.0)
+    # uncertain evidence: Monte Carlo decides (cases well away from one half)
+    rng = np.random.default_rng(11)
+    for d, sweep, sigma in ((1.2, 0.0, 1.0), (2.1, 0.0, 0.5), (1.0, 0.5, 1.2), (0.0, 0.0, 1.9), (1.6, 0.3, 0.2)):
+        e = rng.normal(0.0, sigma, (100_000, 2))
+        mc = float(np.mean(np.hypot(d - sweep + e[:, 0], e[:, 1]) <= 2.0))
+        assert abs(mc - 0.5) > 0.03, (d, sigma, mc)
+        assert catch.caught(catch.Pass(d, sweep, sigma), 2.0) == (mc > 0.5), (d, sweep, sigma, mc)
+    # issue 13 truth scoring: a pass 3.1 m from the estimate through a turn (sweep 0.7 m, sigma 0.3 m) was
+    # a catch under the old allowance (2 + 0.7 + 2 x 0.3 = 3.3 m); it more likely came 2.4 m close: not one
+    assert not catch.caught(catch.Pass(3.1, 0.7, 0.3), 2.0)
 
 
 def test_a_report_confirms_a_pass_near_the_flown_path():
     fixes = [(10.0, 0.0, 0.0), (10.2, 2.0, 0.0), (10.4, 4.0, 0.0)]
-    # a stationary target reported at (3, 1.5) at t = 10.3: the path passes 1.5 m from it; the
-    # report's sigma 0.25 takes 0.5 m off, straight legs nothing
-    d, at = catch.report_near_path(fixes, 10.3, (3.0, 1.5), (0.0, 0.0), 10.0, 2.0, 0.25)
-    assert d == pytest.approx(1.0) and at == 10.2   # (x = 2 and x = 4 are equally near: the earlier fix)
+    # a stationary target reported at (3, 1.5) at t = 10.3: the path passes 1.5 m from it (straight
+    # legs: no sweep); what the report is off by is the caller's sigma
+    d, at = catch.report_near_path(fixes, 10.3, (3.0, 1.5), (0.0, 0.0), 10.0)
+    assert d == pytest.approx(1.5) and at == 10.2   # (x = 2 and x = 4 are equally near: the earlier fix)
     # moving north at 1 m/s: over 10.2..10.4 the offset target - vehicle is (1 - 2s, 1.4 + 0.2s), least
     # at s = 3.44 / 8.08 (derivative zero); the same time matters, not just the same place
-    d, at = catch.report_near_path(fixes, 10.3, (3.0, 1.5), (0.0, 1.0), 10.0, 2.0, 0.0)
+    d, at = catch.report_near_path(fixes, 10.3, (3.0, 1.5), (0.0, 1.0), 10.0)
     s = 3.44 / 8.08
     assert d == pytest.approx(math.hypot(1 - 2 * s, 1.4 + 0.2 * s))
-    assert catch.report_near_path(fixes, 13.0, (3.0, 1.5), (0.0, 0.0), 10.0, 2.0, 0.0) is None   # too late
+    assert catch.report_near_path(fixes, 13.0, (3.0, 1.5), (0.0, 0.0), 10.0) is None   # too late
+
+
+def test_a_line_fitted_to_the_reports_measures_their_scatter():
+    # exact reports of a target moving (1, -0.5) m/s from (10, 20) at t = 3: the line itself, no scatter
+    rows = [(3.0 + k / 2, 10.0 + k / 2, 20.0 - k / 4) for k in range(8)]
+    fit = catch.fit_reports(rows)
+    assert fit.at(3.0) == pytest.approx((10.0, 20.0)) and fit.at(7.0) == pytest.approx((14.0, 18.0))
+    assert fit.resid_sigma_m == pytest.approx(0.0, abs=1e-9) and fit.sigma_at(5.0) == pytest.approx(0.0, abs=1e-9)
+    assert catch.fit_reports(rows[:3]) is None                  # too few to measure a scatter
+    assert catch.fit_reports([(1.0, 0.0, 0.0)] * 5) is None      # all at one time
+    # noisy reports (1 m per axis): the residuals say about 1 m whatever noise was configured, and the
+    # fitted position's sigma is the least-squares one, sigma * sqrt(1/n + (t - mean)^2 / Sxx)
+    rng = np.random.default_rng(3)
+    t = np.arange(400) / 2.0
+    fit = catch.fit_reports(list(zip(t, 5.0 + 2.0 * t + rng.normal(0, 1, t.size), rng.normal(0, 1, t.size))))
+    assert fit.resid_sigma_m == pytest.approx(1.0, rel=0.06)
+    sxx = float(((t - t.mean()) ** 2).sum())
+    assert fit.sigma_at(0.0) == pytest.approx(fit.resid_sigma_m * math.sqrt(1 / 400 + t.mean() ** 2 / sxx))
+
+
+def test_a_fitted_target_confirms_the_pass_through_it():
+    # a still target at (3, 1), reported exactly: the path along north = 0 passes 1 m from it
+    fit = catch.fit_reports([(9.0 + k / 2, 3.0, 1.0) for k in range(6)])
+    fixes = [(10.0, 0.0, 0.0), (10.2, 2.0, 0.0), (10.4, 4.0, 0.0), (10.6, 6.0, 0.0)]
+    near = catch.fit_near_path(fixes, fit, 10.0, 2.0)
+    assert near.distance_m == pytest.approx(1.0) and near.probability == 1.0 and near.t_s in (10.2, 10.4)
+    assert catch.fit_near_path(fixes, fit, 10.0, 0.9).probability == 0.0
+    # fixes past the fit's reach (more than FIT_AHEAD_S after its last report) are not judged by it
+    late = [(t + 3.0, e, n) for t, e, n in fixes]
+    assert catch.fit_near_path(late, fit, 10.0, 2.0) is None
 
 
 def test_flight_phase_plans_a_descending_vehicle_from_the_air():

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import asyncio
 import math
+from collections import deque
 import time
 from dataclasses import dataclass, field, replace
 from typing import Any, Callable, Sequence
@@ -160,7 +161,8 @@ class Supervisor:
         self.plan_error: str | None = None
         self.out = Outcome()
         self.pending: list[Reason] = []
-        self.fresh: list[tuple[TargetReport, float | None]] = []   # reports of this tick (and the estimate's sigma)
+        self.fresh: list[TargetReport] = []   # reports of this tick (each may confirm a pass)
+        self.sightings: dict[str, deque[catch_test.Sighting]] = {}   # each target's recent usable reports
         self.last_command_error: dict[str, str] = {}
         self.suspended: set[str] = set()   # flagged for silence: out of the plan until heard again
         self.t_start = 0.0
@@ -239,7 +241,8 @@ class Supervisor:
     def _observe(self) -> None:
         for r in self.reports.take(self.t):
             if r.target in self.out.caught and self.out.evidence.get(r.target) == "prediction":
-                self.fresh.append((r, None))   # a report may still confirm a catch made on prediction
+                self.fresh.append(r)   # a report may still confirm a catch made on prediction
+                self._sighted(r)
             if r.target in self.out.caught or r.target in self.out.dropped:
                 continue
             if r.target not in self.known_targets:
@@ -254,7 +257,8 @@ class Supervisor:
             if r.target in self.suspended:
                 self.suspended.discard(r.target)
                 self.pending.append(Reason(f"target {r.target} heard again", forced=True))
-            self.fresh.append((r, est.pos_sigma_m))
+            self.fresh.append(r)
+            self._sighted(r)
             self.journal.write("report", self.t, target=r.target, east=r.east_m, north=r.north_m,
                                vel=None if r.vel_east_mps is None else [r.vel_east_mps, r.vel_north_mps],
                                source=r.source)
@@ -268,6 +272,13 @@ class Supervisor:
                 f.logged_at = self.t
                 self.journal.write("vehicle", self.t, vehicle=f.id, east=v.east_m, north=v.north_m,
                                    alt=v.relative_alt_m, mode=commands.mode_name(v), armed=v.armed, seq=v.mission_seq)
+
+    def _sighted(self, r: TargetReport) -> None:
+        """Keep a usable report for the fits that confirm passes (the last few windows' worth)."""
+        rows = self.sightings.setdefault(r.target, deque())
+        rows.append((r.t_s, r.east_m, r.north_m))
+        while rows and rows[0][0] < r.t_s - 3 * catch_test.FIT_WINDOW_S:
+            rows.popleft()
 
     def _reject(self, r: TargetReport, verdict: Verdict) -> None:
         """Journal a report the gate refused; a target whose reports are all refused is flagged and not chased."""
@@ -401,34 +412,71 @@ class Supervisor:
         return True
 
     def _confirm_by_reports(self, radius: float) -> None:
-        """A report near a started vehicle's flown path is a catch confirmed by a report, or makes one
-        made on prediction so (`catch.report_near_path`)."""
+        """Reports near a started vehicle's flown path make a catch confirmed by a report, or one made
+        on prediction so: the target's recent reports fitted with a line (`catch.fit_reports`, its
+        scatter measured), else one report with its configured noise (`catch.report_near_path`)."""
         fresh, self.fresh = self.fresh, []
-        if not fresh:
-            return
-        # from the oldest fresh report's window on (a tick held up brings reports from long before it),
-        # with the fix before that window, which may begin a stretch of path inside it
-        since = min(r.t_s for r, _ in fresh) - catch_test.REPORT_WINDOW_S - catch_test.MAX_SWEEP_S
-        swept = {f.id: self._swept_fixes(f, since) for f in self.fly.values()}
-        for r, sigma in fresh:
-            if r.target in self.out.dropped or self.out.evidence.get(r.target) == "report":
+        for tid in dict.fromkeys(r.target for r in fresh):
+            if tid in self.out.dropped or self.out.evidence.get(tid) == "report":
                 continue
-            est = self.estimator.estimate(r.target)
-            vel = (est.vel_east_mps, est.vel_north_mps) if est is not None else (0.0, 0.0)
-            sig = sigma if sigma is not None else (est.pos_sigma_m if est is not None else 0.0)
-            by = self.out.caught.get(r.target, (None,))[0]
-            for f in self.fly.values():
-                if f.lost or not f.started or (by is not None and f.id != by):
-                    continue
-                near = catch_test.report_near_path(swept[f.id], r.t_s, (r.east_m, r.north_m), vel,
-                                                   self.scenario.vehicle(f.id).speed_mps, radius, sig)
-                if near is not None and near[0] <= radius:
-                    if by is None:   # (journalled at the pass, which was up to REPORT_WINDOW_S ago)
-                        self._record_catch(r.target, f, max(0.0, near[0]), "report", at=near[1])
-                    else:
-                        self.out.evidence[r.target] = "report"
-                        self.journal.write("catch_confirmed", self.t, target=r.target, vehicle=f.id, by="report")
-                    break
+            reports = [r for r in fresh if r.target == tid]
+            if not any(self._confirmed_by_fit(tid, end, radius) for end in self._fit_ends(reports)):
+                for r in reports:
+                    if self._confirmed_by_report(r, radius):
+                        break
+
+    def _fit_ends(self, reports: Sequence[TargetReport]) -> list[float]:
+        """The ends of the fit windows that cover a tick's reports (one per FIT_WINDOW_S / 2: a tick
+        held up brings many seconds of them)."""
+        ends: list[float] = []
+        begun = -math.inf
+        for t in sorted(r.t_s for r in reports):
+            if t - begun >= catch_test.FIT_WINDOW_S / 2:
+                begun = t
+                ends.append(t)
+            else:
+                ends[-1] = t
+        return ends
+
+    def _confirmed_by_fit(self, tid: str, end_s: float, radius: float) -> bool:
+        rows = [x for x in self.sightings.get(tid, ()) if end_s - catch_test.FIT_WINDOW_S <= x[0] <= end_s]
+        fit = catch_test.fit_reports(rows)
+        if fit is None:
+            return False
+        since = fit.t_first_s - catch_test.MAX_SWEEP_S
+        for f in self._may_confirm(tid):
+            near = catch_test.fit_near_path(self._swept_fixes(f, since), fit, self.scenario.vehicle(f.id).speed_mps,
+                                            radius)
+            if near is not None and near.probability >= catch_test.P_CONFIRM:
+                self._confirmed(tid, f, near.distance_m, near.t_s)
+                return True
+        return False
+
+    def _confirmed_by_report(self, r: TargetReport, radius: float) -> bool:
+        est = self.estimator.estimate(r.target)
+        vel = (est.vel_east_mps, est.vel_north_mps) if est is not None else (0.0, 0.0)
+        noise = self.estimator.config.noise(r.source).pos_sigma_m   # (the report's own: what it is off by)
+        since = r.t_s - catch_test.REPORT_WINDOW_S - catch_test.MAX_SWEEP_S
+        for f in self._may_confirm(r.target):
+            near = catch_test.report_near_path(self._swept_fixes(f, since), r.t_s, (r.east_m, r.north_m), vel,
+                                               self.scenario.vehicle(f.id).speed_mps)
+            if near is not None and catch_test.within(catch_test.Pass(near[0], 0.0, noise), radius):
+                self._confirmed(r.target, f, max(0.0, near[0]), near[1])
+                return True
+        return False
+
+    def _may_confirm(self, tid: str) -> list[Flying]:
+        """The vehicles whose path may confirm a catch of `tid`: the one that made it on prediction, or
+        every started vehicle still heard."""
+        by = self.out.caught.get(tid, (None,))[0]
+        return [f for f in self.fly.values() if not f.lost and f.started and (by is None or f.id == by)]
+
+    def _confirmed(self, tid: str, f: Flying, distance_m: float, at: float) -> None:
+        if tid not in self.out.caught:   # (journalled at the pass, which was up to a fit window ago)
+            self._record_catch(tid, f, distance_m, "report", at=at)
+        else:
+            self.out.evidence[tid] = "report"
+            self.journal.write("catch_confirmed", self.t, target=tid, vehicle=f.id, by="report")
 
     def _record_catch(self, tid: str, f: Flying, d: float, evidence: str, at: float | None = None) -> None:
         at = self.t if at is None else at

@@ -9,15 +9,26 @@ pass, so the test allows for exactly what they can hide and no more:
   `sqrt((L/2)^2 - (c/2)^2)` of the chord (the ellipse with the fixes as foci). On a straight leg
   L = c and the allowance is 0; through a turn at a waypoint's acceptance radius it is what the
   chord cut off (at 10 m/s and 5 Hz at most 1 m).
-- *Estimate*: the target is where the filter says within `ESTIMATE_SIGMAS` of its per-axis
-  sigma.
+- *Position uncertainty*: the target is where its evidence (the filter's estimate, or a raw
+  report) says, up to a Gaussian error of the evidence's per-axis sigma. A pass measured `d`
+  metres from the evidence (the sweep taken off) is a catch when the vehicle more likely than
+  not came within the capture radius: P(|offset + error| <= radius) >= P_CONFIRM, the Rice
+  distribution's CDF (`within_probability`). With no uncertainty that is `d <= radius`; a vague
+  estimate cannot make a distant pass a catch, and a pass right through a vague estimate is not
+  one either. (The rule before issue 13's truth scoring, `d <= radius + sweep + 2 sigma`, accepted
+  any pass the evidence did not rule out: scored against the mocks' true positions, most of its
+  catches with the default 2 m radius were 2.4-4.7 m passes, and each ended the close-in pursuit
+  that would have closed them.)
 
 Evidence (issue 17, false catches): a catch needs a *confirmed* estimate, one made from reports
 whose sigma is at most the capture radius; a target never heard, or silent so long that its
 sigma has grown past that, cannot be caught by prediction however close its guess is. A
-report near the vehicle's flown path (the report's position carried along the estimated
-velocity over the fixes around its time) upgrades a predicted catch to one confirmed by a
-report. No clocks, no sockets: every time and position is an argument.
+report near the vehicle's flown path upgrades a predicted catch to one confirmed by a report:
+the target's recent reports fitted with a straight line (`fit_reports`), whose residuals measure
+how noisy the reports really are (a configured noise is a guess: the default 3 m per axis would
+make a 2 m catch unprovable), or, with too few reports for a fit, one report carried along the
+estimated velocity with its configured noise. No clocks, no sockets: every time and position
+is an argument.
 """
 from __future__ import annotations
 
@@ -25,13 +36,21 @@ import math
 from dataclasses import dataclass
 from typing import Sequence
 
+import numpy as np
+
 from .replan import closest_approach
 
-ESTIMATE_SIGMAS = 2.0     # a target is where its estimate says within this many sigma (per axis RMS)
+ESTIMATE_SIGMAS = 2.0     # the re-plan hysteresis: a gain the estimate's sigma cannot explain (replan.adoption_margin_s)
+P_CONFIRM = 0.5           # a pass is a catch when it is more likely than not that the vehicle came within the radius
 REPORT_WINDOW_S = 1.0     # a report within this long of a pass may confirm it
 MAX_SWEEP_S = 1.0         # mission seconds between two fixes over which a pass may be interpolated
 
+FIT_WINDOW_S = 4.0        # a target's reports over this long are fitted with a straight line
+MIN_FIT_REPORTS = 4       # fewer than this (2 degrees of freedom per axis) measure no scatter
+FIT_AHEAD_S = 1.0         # a fit is not carried further than this past its last report
+
 Fix = tuple[float, float, float]   # (t, east, north) of a vehicle
+Sighting = tuple[float, float, float]   # (t, east, north) of a target's report
 
 
 @dataclass(frozen=True)
@@ -54,9 +73,39 @@ def confirmed_estimate(sigma_m: float | None, capture_radius_m: float) -> bool:
     return sigma_m is not None and math.isfinite(sigma_m) and sigma_m <= capture_radius_m
 
 
+def _i0e(x: np.ndarray) -> np.ndarray:
+    """exp(-x) I0(x) for x >= 0 (numpy has I0 but not its scaled form): direct below 50, above it
+    the asymptotic series to three terms (relative error under 1e-6)."""
+    small = x <= 50.0
+    out = np.empty_like(x)
+    out[small] = np.i0(x[small]) * np.exp(-x[small])
+    big = x[~small]
+    out[~small] = (1.0 + 1.0 / (8.0 * big) + 9.0 / (128.0 * big * big)) / np.sqrt(2.0 * math.pi * big)
+    return out
+
+
+def within_probability(distance_m: float, sigma_m: float, radius_m: float, steps: int = 256) -> float:
+    """P(|m + e| <= radius) for an offset m of length `distance_m` and e ~ N(0, sigma^2 I) in the
+    plane: the Rice CDF, integrated with Simpson's rule on the scaled Bessel function (stable for
+    any ratio of distance to sigma)."""
+    if sigma_m <= 1e-9 * max(radius_m, 1.0):
+        return 1.0 if distance_m <= radius_m else 0.0
+    if not math.isfinite(sigma_m):
+        return 0.0
+    if distance_m - radius_m > 12.0 * sigma_m:
+        return 0.0
+    r = np.linspace(0.0, radius_m, steps + 1)
+    s2 = sigma_m * sigma_m
+    density = (r / s2) * np.exp(-((r - distance_m) ** 2) / (2.0 * s2)) * _i0e(r * distance_m / s2)
+    w = np.ones(steps + 1)
+    w[1:-1:2], w[2:-1:2] = 4.0, 2.0
+    return float(min(1.0, max(0.0, (radius_m / steps / 3.0) * float(w @ density))))
+
+
 def within(p: Pass, capture_radius_m: float) -> bool:
-    """Whether the pass is consistent with the vehicle having come within the capture radius."""
-    return p.distance_m <= capture_radius_m + p.sweep_m + ESTIMATE_SIGMAS * p.sigma_m
+    """Whether the vehicle more likely than not came within the capture radius on this pass."""
+    d = max(0.0, p.distance_m - p.sweep_m)
+    return within_probability(d, p.sigma_m, capture_radius_m) >= P_CONFIRM
 
 
 def caught(p: Pass, capture_radius_m: float) -> bool:
@@ -65,13 +114,12 @@ def caught(p: Pass, capture_radius_m: float) -> bool:
 
 
 def report_near_path(fixes: Sequence[Fix], report_t: float, report_en: Sequence[float],
-                     vel_en: Sequence[float], speed_mps: float, capture_radius_m: float,
-                     report_sigma_m: float) -> tuple[float, float] | None:
-    """The least distance (allowances subtracted) between a report, carried along the estimated
+                     vel_en: Sequence[float], speed_mps: float) -> tuple[float, float] | None:
+    """The least distance (the sweep subtracted) between a report, carried along the estimated
     velocity, and the vehicle's path over the fixes within REPORT_WINDOW_S of the report, with the
     time of the nearer fix of that sweep; None when no such fix pair exists (fixes further apart
-    than MAX_SWEEP_S are not a sweep). A distance <=
-    capture_radius_m confirms a catch by report."""
+    than MAX_SWEEP_S are not a sweep). It confirms a catch when `within` holds for it with the
+    report's own noise as sigma."""
     best: tuple[float, float] | None = None
 
     def carried(t: float) -> tuple[float, float]:
@@ -81,8 +129,80 @@ def report_near_path(fixes: Sequence[Fix], report_t: float, report_en: Sequence[
             continue   # (over a longer gap the vehicle may have flown anywhere near the report)
         q0, q1 = carried(t0), carried(t1)
         d = closest_approach((e0, n0), (e1, n1), q0, q1)
-        d -= sweep_allowance((e0, n0), (e1, n1), t1 - t0, speed_mps) + ESTIMATE_SIGMAS * report_sigma_m
+        d -= sweep_allowance((e0, n0), (e1, n1), t1 - t0, speed_mps)
         at = t0 if math.dist((e0, n0), q0) <= math.dist((e1, n1), q1) else t1
         if best is None or d < best[0]:
             best = (d, at)
+    return best
+
+
+@dataclass(frozen=True)
+class LocalFit:
+    """A target's straight-line motion fitted to its recent reports, with the scatter they showed."""
+
+    t_mean_s: float
+    east_m: float
+    north_m: float
+    vel_east_mps: float
+    vel_north_mps: float
+    resid_sigma_m: float   # per axis, from the residuals
+    n: int
+    sxx_s2: float          # sum of (t - t_mean)^2
+    t_first_s: float
+    t_last_s: float
+
+    def at(self, t_s: float) -> tuple[float, float]:
+        dt = t_s - self.t_mean_s
+        return self.east_m + self.vel_east_mps * dt, self.north_m + self.vel_north_mps * dt
+
+    def sigma_at(self, t_s: float) -> float:
+        """Per-axis sigma of the fitted position at t_s (least squares: grows away from the mean time)."""
+        return self.resid_sigma_m * math.sqrt(1.0 / self.n + (t_s - self.t_mean_s) ** 2 / self.sxx_s2)
+
+
+def fit_reports(sightings: Sequence[Sighting]) -> LocalFit | None:
+    """Least-squares straight line through the sightings, per axis, with the residual scatter pooled
+    over both axes; None with fewer than MIN_FIT_REPORTS or all at one time."""
+    if len(sightings) < MIN_FIT_REPORTS:
+        return None
+    a = np.asarray(sightings, dtype=float)
+    t = a[:, 0]
+    tm = float(t.mean())
+    sxx = float(((t - tm) ** 2).sum())
+    if sxx <= 1e-9:
+        return None
+    em, nm = float(a[:, 1].mean()), float(a[:, 2].mean())
+    ve = float(((t - tm) * (a[:, 1] - em)).sum() / sxx)
+    vn = float(((t - tm) * (a[:, 2] - nm)).sum() / sxx)
+    res = np.concatenate([a[:, 1] - (em + ve * (t - tm)), a[:, 2] - (nm + vn * (t - tm))])
+    resid = math.sqrt(float((res ** 2).sum()) / (2 * (len(a) - 2)))
+    return LocalFit(tm, em, nm, ve, vn, resid, len(a), sxx, float(t.min()), float(t.max()))
+
+
+@dataclass(frozen=True)
+class FitPass:
+    """A vehicle's closest approach to a fitted target over one sweep (the sweep subtracted), and
+    how likely it is that the vehicle came within the capture radius there."""
+
+    distance_m: float
+    sigma_m: float
+    t_s: float
+    probability: float
+
+
+def fit_near_path(fixes: Sequence[Fix], fit: LocalFit, speed_mps: float, capture_radius_m: float) -> FitPass | None:
+    """The vehicle's likeliest catch of the fitted target over the fix pairs the fit covers (from its
+    first report to FIT_AHEAD_S past its last); None when no fix pair is in that span. It is a catch
+    when its probability is at least P_CONFIRM."""
+    best: FitPass | None = None
+    for (t0, e0, n0), (t1, e1, n1) in zip(fixes, fixes[1:]):
+        if t1 < fit.t_first_s or t0 > fit.t_last_s + FIT_AHEAD_S or not 0 < t1 - t0 <= MAX_SWEEP_S:
+            continue
+        q0, q1 = fit.at(t0), fit.at(t1)
+        d = closest_approach((e0, n0), (e1, n1), q0, q1) - sweep_allowance((e0, n0), (e1, n1), t1 - t0, speed_mps)
+        at = t0 if math.dist((e0, n0), q0) <= math.dist((e1, n1), q1) else t1
+        sigma = fit.sigma_at(at)
+        cand = FitPass(max(0.0, d), sigma, at, within_probability(max(0.0, d), sigma, capture_radius_m))
+        if best is None or (cand.probability, -cand.distance_m) > (best.probability, -best.distance_m):
+            best = cand
     return best

@@ -44,16 +44,18 @@ def test_within_probability_is_the_rice_cdf():
     assert catch.within_probability(2.0 - 1e-6, 0.0, 2.0) == 1.0 and catch.within_probability(2.0 + 1e-6, 0.0, 2.0) == 0.0
 
 
-def test_a_pass_is_a_catch_when_it_more_likely_than_not_came_within_the_radius():
+def test_a_pass_is_a_catch_when_it_came_within_the_radius_with_the_confirming_probability():
+    assert catch.P_CONFIRM == 0.8
     # certain evidence: exactly distance - sweep <= radius
     assert catch.caught(catch.Pass(2.7, 0.7, 0.0), 2.0) and not catch.caught(catch.Pass(2.75, 0.7, 0.0), 2.0)
-    # uncertain evidence: Monte Carlo decides (cases well away from one half)
+    # uncertain evidence: Monte Carlo decides (cases well away from the threshold)
     rng = np.random.default_rng(11)
-    for d, sweep, sigma in ((1.2, 0.0, 1.0), (2.1, 0.0, 0.5), (1.0, 0.5, 1.2), (0.0, 0.0, 1.9), (1.6, 0.3, 0.2)):
+    for d, sweep, sigma in ((1.2, 0.0, 1.0), (2.1, 0.0, 0.5), (1.0, 0.5, 0.6), (0.0, 0.0, 1.9), (1.6, 0.3, 0.2),
+                            (0.9, 0.0, 0.5), (0.0, 0.0, 1.0)):
         e = rng.normal(0.0, sigma, (100_000, 2))
         mc = float(np.mean(np.hypot(d - sweep + e[:, 0], e[:, 1]) <= 2.0))
-        assert abs(mc - 0.5) > 0.03, (d, sigma, mc)
-        assert catch.caught(catch.Pass(d, sweep, sigma), 2.0) == (mc > 0.5), (d, sweep, sigma, mc)
+        assert abs(mc - catch.P_CONFIRM) > 0.03, (d, sigma, mc)
+        assert catch.caught(catch.Pass(d, sweep, sigma), 2.0) == (mc > catch.P_CONFIRM), (d, sweep, sigma, mc)
     # issue 13 truth scoring: a pass 3.1 m from the estimate through a turn (sweep 0.7 m, sigma 0.3 m) was
     # a catch under the old allowance (2 + 0.7 + 2 x 0.3 = 3.3 m); it more likely came 2.4 m close: not one
     assert not catch.caught(catch.Pass(3.1, 0.7, 0.3), 2.0)
@@ -93,13 +95,13 @@ def test_a_line_fitted_to_the_reports_measures_their_scatter():
 
 def test_a_fitted_target_confirms_the_pass_through_it():
     # a still target at (3, 1), reported exactly: the path along north = 0 passes 1 m from it
-    fit = catch.fit_reports([(9.0 + k / 2, 3.0, 1.0) for k in range(6)])
+    fit = catch.fit_reports([(9.0 + k / 2, 3.0, 1.0) for k in range(8)])   # (reports to 12.5 s)
     fixes = [(10.0, 0.0, 0.0), (10.2, 2.0, 0.0), (10.4, 4.0, 0.0), (10.6, 6.0, 0.0)]
     near = catch.fit_near_path(fixes, fit, 10.0, 2.0)
     assert near.distance_m == pytest.approx(1.0) and near.probability == 1.0 and near.t_s in (10.2, 10.4)
     assert catch.fit_near_path(fixes, fit, 10.0, 0.9).probability == 0.0
-    # fixes past the fit's reach (more than FIT_AHEAD_S after its last report) are not judged by it
-    late = [(t + 3.0, e, n) for t, e, n in fixes]
+    # a pass with less than JUDGE_AFTER_S of reports after it is not judged by the fit (yet)
+    late = [(t + 2.5, e, n) for t, e, n in fixes]
     assert catch.fit_near_path(late, fit, 10.0, 2.0) is None
 
 

@@ -388,8 +388,17 @@ class Supervisor:
                 continue
             sigma = self._sigma(tid)
             d = closest_approach(prev, pos, est.at(prev_t), est.at(pos_t))
-            if catch_test.caught(catch_test.Pass(d, sweep, sigma if sigma is not None else math.inf), radius):
+            if not self._reports_judge(tid, pos_t) and \
+                    catch_test.caught(catch_test.Pass(d, sweep, sigma if sigma is not None else math.inf), radius):
                 self._record_catch(tid, f, d, "prediction", at=pos_t)
+
+    def _reports_judge(self, tid: str, t_s: float) -> bool:
+        """Whether the target's reports around t_s are enough for a fit, which then judges the pass
+        (`_confirm_by_reports`) instead of the estimate: a fit measures its own scatter, and a filter
+        lagging a manoeuvre does not know its bias (stress seed 8: a pass 2.65 m from the estimate
+        within 3 m, really 4.19 m from the target)."""
+        rows = self.sightings.get(tid, ())
+        return sum(1 for x in rows if t_s - catch_test.FIT_WINDOW_S <= x[0] <= t_s) >= catch_test.MIN_FIT_REPORTS
 
     def _swept_fixes(self, f: Flying, since: float) -> list[catch_test.Fix]:
         """The station's fixes of the vehicle from `since` up to the last one swept (a report may
@@ -833,12 +842,12 @@ class Supervisor:
         if self.cfg.pursuit_range_m <= 0 or self.scenario.anchor is None:
             return
         targets = self._targets_now()
-        caught = set(self.out.caught)
         for f in self.fly.values():
             v = self._state(f)
             if f.lost or not f.started or v is None or v.east_m is None or f.route is None or f.mission is None \
                     or self._starting(f):
                 continue
+            caught = set(self.out.caught)
             if f.pursuing is not None and (f.pursuing in caught or f.pursuing not in targets):
                 await self._end_pursuit(f, caught)
                 continue

@@ -9,11 +9,11 @@ pass, so the test allows for exactly what they can hide and no more:
   `sqrt((L/2)^2 - (c/2)^2)` of the chord (the ellipse with the fixes as foci). On a straight leg
   L = c and the allowance is 0; through a turn at a waypoint's acceptance radius it is what the
   chord cut off (at 10 m/s and 5 Hz at most 1 m).
-- *Position uncertainty*: the target is where its evidence (the filter's estimate, or a raw
-  report) says, up to a Gaussian error of the evidence's per-axis sigma. A pass measured `d`
-  metres from the evidence (the sweep taken off) is a catch when the vehicle more likely than
-  not came within the capture radius: P(|offset + error| <= radius) >= P_CONFIRM, the Rice
-  distribution's CDF (`within_probability`). With no uncertainty that is `d <= radius`; a vague
+- *Position uncertainty*: the target is where its evidence (a line fitted to its reports, the
+  filter's estimate, or one report) says, up to a Gaussian error of the evidence's per-axis
+  sigma. A pass measured `d` metres from the evidence (the sweep taken off) is a catch when the
+  vehicle came within the capture radius with probability P(|offset + error| <= radius) >=
+  P_CONFIRM (0.8; the Rice distribution's CDF, `within_probability`). With no uncertainty that is `d <= radius`; a vague
   estimate cannot make a distant pass a catch, and a pass right through a vague estimate is not
   one either. (The rule before issue 13's truth scoring, `d <= radius + sweep + 2 sigma`, accepted
   any pass the evidence did not rule out: scored against the mocks' true positions, most of its
@@ -41,13 +41,13 @@ import numpy as np
 from .replan import closest_approach
 
 ESTIMATE_SIGMAS = 2.0     # the re-plan hysteresis: a gain the estimate's sigma cannot explain (replan.adoption_margin_s)
-P_CONFIRM = 0.5           # a pass is a catch when it is more likely than not that the vehicle came within the radius
+P_CONFIRM = 0.8           # a pass is a catch when the vehicle came within the radius with at least this probability
 REPORT_WINDOW_S = 1.0     # a report within this long of a pass may confirm it
 MAX_SWEEP_S = 1.0         # mission seconds between two fixes over which a pass may be interpolated
 
 FIT_WINDOW_S = 4.0        # a target's reports over this long are fitted with a straight line
 MIN_FIT_REPORTS = 4       # fewer than this (2 degrees of freedom per axis) measure no scatter
-FIT_AHEAD_S = 1.0         # a fit is not carried further than this past its last report
+JUDGE_AFTER_S = 0.5       # a fit judges a pass only with this long of reports after it (a turn shows in them)
 
 Fix = tuple[float, float, float]   # (t, east, north) of a vehicle
 Sighting = tuple[float, float, float]   # (t, east, north) of a target's report
@@ -192,11 +192,12 @@ class FitPass:
 
 def fit_near_path(fixes: Sequence[Fix], fit: LocalFit, speed_mps: float, capture_radius_m: float) -> FitPass | None:
     """The vehicle's likeliest catch of the fitted target over the fix pairs the fit covers (from its
-    first report to FIT_AHEAD_S past its last); None when no fix pair is in that span. It is a catch
-    when its probability is at least P_CONFIRM."""
+    first report to JUDGE_AFTER_S before its last: a line fitted up to a pass would carry the old
+    motion through a turn made there); None when no fix pair is in that span. It is a catch when its
+    probability is at least P_CONFIRM."""
     best: FitPass | None = None
     for (t0, e0, n0), (t1, e1, n1) in zip(fixes, fixes[1:]):
-        if t1 < fit.t_first_s or t0 > fit.t_last_s + FIT_AHEAD_S or not 0 < t1 - t0 <= MAX_SWEEP_S:
+        if t1 < fit.t_first_s or t0 > fit.t_last_s - JUDGE_AFTER_S or not 0 < t1 - t0 <= MAX_SWEEP_S:
             continue
         q0, q1 = fit.at(t0), fit.at(t1)
         d = closest_approach((e0, n0), (e1, n1), q0, q1) - sweep_allowance((e0, n0), (e1, n1), t1 - t0, speed_mps)

@@ -42,6 +42,11 @@ def test_within_probability_is_the_rice_cdf():
         mc = float(np.mean(np.hypot(d + e[:, 0], e[:, 1]) <= 2.0))
         assert catch.within_probability(d, sigma, 2.0) == pytest.approx(mc, abs=0.006), (d, sigma)
     assert catch.within_probability(2.0 - 1e-6, 0.0, 2.0) == 1.0 and catch.within_probability(2.0 + 1e-6, 0.0, 2.0) == 0.0
+    # a sigma far below the radius (reports exact to the centimetre) is resolved, not lost between grid points
+    assert catch.within_probability(0.0, 0.001, 2.0) == pytest.approx(1.0, abs=1e-6)
+    assert catch.within_probability(0.52, 0.001, 2.0) == pytest.approx(1.0, abs=1e-6)
+    assert catch.within_probability(2.0, 0.001, 2.0) == pytest.approx(0.5, abs=0.01)
+    assert catch.within_probability(2.02, 0.001, 2.0) == pytest.approx(0.0, abs=1e-6)
 
 
 def test_a_pass_is_a_catch_when_it_came_within_the_radius_with_the_confirming_probability():

@@ -177,9 +177,6 @@ def sitl_scenario(n_vehicles: int, targets: list[dict], **sections) -> dict:
     }
 
 
-@pytest.mark.xfail(strict=False, reason="known defect, open: in the clean CI run of 3963141 on 2026-12-16 a catch "
-                   "of B was claimed 10.0 m (true approach) from the copter; everything else held. Not yet "
-                   "known whether the catch or the test's truth is wrong (see the closing note)")
 def test_three_copters_catch_every_target_one_turning_one_copter_lost(tmp_path):
     """Three real copters, live target reports from mock targets on their own port (one target turns),
     and copter c3 killed mid-mission: its targets go to the others and everything is caught."""

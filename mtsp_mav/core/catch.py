@@ -87,19 +87,21 @@ def _i0e(x: np.ndarray) -> np.ndarray:
 def within_probability(distance_m: float, sigma_m: float, radius_m: float, steps: int = 256) -> float:
     """P(|m + e| <= radius) for an offset m of length `distance_m` and e ~ N(0, sigma^2 I) in the
     plane: the Rice CDF, integrated with Simpson's rule on the scaled Bessel function (stable for
-    any ratio of distance to sigma)."""
+    any ratio of distance to sigma) over where its density is (within 10 sigma of the distance,
+    so that a sigma far below the radius is resolved too)."""
     if sigma_m <= 1e-9 * max(radius_m, 1.0):
         return 1.0 if distance_m <= radius_m else 0.0
     if not math.isfinite(sigma_m):
         return 0.0
-    if distance_m - radius_m > 12.0 * sigma_m:
+    lo, hi = max(0.0, distance_m - 10.0 * sigma_m), min(radius_m, distance_m + 10.0 * sigma_m)
+    if hi <= lo:
         return 0.0
-    r = np.linspace(0.0, radius_m, steps + 1)
+    r = np.linspace(lo, hi, steps + 1)
     s2 = sigma_m * sigma_m
     density = (r / s2) * np.exp(-((r - distance_m) ** 2) / (2.0 * s2)) * _i0e(r * distance_m / s2)
     w = np.ones(steps + 1)
     w[1:-1:2], w[2:-1:2] = 4.0, 2.0
-    return float(min(1.0, max(0.0, (radius_m / steps / 3.0) * float(w @ density))))
+    return float(min(1.0, max(0.0, ((hi - lo) / steps / 3.0) * float(w @ density))))
 
 
 def within(p: Pass, capture_radius_m: float) -> bool:

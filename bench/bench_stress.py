@@ -63,6 +63,7 @@ from results import machine_line, replace_section  # noqa: E402
 SPEED, HALF, WINDOW_S, RATE_HZ, NOISE_M, CLIMB = 10.0, 200.0, 40.0, 2.0, 1.0, 3.0
 TUNED = {"mission": {"capture_radius": 3.0, "altitude_step": 5.0}, "supervisor": {"drift_threshold": 8.0}}
 HORIZON_S = 1.0e4
+RECORD_S = 240.0   # the CSV recordings last this long (the 120 s before 2026-12-17 ran out under seed 19 default csv)
 
 
 def make_scenario(seed: int, tuned: bool = False) -> Scenario:
@@ -166,7 +167,7 @@ def retime_independently(scn: Scenario, start_times, orders: dict[str, list[str]
 def write_csv(scn: Scenario, tracks, path: Path, seed: int) -> None:
     rng = np.random.default_rng(seed)
     rows = ["time,target,east,north"]
-    for k in range(int(120 * RATE_HZ) + 1):
+    for k in range(int(RECORD_S * RATE_HZ) + 1):
         t = k / RATE_HZ
         for tid, tr in tracks.items():
             e, n = _at(tr, t)

@@ -22,22 +22,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
-from typing import Any, Mapping, Protocol
+from typing import Any, Mapping
 
 import numpy as np
 
+from .target_report import TargetReport
+
 Vec = tuple[float, float]
 
-class Report(Protocol):
-    """What the filter needs from a report (`core.target_report.TargetReport` has it)."""
-
-    target: str
-    t_s: float
-    east_m: float
-    north_m: float
-    vel_east_mps: float | None
-    vel_north_mps: float | None
-    source: str
+Report = TargetReport   # what the filter reads: a target's report, however it arrived
 
 
 @dataclass(frozen=True)

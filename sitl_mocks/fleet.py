@@ -307,6 +307,12 @@ class MockFleet:
         server = self.vehicles[vehicle_id].sim.mission
         self._call(lambda: setattr(server, "reject_next", result))
 
+    def answer_stale_downloads(self, vehicle_id: str, downloads: int = 1) -> None:
+        """After its next mission upload, the vehicle answers `downloads` downloads with the mission
+        that upload replaced (as PX4 SITL once did, right after accepting an upload)."""
+        server = self.vehicles[vehicle_id].sim.mission
+        self._call(lambda: setattr(server, "stale_downloads", downloads))
+
     def stop_heartbeat_at(self, vehicle_id: str, t: float | None = None) -> None:
         """Stop the vehicle's HEARTBEATs from sim time t (default now); other traffic goes on."""
         mock = self.vehicles[vehicle_id]

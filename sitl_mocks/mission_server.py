@@ -219,6 +219,11 @@ class MissionServer:
         self._upload: _Upload | None = None
         self._completed: _Completed | None = None
         self.reject_next: int | None = None
+        # PX4 SITL once answered the download right after an accepted upload with the mission that
+        # upload replaced: the next `stale_downloads` downloads after the next upload see the old mission
+        self.stale_downloads = 0
+        self._stale: tuple[int, tuple[Item, ...], int] | None = None   # (downloads left, items, opaque id)
+        self._serving: tuple[Item, ...] | None = None                   # the stale items of this download
         self.log: list[str] = []
 
     # -- state -------------------------------------------------------------------------
@@ -360,6 +365,9 @@ class MissionServer:
             items = tuple(self._ardupilot_form(i) for i in items)
         elif mtype == 0:
             items = tuple(px4_stored(i) for i in items)
+        if mtype == 0 and self.stale_downloads:
+            self._stale = (self.stale_downloads, self.items(0), self.opaque_id(0))
+            self.stale_downloads = 0
         self._stored[mtype] = items
         self._completed = _Completed(partner, mtype, len(items), now)
         self.log.append(f"mission type {mtype} stored: {len(items)} items")
@@ -375,13 +383,20 @@ class MissionServer:
         mtype = getattr(msg, "mission_type", 0)
         if mtype not in self._stored:
             return [self._ack(partner, M.MAV_MISSION_UNSUPPORTED, mtype)]
+        self._serving = None
+        if mtype == 0 and self._stale is not None:
+            left, items, opaque = self._stale
+            self._stale = (left - 1, items, opaque) if left > 1 else None
+            self._serving = items
+            self.log.append(f"download answered with the replaced mission ({len(items)} items)")
+            return [mission_count(partner[0], partner[1], len(items), mtype, opaque)]
         return [mission_count(partner[0], partner[1], self.count(mtype), mtype, self.opaque_id(mtype))]
 
     def _item_for(self, msg, partner):
         mtype = getattr(msg, "mission_type", 0)
         if mtype not in self._stored:
             return None, self._ack(partner, M.MAV_MISSION_UNSUPPORTED, mtype)
-        items = self.items(mtype)
+        items = self._serving if mtype == 0 and self._serving is not None else self.items(mtype)
         if not 0 <= msg.seq < len(items):
             return None, self._ack(partner, M.MAV_MISSION_INVALID_SEQUENCE, mtype)
         return items[msg.seq], None

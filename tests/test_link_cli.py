@@ -90,6 +90,35 @@ def test_waypoints_file_up_and_down_px4(fleet, tmp_path, capsys):
     assert not list(tmp_path.glob(".*.tmp"))          # written atomically, no leftovers
 
 
+def test_verify_waits_out_a_vehicle_still_reporting_the_replaced_mission(fleet, tmp_path, capsys):
+    """PX4 SITL once answered the download right after an accepted upload with the mission the upload
+    replaced; the check by download asks again instead of calling the upload a failure."""
+    old, new = mission("px4", 5), mission("px4", 9)
+    (tmp_path / "old.plan").write_text(plan_dumps(old))
+    (tmp_path / "new.plan").write_text(plan_dumps(new))
+    assert main(["upload", str(tmp_path / "old.plan"), *conn(fleet, "px"), "--no-verify"]) == 0
+    fleet.answer_stale_downloads("px", 2)
+    capsys.readouterr()
+    assert main(["upload", str(tmp_path / "new.plan"), *conn(fleet, "px")]) == 0
+    line = capsys.readouterr().out
+    assert "8 items" in line and "verified by download" in line
+    assert same_items(fields(new.items, 2), stored(fleet, "px"), "px4")
+    log = fleet.vehicles["px"].sim.mission.log
+    assert sum("replaced mission" in line for line in log) == 2   # both stale answers were met and asked past
+
+
+def test_verify_fails_on_a_vehicle_that_keeps_the_replaced_mission(fleet, tmp_path, capsys):
+    from mtsp_mav.adapters.link.mission_client import SETTLE_DOWNLOADS
+    old, new = mission("px4", 4), mission("px4", 7)
+    (tmp_path / "old.plan").write_text(plan_dumps(old))
+    (tmp_path / "new.plan").write_text(plan_dumps(new))
+    assert main(["upload", str(tmp_path / "old.plan"), *conn(fleet, "px"), "--no-verify"]) == 0
+    fleet.answer_stale_downloads("px", SETTLE_DOWNLOADS)   # every check sees the old mission
+    capsys.readouterr()
+    assert main(["upload", str(tmp_path / "new.plan"), *conn(fleet, "px")]) == 2
+    assert "uploaded, but the mission downloaded back differs" in one_line_error(capsys)
+
+
 def test_waypoints_file_to_ardupilot_keeps_home_row(fleet, tmp_path, capsys):
     m = mission("ardupilot", 12)
     src = tmp_path / "ap.waypoints"

@@ -76,7 +76,9 @@ async def exercise(url: str, dialect: str, params: tuple[str, ...]) -> dict:
         report = await upload_fence(gs, 1, polygons, vehicle=dialect)
         raw = await mc.download(gs, 1, mission_type=FENCE)
         sent = await mc.upload(gs, 1, mission(dialect == "ardupilot"))
-        got_mission = await mc.download(gs, 1)
+        # (PX4 may answer a download right after the upload with the mission it replaced: asked again)
+        got_mission, _, _ = await mc.download_settled(gs, 1, mission(dialect == "ardupilot"),
+                                                      expect_opaque=sent.opaque_id)
         after = await download_fence(gs, 1)
         values = {p: await get_param(gs, 1, p) for p in params}
     return dict(report=report, raw=raw, mission=got_mission, sent=sent, after=after, polygons=polygons,

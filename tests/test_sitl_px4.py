@@ -60,7 +60,8 @@ def test_download_matches_px4_stored_form_and_real_differences_still_fail():
                 await gs.wait_vehicle(1, 60)
                 assert gs.vehicles[1].dialect == "px4"
                 report = await mc.upload(gs, 1, ODD_MISSION)
-                got = await mc.download(gs, 1)
+                # (PX4 may answer a download right after the upload with the mission it replaced)
+                got, _, _ = await mc.download_settled(gs, 1, ODD_MISSION, expect_opaque=report.opaque_id)
                 since = time.monotonic()
                 with pytest.raises(mc.MissionError, match="UNSUPPORTED"):   # RTL in a global frame
                     await mc.upload(gs, 1, [{**item(20, 6, (0, 0, 0, 0)), "seq": 0}])

@@ -18,7 +18,7 @@ from typing import Any, Awaitable, TypeVar
 from ..adapters.files import read_text, write_atomic
 from ..adapters.link.connection import LinkError, check_url, mavlink
 from ..adapters.link.fence import upload_fence
-from ..adapters.link.mission_client import download_with_id, same_items, upload
+from ..adapters.link.mission_client import download_settled, download_with_id, same_items, upload
 from ..adapters.link.signing import ENV_VAR, Signing, SigningKeyError, command_line_signing, load_key
 from ..adapters.link.station import GroundStation, VehicleState
 from ..adapters.link.waiting import within
@@ -150,10 +150,11 @@ def cmd_upload(args: argparse.Namespace) -> int:
             report = await upload(gs, args.sysid, items, vehicle=name)
             verified = report.verified_by_download
             if not args.no_verify and not verified:
-                got, opaque = await download_with_id(gs, args.sysid, vehicle=name)
+                got, opaque, same = await download_settled(gs, args.sysid, items, vehicle=name,
+                                                           expect_opaque=report.opaque_id)
                 if not same_items(items, got, v.dialect):
                     raise UsageError(f"vehicle {name}: uploaded, but the mission downloaded back differs")
-                if report.opaque_id and opaque and opaque != report.opaque_id:
+                if not same:
                     raise UsageError(f"vehicle {name}: uploaded (opaque id {report.opaque_id:#010x}), but the "
                                      f"vehicle now reports opaque id {opaque:#010x}")
                 verified = True

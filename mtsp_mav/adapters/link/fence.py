@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from typing import Sequence
 
 from ...core.geofence import FENCE, FencePolygon, fence_items, polygons_of_items
-from .mission_client import MissionError, Timeouts, download, same_items, upload
+from .mission_client import MissionError, Timeouts, download, download_settled, upload
 from .station import GroundStation
 
 
@@ -54,9 +54,9 @@ async def upload_fence(gs: GroundStation, sysid: int, polygons: Sequence[FencePo
         raise MissionError(name, str(exc)) from None
     report = await upload(gs, sysid, items, mission_type=FENCE, timeouts=timeouts, vehicle=name)
     if verify and not report.verified_by_download:
-        got = await download(gs, sysid, mission_type=FENCE, timeouts=timeouts, vehicle=name)
-        v = gs.vehicles.get(sysid)
-        if not same_items(items, got, v.dialect if v is not None else "generic"):
+        got, _, same = await download_settled(gs, sysid, items, mission_type=FENCE, timeouts=timeouts, vehicle=name,
+                                              expect_opaque=report.opaque_id)
+        if not same:
             raise MissionError(name, f"fence uploaded ({len(items)} vertices), but the fence downloaded back "
                                      f"differs ({len(got)} items)")
     return FenceReport(name, len(polygons), len(items), report.seconds, verify)

@@ -41,6 +41,10 @@ STALE_ERRORS = 3   # MISSION_ACK(ERROR)s tolerated before the last item is sent 
 STALE_ACKS = 6     # refusing MISSION_ACKs a download ignores as leftovers of an earlier transaction
 FINAL_ACK_RESENDS = 3   # resends of the last item without its final ACK before the check by download
 NO_SPACE_RETRIES, NO_SPACE_PAUSE_S = 3, 1.0   # NO_SPACE to a COUNT: tried again after a pause
+# a check by download that gives back another mission is asked again this many times, this far apart:
+# PX4 SITL once answered the download right after an accepted upload with the mission it replaced
+# (its mavlink module re-reads the mission state navigator republishes, asynchronously over uORB)
+SETTLE_DOWNLOADS, SETTLE_PAUSE_S = 4, 0.3
 
 # MISSION_ACK results that only ever answer an item of an upload: never a vehicle's answer to a download
 ITEM_ONLY_RESULTS = frozenset({
@@ -383,16 +387,36 @@ async def _verify(gs: GroundStation, sysid: int, fields: list[dict[str, Any]], n
                   timeouts: Timeouts, started: float, resends: int, pacer: "_Pacer | None" = None) -> UploadReport:
     """The final ACK never came: download and compare, so a stored mission is not taken for a failure."""
     try:
-        got, opaque = await download_with_id(gs, sysid, mission_type=mission_type, timeouts=timeouts, vehicle=name,
-                                             _pacer=pacer)
+        got, opaque, same = await download_settled(gs, sysid, fields, mission_type=mission_type, timeouts=timeouts,
+                                                   vehicle=name, _pacer=pacer)
     except MissionError as exc:
         raise MissionTimeout(name, f"no final MISSION_ACK, and the check by download failed: {exc.detail}",
                              getattr(exc, "peer_alive", False)) from None
-    v = gs.vehicles.get(sysid)
-    if not same_items(fields, got, v.dialect if v is not None else "generic"):
+    if not same:
         # it answers, but holds another mission: it dropped our transaction, so start it again
         raise MissionTimeout(name, "no final MISSION_ACK, and the vehicle's mission differs from the one sent", True)
     return UploadReport(name, len(fields), opaque, time.monotonic() - started, resends, verified_by_download=True)
+
+
+async def download_settled(gs: GroundStation, sysid: int, sent: Sequence[Any], *, mission_type: int = 0,
+                           timeouts: Timeouts = Timeouts(), vehicle: str | None = None, expect_opaque: int = 0,
+                           _pacer: "_Pacer | None" = None) -> tuple[list[dict[str, Any]], int, bool]:
+    """Download to check an upload: (items, opaque id, whether they are `sent`). A download that gives
+    back another mission (or, where both ids are known, another opaque id than `expect_opaque`, the
+    one the upload's ACK gave) is asked again, `SETTLE_DOWNLOADS` times in all, `SETTLE_PAUSE_S`
+    apart, so that a vehicle still settling its accepted upload is not taken for one that lost it."""
+    fields = [item_fields(it) for it in sent]
+    v = gs.vehicles.get(sysid)
+    dialect = v.dialect if v is not None else "generic"
+    for attempt in range(SETTLE_DOWNLOADS):
+        if attempt:
+            await asyncio.sleep(SETTLE_PAUSE_S)
+        got, opaque = await download_with_id(gs, sysid, mission_type=mission_type, timeouts=timeouts,
+                                             vehicle=vehicle, _pacer=_pacer)
+        same = same_items(fields, got, dialect) and not (expect_opaque and opaque and opaque != expect_opaque)
+        if same:
+            break
+    return got, opaque, same
 
 
 async def download(gs: GroundStation, sysid: int, *, mission_type: int = 0, timeouts: Timeouts = Timeouts(),

@@ -8,8 +8,9 @@ import pytest
 
 from mtsp_mav.core import catch
 from mtsp_mav.core.plan import Plan, Route, Visit
-from mtsp_mav.core.replan import (ON_GROUND_M, TargetNow, VehicleNow, adoption_margin_s, choose_plan, drifted,
-                             flight_phase, landed_with_work, needs_start, needs_upload, present_scenario)
+from mtsp_mav.core.replan import (ON_GROUND_M, TargetNow, VehicleNow, adoption_margin_s, at_mission_altitude,
+                                  choose_plan, drifted, flight_phase, landed_with_work, link_silent, needs_start,
+                                  needs_upload, present_scenario)
 from mtsp_mav.core.scenario import scenario_from_dict
 
 
@@ -122,6 +123,14 @@ def test_flight_phase_plans_a_descending_vehicle_from_the_air():
     assert not p.airborne and p.climb_s == pytest.approx(10.0)
     p = flight_phase(False, False, 0.0, 30.0, False, 3.0)
     assert not p.airborne and p.climb_s == pytest.approx(10.0)
+
+
+def test_one_altitude_test_for_up_pursuit_and_late_and_one_for_a_silent_link():
+    # 90 % of a 30 m mission altitude is 27 m: below it a vehicle is still climbing
+    assert not at_mission_altitude(26.9, 30.0) and at_mission_altitude(27.0, 30.0)
+    assert not at_mission_altitude(None, 30.0)             # no altitude heard yet: on the ground
+    # a 5 s timeout: silent after more than 5 s of mission time without a heartbeat, back within it
+    assert not link_silent(105.0, 100.0, 5.0) and link_silent(105.01, 100.0, 5.0)
 
 
 def test_which_vehicles_need_a_start_or_a_restart():

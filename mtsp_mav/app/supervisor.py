@@ -45,14 +45,14 @@ from ..core.plan import Plan, Route
 from ..core.planners import AUTO_EXACT_MAX, PlannerError, SolveParams, params_from_scenario, solve
 from ..core.problem import problem_from_scenario
 from ..core.pursuit import aim, in_range
-from ..core.replan import (TargetNow, VehicleNow, adoption_margin_s, choose_plan, closest_approach, drifted,
-                           flight_phase, landed_with_work, needs_start, needs_upload, present_scenario, remaining_orders)
+from ..core.replan import (TargetNow, VehicleNow, adoption_margin_s, at_mission_altitude, choose_plan, closest_approach,
+                           drifted, flight_phase, landed_with_work, link_silent, needs_start, needs_upload,
+                           present_scenario, remaining_orders)
 from ..core.scenario import Scenario
 from ..core.target_report import TargetReport
 
 HOME_RADIUS_M = 3.0
 VEHICLE_LOG_PERIOD_S = 1.0   # vehicle positions go to the journal about once a second
-AIRBORNE_FRACTION = 0.9   # a started vehicle this close to its mission altitude is airborne (missions skip takeoff)
 MISS_GRACE_S = 1.0        # after reaching an intercept point, how long a catch may still come
 OVERDUE_S = 2.0           # a planned catch this far in the past without a catch calls for a new plan
 LATE_S = 0.5              # a vehicle this far off its planned time is late (else it is the target that drifted)
@@ -348,7 +348,7 @@ class Supervisor:
             v = self._state(f)
             if v is None or v.east_m is None:
                 continue
-            if not f.lost and self.t - v.last_heartbeat_s > self.cfg.link_timeout_s:
+            if not f.lost and link_silent(self.t, v.last_heartbeat_s, self.cfg.link_timeout_s):
                 f.lost = True
                 f.upload_failed_at = None   # (issue 17: a lost vehicle's failed upload is not retried forever)
                 self.journal.write("link_lost", self.t, vehicle=f.id)
@@ -411,7 +411,7 @@ class Supervisor:
     def _link_back(self, f: Flying, v: VehicleState) -> bool:
         """A lost vehicle heard again (its own heartbeat within the link timeout) is used again: it
         goes back into the plan from where it is now (the station has asked for its streams again)."""
-        if v.lost or self.t - v.last_heartbeat_s > self.cfg.link_timeout_s:
+        if link_silent(self.t, v.last_heartbeat_s, self.cfg.link_timeout_s):
             return False
         f.lost = False
         f.last_pos = None   # no catch is swept across the silence
@@ -506,7 +506,7 @@ class Supervisor:
         """Up once at mission altitude; a started vehicle back on the ground with work to do is no
         longer started (it is started again: `replan.needs_start`), and its next upload is forced."""
         rel = v.relative_alt_m or 0.0
-        if f.started and v.armed and f.mission is not None and rel >= AIRBORNE_FRACTION * f.mission.altitude_m:
+        if f.started and v.armed and f.mission is not None and at_mission_altitude(rel, f.mission.altitude_m):
             f.was_up = True
         settled = f.started_at is not None and self.t - f.started_at > CONFIRM_CURRENT_S   # (armed shows a beat late)
         if settled and landed_with_work(f.started, v.armed, rel, f.was_up, self._has_work(f)):
@@ -607,7 +607,7 @@ class Supervisor:
             v = self._state(f)
             if f.lost or f.route is None or v is None or v.east_m is None or not f.started or f.pursuing:
                 continue
-            if (v.relative_alt_m or 0.0) < 0.8 * (f.mission.altitude_m if f.mission else 0.0):
+            if not at_mission_altitude(v.relative_alt_m, f.mission.altitude_m if f.mission else 0.0):
                 continue   # still climbing: its horizontal flight has not begun
             nxt = next((x for x in f.route.visits if x.target not in self.out.caught and x.time_s >= self.t), None)
             if nxt is None or nxt.target not in targets:
@@ -864,7 +864,7 @@ class Supervisor:
                   speed_mps=self.scenario.vehicle(f.id).speed_mps, home_alt_amsl_m=self.scenario.anchor.alt)
 
     async def _begin_pursuit(self, f: Flying, v: VehicleState, targets: dict[str, TargetNow], caught: set[str]) -> bool:
-        if v.dialect not in ("ardupilot", "px4") or (v.relative_alt_m or 0.0) < AIRBORNE_FRACTION * f.mission.altitude_m:
+        if v.dialect not in ("ardupilot", "px4") or not at_mission_altitude(v.relative_alt_m, f.mission.altitude_m):
             return False   # (PX4: GUIDED is its hold mode, flown on DO_REPOSITION: link/guided.steer)
         nxt = next((x.target for x in f.route.visits if x.target in targets and x.target not in caught), None)
         if nxt is None or not in_range((v.east_m, v.north_m), targets[nxt], self.t, self.cfg.pursuit_range_m):

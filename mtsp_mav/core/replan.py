@@ -163,6 +163,19 @@ def flight_phase(started: bool, armed: bool, rel_alt_m: float, mission_alt_m: fl
 
 
 ON_GROUND_M = 0.5   # below this relative altitude a vehicle is on the ground
+AIRBORNE_FRACTION = 0.9   # this close to its mission altitude a vehicle has climbed (missions skip takeoff)
+
+
+def at_mission_altitude(rel_alt_m: float | None, mission_alt_m: float) -> bool:
+    """Climbed to within AIRBORNE_FRACTION of its mission altitude, so its horizontal flight has
+    begun: the one test for having been up, for pursuit and for running late."""
+    return (rel_alt_m or 0.0) >= AIRBORNE_FRACTION * mission_alt_m
+
+
+def link_silent(t_s: float, last_heartbeat_s: float, timeout_s: float) -> bool:
+    """No heartbeat for longer than the link timeout, in mission time: the link is lost (and,
+    once a heartbeat is within it again, back)."""
+    return t_s - last_heartbeat_s > timeout_s
 
 
 def needs_start(*, has_mission: bool, usable: bool, started: bool, armed: bool, on_ground: bool,

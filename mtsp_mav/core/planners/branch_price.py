@@ -37,7 +37,8 @@ from ..evaluate import build_plan, orders_value, route_times
 from ..plan import Plan
 from ..problem import Problem
 from .arcs import horizon, vehicle_classes
-from .pricing import PricingSpec, augment_ng, near_matrix, ng_feasible, ng_neighbourhoods, price
+from .pricing import (CompletionGrid, PricingSpec, augment_ng, completion_grid, near_matrix, ng_feasible,
+                      ng_neighbourhoods, price)
 
 EPS = 1e-6          # integrality and LP tolerances
 NG_SIZE = 8
@@ -81,6 +82,7 @@ class Context:
     caps: list[float]
     near: NDArray[np.bool_] | None = None
     pool: dict[tuple[int, tuple[int, ...]], Column] = field(default_factory=dict)
+    grids: dict[int, CompletionGrid] = field(default_factory=dict)   # per class: pricing.completion_grid
     stats: dict[str, int] = field(default_factory=lambda: {"nodes": 0, "lp_solves": 0, "pricing": 0})
 
     def add(self, col: Column) -> None:
@@ -184,8 +186,19 @@ class MasterLP:
 
 
 def _spec(ctx: Context, c: int, allowed: NDArray[np.bool_]) -> PricingSpec:
-    return PricingSpec(ctx.classes[c][0], ctx.idle[c], ctx.weight, ctx.caps[c] * (1 + 1e-12), allowed, ctx.ng,
-                       ctx.near)
+    cap = ctx.caps[c] * (1 + 1e-12)
+    return PricingSpec(ctx.classes[c][0], ctx.idle[c], ctx.weight, cap, allowed, ctx.ng, ctx.near, _grid(ctx, c, cap))
+
+
+def _grid(ctx: Context, c: int, cap: float) -> CompletionGrid | None:
+    """The class's completion-bound grid, (re)built when the cap outgrows it or shrinks to half of
+    it (its resolution); none with no-fly zones (no straight flights) or with no finite cap."""
+    if ctx.problem.zones is not None or not math.isfinite(cap):
+        return None
+    g = ctx.grids.get(c)
+    if g is None or g.t_end < cap or cap - g.t0 < 0.5 * (g.t_end - g.t0):
+        g = ctx.grids[c] = completion_grid(ctx.problem, ctx.classes[c][0], cap)
+    return g
 
 
 def _price_all(ctx: Context, allowed, pi, mu, beam):

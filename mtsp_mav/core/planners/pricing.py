@@ -14,6 +14,13 @@ Labels are extended layer by layer (one more target each); every label that can 
 (arc to the depot allowed) is a candidate column. `beam` keeps only the best labels per
 target and layer (heuristic pricing); without it the pricing is exact and its minimum
 reduced cost is the true one, which the master turns into a Lagrangian bound.
+
+Completion bound (exact pricing, no zones): the least reduced cost any completion of a label
+can add, from a backward DP over a time grid that forgets which targets were visited (a
+q-route relaxation). A vehicle at a target at t1 can follow it to where it is at t2 > t1
+(targets are slower), so the best completion is non-decreasing in time, and the grid time
+just before a label's own time bounds it from below; a label whose bound cannot reach a
+negative reduced cost is dropped.
 """
 from __future__ import annotations
 
@@ -25,11 +32,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..problem import Problem
-from ..timing import catch_and_place
+from ..timing import catch_and_place, positions
 
 WINDOW = 24       # neighbours in time order compared for subset-memory dominance
 STORE_LAYERS = 2  # earlier layers a new label is compared with (with positive duals, shorter labels rarely dominate)
 MAX_LABELS = 400_000   # labels per layer beyond which the exact pricing gives up (memory), like a deadline
+COMPLETION_SLOTS = 600   # time-grid steps of the completion bound between a class's start and its cap
 
 
 @dataclass(frozen=True, eq=False)
@@ -43,6 +51,84 @@ class PricingSpec:
     allowed: NDArray[np.bool_]   # (n+1, n+1) arcs allowed, index n = the depot (start / home)
     ng: NDArray[np.int64]        # (n,) ng-neighbourhood of each target as a bit mask (includes itself)
     near: NDArray[np.bool_] | None = None   # (n+1, n) successors the beam (heuristic) pricing tries
+    grid: "CompletionGrid | None" = None      # for the completion bound of the exact pricing (t_end >= cap)
+
+
+@dataclass(frozen=True, eq=False)
+class CompletionGrid:
+    """Vehicle k's catches from every target's position at every grid time, for the completion bound."""
+
+    t0: float
+    dt: float
+    t_end: float
+    slot: NDArray[np.int64]     # (M+1, n, n): grid slot (floor) of the catch of i from j at grid time m; M+1 = past t_end
+    home: NDArray[np.float64]   # (M+1, n): return time from j's position at grid time m
+
+
+def completion_grid(problem: Problem, k: int, t_end: float, slots: int = COMPLETION_SLOTS) -> CompletionGrid:
+    """The grid from vehicle k's start time to `t_end` (no zones: straight flights and FIFO)."""
+    n, t0 = problem.n, float(problem.start_time[k])
+    dt = max(t_end - t0, 1e-9) / slots
+    ts = t0 + dt * np.arange(slots + 1)
+    jj = np.repeat(np.arange(n), slots + 1)
+    tt = np.tile(ts, n)
+    px, py = positions(problem, jj, tt)                        # (n * (M+1),): target j at grid time m
+    home = np.asarray(problem.go_home(k, px, py, tt), dtype=np.float64).reshape(n, slots + 1).T
+    src = np.arange(n * (slots + 1))
+    si, ii = np.repeat(src, n), np.tile(np.arange(n), n * (slots + 1))
+    tc, _, _ = catch_and_place(problem, k, ii, px[si], py[si], tt[si])
+    tc = np.asarray(tc, dtype=np.float64)
+    raw = np.floor((tc - t0) / dt)
+    slot = np.where(np.isfinite(raw) & (tc <= t_end), np.clip(raw, 0, slots), slots + 1).astype(np.int64)
+    slot = slot.reshape(n, slots + 1, n).transpose(1, 0, 2)
+    return CompletionGrid(t0, dt, t_end, np.ascontiguousarray(slot), home)
+
+
+def completion_values(grid: CompletionGrid, spec: PricingSpec, pi: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(M+2, n, n+1): a lower bound on weight * (return - idle) - (duals collected after) over every
+    completion from target j at grid time m that does not go straight back to the previous target
+    p (p = n: none; without that, two near targets would be caught in turn for ever). Row M+1 is
+    past the end: no completion."""
+    M1, n = grid.home.shape
+    G = np.full((M1 + 1, n, n + 1), np.inf)
+    arc = spec.allowed[:n, :n].copy()
+    np.fill_diagonal(arc, False)
+    close = np.where(spec.allowed[:n, n][None, :] & (grid.home <= spec.cap), spec.weight * (grid.home - spec.idle),
+                     np.inf)
+    rows, cols = np.arange(n)[:, None], np.arange(n)[None, :]
+    for m in range(M1 - 1, -1, -1):
+        sl = grid.slot[m]
+        A = np.where(arc & (sl > m), G[sl, cols, rows] - pi[None, :], np.inf)   # j -> i, then from i after j
+        order = np.argsort(A, axis=1)[:, :2]
+        first, second = A[rows[:, 0], order[:, 0]], A[rows[:, 0], order[:, 1]] if n > 1 else np.full(n, np.inf)
+        g = np.broadcast_to(first[:, None], (n, n + 1)).copy()
+        g[rows[:, 0], order[:, 0]] = second              # barred from going back to p: its next best
+        g = np.minimum(g, close[m][:, None])
+        inside = arc & (sl == m)
+        if inside.any():   # (rare: two targets caught within one slot) p forgotten there
+            g = np.minimum(g, _within_slot(g[:, n], inside, pi)[:, None])
+        G[m] = g
+    return G
+
+
+def _within_slot(base: NDArray[np.float64], inside: NDArray[np.bool_], pi: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Values after catches that stay in one slot (`inside[j, i]`): shortest walks if they have no
+    negative cycle; else, for an elementary route (which meets each target once in the slot),
+    the best value in reach less every positive dual in reach (`base`: the values leaving the slot)."""
+    g = base
+    for _ in range(len(base)):
+        new = np.minimum(g, np.where(inside, g[None, :] - pi[None, :], np.inf).min(axis=1))
+        if np.array_equal(new, g):
+            return g
+        g = new
+    reach = inside.copy()
+    for _ in range(len(base)):
+        grown = reach | ((reach.astype(np.int64) @ inside.astype(np.int64)) > 0)
+        if np.array_equal(grown, reach):
+            break
+        reach = grown
+    best = np.minimum(base, np.where(reach, base[None, :], np.inf).min(axis=1))
+    return best - (reach * np.clip(pi, 0.0, None)[None, :]).sum(axis=1)
 
 
 @dataclass(frozen=True)
@@ -186,6 +272,8 @@ def price(problem: Problem, spec: PricingSpec, pi: NDArray[np.float64], mu: floa
     empty = (np.empty(0, dtype=np.int64), np.empty(0), np.empty(0), np.empty(0, dtype=np.int64))
     layers = [_start(problem, spec)]
     best_rc = math.inf
+    G = completion_values(spec.grid, spec, pi) if beam is None and spec.grid is not None else None
+    pruned = False
     closing: list[tuple[float, int, int, float]] = []   # (rc, layer, index, return)
     while len(layers[-1].t):
         if time.perf_counter() > deadline:
@@ -193,6 +281,12 @@ def price(problem: Problem, spec: PricingSpec, pi: NDArray[np.float64], mu: floa
         if beam is not None and len(closing) >= max_routes:
             break
         cand = _extend(problem, spec, layers[-1], pi, beam is not None)
+        if G is not None and len(cand.t):
+            slot = np.clip(np.floor((cand.t - spec.grid.t0) / spec.grid.dt), 0, len(G) - 2).astype(np.int64)
+            hope = G[slot, cand.last, layers[-1].last[cand.parent]] - cand.P - mu < -tol   # may still price out
+            if not hope.all():
+                pruned = True
+                cand = _Layer(*(getattr(cand, f)[hope] for f in ("last", "parent", "t", "x", "y", "home", "P", "mem")))
         recent = layers[-STORE_LAYERS:]
         store = tuple(np.concatenate([e] + [getattr(q, f) for q in recent]) for e, f in zip(empty, ("last", "t", "P", "mem")))
         if beam is None:
@@ -213,6 +307,8 @@ def price(problem: Problem, spec: PricingSpec, pi: NDArray[np.float64], mu: floa
         if len(neg) > max_routes:
             neg = neg[np.argpartition(rc[neg], max_routes)[:max_routes]]
         closing.extend((float(rc[i]), len(layers) - 1, int(i), float(nxt.home[i])) for i in neg)
+    if pruned:   # a dropped label's routes all price at -tol or more
+        best_rc = min(best_rc, -tol)
     closing.sort()
     out = []
     seen: set[tuple[int, ...]] = set()

@@ -58,7 +58,7 @@ def test_pricing_with_the_bound_finds_what_pricing_without_it_finds(weight, slot
     rng = np.random.default_rng(5 + slots)
     for _ in range(8):
         problem, spec, pi, mu = _case(rng, weight, slots)
-        with_bound = price(problem, spec, pi, mu, max_routes=10_000)
+        with_bound = price(problem, spec, pi, mu, max_routes=10_000, bound_after=0)
         without = price(problem, PricingSpec(*(getattr(spec, f) for f in ("k", "idle", "weight", "cap", "allowed",
                                                                              "ng"))), pi, mu, max_routes=10_000)
         assert with_bound is not None and without is not None

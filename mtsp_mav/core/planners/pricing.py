@@ -38,6 +38,7 @@ WINDOW = 24       # neighbours in time order compared for subset-memory dominanc
 STORE_LAYERS = 2  # earlier layers a new label is compared with (with positive duals, shorter labels rarely dominate)
 MAX_LABELS = 400_000   # labels per layer beyond which the exact pricing gives up (memory), like a deadline
 COMPLETION_SLOTS = 600   # time-grid steps of the completion bound between a class's start and its cap
+COMPLETION_AFTER = 2000  # labels in a layer before the exact pricing computes the bound (~0.1 s at n = 25)
 
 
 @dataclass(frozen=True, eq=False)
@@ -264,15 +265,16 @@ def _extend(problem: Problem, spec: PricingSpec, cur: _Layer, pi: NDArray[np.flo
 
 def price(problem: Problem, spec: PricingSpec, pi: NDArray[np.float64], mu: float, *,
           beam: int | None = None, max_routes: int = 60, tol: float = 1e-6,
-          deadline: float = math.inf) -> tuple[list[Priced], float] | None:
+          deadline: float = math.inf, bound_after: int = COMPLETION_AFTER) -> tuple[list[Priced], float] | None:
     """Routes of negative reduced cost (best first, at most `max_routes`) and the least reduced cost seen
     (the true minimum when `beam` is None); None if `deadline` (perf_counter) passes first or a layer
-    outgrows MAX_LABELS."""
+    outgrows MAX_LABELS. The exact pricing uses the completion bound (`spec.grid`) from the first
+    layer of more than `bound_after` labels."""
     n = problem.n
     empty = (np.empty(0, dtype=np.int64), np.empty(0), np.empty(0), np.empty(0, dtype=np.int64))
     layers = [_start(problem, spec)]
     best_rc = math.inf
-    G = completion_values(spec.grid, spec, pi) if beam is None and spec.grid is not None else None
+    G = None           # the completion bound, computed once a layer is large enough to pay for it
     pruned = False
     closing: list[tuple[float, int, int, float]] = []   # (rc, layer, index, return)
     while len(layers[-1].t):
@@ -281,6 +283,8 @@ def price(problem: Problem, spec: PricingSpec, pi: NDArray[np.float64], mu: floa
         if beam is not None and len(closing) >= max_routes:
             break
         cand = _extend(problem, spec, layers[-1], pi, beam is not None)
+        if G is None and beam is None and spec.grid is not None and len(cand.t) > bound_after:
+            G = completion_values(spec.grid, spec, pi)
         if G is not None and len(cand.t):
             slot = np.clip(np.floor((cand.t - spec.grid.t0) / spec.grid.dt), 0, len(G) - 2).astype(np.int64)
             hope = G[slot, cand.last, layers[-1].last[cand.parent]] - cand.P - mu < -tol   # may still price out

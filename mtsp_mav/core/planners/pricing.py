@@ -100,28 +100,40 @@ def completion_values(grid: CompletionGrid, spec: PricingSpec, pi: NDArray[np.fl
     for m in range(M1 - 1, -1, -1):
         sl = grid.slot[m]
         A = np.where(arc & (sl > m), G[sl, cols, rows] - pi[None, :], np.inf)   # j -> i, then from i after j
-        order = np.argsort(A, axis=1)[:, :2]
-        first, second = A[rows[:, 0], order[:, 0]], A[rows[:, 0], order[:, 1]] if n > 1 else np.full(n, np.inf)
-        g = np.broadcast_to(first[:, None], (n, n + 1)).copy()
-        g[rows[:, 0], order[:, 0]] = second              # barred from going back to p: its next best
-        g = np.minimum(g, close[m][:, None])
+        g = np.minimum(_not_back(A), close[m][:, None])
         inside = arc & (sl == m)
-        if inside.any():   # (rare: two targets caught within one slot) p forgotten there
-            g = np.minimum(g, _within_slot(g[:, n], inside, pi)[:, None])
+        if inside.any():   # (rare: two targets caught within one slot)
+            g = _within_slot(g, inside, pi)
         G[m] = g
     return G
 
 
+def _not_back(A: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(n, n+1): row minima of A (j -> i) over i != p for every previous target p (p = n: none)."""
+    n = len(A)
+    rows = np.arange(n)
+    order = np.argsort(A, axis=1)[:, :2]
+    first = A[rows, order[:, 0]]
+    second = A[rows, order[:, 1]] if n > 1 else np.full(n, np.inf)
+    g = np.broadcast_to(first[:, None], (n, n + 1)).copy()
+    g[rows, order[:, 0]] = second              # barred from going back to p: its next best
+    return g
+
+
 def _within_slot(base: NDArray[np.float64], inside: NDArray[np.bool_], pi: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Values after catches that stay in one slot (`inside[j, i]`): shortest walks if they have no
-    negative cycle; else, for an elementary route (which meets each target once in the slot),
-    the best value in reach less every positive dual in reach (`base`: the values leaving the slot)."""
+    """(n, n+1) values after catches that stay in one slot (`inside[j, i]`), never straight back:
+    shortest walks if they have no negative cycle; else, for an elementary route (which meets each
+    target once in the slot, so n+1 passes cover it), the larger of those walks and the best value
+    in reach less every positive dual in reach (`base`: the values leaving the slot)."""
+    n = len(base)
+    cols = np.arange(n)[None, :]
     g = base
-    for _ in range(len(base)):
-        new = np.minimum(g, np.where(inside, g[None, :] - pi[None, :], np.inf).min(axis=1))
+    for _ in range(n + 1):
+        new = np.minimum(g, _not_back(np.where(inside, g[cols, np.arange(n)[:, None]] - pi[None, :], np.inf)))
         if np.array_equal(new, g):
             return g
         g = new
+    base = base[:, n]
     reach = inside.copy()
     for _ in range(len(base)):
         grown = reach | ((reach.astype(np.int64) @ inside.astype(np.int64)) > 0)
@@ -129,7 +141,8 @@ def _within_slot(base: NDArray[np.float64], inside: NDArray[np.bool_], pi: NDArr
             break
         reach = grown
     best = np.minimum(base, np.where(reach, base[None, :], np.inf).min(axis=1))
-    return best - (reach * np.clip(pi, 0.0, None)[None, :]).sum(axis=1)
+    bound = best - (reach * np.clip(pi, 0.0, None)[None, :]).sum(axis=1)
+    return np.maximum(g, bound[:, None])   # both bound every elementary route (n+1 passes cover its in-slot path)
 
 
 @dataclass(frozen=True)
@@ -158,18 +171,23 @@ def ng_neighbourhoods(problem: Problem, size: int, samples: int = 32) -> NDArray
     the least distance between the two targets over [0, twice the latest first catch by vehicle 0]:
     targets that travel together must remember each other, or routes would cycle between them."""
     n = problem.n
-    size = min(size, n)
+    near = np.zeros((n, n), dtype=bool)
+    near[np.arange(n)[:, None], nearest_targets(problem, min(size, n), samples)] = True
+    near |= near.T
+    return (near.astype(np.int64) << np.arange(n, dtype=np.int64)[None, :]).sum(axis=1)
+
+
+def nearest_targets(problem: Problem, size: int, samples: int = 32) -> NDArray[np.int64]:
+    """(n, size): each target's `size` nearest targets, itself first, by the least distance between
+    the two over [0, twice the latest first catch by vehicle 0]."""
+    n = problem.n
     t0 = np.array([float(problem.catch(0, j, problem.start[0, 0], problem.start[0, 1], problem.start_time[0]))
                    for j in range(n)])
     ts = np.linspace(float(problem.start_time.min()), 2.0 * float(t0.max()), samples)
     pos = np.array([np.stack(problem.target_at(j, ts), axis=-1) for j in range(n)])   # (n, samples, 2)
     d = np.linalg.norm(pos[:, None] - pos[None, :], axis=-1).min(axis=-1)
     np.fill_diagonal(d, -1.0)
-    near = np.zeros((n, n), dtype=bool)
-    for j in range(n):
-        near[j, np.argsort(d[j], kind="stable")[:size]] = True
-    near |= near.T
-    return (near.astype(np.int64) << np.arange(n, dtype=np.int64)[None, :]).sum(axis=1)
+    return np.argsort(d, axis=1, kind="stable")[:, :size]
 
 
 def ng_feasible(order, ng: NDArray[np.int64]) -> bool:

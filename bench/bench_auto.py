@@ -21,7 +21,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_planners import instance  # noqa: E402
 from results import machine_line, replace_section  # noqa: E402
 
-from mtsp_mav.core.planners import SolveParams, choose_method, solve  # noqa: E402
+from mtsp_mav.adapters.planning import solve  # noqa: E402
+from mtsp_mav.adapters.stop_rules import MaxRuntime  # noqa: E402
+from mtsp_mav.core.planners import SolveParams, choose_method  # noqa: E402
 from mtsp_mav.core.planners.heuristic import heuristic_orders  # noqa: E402
 from mtsp_mav.core.planners.milp import solve_milp  # noqa: E402
 
@@ -34,9 +36,9 @@ def timed(f):
 
 def before(p, limit: float):
     """auto's old ladder for n > 12: 0.2 x limit of heuristic, then milp from its plan."""
-    t0 = time.perf_counter()
-    warm, _ = heuristic_orders(p, 0.2 * limit)
-    return solve_milp(p, time_limit_s=max(limit - (time.perf_counter() - t0), 0.1), warm_start=warm)
+    stop = MaxRuntime(limit)
+    warm, _ = heuristic_orders(p, stop.sub(0.2 * limit))
+    return solve_milp(p, stop.sub(max(stop.remaining_s(), 0.1)), warm_start=warm)
 
 
 def row(objective, n, k, seed, what, method, res) -> str:

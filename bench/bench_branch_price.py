@@ -29,7 +29,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bench_planners import instance  # noqa: E402
-from mtsp_mav.core.planners import SolveParams, solve  # noqa: E402
+from mtsp_mav.adapters.planning import solve  # noqa: E402
+from mtsp_mav.core.planners import SolveParams  # noqa: E402
 
 
 def mixed_instance(n: int, k: int, seed: int, objective: str):

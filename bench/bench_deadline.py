@@ -22,7 +22,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from helpers import random_scenario_dict  # noqa: E402
-from mtsp_mav.core.planners import PlannerError, SolveParams, solve  # noqa: E402
+from mtsp_mav.adapters.planning import solve  # noqa: E402
+from mtsp_mav.core.planners import PlannerError, SolveParams  # noqa: E402
 from mtsp_mav.core.problem import problem_from_scenario  # noqa: E402
 from mtsp_mav.core.scenario import scenario_from_dict  # noqa: E402
 

@@ -24,7 +24,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from mtsp_mav.core.evaluate import build_plan, orders_from_plan  # noqa: E402
-from mtsp_mav.core.planners import SolveParams, solve  # noqa: E402
+from mtsp_mav.adapters.planning import solve  # noqa: E402
+from mtsp_mav.core.planners import SolveParams  # noqa: E402
 from mtsp_mav.core.problem import problem_from_scenario  # noqa: E402
 from mtsp_mav.core.scenario import scenario_from_dict  # noqa: E402
 

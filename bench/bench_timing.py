@@ -20,7 +20,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_planners import instance  # noqa: E402
 from mtsp_mav.core.planners.heuristic import Heuristic  # noqa: E402
 
+try:
+    from mtsp_mav.core.stop import NO_LIMIT as no_limit
+except ImportError:   # a checkout from before the stop rules took a limit in seconds
+    no_limit = 1e9
+
 problem = instance(50, 5, 0)
 t0 = time.process_time()
-orders, stats = Heuristic(problem, 0).run(1e9, max_iterations=5)
+orders, stats = Heuristic(problem, 0).run(no_limit, max_iterations=5)
 print(f"{root}: {time.process_time() - t0:.2f} CPU s, {stats['moves']} moves")

@@ -25,7 +25,9 @@ from shapely.ops import unary_union
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from results import machine_line, replace_section  # noqa: E402
 
-from mtsp_mav.core.planners import PlannerError, SolveParams, solve  # noqa: E402
+from mtsp_mav.adapters.planning import solve  # noqa: E402
+from mtsp_mav.adapters.stop_rules import MaxRuntime  # noqa: E402
+from mtsp_mav.core.planners import PlannerError, SolveParams  # noqa: E402
 from mtsp_mav.core.planners.paper_zones import solve_paper_zones  # noqa: E402
 from mtsp_mav.core.problem import problem_from_scenario  # noqa: E402
 from mtsp_mav.core.scenario import scenario_from_dict  # noqa: E402
@@ -130,7 +132,7 @@ def main() -> None:
                 t0 = time.perf_counter()
                 try:
                     if m == "paper+III":
-                        plan = solve_paper_zones(problem, time_limit_s=args.time_limit)
+                        plan = solve_paper_zones(problem, MaxRuntime(args.time_limit))
                     else:
                         plan = solve(problem, SolveParams(method=m, time_limit_s=args.time_limit))
                 except PlannerError as exc:

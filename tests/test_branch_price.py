@@ -9,8 +9,10 @@ import numpy as np
 import pytest
 
 from helpers import random_scenario
+from mtsp_mav.adapters.planning import solve
+from mtsp_mav.adapters.stop_rules import MaxRuntime
 from mtsp_mav.core.evaluate import orders_value, route_times
-from mtsp_mav.core.planners import SolveParams, solve
+from mtsp_mav.core.planners import SolveParams
 from mtsp_mav.core.planners.branch_price import solve_branch_price
 from mtsp_mav.core.planners.exact import solve_exact
 from mtsp_mav.core.planners.pricing import PricingSpec, price
@@ -42,7 +44,7 @@ def _check_against_dp(problem, plan):
 @pytest.mark.parametrize("seed", range(4))
 def test_optimal_value_matches_dp_with_heuristic_start(seed):
     for problem in _instances(seed, 12):
-        _check_against_dp(problem, solve_branch_price(problem, time_limit_s=LIMIT))
+        _check_against_dp(problem, solve_branch_price(problem, MaxRuntime(LIMIT)))
 
 
 def _poor_start(problem):
@@ -55,13 +57,13 @@ def test_optimal_value_matches_dp_from_a_poor_start(seed):
     for problem in _instances(100 + seed, 10, n_max=9):
         if problem.use_all_vehicles:
             continue
-        plan = solve_branch_price(problem, time_limit_s=LIMIT, warm_start=_poor_start(problem), heuristic=False)
+        plan = solve_branch_price(problem, MaxRuntime(LIMIT), warm_start=_poor_start(problem), heuristic=False)
         _check_against_dp(problem, plan)
 
 
 def test_bound_stays_below_the_optimum_when_stopped_early():
     for problem in _instances(7, 8):
-        plan = solve_branch_price(problem, time_limit_s=0.0)
+        plan = solve_branch_price(problem, MaxRuntime(0.0))
         assert plan.lower_bound <= solve_exact(problem).value * (1 + 1e-9)
         assert plan.status in ("optimal", "feasible")
 
@@ -103,7 +105,7 @@ def test_use_all_vehicles_with_too_few_targets_is_refused():
     rng = np.random.default_rng(3)
     problem = problem_from_scenario(random_scenario(rng, 2, 3, use_all=True))
     with pytest.raises(ValueError, match="use_all_vehicles"):
-        solve_branch_price(problem, time_limit_s=1.0)
+        solve_branch_price(problem, MaxRuntime(1.0))
 
 
 def test_bnp_is_a_method_and_auto_names_it():
@@ -122,7 +124,7 @@ def test_with_no_fly_zones_optimal_only_where_fifo_holds(objective):
     from mtsp_mav.core.planners.branch_price import zones_fifo
     for seed in range(2):
         problem = problem_from_scenario(zone_scenario(seed, 5, 2, objective))
-        plan = solve_branch_price(problem, time_limit_s=LIMIT)
+        plan = solve_branch_price(problem, MaxRuntime(LIMIT))
         dp = solve_exact(problem)
         truth = dp.value
         assert plan.lower_bound <= truth * (1 + 1e-9)

@@ -6,6 +6,7 @@ import math
 import numpy as np
 import pytest
 
+from mtsp_mav.adapters.stop_rules import MaxRuntime
 from mtsp_mav.core.planners.exact import solve_exact
 from mtsp_mav.core.planners.milp import solve_milp
 from mtsp_mav.core.problem import problem_from_scenario
@@ -42,7 +43,7 @@ def test_issue15_tangent_milp_with_a_late_vehicle_does_not_certify_a_worse_plan(
     optimum and called a 354.856 plan optimal (exact: 342.592)."""
     p = problem_from_scenario(scenario_from_dict(ISSUE15))
     truth = solve_exact(p).value
-    plan = solve_milp(p, time_limit_s=60, use_dp_bound=False, warm_start=_index_orders(p, warm))
+    plan = solve_milp(p, MaxRuntime(60), use_dp_bound=False, warm_start=_index_orders(p, warm))
     assert plan.lower_bound <= truth * (1 + 1e-9)
     assert plan.status == "optimal", plan.extra
     assert math.isclose(plan.value, truth, rel_tol=1e-6)
@@ -101,7 +102,8 @@ def hzc1(seed: int) -> dict:
 
 def test_issue19_hzc1_milp_through_solve_never_certifies_a_worse_plan():
     """Before the per-vehicle caps: milp (10 s) called 343.723 optimal here; the exact DP proves 342.434."""
-    from mtsp_mav.core.planners import SolveParams, solve
+    from mtsp_mav.adapters.planning import solve
+    from mtsp_mav.core.planners import SolveParams
     p = problem_from_scenario(scenario_from_dict(hzc1(1)))
     truth = solve_exact(p).value
     plan = solve(p, SolveParams(method="milp", time_limit_s=10))
@@ -137,7 +139,8 @@ def paper_fleet_case(seed: int) -> dict:
 def test_issue19_paper_with_zones_uses_every_vehicle_for_a_target(seed):
     """The fleet constraint counted a start arc to a zone corner as a used vehicle: one flew
     start -> corner -> home with no target, the value was infinite, and it was called optimal."""
-    from mtsp_mav.core.planners import SolveParams, solve
+    from mtsp_mav.adapters.planning import solve
+    from mtsp_mav.core.planners import SolveParams
     p = problem_from_scenario(scenario_from_dict(paper_fleet_case(seed)))
     plan = solve(p, SolveParams(method="paper", time_limit_s=5))
     assert all(plan.orders.values()), plan.orders

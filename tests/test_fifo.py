@@ -17,9 +17,11 @@ import pytest
 from shapely.geometry import LineString, Point, Polygon
 from shapely.ops import unary_union
 
+from mtsp_mav.adapters.planning import solve
+from mtsp_mav.adapters.stop_rules import MaxRuntime
 from mtsp_mav.core import fifo
 from mtsp_mav.core.evaluate import route_times
-from mtsp_mav.core.planners import SolveParams, solve
+from mtsp_mav.core.planners import SolveParams
 from mtsp_mav.core.planners import exact as exact_mod
 from mtsp_mav.core.planners.exact import solve_exact, vehicle_table
 from mtsp_mav.core.problem import problem_from_scenario
@@ -249,7 +251,7 @@ def test_dp_bound_gives_no_bound_from_tables_whose_labels_overflowed(monkeypatch
 
 def test_zf2776_time_limit_before_the_labelled_run_gives_feasible_and_a_valid_bound():
     p = problem_from_scenario(scenario_from_dict(ZF2776))
-    plan = solve_exact(p, time_limit_s=0.0)      # the one-label run always completes; the second cannot
+    plan = solve_exact(p, MaxRuntime(0.0))      # the one-label run always completes; the second cannot
     assert plan.status == "feasible" and plan.extra["stopped"] == "time limit"
     assert plan.lower_bound <= ZF2776_BEST <= plan.value + 1e-5
 
@@ -260,6 +262,6 @@ def test_tangent_milp_alone_is_a_relaxation_without_fifo(wall_cases, seed):
     MILP's bound holds whatever FIFO does; checked where the one-label DP misses the optimum."""
     from mtsp_mav.core.planners.milp import solve_milp
     doc, p, _, truth = wall_cases[seed]
-    plan = solve_milp(p, time_limit_s=3.0, use_dp_bound=False)
+    plan = solve_milp(p, MaxRuntime(3.0), use_dp_bound=False)
     assert plan.lower_bound <= truth * (1 + 1e-8) + 1e-8 <= plan.value * (1 + 1e-8) + 2e-8
     assert plan.status != "optimal" or plan.value == pytest.approx(truth, rel=1e-8, abs=1e-8)

@@ -15,8 +15,10 @@ import math
 import numpy as np
 import pytest
 
+from mtsp_mav.adapters.planning import solve
+from mtsp_mav.adapters.stop_rules import MaxRuntime
 from mtsp_mav.core.evaluate import combine
-from mtsp_mav.core.planners import SolveParams, solve
+from mtsp_mav.core.planners import SolveParams
 from mtsp_mav.core.planners.exact import solve_exact
 from mtsp_mav.core.planners.milp import solve_milp
 from mtsp_mav.core.problem import Problem, problem_from_scenario
@@ -131,7 +133,7 @@ def methods(seed: int, p: Problem):
     yield "milp", solve(p, SolveParams(method="milp", time_limit_s=0.5))
     yield "bnp", solve(p, SolveParams(method="bnp", time_limit_s=1))
     if seed % 4 == 0 and p.n <= 6:
-        yield "tangent milp", solve_milp(p, time_limit_s=0.5, use_dp_bound=False)
+        yield "tangent milp", solve_milp(p, MaxRuntime(0.5), use_dp_bound=False)
     if seed % 8 == 1 and p.n >= 2 and p.n <= (3 if p.zones is not None else 5):
         yield "paper", solve(p, SolveParams(method="paper", time_limit_s=1))
 

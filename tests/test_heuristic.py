@@ -5,8 +5,10 @@ import time
 import numpy as np
 import pytest
 
+from mtsp_mav.adapters.planning import solve
+from mtsp_mav.adapters.stop_rules import MaxRuntime
 from mtsp_mav.core.evaluate import orders_value
-from mtsp_mav.core.planners import SolveParams, solve
+from mtsp_mav.core.planners import SolveParams
 from mtsp_mav.core.planners.exact import solve_exact
 from mtsp_mav.core.planners.heuristic import Evaluator, solve_heuristic
 from mtsp_mav.core.problem import problem_from_scenario
@@ -25,7 +27,7 @@ def test_heuristic_is_within_3_percent_of_optimal(seed):
     n, k = 2 + seed % 7, 1 + seed % 3
     p = _p(seed, n, k, "makespan" if seed % 2 else "total", mixed=seed % 3 != 0, use_all=(seed % 5 == 0 and n >= k))
     truth = solve_exact(p).value
-    plan = solve_heuristic(p, time_limit_s=10, max_iterations=60)
+    plan = solve_heuristic(p, MaxRuntime(10), max_iterations=60)
     assert plan.value >= truth * (1 - 1e-9)
     assert plan.value <= truth * 1.03
     assert plan.lower_bound <= truth * (1 + 1e-9)
@@ -52,8 +54,8 @@ def test_batched_evaluation_matches_the_evaluator():
 
 def test_deterministic_for_a_seed():
     p = _p(5, 30, 4)
-    a = solve_heuristic(p, time_limit_s=60, seed=3, max_iterations=15)
-    b = solve_heuristic(p, time_limit_s=60, seed=3, max_iterations=15)
+    a = solve_heuristic(p, MaxRuntime(60), seed=3, max_iterations=15)
+    b = solve_heuristic(p, MaxRuntime(60), seed=3, max_iterations=15)
     assert a.orders == b.orders and a.value == b.value
     assert a.extra["iterations"] == 15
 

@@ -5,8 +5,10 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
+from mtsp_mav.adapters.planning import solve
+from mtsp_mav.adapters.stop_rules import MaxRuntime
 from mtsp_mav.core.evaluate import orders_value
-from mtsp_mav.core.planners import PlannerError, SolveParams, solve
+from mtsp_mav.core.planners import PlannerError, SolveParams
 from mtsp_mav.core.planners.arcs import home_tangent, horizon, simple_lower_bound, tau, tau_tangent
 from mtsp_mav.core.planners.exact import solve_exact
 from mtsp_mav.core.planners.milp import build_tangent_model, solve_milp
@@ -31,7 +33,7 @@ def test_milp_reaches_the_exact_optimum_with_a_valid_bound(seed, n, k, objective
     truth = solve_exact(p).value
     # the tangent MILP alone; seed 6 needs ~30 s of CPU, which a loaded 2-core machine stretched past
     # 200 s of wall: the limit is there only to end a hang, never to decide the outcome
-    plan = solve_milp(p, time_limit_s=3600, use_dp_bound=False)
+    plan = solve_milp(p, MaxRuntime(3600), use_dp_bound=False)
     assert plan.status == "optimal", plan.extra
     assert math.isclose(plan.value, truth, rel_tol=1e-6)
     assert plan.lower_bound <= truth * (1 + 1e-9)
@@ -70,7 +72,7 @@ def test_auto_takes_the_dp_for_the_total_up_to_its_limit_and_no_heuristic_before
 
 def test_cbc_gives_the_same_optimum():
     p = _problem(7, 6, 2, "makespan", False)
-    plan = solve_milp(p, time_limit_s=60, solver="cbc")
+    plan = solve_milp(p, MaxRuntime(60), solver="cbc")
     assert plan.status == "optimal"
     assert math.isclose(plan.value, solve_exact(p).value, rel_tol=1e-6)
 
@@ -78,7 +80,7 @@ def test_cbc_gives_the_same_optimum():
 def test_time_limit_returns_a_feasible_plan_and_a_valid_bound():
     p = _problem(11, 12, 3, "makespan", True)
     truth = solve_exact(p).value
-    plan = solve_milp(p, time_limit_s=0.5, use_dp_bound=False)
+    plan = solve_milp(p, MaxRuntime(0.5), use_dp_bound=False)
     assert plan.status in ("feasible", "optimal")
     assert sorted(t for o in plan.orders.values() for t in o) == sorted(p.target_ids)
     assert plan.value >= truth * (1 - 1e-9)
@@ -94,7 +96,7 @@ def test_warm_start_from_the_optimum_proves_it():
 
 def test_use_all_vehicles_is_respected_and_bad_inputs_are_one_line_errors():
     p = _problem(13, 5, 3, "makespan", False, use_all=True)
-    plan = solve_milp(p, time_limit_s=30)
+    plan = solve_milp(p, MaxRuntime(30))
     assert all(plan.orders.values())
     assert math.isclose(plan.value, solve_exact(p).value, rel_tol=1e-6)
     small = _problem(14, 2, 3, "makespan", False, use_all=True)

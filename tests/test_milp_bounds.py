@@ -4,8 +4,10 @@ import math
 import numpy as np
 import pytest
 
+from mtsp_mav.adapters.planning import solve
+from mtsp_mav.adapters.stop_rules import MaxRuntime, StepClock
 from mtsp_mav.core.evaluate import orders_value
-from mtsp_mav.core.planners import SolveParams, solve
+from mtsp_mav.core.planners import SolveParams
 from mtsp_mav.core.planners.bounds import dp_makespan_bound, makespan_cover_bound, pruned_table
 from mtsp_mav.core.planners.exact import solve_exact, vehicle_table
 from mtsp_mav.core.planners.milp import solve_milp
@@ -61,8 +63,8 @@ def test_cover_bound_with_unpruned_tables_is_the_exact_makespan(seed):
 def test_dp_bound_is_for_makespan_only_and_respects_the_deadline():
     assert dp_makespan_bound(_problem(1, 5, 2, objective="total"), 1e9) is None
     from mtsp_mav.core.planners.bounds import dp_bound
-    assert dp_bound(_problem(3, 5, 2, objective="total"), 1e9, deadline=0.0) is None
-    assert dp_makespan_bound(_problem(2, 9, 2), 1e9, deadline=0.0) is None
+    assert dp_bound(_problem(3, 5, 2, objective="total"), 1e9, stop=MaxRuntime(0.0, StepClock())) is None
+    assert dp_makespan_bound(_problem(2, 9, 2), 1e9, stop=MaxRuntime(0.0, StepClock())) is None
 
 
 @pytest.mark.parametrize("seed", range(4))
@@ -70,7 +72,7 @@ def test_milp_with_the_dp_bound_is_optimal_for_both_objectives(seed):
     for objective in ("makespan", "total"):
         p = _problem(600 + seed, 5 + seed, 1 + seed % 3, objective=objective, mixed=seed % 2 == 1)
         truth = solve_exact(p).value
-        plan = solve_milp(p, time_limit_s=30)
+        plan = solve_milp(p, MaxRuntime(30))
         assert plan.status == "optimal" and math.isclose(plan.value, truth, rel_tol=1e-6)
         assert plan.lower_bound <= truth * (1 + 1e-9)
         if objective == "makespan":

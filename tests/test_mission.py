@@ -9,7 +9,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from mtsp_mav.core.mission import (InvalidMissionError, build_missions, fence_polygons, mavlink_fields,
                               validate_mission)
 from mtsp_mav.core.plan import Plan, Route, Visit
-from mtsp_mav.core.planners import params_from_scenario, solve
+from mtsp_mav.adapters.planning import solve
+from mtsp_mav.core.planners import params_from_scenario
 from mtsp_mav.core.problem import problem_from_scenario
 from mtsp_mav.core.scenario import scenario_from_dict
 from mtsp_mav.adapters.files import load_scenario

@@ -4,7 +4,9 @@ import math
 import numpy as np
 import pytest
 
-from mtsp_mav.core.planners import SolveParams, solve
+from mtsp_mav.adapters.planning import solve
+from mtsp_mav.adapters.stop_rules import MaxRuntime
+from mtsp_mav.core.planners import SolveParams
 from mtsp_mav.core.planners.exact import solve_exact
 from mtsp_mav.core.planners.paper import breakpoints_for, build_paper_model, solve_paper
 from mtsp_mav.core.problem import problem_from_scenario
@@ -55,7 +57,7 @@ def test_hook_can_add_constraints_before_the_solve():
             if (i, j) == (c, a):
                 model.prob += var == 0
 
-    plan = solve_paper(p, hook=forbid_c_then_a)
+    plan = solve_paper(p, MaxRuntime(30.0), hook=forbid_c_then_a)
     assert ["C", "A"] not in list(plan.orders.values())
 
 

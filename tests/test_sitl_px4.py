@@ -173,7 +173,8 @@ def waypoint(east: float, north: float, alt: float = 10.0) -> dict:
 def _replacement_mission(north: float):
     """The product's re-plan mission for an airborne PX4 copter with one target straight ahead, north."""
     from mtsp_mav.core.mission import build_missions
-    from mtsp_mav.core.planners import params_from_scenario, solve
+    from mtsp_mav.adapters.planning import solve
+    from mtsp_mav.core.planners import params_from_scenario
     from mtsp_mav.core.problem import problem_from_scenario
     from mtsp_mav.core.scenario import scenario_from_dict
 

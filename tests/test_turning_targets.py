@@ -7,8 +7,10 @@ import math
 import numpy as np
 import pytest
 
+from mtsp_mav.adapters.planning import solve
+from mtsp_mav.adapters.stop_rules import MaxRuntime
 from mtsp_mav.core.piecewise import with_tracks
-from mtsp_mav.core.planners import SolveParams, solve
+from mtsp_mav.core.planners import SolveParams
 from mtsp_mav.core.planners.arcs import horizon, simple_lower_bound, tau
 from mtsp_mav.core.planners.exact import solve_exact
 from mtsp_mav.core.planners.milp import solve_milp
@@ -52,7 +54,7 @@ def methods(p):
     yield "auto", solve(p, SolveParams(method="auto", time_limit_s=5))
     yield "heuristic", solve(p, SolveParams(method="heuristic", time_limit_s=0.5))
     yield "milp", solve(p, SolveParams(method="milp", time_limit_s=5))
-    yield "milp without the DP bound", solve_milp(p, time_limit_s=5, use_dp_bound=False)
+    yield "milp without the DP bound", solve_milp(p, MaxRuntime(5), use_dp_bound=False)
     yield "paper", solve(p, SolveParams(method="paper", time_limit_s=5))
     yield "bnp", solve(p, SolveParams(method="bnp", time_limit_s=5))
 

@@ -5,7 +5,9 @@ import math
 
 import pytest
 
-from mtsp_mav.core.planners import SolveParams, solve
+from mtsp_mav.adapters.planning import solve
+from mtsp_mav.adapters.stop_rules import MaxRuntime
+from mtsp_mav.core.planners import SolveParams
 from mtsp_mav.core.planners.exact import solve_exact
 from mtsp_mav.core.planners.paper_zones import solve_paper_zones
 from mtsp_mav.core.problem import problem_from_scenario
@@ -18,7 +20,7 @@ from test_zones_exact import _check_paths, zone_scenario
 def test_paper_section_iii_routes_never_cross_a_zone(seed, n, k):
     s = zone_scenario(200 + seed, n, k, "makespan" if seed % 2 else "total", avoid_targets=False)
     problem = problem_from_scenario(s)
-    plan = solve_paper_zones(problem, time_limit_s=10.0)
+    plan = solve_paper_zones(problem, MaxRuntime(10.0))
     assert plan.method == "paper"
     assert sorted(t for o in plan.orders.values() for t in o) == sorted(t.id for t in s.targets)
     stats = plan.extra["section_iii"]
@@ -34,7 +36,7 @@ def test_paper_method_via_solve_never_crosses():
     problem = problem_from_scenario(s)
     plan = solve(problem, SolveParams(method="paper", time_limit_s=10.0))
     _check_paths(problem, plan, s)
-    sec3 = solve_paper_zones(problem, time_limit_s=10.0)
+    sec3 = solve_paper_zones(problem, MaxRuntime(10.0))
     _check_paths(problem, sec3, s)
     assert math.isfinite(sec3.extra["model_value"])
     assert sec3.extra["section_iii"]["blocked_windows"] > 0

@@ -22,7 +22,8 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _cmd_plan(args: argparse.Namespace) -> int:
-    from ..core.planners import params_from_scenario, solve
+    from ..adapters.planning import solve
+    from ..core.planners import params_from_scenario
     from ..core.plan import plan_to_json
     from ..core.problem import problem_from_scenario
     from .report import plan_table
@@ -95,7 +96,8 @@ def _cmd_export(args: argparse.Namespace) -> int:
     else:
         if args.scenario is not None:
             raise UsageError(f"export: --scenario is only for a plan JSON; {source} is a scenario")
-        from ..core.planners import params_from_scenario, solve
+        from ..adapters.planning import solve
+        from ..core.planners import params_from_scenario
         from ..core.problem import problem_from_scenario
         scenario = load_scenario(source)
         if scenario.anchor is None:     # refuse before spending time planning

@@ -31,6 +31,7 @@ from ..adapters.link.mission_client import MissionError, MissionTimeout, set_cur
 from ..adapters.link.start import StartError, configure_waypoints, start_mission
 from ..adapters.link.station import GroundStation, VehicleState
 from ..adapters.link.waiting import cancelled, within
+from ..adapters.planning import solve
 from ..adapters.report_sources import ReportSource
 from ..core import catch as catch_test
 from ..core.errors import OperationError
@@ -42,7 +43,7 @@ from ..core.inflight import kept_index_layout
 from ..core.mission import (MAV_CMD_NAV_TAKEOFF, InvalidMissionError, Mission, build_route_mission, fence_polygons,
                             mavlink_fields, vehicle_altitude)
 from ..core.plan import Plan, Route
-from ..core.planners import AUTO_EXACT_MAX, PlannerError, SolveParams, params_from_scenario, solve
+from ..core.planners import AUTO_EXACT_MAX, PlannerError, SolveParams, params_from_scenario
 from ..core.problem import problem_from_scenario
 from ..core.pursuit import aim, in_range
 from ..core.replan import (TargetNow, VehicleNow, adoption_margin_s, at_mission_altitude, choose_plan, closest_approach,

@@ -8,16 +8,19 @@ lazily added tangents: proven optimal or best found + proven bound), `paper` (th
 fixed piecewise-linear MILP, solved once, routes timed exactly), `heuristic` (regret
 insertion + local search + LNS, anytime), `bnp` (branch-and-price over exact catch times:
 proven optimal or best found + proven bound), `auto` (chosen by objective and size, see `choose_method`).
+
+The core reads no clock: `params.stop` (a `core.stop.StopRule`) says when to stop, and the shell's
+`adapters.planning.solve` makes it of `params.time_limit_s` on the wall clock.
 """
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 from typing import Callable
 
 from ..errors import InputError
 from ..plan import Plan
 from ..problem import Problem
+from ..stop import StopRule
 from .exact import MAX_TARGETS, solve_exact
 
 METHODS = ("auto", "exact", "milp", "paper", "heuristic", "bnp")
@@ -40,7 +43,9 @@ class PlannerError(InputError, ValueError):
 
 @dataclass(frozen=True)
 class SolveParams:
-    """How to solve, independent of what is solved."""
+    """How to solve, independent of what is solved. `stop` says when to stop; without one the shell
+    makes it of `time_limit_s` (`adapters.planning.solve`). A rule counts from when it is made, so it
+    serves one solve."""
 
     method: str = "auto"
     time_limit_s: float = 30.0
@@ -50,6 +55,7 @@ class SolveParams:
     seed: int = 0
     warm_start: Plan | None = None
     progress: Progress | None = None
+    stop: StopRule | None = None
 
 
 def params_from_scenario(scenario, **overrides) -> SolveParams:
@@ -93,7 +99,11 @@ def _warm_orders(problem: Problem, params: SolveParams):
 
 
 def solve(problem: Problem, params: SolveParams) -> Plan:
-    """Plan with the requested method; `auto` says in plan.extra['auto'] what it chose."""
+    """Plan with the requested method under `params.stop`; `auto` says in plan.extra['auto'] what it chose."""
+    stop = params.stop
+    if stop is None:
+        raise TypeError("solve: SolveParams.stop is None and the core reads no clock; use "
+                        "mtsp_mav.adapters.planning.solve (a MaxRuntime of time_limit_s) or pass a stop rule")
     method = params.method
     if method not in METHODS:
         raise PlannerError(f"planner.method: unknown method {method!r} (choose from {', '.join(METHODS)})")
@@ -103,20 +113,19 @@ def solve(problem: Problem, params: SolveParams) -> Plan:
         raise PlannerError(f"planner.use_all_vehicles: {problem.k} vehicles cannot all be used with "
                            f"{problem.n} targets")
     chosen = choose_method(problem) if method == "auto" else method
-    t0 = time.perf_counter()
     try:
         if chosen == "exact":
             if problem.n > MAX_TARGETS:
                 raise PlannerError(f"--method exact: {problem.n} targets is beyond the exact solver's limit of "
                                    f"{MAX_TARGETS}; use --method milp or heuristic")
-            plan = solve_exact(problem, params.time_limit_s)
+            plan = solve_exact(problem, stop)
         elif chosen == "heuristic":
             from .heuristic import solve_heuristic
-            plan = solve_heuristic(problem, params.time_limit_s, seed=params.seed,
+            plan = solve_heuristic(problem, stop, seed=params.seed,
                                    warm_start=_warm_orders(problem, params), progress=params.progress)
         elif chosen == "bnp":
             from .branch_price import solve_branch_price
-            plan = solve_branch_price(problem, params.time_limit_s, gap=params.gap, seed=params.seed,
+            plan = solve_branch_price(problem, stop, gap=params.gap, seed=params.seed,
                                       warm_start=_warm_orders(problem, params), progress=params.progress)
         elif chosen == "milp":
             from .milp import solve_milp
@@ -124,17 +133,16 @@ def solve(problem: Problem, params: SolveParams) -> Plan:
             share = auto_warm_share(problem) if method == "auto" else 0.0
             if share > 0:   # the heuristic's best plan is the MILP's start and horizon
                 from .heuristic import heuristic_orders
-                warm, _ = heuristic_orders(problem, share * params.time_limit_s, seed=params.seed, initial=warm,
+                warm, _ = heuristic_orders(problem, stop.sub(share * stop.limit_s), seed=params.seed, initial=warm,
                                            progress=params.progress)
-            plan = solve_milp(problem, time_limit_s=max(params.time_limit_s - (time.perf_counter() - t0), 0.1),
-                              solver=params.solver, gap=params.gap, warm_start=warm, progress=params.progress,
-                              seed=params.seed)
+            plan = solve_milp(problem, stop.sub(max(stop.remaining_s(), 0.1)), solver=params.solver, gap=params.gap,
+                              warm_start=warm, progress=params.progress, seed=params.seed)
         else:   # paper: section II, or with no-fly zones the paper's section III formulation
             if problem.zones is not None:
                 from .paper_zones import solve_paper_zones as solve_paper
             else:
                 from .paper import solve_paper
-            plan = solve_paper(problem, time_limit_s=params.time_limit_s, solver=params.solver,
+            plan = solve_paper(problem, stop, solver=params.solver,
                                breakpoints=params.breakpoints, progress=params.progress, seed=params.seed)
     except PlannerError:
         raise
@@ -143,6 +151,6 @@ def solve(problem: Problem, params: SolveParams) -> Plan:
     except RuntimeError as exc:   # MilpUnavailable and solver failures
         raise PlannerError(f"--method {chosen}: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}") from None
     if method == "auto":
-        plan = Plan(**{**plan.__dict__, "solve_seconds": time.perf_counter() - t0,
+        plan = Plan(**{**plan.__dict__, "solve_seconds": stop.elapsed_s(),
                        "extra": {**plan.extra, "auto": chosen}})
     return plan

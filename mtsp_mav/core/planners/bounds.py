@@ -20,13 +20,12 @@ not suffice (`VehicleTable.exact` False) gives routes but no bound.
 """
 from __future__ import annotations
 
-import time
-
 import numpy as np
 from numpy.typing import NDArray
 
 from ..evaluate import orders_value
 from ..problem import Problem
+from ..stop import NO_LIMIT, StopRule
 from .arcs import vehicle_classes
 from .exact import VehicleTable, vehicle_table
 
@@ -34,9 +33,9 @@ DP_MAX_TARGETS = 20      # 2^20 x 20 states per vehicle class: ~0.5 GB of work a
 REL_SAFETY = 1e-9        # the bound is lowered by this relative amount against rounding
 
 
-def pruned_table(problem: Problem, k: int, upper: float, deadline: float = float("inf")) -> VehicleTable | None:
-    """Vehicle k's subset DP without the partial routes that cannot return by `upper` (None past deadline)."""
-    return vehicle_table(problem, k, upper=upper, deadline=deadline)
+def pruned_table(problem: Problem, k: int, upper: float, stop: StopRule = NO_LIMIT) -> VehicleTable | None:
+    """Vehicle k's subset DP without the partial routes that cannot return by `upper` (None if `stop` says stop)."""
+    return vehicle_table(problem, k, upper=upper, stop=stop)
 
 
 def _superset_min(best: NDArray[np.float64], n: int) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
@@ -158,12 +157,12 @@ def _recover(problem: Problem, tables, fams, srcs) -> list[list[int]] | None:
     return orders
 
 
-def dp_makespan_bound(problem: Problem, upper: float, deadline: float = float("inf")):
-    """(bound, orders or None) for a makespan problem within DP_MAX_TARGETS targets; None past the deadline."""
+def dp_makespan_bound(problem: Problem, upper: float, stop: StopRule = NO_LIMIT):
+    """(bound, orders or None) for a makespan problem within DP_MAX_TARGETS targets; None if `stop` says stop."""
     if problem.objective != "makespan" or problem.n > DP_MAX_TARGETS or problem.n == 0 or problem.k == 0:
         return None
-    tables = _class_tables(problem, [upper] * problem.k, deadline)
-    if tables is None or time.perf_counter() > deadline:
+    tables = _class_tables(problem, [upper] * problem.k, stop)
+    if tables is None or stop.remaining_s() < 0:
         return None
     bound, orders = makespan_cover_bound(problem, tables, upper)
     if not all(tb.exact for tb in tables):   # a non-FIFO state outgrew its labels: routes, no bound
@@ -176,10 +175,10 @@ def dp_makespan_bound(problem: Problem, upper: float, deadline: float = float("i
 TOTAL_COMBINE_MAX = 14   # exact min-sum combination of the tables (3^n pairs) up to here; Lagrangian beyond
 
 
-def _class_tables(problem: Problem, caps: list[float], deadline: float) -> list[VehicleTable] | None:
+def _class_tables(problem: Problem, caps: list[float], stop: StopRule) -> list[VehicleTable] | None:
     by_class: dict[int, VehicleTable] = {}
     for cls in vehicle_classes(problem):
-        tb = pruned_table(problem, cls[0], caps[cls[0]], deadline)
+        tb = pruned_table(problem, cls[0], caps[cls[0]], stop)
         if tb is None:
             return None
         for k in cls:
@@ -188,7 +187,7 @@ def _class_tables(problem: Problem, caps: list[float], deadline: float) -> list[
 
 
 def lagrangian_total_bound(problem: Problem, tables: list[VehicleTable], upper: float, iters: int = 150,
-                           deadline: float = float("inf")) -> float:
+                           stop: StopRule = NO_LIMIT) -> float:
     """Set-partitioning Lagrangian bound on the total: sum mu_j + sum_k min_S (best_k[S] - mu(S)).
 
     Valid for every mu (each vehicle's set is chosen freely, overlaps allowed), so the best
@@ -211,7 +210,7 @@ def lagrangian_total_bound(problem: Problem, tables: list[VehicleTable], upper: 
     theta = 1.0
     stall = 0
     for _ in range(iters):
-        if time.perf_counter() > deadline:
+        if stop.remaining_s() < 0:
             break
         musum = np.zeros(1 << n)
         for j in range(n):
@@ -238,20 +237,20 @@ def lagrangian_total_bound(problem: Problem, tables: list[VehicleTable], upper: 
     return best_L - REL_SAFETY * max(1.0, abs(best_L))
 
 
-def dp_bound(problem: Problem, upper: float, deadline: float = float("inf")):
+def dp_bound(problem: Problem, upper: float, stop: StopRule = NO_LIMIT):
     """(proven lower bound, orders of a plan or None) from pruned per-vehicle DPs, either objective.
 
-    None when the problem is too large for the DPs or the deadline passed. Makespan: the
+    None when the problem is too large for the DPs or `stop` said stop. Makespan: the
     exact optimum (cover bound). Total: the exact min-sum combination up to
     TOTAL_COMBINE_MAX targets (or one vehicle), else the Lagrangian bound (no plan).
     """
     if problem.n > DP_MAX_TARGETS or problem.n == 0 or problem.k == 0:
         return None
     if problem.objective == "makespan":
-        return dp_makespan_bound(problem, upper, deadline)
+        return dp_makespan_bound(problem, upper, stop)
     from .exact import combine_tables, return_caps
-    tables = _class_tables(problem, return_caps(problem, upper), deadline)   # each return, in plans <= upper
-    if tables is None or time.perf_counter() > deadline:
+    tables = _class_tables(problem, return_caps(problem, upper), stop)   # each return, in plans <= upper
+    if tables is None or stop.remaining_s() < 0:
         return None
     if problem.k == 1 or problem.n <= TOTAL_COMBINE_MAX:
         bests = [tb.best_return.copy() for tb in tables]
@@ -269,4 +268,4 @@ def dp_bound(problem: Problem, upper: float, deadline: float = float("inf")):
         return value - REL_SAFETY * max(1.0, abs(value)), orders
     if not all(tb.exact for tb in tables):
         return None
-    return lagrangian_total_bound(problem, tables, upper, deadline=deadline), None
+    return lagrangian_total_bound(problem, tables, upper, stop=stop), None

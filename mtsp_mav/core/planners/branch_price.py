@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import heapq
 import math
-import time
 from dataclasses import dataclass, field
 from typing import Callable, Sequence
 
@@ -36,6 +35,7 @@ from numpy.typing import NDArray
 from ..evaluate import build_plan, orders_value, route_times
 from ..plan import Plan
 from ..problem import Problem
+from ..stop import StopRule
 from .arcs import horizon, vehicle_classes
 from .pricing import (CompletionGrid, PricingSpec, augment_ng, completion_grid, near_matrix, ng_feasible,
                       ng_neighbourhoods, price)
@@ -77,7 +77,7 @@ class Context:
     idle: list[float]
     weight: float
     ng: NDArray[np.int64]
-    deadline: float
+    stop: StopRule
     gap: float
     caps: list[float]
     near: NDArray[np.bool_] | None = None
@@ -207,7 +207,7 @@ def _price_all(ctx: Context, allowed, pi, mu, beam):
     for c in range(len(ctx.classes)):
         ctx.stats["pricing"] += 1
         r = price(ctx.problem, _spec(ctx, c, allowed[c]), pi, float(mu[c]), beam=beam, max_routes=MAX_ROUTES,
-                  deadline=ctx.deadline)
+                  stop=ctx.stop)
         if r is None:
             return None
         cols.extend(Column(c, p.order, p.ret) for p in r[0])
@@ -391,7 +391,7 @@ def solve_total(ctx: Context, orders: list[list[int]], progress) -> tuple[list[l
         thr = ub - const - ctx.gap * max(1.0, ub)
         if b >= thr:
             continue
-        if time.perf_counter() > ctx.deadline:
+        if ctx.stop.remaining_s() < 0:
             heapq.heappush(heap, (b, 0, node))
             break
         ctx.stats["nodes"] += 1
@@ -403,7 +403,7 @@ def solve_total(ctx: Context, orders: list[list[int]], progress) -> tuple[list[l
             continue
         chosen = integral_columns(res)
         if chosen is None and node.depth == 0:
-            chosen = restricted_ip(ctx, node, lp.cols, min(5.0, ctx.deadline - time.perf_counter()))
+            chosen = restricted_ip(ctx, node, lp.cols, min(5.0, ctx.stop.remaining_s()))
         if chosen is not None:
             cand = orders_of(ctx, chosen)
             val = orders_value(p, cand)
@@ -437,7 +437,7 @@ def feasible_at(ctx: Context, T: float) -> tuple[str, list[Column] | None]:
     unknown = False
     while stack:
         node = stack.pop()
-        if time.perf_counter() > ctx.deadline:
+        if ctx.stop.remaining_s() < 0:
             return "unknown", None
         ctx.stats["nodes"] += 1
         res, lp = solve_node(ctx, node, 1.0, EPS, 0.0)
@@ -447,7 +447,7 @@ def feasible_at(ctx: Context, T: float) -> tuple[str, list[Column] | None]:
             continue
         chosen = integral_columns(res)
         if chosen is None and ctx.stats["nodes"] % IP_EVERY == 1:   # the columns so far may already cover
-            chosen = restricted_ip(ctx, node, lp.cols, min(IP_SECONDS, ctx.deadline - time.perf_counter()))
+            chosen = restricted_ip(ctx, node, lp.cols, min(IP_SECONDS, ctx.stop.remaining_s()))
         if chosen is not None:
             return "feasible", chosen
         kids = branch(ctx, node, res)
@@ -487,8 +487,8 @@ def root_lp_infeasible(ctx: Context, T: float) -> bool | None:
 def lp_floor(ctx: Context, lo: float, hi: float, rel: float = 1e-4, share: float = 0.3) -> float:
     """Bisect on T with the root LP alone: the largest T proven infeasible (at least `lo`), to relative
     precision `rel`, within `share` of the remaining time. Every infeasible T is a proof."""
-    stop = time.perf_counter() + share * max(0.0, ctx.deadline - time.perf_counter())
-    while hi - lo > rel * hi and time.perf_counter() < stop:
+    part = ctx.stop.sub(share * max(0.0, ctx.stop.remaining_s()))
+    while hi - lo > rel * hi and part.remaining_s() > 0:
         mid = 0.5 * (lo + hi)
         verdict = root_lp_infeasible(ctx, mid)
         if verdict is None:
@@ -533,7 +533,7 @@ def zones_fifo(problem: Problem, upper: float) -> bool:
     return fifo.is_fifo(problem, hz.lo, min(float(hz.hi.max()), problem.zones.horizon_s))
 
 
-def solve_branch_price(problem: Problem, time_limit_s: float = 30.0, gap: float = 1e-6, seed: int = 0,
+def solve_branch_price(problem: Problem, stop: StopRule, gap: float = 1e-6, seed: int = 0,
                        warm_start: Sequence[Sequence[int]] | None = None,
                        progress: Callable[[str, float, float], None] | None = None,
                        heuristic: bool = True) -> Plan:
@@ -543,21 +543,19 @@ def solve_branch_price(problem: Problem, time_limit_s: float = 30.0, gap: float 
     if problem.use_all_vehicles and problem.n < problem.k:
         raise ValueError(f"planner.use_all_vehicles: {problem.k} vehicles cannot all be used with "
                          f"{problem.n} targets")
-    t0 = time.perf_counter()
-    deadline = t0 + time_limit_s
     if heuristic:
-        orders, _ = heuristic_orders(problem, min(0.1 * time_limit_s, 0.05 * problem.n), seed=seed,
+        orders, _ = heuristic_orders(problem, stop.sub(min(0.1 * stop.limit_s, 0.05 * problem.n)), seed=seed,
                                      initial=warm_start)
     else:
         orders = complete_orders(problem, warm_start or [])
     if problem.n == 0:
         return build_plan(problem, orders, method="bnp", lower_bound=orders_value(problem, orders),
-                          solve_seconds=time.perf_counter() - t0)
+                          solve_seconds=stop.elapsed_s())
     classes = vehicle_classes(problem)
     idle = [float(problem.go_home(ks[0], problem.start[ks[0], 0], problem.start[ks[0], 1],
                                   problem.start_time[ks[0]])) for ks in classes]
     ctx = Context(problem, classes, idle, 1.0 if problem.objective == "total" else 0.0,
-                  ng_neighbourhoods(problem, NG_SIZE), deadline, gap, [math.inf] * len(classes),
+                  ng_neighbourhoods(problem, NG_SIZE), stop, gap, [math.inf] * len(classes),
                   near_matrix(ng_neighbourhoods(problem, NEAR_SIZE)))
     solver = solve_total if problem.objective == "total" else solve_makespan
     best, lb, finished = solver(ctx, orders, progress)
@@ -566,5 +564,5 @@ def solve_branch_price(problem: Problem, time_limit_s: float = 30.0, gap: float 
         from .arcs import simple_lower_bound   # FIFO not shown: nothing above is a proof
         status, lb = "feasible", min(lb, simple_lower_bound(problem))
     extra = {**ctx.stats, "columns": len(ctx.pool), **({} if finished else {"stopped": "time limit"})}
-    return build_plan(problem, best, method="bnp", lower_bound=lb, solve_seconds=time.perf_counter() - t0,
+    return build_plan(problem, best, method="bnp", lower_bound=lb, solve_seconds=stop.elapsed_s(),
                       status=status, extra=extra, rel_gap=gap)

@@ -15,7 +15,6 @@ vehicles that differ in speed, start, start time and home.
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass, replace
 from functools import lru_cache
 
@@ -26,6 +25,7 @@ from .. import fifo
 from ..evaluate import build_plan
 from ..plan import Plan
 from ..problem import Problem
+from ..stop import NO_LIMIT, StopRule
 from . import arcs
 
 MAX_TARGETS = 15   # 3^15 (set, subset) pairs is the memory ceiling on a 24 GiB machine with room to spare
@@ -120,11 +120,11 @@ def _candidates(problem: Problem, k: int, j: int, XY: tuple[NDArray[np.float64],
     return r[keep], tc[keep], i[keep]
 
 
-def vehicle_table(problem: Problem, k: int, upper: float = math.inf, deadline: float = math.inf,
+def vehicle_table(problem: Problem, k: int, upper: float = math.inf, stop: StopRule = NO_LIMIT,
                   labels: int | None = None) -> VehicleTable | None:
     """Run the subset DP for vehicle k. With a finite `upper`, partial routes that cannot be home by
     then are dropped (flying straight home is the fastest way back, so every set whose best return
-    is within `upper` keeps its exact value); None if `deadline` (perf_counter) passes first.
+    is within `upper` keeps its exact value); None if `stop` says stop first.
     `labels` caps the labels per state (default: `label_capacity`); the table says if it sufficed."""
     n = problem.n
     size = 1 << n
@@ -149,7 +149,7 @@ def vehicle_table(problem: Problem, k: int, upper: float = math.inf, deadline: f
     exact = True
     layers = _layers(n)
     for c in range(2, n + 1):
-        if time.perf_counter() > deadline:
+        if stop.remaining_s() < 0:
             return None
         alive = False
         for j in range(n):
@@ -239,11 +239,11 @@ def return_caps(problem: Problem, upper: float) -> list[float]:
 
 
 def _tables(problem: Problem, caps: list[float], labels: int | None,
-            deadline: float = math.inf) -> list[VehicleTable] | None:
+            stop: StopRule = NO_LIMIT) -> list[VehicleTable] | None:
     tables: list[VehicleTable] = []
     for k in range(problem.k):
         twin = next((i for i in range(k) if problem.same_vehicle(i, k) and caps[i] == caps[k]), None)
-        tb = tables[twin] if twin is not None else vehicle_table(problem, k, caps[k], deadline, labels)
+        tb = tables[twin] if twin is not None else vehicle_table(problem, k, caps[k], stop, labels)
         if tb is None:
             return None
         tables.append(tb)
@@ -269,26 +269,26 @@ def relaxed_bound(problem: Problem) -> float:
     return max(free, simple_lower_bound(problem))
 
 
-def solve_exact(problem: Problem, time_limit_s: float = math.inf) -> Plan:
+def solve_exact(problem: Problem, stop: StopRule = NO_LIMIT) -> Plan:
     """Proven-optimal plan for either objective; raises ValueError beyond MAX_TARGETS targets.
 
     First one label per state; if that is not provably exact (a target crosses a zone), again
     with labels, the routes pruned at the first value. If the labels did not suffice either,
-    or the time limit ended that second run, the plan is the best found, `feasible`, with the
-    bound of `relaxed_bound`. (The first run has no time limit: it is the plain DP.)
+    or `stop` ended that second run, the plan is the best found, `feasible`, with the bound of
+    `relaxed_bound`. (The first run is not stopped: it is the plain DP.) `solve_seconds` is
+    `stop.elapsed_s()` (0 under the default NO_LIMIT, which reads no clock).
     """
     if problem.n > MAX_TARGETS:
         raise ValueError(f"exact: {problem.n} targets is beyond the exact solver's {MAX_TARGETS}; "
                          "use --method milp or heuristic")
     if problem.use_all_vehicles and problem.n < problem.k:
         raise ValueError(f"planner.use_all_vehicles: {problem.k} vehicles cannot all be used with {problem.n} targets")
-    t_start = time.perf_counter()
     tables = _tables(problem, [math.inf] * problem.k, 1)
     value, orders = _best_orders(problem, tables)
     extra: dict = {}
     exact = all(t.exact for t in tables)
     if not exact and np.isfinite(value):
-        again = _tables(problem, return_caps(problem, value), None, t_start + time_limit_s)
+        again = _tables(problem, return_caps(problem, value), None, stop)
         if again is None:
             extra["stopped"] = "time limit"
         else:
@@ -300,7 +300,7 @@ def solve_exact(problem: Problem, time_limit_s: float = math.inf) -> Plan:
     lower = value if exact else relaxed_bound(problem)
     if not exact:
         extra["bound"] = "zone-free relaxation"
-    plan = build_plan(problem, orders, method="exact", lower_bound=lower, solve_seconds=time.perf_counter() - t_start,
+    plan = build_plan(problem, orders, method="exact", lower_bound=lower, solve_seconds=stop.elapsed_s(),
                       extra=extra)
     # The DP value and the evaluator's value are the same arithmetic; guard against drift all the same.
     if not np.isclose(plan.value, value, rtol=1e-9, atol=1e-9):

@@ -9,13 +9,12 @@ related (close at their catch times) or worst-route targets and re-inserts them 
 
 Objectives are compared lexicographically: the scenario's objective, then the sum of
 return times (for makespan) or the makespan (for total), so moves off the critical route
-still count. Deterministic for a given seed: the only clock-dependent decision is when to
-stop; `plan.extra` reports the iterations done.
+still count. Deterministic for a given seed and stop rule: on the wall clock only where it stops
+depends on the machine; `plan.extra` reports the iterations done.
 """
 from __future__ import annotations
 
 import math
-import time
 from functools import lru_cache
 from typing import Callable, Iterator, Sequence
 
@@ -25,6 +24,7 @@ from ..errors import InputError
 from ..evaluate import build_plan, orders_value
 from ..plan import Plan
 from ..problem import Problem
+from ..stop import NO_LIMIT, StopRule
 from ..timing import catch_and_place
 from .arcs import simple_lower_bound
 
@@ -193,15 +193,14 @@ class _State:
         return new
 
 
-APPEND_CHUNK = 64     # targets appended between clock reads: microseconds of work each
+APPEND_CHUNK = 64     # targets appended between checks of the stop rule: microseconds of work each
 
 
 class Heuristic:
     """Anytime construction + local search + LNS; see module docstring."""
 
-    def __init__(self, problem: Problem, seed: int = 0, clock: Callable[[], float] = time.perf_counter):
+    def __init__(self, problem: Problem, seed: int = 0):
         self.p = problem
-        self.clock = clock   # injected so tests can make time pass deterministically
         self.ev = Evaluator(problem)
         self.rng = np.random.default_rng(seed)
         self.makespan = problem.objective == "makespan"
@@ -227,14 +226,14 @@ class Heuristic:
                                                           & (s < cur[1] - EPS * max(1.0, abs(cur[1]))))
 
     # ---- construction -----------------------------------------------------------
-    def insert_all(self, S: _State, cands: list[int], noise: float = 0.0, deadline: float = math.inf) -> bool:
+    def insert_all(self, S: _State, cands: list[int], noise: float = 0.0, stop: StopRule = NO_LIMIT) -> bool:
         """Regret-2 insertion of cands into S (fills empty vehicles first under use_all_vehicles);
-        False, with S only partly filled, when the deadline came first."""
+        False, with S only partly filled, when the stop rule said stop first."""
         K = self.p.k
         cands = list(cands)
         if not cands:
             return True
-        if self.clock() > deadline:
+        if stop.remaining_s() < 0:
             return False
         arr = np.array(cands, dtype=np.int64)
         alive = np.ones(len(arr), dtype=bool)
@@ -255,7 +254,7 @@ class Heuristic:
             refresh(k)
         jitter = self.rng.uniform(-1.0, 1.0, size=(K, len(arr))) * noise if noise > 0 else None
         while alive.any():
-            if self.clock() > deadline:
+            if stop.remaining_s() < 0:
                 return False
             idx = np.flatnonzero(alive)
             bv = best_val[:, idx]
@@ -289,15 +288,15 @@ class Heuristic:
             refresh(k)
         return True
 
-    def append_rest(self, S: _State, deadline: float) -> bool:
+    def append_rest(self, S: _State, stop: StopRule, grace_s: float = 0.0) -> bool:
         """The cheapest way to complete S once regret insertion ran out of time: each target left
         goes at the end of the route whose return it makes earliest (empty vehicles first under
         use_all_vehicles), K route timings per target and no search; False when even that runs
-        past `deadline` (S then partly filled). The clock is read once per APPEND_CHUNK targets, so
-        a small plan is always completed, however loaded the machine."""
+        `grace_s` past the end of `stop` (S then partly filled). The rule is asked once per APPEND_CHUNK
+        targets, so a small plan is always completed, however loaded the machine."""
         placed = {j for r in S.routes for j in r}
         for i, j in enumerate(j for j in range(self.p.n) if j not in placed):
-            if i and i % APPEND_CHUNK == 0 and self.clock() > deadline:
+            if i and i % APPEND_CHUNK == 0 and stop.remaining_s() < -grace_s:
                 return False
             empty = [k for k in range(self.p.k) if not S.routes[k]]
             choices = empty if self.use_all and empty else range(self.p.k)
@@ -323,8 +322,8 @@ class Heuristic:
             sl = slice(lo, lo + INTRA_CHUNK)
             yield r[moves.perm(sl)], moves.first[sl]
 
-    def improve_intra(self, S: _State, k: int, deadline: float = math.inf) -> bool:
-        """Best improving or-opt / 2-opt move of route k (the best seen so far if the deadline comes first)."""
+    def improve_intra(self, S: _State, k: int, stop: StopRule = NO_LIMIT) -> bool:
+        """Best improving or-opt / 2-opt move of route k (the best seen so far if the stop rule says stop first)."""
         if len(S.routes[k]) < 2:
             return False
         best_r, best_c = S.ret[k] - EPS * max(1.0, S.ret[k]), None
@@ -333,7 +332,7 @@ class Heuristic:
             i = int(np.argmin(R))
             if R[i] < best_r:
                 best_r, best_c = float(R[i]), C[i]
-            if self.clock() > deadline:
+            if stop.remaining_s() < 0:
                 break
         if best_c is None:
             return False
@@ -341,7 +340,7 @@ class Heuristic:
         self.moves += 1
         return True
 
-    def improve_pair(self, S: _State, a: int, b: int, deadline: float = math.inf) -> bool:
+    def improve_pair(self, S: _State, a: int, b: int, stop: StopRule = NO_LIMIT) -> bool:
         """Best relocate a->b or swap between a and b, if it improves the lexicographic key."""
         cur = self.key(S.ret)
         ra_route, rb_route = S.routes[a], S.routes[b]
@@ -357,7 +356,7 @@ class Heuristic:
                 o = flat[np.lexsort((Sm.ravel()[flat], P.ravel()[flat]))[0]]
                 i, q = divmod(int(o), Lb + 1)
                 best = (P.ravel()[o], Sm.ravel()[o], "rel", i, q)
-        if La > 0 and Lb > 0 and self.clock() <= deadline:
+        if La > 0 and Lb > 0 and stop.remaining_s() >= 0:
             A = np.array(ra_route, dtype=np.int64)
             Bv = np.array(rb_route, dtype=np.int64)
             ca = np.repeat(A[None, :], La * Lb, axis=0)
@@ -387,25 +386,25 @@ class Heuristic:
         self.moves += 1
         return True
 
-    def local_search(self, S: _State, deadline: float, max_rounds: int = 1000) -> None:
+    def local_search(self, S: _State, stop: StopRule, max_rounds: int = 1000) -> None:
         K = self.p.k
         for _ in range(max_rounds):
-            if self.clock() > deadline:
+            if stop.remaining_s() < 0:
                 return
             improved = False
             order = list(np.argsort(-S.ret)) if self.makespan else list(range(K))
             for a in order:
                 a = int(a)
-                while self.clock() <= deadline and self.improve_intra(S, a, deadline):
+                while stop.remaining_s() >= 0 and self.improve_intra(S, a, stop):
                     improved = True
-                if self.clock() > deadline:
+                if stop.remaining_s() < 0:
                     return
             for a in (list(np.argsort(-S.ret)) if self.makespan else list(range(K))):
                 a = int(a)
                 for b in range(K):
-                    if self.clock() > deadline:
+                    if stop.remaining_s() < 0:
                         return
-                    if b != a and self.improve_pair(S, a, b, deadline):
+                    if b != a and self.improve_pair(S, a, b, stop):
                         improved = True
             if not improved:
                 return
@@ -444,18 +443,17 @@ class Heuristic:
                 S.set(k, [j for j in S.routes[k] if j not in rs])
         return removed
 
-    def run(self, time_limit_s: float, max_iterations: int | None = None,
+    def run(self, stop: StopRule, max_iterations: int | None = None,
             initial: Sequence[Sequence[int]] | None = None,
             progress: Callable[[str, float, float], None] | None = None,
             bound: float = -np.inf, strict: bool = True) -> tuple[list[list[int]], dict]:
-        """Best orders within the limit. `strict`: construction too is held to the limit (an error
-        when even appending cannot finish by twice it); otherwise (warm starts for the MILP and
+        """Best orders before `stop` says stop. `strict`: construction too is held to it (an error when
+        even appending cannot finish by twice its limit); otherwise (warm starts for the MILP and
         paper modes, whose callers bound their own time) construction always completes."""
-        deadline = self.clock() + time_limit_s
         K = self.p.k
         S = _State(self.ev, [[] for _ in range(K)])
-        built = (self.insert_all(S, list(range(self.p.n)), deadline=deadline if strict else math.inf)
-                 or self.append_rest(S, deadline + time_limit_s))
+        built = (self.insert_all(S, list(range(self.p.n)), stop=stop if strict else NO_LIMIT)
+                 or self.append_rest(S, stop, grace_s=stop.limit_s))
         construct_value = orders_value(self.p, S.routes) if built else math.inf
         if initial is not None and sorted(j for r in initial for j in r) == list(range(self.p.n)):
             init = _State(self.ev, [list(r) for r in initial])
@@ -465,8 +463,8 @@ class Heuristic:
             placed = sum(len(r) for r in S.routes)
             raise ConstructionTimeout(
                 f"heuristic: {self.p.n} targets are too many to construct a first plan within the time limit of "
-                f"{time_limit_s:g} s ({placed} placed by twice the limit); raise planner.time_limit / --time-limit")
-        self.local_search(S, deadline)
+                f"{stop.limit_s:g} s ({placed} placed by twice the limit); raise planner.time_limit / --time-limit")
+        self.local_search(S, stop)
         best = S.copy()
         best_key = self._key_of(best)
         if progress:
@@ -477,16 +475,16 @@ class Heuristic:
         # record-to-record travel: accept candidates within a shrinking band above the best
         proven = simple_lower_bound(self.p)
         while self.p.n >= 2 and (max_iterations is None or it < max_iterations):
-            if self.clock() > deadline:
+            if stop.remaining_s() < 0:
                 break
             if best_key[0] <= proven * (1 + 1e-12):   # already meets a proven bound: nothing to gain
                 break
             it += 1
             cand = cur.copy()
             removed = self.ruin(cand)
-            if not self.insert_all(cand, removed, noise=0.3 if it % 2 else 0.0, deadline=deadline):
+            if not self.insert_all(cand, removed, noise=0.3 if it % 2 else 0.0, stop=stop):
                 break       # a half re-built candidate is dropped; best is complete
-            self.local_search(cand, deadline, max_rounds=3)
+            self.local_search(cand, stop, max_rounds=3)
             ck = self._key_of(cand)
             band = 0.01 * (1.0 - it / max_iterations) if max_iterations else 0.005
             if ck < best_key:
@@ -518,25 +516,24 @@ def complete_orders(problem: Problem, orders: Sequence[Sequence[int]]) -> list[l
     return [list(r) for r in S.routes]
 
 
-def heuristic_orders(problem: Problem, time_limit_s: float, seed: int = 0, max_iterations: int | None = None,
+def heuristic_orders(problem: Problem, stop: StopRule, seed: int = 0, max_iterations: int | None = None,
                      initial: Sequence[Sequence[int]] | None = None,
                      progress: Callable[[str, float, float], None] | None = None,
                      strict: bool = False) -> tuple[list[list[int]], dict]:
-    """Best visiting orders found within the limit, and statistics (`strict`: see Heuristic.run)."""
+    """Best visiting orders found before `stop` says stop, and statistics (`strict`: see Heuristic.run)."""
     if problem.n == 0:
         return [[] for _ in range(problem.k)], {"iterations": 0, "moves": 0}
-    return Heuristic(problem, seed).run(time_limit_s, max_iterations, initial, progress, strict=strict)
+    return Heuristic(problem, seed).run(stop, max_iterations, initial, progress, strict=strict)
 
 
-def solve_heuristic(problem: Problem, time_limit_s: float = 10.0, seed: int = 0, max_iterations: int | None = None,
+def solve_heuristic(problem: Problem, stop: StopRule, seed: int = 0, max_iterations: int | None = None,
                     warm_start: Sequence[Sequence[int]] | None = None,
                     progress: Callable[[str, float, float], None] | None = None) -> Plan:
     """Feasible plan by construction + local search + LNS, scored by the exact evaluator."""
     if problem.use_all_vehicles and problem.n < problem.k:
         raise ValueError(f"planner.use_all_vehicles: {problem.k} vehicles cannot all be used with "
                          f"{problem.n} targets")
-    t0 = time.perf_counter()
-    orders, stats = heuristic_orders(problem, time_limit_s, seed, max_iterations, warm_start, progress, strict=True)
+    orders, stats = heuristic_orders(problem, stop, seed, max_iterations, warm_start, progress, strict=True)
     lb = simple_lower_bound(problem)
     return build_plan(problem, orders, method="heuristic", lower_bound=lb,
-                      solve_seconds=time.perf_counter() - t0, extra={**stats, "seed": seed})
+                      solve_seconds=stop.elapsed_s(), extra={**stats, "seed": seed})

@@ -24,7 +24,6 @@ import math
 import os
 import re
 import tempfile
-import time
 from dataclasses import dataclass, field
 from typing import Callable, Sequence
 
@@ -35,6 +34,7 @@ from ..errors import OperationError
 from ..evaluate import build_plan, orders_value, route_times
 from ..plan import Plan
 from ..problem import Problem
+from ..stop import StopRule
 from .arcs import (TANGENT_SLACK, Horizon, argmin_convex, home_tangent, horizon, tau, tau_tangent,
                    vehicle_classes)
 
@@ -54,7 +54,6 @@ class SolveResult:
     bound: float
     status: str            # 'optimal' | 'time_limit' | 'infeasible' | 'no_solution'
     times: dict[int, float] = field(default_factory=dict)
-    seconds: float = 0.0
     cycles: list[list[int]] = field(default_factory=list)
 
 
@@ -243,8 +242,8 @@ class ArcModel:
 
     def solve(self, solver: str, time_limit_s: float, start: dict | None = None,
               gap_rel: float = 1e-7) -> SolveResult:
-        """Solve once; the bound is the solver's proven dual bound (valid also at the time limit)."""
-        t0 = time.perf_counter()
+        """Solve once within `time_limit_s` seconds (at least 0.05); the bound is the solver's proven dual
+        bound (valid also at the time limit)."""
         time_limit_s = max(float(time_limit_s), 0.05)
         if start:
             for v, val in start.items():
@@ -255,7 +254,6 @@ class ArcModel:
             res = _solve_cbc(self.prob, time_limit_s, bool(start), gap_rel)
         else:
             raise MilpUnavailable(f"planner.solver: unknown solver {solver!r} (highs or cbc)")
-        res.seconds = time.perf_counter() - t0
         res.objective += self.obj_const
         res.bound += self.obj_const
         if res.status in ("optimal", "time_limit") and res.orders is None:
@@ -433,10 +431,10 @@ def build_tangent_model(problem: Problem, upper: float) -> ArcModel:
     return model
 
 
-def solve_milp(problem: Problem, *, time_limit_s: float = 30.0, solver: str = "highs", gap: float = 1e-6,
+def solve_milp(problem: Problem, stop: StopRule, *, solver: str = "highs", gap: float = 1e-6,
                warm_start: Sequence[Sequence[int]] | None = None, progress: Progress | None = None,
                seed: int = 0, method: str = "milp", max_rounds: int = 10_000, use_dp_bound: bool = True) -> Plan:
-    """Proven-optimal plan (or the best found and the proven bound at the time limit).
+    """Proven-optimal plan (or the best found and the proven bound when `stop` says stop).
 
     With at most bounds.DP_MAX_TARGETS targets, the per-vehicle subset DPs pruned by the
     incumbent come first: for makespan they give the proven optimum (bound and plan), for
@@ -444,8 +442,6 @@ def solve_milp(problem: Problem, *, time_limit_s: float = 30.0, solver: str = "h
     if a gap is left (e.g. the DPs did not finish in time). `use_dp_bound=False` is the MILP
     alone. With piecewise target motion (Problem.motion) the catch durations are not convex, so
     no tangent model is built: the result is the DP's (or the heuristic's) plan and proven bound."""
-    t0 = time.perf_counter()
-    deadline = t0 + time_limit_s
     if problem.use_all_vehicles and problem.n < problem.k:
         raise ValueError(f"planner.use_all_vehicles: {problem.k} vehicles cannot all be used with "
                          f"{problem.n} targets")
@@ -456,7 +452,7 @@ def solve_milp(problem: Problem, *, time_limit_s: float = 30.0, solver: str = "h
     if warm_start is not None:
         best_orders = [list(o) for o in warm_start]
     else:   # a quick incumbent gives the horizon (big-Ms) and the MIP start
-        best_orders, _ = heuristic_orders(problem, min(0.1 * time_limit_s, 2.0), seed=seed,
+        best_orders, _ = heuristic_orders(problem, stop.sub(min(0.1 * stop.limit_s, 2.0)), seed=seed,
                                           max_iterations=30 if n <= 30 else 5)
     best = orders_value(problem, best_orders)
     lb = simple_lower_bound(problem)
@@ -467,8 +463,8 @@ def solve_milp(problem: Problem, *, time_limit_s: float = 30.0, solver: str = "h
     dp_note: dict = {}
     if use_dp_bound and n >= 2 and best - lb > gap * max(1.0, abs(best)):
         from .bounds import dp_bound
-        t_dp = time.perf_counter()
-        got = dp_bound(problem, best, deadline=deadline)
+        dp_watch = stop.sub(math.inf)   # times the DPs (stop itself bounds them)
+        got = dp_bound(problem, best, stop=stop)
         if got is not None:
             dp_lb, dp_orders = got
             lb = max(lb, dp_lb)
@@ -476,20 +472,20 @@ def solve_milp(problem: Problem, *, time_limit_s: float = 30.0, solver: str = "h
                 v = orders_value(problem, dp_orders)
                 if v < best:
                     best, best_orders = v, dp_orders
-            dp_note = {"dp_bound": float(dp_lb), "dp_seconds": round(time.perf_counter() - t_dp, 3)}
+            dp_note = {"dp_bound": float(dp_lb), "dp_seconds": round(dp_watch.elapsed_s(), 3)}
             if progress:
                 progress(method, best, lb)
     closed = n == 0 or best - lb <= gap * max(1.0, abs(best))
     if closed or problem.motion is not None:   # tangents bound only convex (constant-velocity) durations
         note = {} if closed else {"stopped": "piecewise target motion: no tangent MILP"}
         return build_plan(problem, best_orders, method=method, lower_bound=min(lb, best),
-                          solve_seconds=time.perf_counter() - t0, rel_gap=gap,
+                          solve_seconds=stop.elapsed_s(), rel_gap=gap,
                           extra={"rounds": 0, "solver": solver, **dp_note, **note})
     model = build_tangent_model(problem, best)
     best_times = {k: route_times(problem, k, o)[0] for k, o in enumerate(best_orders)}
     _add_route_tangents(model, problem, best_orders, best_times, None)
     while rounds < max_rounds:
-        remaining = deadline - time.perf_counter()
+        remaining = stop.remaining_s()
         if remaining <= 0.05:
             status_note = "time limit"
             break
@@ -515,11 +511,11 @@ def solve_milp(problem: Problem, *, time_limit_s: float = 30.0, solver: str = "h
             progress(method, best, lb)
         if best - lb <= gap * max(1.0, abs(best)):
             break
-        if res.status != "optimal" and time.perf_counter() >= deadline - 0.05:
+        if res.status != "optimal" and stop.remaining_s() <= 0.05:
             status_note = "time limit"
             break
     lb = min(lb, best)
-    return build_plan(problem, best_orders, method=method, lower_bound=lb, solve_seconds=time.perf_counter() - t0,
+    return build_plan(problem, best_orders, method=method, lower_bound=lb, solve_seconds=stop.elapsed_s(),
                       rel_gap=gap, extra={"rounds": rounds, "solver": solver, "cuts": model.n_cuts, **dp_note,
                                           **({"stopped": status_note} if status_note else {})})
 

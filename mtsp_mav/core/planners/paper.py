@@ -17,7 +17,6 @@ calls `f(model)` so a caller can add its own variables and constraints first.
 from __future__ import annotations
 
 import math
-import time
 from typing import Callable, Sequence
 
 import numpy as np
@@ -25,6 +24,7 @@ import numpy as np
 from ..evaluate import build_plan, orders_value
 from ..plan import Plan
 from ..problem import Problem
+from ..stop import NO_LIMIT, StopRule
 from .arcs import home_time, horizon, simple_lower_bound, tau
 from .milp import ArcModel, Progress
 
@@ -67,7 +67,7 @@ def build_paper_model(problem: Problem, breakpoints: int = 6, upper: float | Non
     if upper is None:
         if incumbent is None:
             from .heuristic import heuristic_orders
-            incumbent, _ = heuristic_orders(problem, 1.0, max_iterations=0)
+            incumbent, _ = heuristic_orders(problem, NO_LIMIT, max_iterations=0)
         upper = 1.5 * orders_value(problem, incumbent)
     hz = horizon(problem, upper)
     model = ArcModel(problem, hz, "mtsp_paper")
@@ -88,25 +88,23 @@ def build_paper_model(problem: Problem, breakpoints: int = 6, upper: float | Non
     return model
 
 
-def solve_paper(problem: Problem, *, time_limit_s: float = 30.0, solver: str = "highs", breakpoints: int = 6,
+def solve_paper(problem: Problem, stop: StopRule, *, solver: str = "highs", breakpoints: int = 6,
                 hook: Hook | None = None, progress: Progress | None = None, seed: int = 0) -> Plan:
-    """Solve the paper's linearised MILP once and time its routes exactly."""
-    t0 = time.perf_counter()
-    deadline = t0 + time_limit_s
+    """Solve the paper's linearised MILP once, until `stop` says stop, and time its routes exactly."""
     if problem.use_all_vehicles and problem.n < problem.k:
         raise ValueError(f"planner.use_all_vehicles: {problem.k} vehicles cannot all be used with "
                          f"{problem.n} targets")
     from .heuristic import heuristic_orders
-    fallback, _ = heuristic_orders(problem, 1.0, seed=seed, max_iterations=0)
+    fallback, _ = heuristic_orders(problem, stop.sub(1.0), seed=seed, max_iterations=0)
     lb = simple_lower_bound(problem)
     if problem.n == 0:
-        return build_plan(problem, fallback, method="paper", lower_bound=lb, solve_seconds=time.perf_counter() - t0)
+        return build_plan(problem, fallback, method="paper", lower_bound=lb, solve_seconds=stop.elapsed_s())
     model = build_paper_model(problem, breakpoints, incumbent=fallback)
     if hook is not None:
         hook(model)
     orders, model_value, note, subtours = None, math.nan, "", 0
-    while time.perf_counter() < deadline - 0.05:
-        res = model.solve(solver, deadline - time.perf_counter(), gap_rel=1e-6)
+    while stop.remaining_s() > 0.05:
+        res = model.solve(solver, stop.remaining_s(), gap_rel=1e-6)
         if res.orders is None:
             note = f"solver: {res.status}"
             break
@@ -127,5 +125,5 @@ def solve_paper(problem: Problem, *, time_limit_s: float = 30.0, solver: str = "
         extra["stopped"] = note
     if progress:
         progress("paper", orders_value(problem, orders), lb)
-    return build_plan(problem, orders, method="paper", lower_bound=lb, solve_seconds=time.perf_counter() - t0,
+    return build_plan(problem, orders, method="paper", lower_bound=lb, solve_seconds=stop.elapsed_s(),
                       extra=extra)

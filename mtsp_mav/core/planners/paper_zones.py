@@ -33,6 +33,7 @@ import pulp
 from ..intercept import catch_delay
 from ..plan import Plan
 from ..problem import Problem
+from ..stop import StopRule
 from .paper import _pieces, breakpoints_for, solve_paper
 
 SAMPLES = 96          # leave times sampled per arc window for blocked intervals
@@ -302,11 +303,11 @@ def _extract(model: Any):
     return orders, ([rest] if rest else [])
 
 
-def solve_paper_zones(problem: Problem, *, time_limit_s: float = 30.0, solver: str = "highs", breakpoints: int = 6,
+def solve_paper_zones(problem: Problem, stop: StopRule, *, solver: str = "highs", breakpoints: int = 6,
                       progress=None, seed: int = 0) -> Plan:
     """Paper mode with section III (vertex nodes, blocked leave-time windows); routes timed exactly."""
     if problem.zones is None:
-        return solve_paper(problem, time_limit_s=time_limit_s, solver=solver, breakpoints=breakpoints,
+        return solve_paper(problem, stop, solver=solver, breakpoints=breakpoints,
                            progress=progress, seed=seed)
     holder: dict = {}
     inner = zones_hook(problem, breakpoints)
@@ -321,7 +322,7 @@ def solve_paper_zones(problem: Problem, *, time_limit_s: float = 30.0, solver: s
         model.add_subtour_cut = cut
         holder["stats"] = model.section_iii
 
-    plan = solve_paper(problem, time_limit_s=time_limit_s, solver=solver, breakpoints=breakpoints, hook=hook,
+    plan = solve_paper(problem, stop, solver=solver, breakpoints=breakpoints, hook=hook,
                        progress=progress, seed=seed)
     extra = {**plan.extra, "section_iii": holder.get("stats", {})}
     return Plan(**{**plan.__dict__, "extra": extra})

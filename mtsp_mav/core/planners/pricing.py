@@ -25,13 +25,13 @@ negative reduced cost is dropped.
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ..problem import Problem
+from ..stop import NO_LIMIT, StopRule
 from ..timing import catch_and_place, positions
 
 WINDOW = 24       # neighbours in time order compared for subset-memory dominance
@@ -265,9 +265,9 @@ def _extend(problem: Problem, spec: PricingSpec, cur: _Layer, pi: NDArray[np.flo
 
 def price(problem: Problem, spec: PricingSpec, pi: NDArray[np.float64], mu: float, *,
           beam: int | None = None, max_routes: int = 60, tol: float = 1e-6,
-          deadline: float = math.inf, bound_after: int = COMPLETION_AFTER) -> tuple[list[Priced], float] | None:
+          stop: StopRule = NO_LIMIT, bound_after: int = COMPLETION_AFTER) -> tuple[list[Priced], float] | None:
     """Routes of negative reduced cost (best first, at most `max_routes`) and the least reduced cost seen
-    (the true minimum when `beam` is None); None if `deadline` (perf_counter) passes first or a layer
+    (the true minimum when `beam` is None); None if `stop` says stop first or a layer
     outgrows MAX_LABELS. The exact pricing uses the completion bound (`spec.grid`) from the first
     layer of more than `bound_after` labels."""
     n = problem.n
@@ -278,7 +278,7 @@ def price(problem: Problem, spec: PricingSpec, pi: NDArray[np.float64], mu: floa
     pruned = False
     closing: list[tuple[float, int, int, float]] = []   # (rc, layer, index, return)
     while len(layers[-1].t):
-        if time.perf_counter() > deadline:
+        if stop.remaining_s() < 0:
             return None
         if beam is not None and len(closing) >= max_routes:
             break

@@ -1,8 +1,8 @@
 """The layout's rules, read from the source with `ast` (tests/import_graph.py): no import cycle in
 the product; the layers point one way (`core` pure, `adapters` around it, `app` on top), and
-core does no I/O of its own; the product never imports its test doubles, and the mocks (an
+core does no I/O of its own and reads no clock; the product never imports its test doubles, and the mocks (an
 independent implementation of the vehicle side) never borrow the product's link, mission or
-upload code. The checker itself is shown to catch a cycle, lazy imports included."""
+upload code. The checker itself is shown to catch a cycle and a clock in core, lazy imports included."""
 from __future__ import annotations
 
 import ast
@@ -15,9 +15,10 @@ EDGES = graph(ROOT, ("mtsp_mav", "sitl_mocks"))
 # what the mocks may take from the product: scenario values and geodesy, nothing that talks MAVLink
 MOCKS_MAY_USE = {"mtsp_mav.core.scenario", "mtsp_mav.core.geodesy", "mtsp_mav.core.errors", "mtsp_mav.adapters.files"}
 LAYERS = ("core", "adapters", "app")   # each may import only itself and the layers before it
-# what core may not touch: event loops, sockets, processes, signals, threads, the file system
+# what core may not touch: event loops, sockets, processes, signals, threads, the file system, and the
+# clock (planners ask a stop rule, core/stop.py, that the shell makes)
 CORE_FORBIDS = {"asyncio", "socket", "selectors", "subprocess", "signal", "threading", "multiprocessing",
-                "tempfile", "shutil", "os", "pathlib"}
+                "tempfile", "shutil", "os", "pathlib", "time"}
 # the one exception, named: the MILP's solver back-end (HiGHS's stdout banner, CBC's bound read from
 # its log file) does its own process I/O inside the planner that calls it
 CORE_IO_ALLOWED = {"mtsp_mav.core.planners.milp": {"os", "tempfile", "open"}}
@@ -49,10 +50,15 @@ def test_the_layers_point_one_way() -> None:
     assert {m: d for m, d in offenders.items() if d} == {}
 
 
-def test_core_does_no_io_of_its_own() -> None:
+def _core_io(edges: dict[str, set[str]]) -> dict[str, list[str]]:
+    """Core modules and what they import of CORE_FORBIDS (beyond their named exception)."""
     offenders = {m: sorted(x for x in deps if x.split(".")[0] in CORE_FORBIDS - CORE_IO_ALLOWED.get(m, set()))
-                 for m, deps in EDGES.items() if _layer(m) == "core"}
-    assert {m: d for m, d in offenders.items() if d} == {}
+                 for m, deps in edges.items() if _layer(m) == "core"}
+    return {m: d for m, d in offenders.items() if d}
+
+
+def test_core_does_no_io_of_its_own() -> None:
+    assert _core_io(EDGES) == {}
 
 
 def test_core_neither_prints_nor_opens_files() -> None:
@@ -88,3 +94,14 @@ def test_the_checker_finds_a_cycle_through_a_lazy_import(tmp_path: Path) -> None
     edges = graph(tmp_path, ("pkg",))
     assert cycles(edges) == [["pkg.a", "pkg.sub.b"]]
     assert "pkg.a" not in edges["pkg.c"], "imports for type checkers only are not dependencies"
+
+
+def test_the_checker_finds_a_clock_in_core(tmp_path: Path) -> None:
+    core = tmp_path / "mtsp_mav" / "core"
+    core.mkdir(parents=True)
+    for init in (tmp_path / "mtsp_mav" / "__init__.py", core / "__init__.py"):
+        init.write_text("")
+    (core / "eager.py").write_text("import time\n")
+    (core / "lazy.py").write_text("def now():\n    from time import perf_counter\n    return perf_counter()\n")
+    (core / "pure.py").write_text("import math\n")
+    assert _core_io(graph(tmp_path, ("mtsp_mav",))) == {"mtsp_mav.core.eager": ["time"], "mtsp_mav.core.lazy": ["time"]}

@@ -9,7 +9,6 @@ from __future__ import annotations
 import asyncio
 import json
 import math
-import os
 import signal
 import subprocess
 import sys
@@ -31,6 +30,7 @@ from mtsp_mav.app.runner import RunOptions, run_live, targets_follow
 from mtsp_mav.core.scenario import scenario_from_dict
 from mtsp_mav.adapters.sitl import SitlFleet, SitlSpec, find_launcher
 from flight_truth import FlightTruth
+from link_helpers import free_udp_port
 
 ROOT = Path(__file__).resolve().parents[1]
 LAUNCHER = find_launcher()
@@ -39,6 +39,10 @@ pytestmark = [pytest.mark.sitl,
                                                           "../shared/sitl/ardupilot-sitl beside the project")]
 HOME = Origin(-35.363261, 149.165230, 584.0)
 SPEEDUP = 5.0
+# The closed loops fly slower: ArduCopter gives an upload up to 8 s of its own time between items,
+# 1.6 wall s at 5x; with a second full suite beside this one the starved ground station missed
+# that, three times a re-plan, and the copters flew stale missions (the three-copter flight, twice).
+FLIGHT_SPEEDUP = 2.0
 
 
 def spec_at(sysid: int, east: float, north: float) -> SitlSpec:
@@ -189,9 +193,9 @@ def test_three_copters_catch_every_target_one_turning_one_copter_lost(tmp_path):
     scn = scenario_from_dict(doc)
     # the emitters' own scenario: the same targets, and one idle mock vehicle far from the copters' sysids
     emit = scenario_from_dict({**doc, "vehicles": [{"id": "idle", "sysid": 250, "speed": 8.0, "start": [0, 0]}]})
-    gcs_port = 15990 + os.getpid() % 9
+    gcs_port = free_udp_port()   # (not a pid-derived one: two suites side by side collided)
     killed: dict[str, float] = {}
-    with SitlFleet([spec_at(i + 1, *HOMES[i]) for i in range(3)], launcher=LAUNCHER, speedup=SPEEDUP) as sitl, \
+    with SitlFleet([spec_at(i + 1, *HOMES[i]) for i in range(3)], launcher=LAUNCHER, speedup=FLIGHT_SPEEDUP) as sitl, \
             MockFleet(emit, stepped=True, gcs=("127.0.0.1", gcs_port), physics_dt=1.0) as targets:
 
         truth = FlightTruth(targets.target_position)   # (the targets' clock is mission time)

@@ -31,6 +31,7 @@ from mtsp_mav.core.geodesy import Origin
 from mtsp_mav.core.scenario import scenario_from_dict
 from mtsp_mav.adapters.sitl import (Px4Fleet, SitlFleet, SitlSpec, find_launcher, find_px4_launcher, px4_gcs_port,
                            px4_install_problem)
+from link_helpers import free_udp_port
 
 ROOT = Path(__file__).resolve().parents[1]
 AP_LAUNCHER, PX4_LAUNCHER = find_launcher(), find_px4_launcher()
@@ -230,7 +231,7 @@ def test_mixed_fleet_ctrl_c_puts_every_copter_in_rtl(tmp_path):
     connection to its second port, and lands."""
     from sitl_mocks.fleet import MockFleet   # the target emitters (the test's, not the product's)
 
-    port = 16100 + os.getpid() % 50
+    port = free_udp_port()
     with mixed_fleet() as (sitl, urls, observers, emit), \
             MockFleet(emit, speedup=1.0, gcs=("127.0.0.1", port)) as targets:
         proc, journal = launch(tmp_path, "ctrl-c", scenario_doc(targets), urls, port)
@@ -257,7 +258,7 @@ def test_mixed_fleet_with_a_px4_copter_killed_catches_every_target(tmp_path):
     exits 1, naming p3: a vehicle that flew and was never confirmed home is not a job done."""
     from sitl_mocks.fleet import MockFleet   # the target emitters (the test's, not the product's)
 
-    port = 16100 + os.getpid() % 50
+    port = free_udp_port()
     t0 = time.monotonic()
     with mixed_fleet() as (sitl, urls, observers, emit), \
             MockFleet(emit, speedup=1.0, gcs=("127.0.0.1", port)) as targets:

@@ -24,6 +24,7 @@ from mtsp_mav.adapters.link.telemetry import StreamKeeper
 from mtsp_mav.core.mission import mavlink_fields
 from mtsp_mav.adapters.sitl import Px4Fleet, SitlSpec, find_px4_launcher, px4_install_problem
 from flight_truth import FlightTruth
+from link_helpers import free_udp_port
 from test_sitl_ardupilot import item, run_async   # the ArduCopter tier's helpers (not its tests)
 
 LAUNCHER = find_px4_launcher()
@@ -257,7 +258,6 @@ def test_two_px4_copters_catch_every_target_one_turning(tmp_path):
     every target caught by a copter really within reach of it (close in, flown on DO_REPOSITION),
     both copters home."""
     import json
-    import os
 
     from mtsp_mav.app.runner import RunOptions, run_live, targets_follow
     from mtsp_mav.core.scenario import scenario_from_dict
@@ -273,7 +273,7 @@ def test_two_px4_copters_catch_every_target_one_turning(tmp_path):
                                   "legs": [{"t": 0, "velocity": [0.6, 0.0]}, {"t": 20, "velocity": [0.0, -1.0]}]}
     scn = scenario_from_dict(doc)
     emit = scenario_from_dict({**doc, "vehicles": [{"id": "idle", "sysid": 250, "speed": 8.0, "start": [0, 0]}]})
-    gcs_port = 15980 + os.getpid() % 9
+    gcs_port = free_udp_port()   # (not a pid-derived one: two suites side by side collided)
     with Px4Fleet([spec_at(i + 1, *HOMES[i]) for i in range(2)], launcher=LAUNCHER, instances=INSTANCES) as px4, \
             MockFleet(emit, stepped=True, gcs=("127.0.0.1", gcs_port), physics_dt=1.0) as targets:
 

@@ -211,7 +211,8 @@ class Peer:
         p = list(params) + [0.0] * (7 - len(params))
         self.texts = []
         self.conn.mav.command_long_send(self.ts, 1, command, 0, *p)
-        ack = self.wait(lambda m: m.get_type() == "COMMAND_ACK" and m.command == command, f"COMMAND_ACK {command}")
+        ack = self.wait(lambda m: m.get_type() == "COMMAND_ACK" and m.command == command and m.get_srcComponent() == 1,
+                        f"COMMAND_ACK {command}")   # (from the autopilot it was sent to, not another component)
         self.collect(1)
         return [ack.result, [t for t in self.texts if t.startswith(self.prefixes)]]
 

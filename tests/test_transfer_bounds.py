@@ -158,7 +158,12 @@ def test_a_vehicle_that_requests_forever_gets_a_bounded_number_of_items():
 
     err, peer = run(with_peer(EndlessRequests, [], action))
     assert not isinstance(err, MissionTimeout)          # ended, not retried
-    assert sum(peer.item_sends.values()) == FAST.max_requests(5)
+    bound = FAST.max_requests(5)
+    assert f"asked for {bound + 1} items" in str(err)   # every request up to the bound answered, then ended
+    # the items the peer got: those answers, plus any our own resends added when an answer was slow
+    # to come back (a loaded machine: 112 once); each resent item draws a request that counts toward
+    # the bound, so there are at most as many again
+    assert bound <= sum(peer.item_sends.values()) <= 2 * bound
     assert peer.acks_in and peer.acks_in[-1] != M.MAV_MISSION_ACCEPTED   # told the transfer is over
 
 

@@ -121,10 +121,10 @@ def _not_back(A: NDArray[np.float64]) -> NDArray[np.float64]:
 
 
 def _within_slot(base: NDArray[np.float64], inside: NDArray[np.bool_], pi: NDArray[np.float64]) -> NDArray[np.float64]:
-    """(n, n+1) values after catches that stay in one slot (`inside[j, i]`), never straight back:
-    shortest walks if they have no negative cycle; else, for an elementary route (which meets each
-    target once in the slot, so n+1 passes cover it), the larger of those walks and the best value
-    in reach less every positive dual in reach (`base`: the values leaving the slot)."""
+    """(n, n+1) values after catches that stay in one slot (`inside[j, i]`), never straight back
+    (`base`: the values leaving the slot): shortest walks if they have no negative cycle; else the
+    larger of those walks after n+1 passes (which cover every elementary path in the slot) and
+    `_reach_bound`, both bounds for an elementary route."""
     n = len(base)
     cols = np.arange(n)[None, :]
     g = base
@@ -133,16 +133,20 @@ def _within_slot(base: NDArray[np.float64], inside: NDArray[np.bool_], pi: NDArr
         if np.array_equal(new, g):
             return g
         g = new
-    base = base[:, n]
+    return np.maximum(g, _reach_bound(base[:, n], inside, pi)[:, None])
+
+
+def _reach_bound(leaving: NDArray[np.float64], inside: NDArray[np.bool_], pi: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(n,): the best value leaving the slot from any target in reach within it, less every positive
+    dual in reach: an elementary route meets each of them at most once there."""
     reach = inside.copy()
-    for _ in range(len(base)):
+    for _ in range(len(leaving)):
         grown = reach | ((reach.astype(np.int64) @ inside.astype(np.int64)) > 0)
         if np.array_equal(grown, reach):
             break
         reach = grown
-    best = np.minimum(base, np.where(reach, base[None, :], np.inf).min(axis=1))
-    bound = best - (reach * np.clip(pi, 0.0, None)[None, :]).sum(axis=1)
-    return np.maximum(g, bound[:, None])   # both bound every elementary route (n+1 passes cover its in-slot path)
+    best = np.minimum(leaving, np.where(reach, leaving[None, :], np.inf).min(axis=1))
+    return best - (reach * np.clip(pi, 0.0, None)[None, :]).sum(axis=1)
 
 
 @dataclass(frozen=True)

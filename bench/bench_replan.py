@@ -92,7 +92,7 @@ _CURRENT: list[dict] = []   # the record of the re-plan in progress (at most one
 
 class TimedSupervisor(supervisor.Supervisor):
     async def _replan(self, reasons):
-        rec = {"scenario": self.scenario.name, "t": self.t, "reasons": list(reasons),
+        rec = {"scenario": self.scenario.name, "t": self.t, "reasons": [r.text for r in reasons],
                "targets": len(self._remaining_targets()), "vehicles": len(self._vehicles_now()),
                "solve": 0.0, "upload": 0.0, "set_current": 0.0, "changed": 0}
         _CURRENT.append(rec)

@@ -21,7 +21,7 @@ from functools import lru_cache
 import numpy as np
 from numpy.typing import NDArray
 
-from .. import fifo
+from .. import fifo, timing
 from ..evaluate import build_plan
 from ..plan import Plan
 from ..problem import Problem
@@ -120,6 +120,43 @@ def _candidates(problem: Problem, k: int, j: int, XY: tuple[NDArray[np.float64],
     return r[keep], tc[keep], i[keep]
 
 
+@lru_cache(maxsize=4)
+def _layer_pairs(n: int) -> tuple[tuple[NDArray[np.int64], NDArray[np.int64]], ...]:
+    """Per layer c: every (mask, last target) state with |mask| = c, as two index arrays."""
+    out = []
+    for layer in _layers(n):
+        r, j = np.nonzero((layer[:, None] >> np.arange(n)) & 1)
+        out.append((layer[r], j.astype(np.int64)))
+    return tuple(out)
+
+
+def _fill_layer(problem: Problem, k: int, ms: NDArray[np.int64], js: NDArray[np.int64], T: NDArray[np.float64],
+                XY: tuple[NDArray[np.float64], NDArray[np.float64]], pred: NDArray[np.signedinteger],
+                cap: float) -> bool:
+    """One layer of the DP where every catch is FIFO (one label per state, the earliest): all
+    states (ms, js) at once, each from its best predecessor label. Returns whether any state is reachable."""
+    size, n, R = T.shape
+    X, Y = (a.reshape(size, n, R) for a in XY)
+    prev = ms ^ (np.int64(1) << js)
+    tp = T[prev].reshape(len(ms), n * R)
+    r, i = np.nonzero(np.isfinite(tp))
+    if r.size == 0:
+        return False
+    cand = np.full(tp.shape, np.inf)
+    cand[r, i] = timing.catch_many(problem, k, js[r], XY[0][prev[r], i], XY[1][prev[r], i], tp[r, i])
+    code = np.argmin(cand, axis=1)
+    t = cand[np.arange(len(cand)), code]
+    row = np.flatnonzero(np.isfinite(t))
+    t, j = t[row], js[row]
+    x, y = timing.positions(problem, j, t)
+    ok = np.asarray(problem.go_home(k, x, y, t)) <= cap
+    row, t, j, x, y = row[ok], t[ok], j[ok], x[ok], y[ok]
+    mk = ms[row]
+    T[mk, j, 0], X[mk, j, 0], Y[mk, j, 0] = t, x, y
+    pred[mk, j, 0] = code[row]
+    return row.size > 0
+
+
 def vehicle_table(problem: Problem, k: int, upper: float = math.inf, stop: StopRule = NO_LIMIT,
                   labels: int | None = None) -> VehicleTable | None:
     """Run the subset DP for vehicle k. With a finite `upper`, partial routes that cannot be home by
@@ -148,9 +185,14 @@ def vehicle_table(problem: Problem, k: int, upper: float = math.inf, stop: StopR
     XY = (X.reshape(size, n * R), Y.reshape(size, n * R))   # views: (mask, code) -> position
     exact = True
     layers = _layers(n)
+    one_label = not any(len(a) for a in inside) and bool(np.all(np.isneginf(theta)))
     for c in range(2, n + 1):
         if stop.remaining_s() < 0:
             return None
+        if one_label:
+            if not _fill_layer(problem, k, *_layer_pairs(n)[c], T, XY, pred, cap):
+                break
+            continue
         alive = False
         for j in range(n):
             ms = layers[c][((layers[c] >> j) & 1) == 1]

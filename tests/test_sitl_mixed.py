@@ -55,6 +55,10 @@ TURN = [{"t": 0, "velocity": [0.5, 0.0]}, {"t": 25, "velocity": [0.0, -0.8]}]   
 RTL = {"ardupilot": lambda mode: mode == 6,                                     # ArduCopter RTL
        "px4": lambda mode: mode == (4 << 16) | (5 << 24)}                      # PX4 AUTO.RTL
 AP_BOOTED_S = 45.0   # ArduCopter vehicle seconds before it is switched to real time (armable at 37-41 s)
+STALLED_S = 30.0     # wall seconds without progress (a vehicle's clock, the run's journal) that mean it is stuck
+READY_S = 120.0      # the run's ready_timeout: the longest it waits for a copter to be armable before it gives up
+MAX_DURATION_S = 240.0   # the run's max_duration: it returns every copter and exits by then (mission s = wall s)
+LANDING_S = 120.0    # after the run's limit: RTL rounds, the flight home and the landing
 
 
 def spec_at(sysid: int, east: float, north: float) -> SitlSpec:
@@ -140,12 +144,21 @@ class Observer:
         return self.wait(lambda m: m.get_type() == "HEARTBEAT" and not m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED,
                          timeout_s, since)
 
-    def switch_to_real_time(self, booted_s: float, timeout_s: float) -> bool:
-        """ArduCopter: once its own clock passes `booted_s` with a 3D fix, SIM_SPEEDUP 1 (confirmed)."""
+    def switch_to_real_time(self, booted_s: float, stalled_s: float) -> bool:
+        """ArduCopter: once its own clock passes `booted_s` with a 3D fix, SIM_SPEEDUP 1 (confirmed).
+        Waited for as long as its clock advances (a loaded machine slows it down, it does not stop
+        it); False if its clock stood still for `stalled_s` wall seconds."""
         self.conn.mav.request_data_stream_send(self.sysid, 1, M.MAV_DATA_STREAM_ALL, 4, 1)
-        booted = self.wait(lambda m: m.get_type() == "GPS_RAW_INT" and m.fix_type >= 3
-                           and m.time_usec >= booted_s * 1e6, timeout_s, since=0.0)
-        return booted is not None and self.speedup(1.0)
+        clock_s, progressed = -1.0, time.monotonic()
+        while time.monotonic() - progressed < stalled_s:
+            gps = self.wait(lambda m: m.get_type() == "GPS_RAW_INT" and m.time_usec > clock_s * 1e6, 1.0,
+                            since=progressed if clock_s >= 0 else 0.0)
+            if gps is None:
+                continue
+            clock_s, progressed = gps.time_usec / 1e6, time.monotonic()
+            if gps.fix_type >= 3 and clock_s >= booted_s:
+                return self.speedup(1.0)
+        return False
 
     def speedup(self, factor: float) -> bool:
         """ArduCopter SITL: SIM_SPEEDUP (it takes effect at once), confirmed by its PARAM_VALUE."""
@@ -165,7 +178,8 @@ def scenario_doc(targets) -> dict:
             "vehicles": [{"id": vid, "sysid": sysid, "speed": 8.0, "start": list(home), "altitude": 10,
                           "autopilot": ap} for vid, sysid, ap, home in VEHICLES],
             "targets": now, "mission": {"capture_radius": 3.0, "altitude_step": 4.0},
-            "supervisor": {"drift_threshold": 8.0, "target_timeout": 30.0, "link_timeout": 5.0}}
+            "supervisor": {"drift_threshold": 8.0, "target_timeout": 30.0, "link_timeout": 5.0,
+                           "ready_timeout": READY_S, "max_duration": MAX_DURATION_S}}
 
 
 def records(journal: Path) -> list[dict]:
@@ -195,11 +209,20 @@ def launch(tmp_path: Path, name: str, doc: dict, urls: dict[int, str], targets_p
 
 
 def wait_journal(proc, journal: Path, pred, timeout_s: float) -> None:
-    """Until the run's journal satisfies `pred` (the run's own record, read every half second)."""
+    """Until the run's journal satisfies `pred` (the run's own record, read every half second).
+
+    `timeout_s` is a bound the run itself keeps (its ready_timeout plus the flight), so it fails
+    a run that broke its own bound, not a slow one: a run that gives up exits, which ends the wait
+    at once. A journal that stops growing for STALLED_S means a hung run."""
     end = time.monotonic() + timeout_s
+    size, grown = -1, time.monotonic()
     while not pred(journal):
         if proc.poll() is not None:
             raise AssertionError(f"run ended early ({proc.returncode}): {proc.stderr.read()[-2000:]}")
+        now_size = journal.stat().st_size if journal.exists() else 0
+        if now_size != size:
+            size, grown = now_size, time.monotonic()
+        assert time.monotonic() - grown < STALLED_S, f"the run's journal stood still; tail {records(journal)[-3:]}"
         assert time.monotonic() < end, f"timeout; journal tail {records(journal)[-3:]}"
         time.sleep(0.5)
 
@@ -219,7 +242,7 @@ def mixed_fleet():
         autopilot = {sysid: kind for _, sysid, kind, _ in VEHICLES}
         observers = {s: Observer(v.observer_url, s, autopilot[s]) for s, v in sitl.items()}
         try:
-            assert observers[1].switch_to_real_time(AP_BOOTED_S, 60), "ArduCopter never booted"
+            assert observers[1].switch_to_real_time(AP_BOOTED_S, STALLED_S), "ArduCopter's clock stopped before it booted"
             yield sitl, urls, observers, scenario_from_dict(scenario_doc_static())
         finally:
             for o in observers.values():
@@ -237,7 +260,7 @@ def test_mixed_fleet_ctrl_c_puts_every_copter_in_rtl(tmp_path):
         proc, journal = launch(tmp_path, "ctrl-c", scenario_doc(targets), urls, port)
         try:
             wait_journal(proc, journal, lambda j: len(a := altitudes(j)) == 3 and all(x > 4.0 for x in a.values()),
-                         90)
+                         READY_S + 60)
             interrupted = time.monotonic()
             proc.send_signal(signal.SIGINT)
             _, err = proc.communicate(timeout=30)
@@ -264,10 +287,10 @@ def test_mixed_fleet_with_a_px4_copter_killed_catches_every_target(tmp_path):
             MockFleet(emit, speedup=1.0, gcs=("127.0.0.1", port)) as targets:
         proc, journal = launch(tmp_path, "run", scenario_doc(targets), urls, port)
         try:
-            wait_journal(proc, journal, lambda j: altitudes(j).get("p3", 0.0) > 8.0, 90)
+            wait_journal(proc, journal, lambda j: altitudes(j).get("p3", 0.0) > 8.0, READY_S + 60)
             sitl[3].kill()
             killed_at = max(r["t"] for r in records(journal))
-            out, err = proc.communicate(timeout=150)
+            out, err = proc.communicate(timeout=MAX_DURATION_S + LANDING_S)
         finally:
             if proc.poll() is None:
                 proc.kill()

@@ -53,6 +53,18 @@ def scalar_catch(p: tuple[float, float], t: float, q0: tuple[float, float], v: t
 
 def brute_force(s: Scenario) -> tuple[float, dict[str, list[str]]]:
     """Optimum by enumerating every assignment of targets to vehicles and every visiting order."""
+    best_val, best_orders, _ = _enumerate(s)
+    return best_val, best_orders
+
+
+def brute_force_least_sum_at_makespan(s: Scenario) -> tuple[float, float]:
+    """(optimal makespan, the least sum of return times over the assignments that reach it), by enumeration."""
+    assert s.objective == "makespan"
+    best_val, _, every = _enumerate(s)
+    return best_val, min(sum(times) for times in every if max(times) <= best_val * (1 + 1e-9))
+
+
+def _enumerate(s: Scenario):
     vs, ts = s.vehicles, s.targets
 
     @lru_cache(maxsize=None)
@@ -70,7 +82,7 @@ def brute_force(s: Scenario) -> tuple[float, dict[str, list[str]]]:
                 best = (t, perm)
         return best
 
-    best_val, best_orders = math.inf, {}
+    best_val, best_orders, every = math.inf, {}, []
     for assign in itertools.product(range(len(vs)), repeat=len(ts)):
         groups = [frozenset(j for j, a in enumerate(assign) if a == k) for k in range(len(vs))]
         if s.planner.use_all_vehicles and any(not g for g in groups):
@@ -78,7 +90,8 @@ def brute_force(s: Scenario) -> tuple[float, dict[str, list[str]]]:
         routes = [best_route(k, g) for k, g in enumerate(groups)]
         times = [r[0] for r in routes]
         val = max(times) if s.objective == "makespan" else sum(times)
+        every.append(times)
         if val < best_val - 1e-12:
             best_val = val
             best_orders = {vs[k].id: [ts[j].id for j in r[1]] for k, r in enumerate(routes)}
-    return best_val, best_orders
+    return best_val, best_orders, every

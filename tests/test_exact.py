@@ -9,7 +9,7 @@ from mtsp_mav.core.planners.exact import solve_exact
 from mtsp_mav.core.problem import problem_from_scenario
 from mtsp_mav.adapters.files import load_scenario
 
-from helpers import brute_force, random_scenario
+from helpers import brute_force, brute_force_least_sum_at_makespan, random_scenario
 
 CASES = [(seed, n, k, obj) for seed in range(50) for (n, k, obj) in
          [(1 + seed % 6, 1 + seed % 3, "makespan"), (1 + (seed + 3) % 6, 1 + (seed + 1) % 3, "total"),
@@ -29,6 +29,20 @@ def test_exact_matches_brute_force(seed, n, k, objective):
     assert sorted(t for o in plan.orders.values() for t in o) == sorted(t.id for t in s.targets)
     if s.planner.use_all_vehicles:
         assert all(plan.orders[v.id] for v in s.vehicles)
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_makespan_plan_has_the_least_sum_of_returns_among_the_optimal_ones(seed):
+    """The makespan fixes only the longest route; among the splits that reach it the plan takes the
+    one whose return times sum least (what the heuristic compares second), so a re-plan does not move
+    targets between vehicles whose routes the makespan leaves free."""
+    rng = np.random.default_rng(5000 + seed)
+    n, k = 2 + seed % 5, 2 + seed % 2
+    s = random_scenario(rng, n, k, objective="makespan", mixed=seed % 3 != 0, use_all=(seed % 5 == 0 and n >= k))
+    plan = solve_exact(problem_from_scenario(s))
+    makespan, least_sum = brute_force_least_sum_at_makespan(s)
+    assert math.isclose(plan.value, makespan, rel_tol=1e-9)
+    assert math.isclose(sum(r.return_time_s for r in plan.routes), least_sum, rel_tol=1e-9), plan.orders
 
 
 def test_unused_vehicle_returns_at_start_time_plus_travel_home():

@@ -293,11 +293,18 @@ def _tables(problem: Problem, caps: list[float], labels: int | None,
 
 
 def _best_orders(problem: Problem, tables: list[VehicleTable]) -> tuple[float, list[list[int]]]:
+    """The optimal split and orders. For the makespan, among the splits that reach it, the one with
+    the least sum of return times (as the heuristic compares): the makespan alone leaves every
+    route but the longest free, and a re-plan would then move targets between vehicles for nothing."""
     bests = [t.best_return.copy() for t in tables]
     if problem.use_all_vehicles:
         for b in bests:
             b[0] = np.inf
     value, masks = combine_tables(problem.objective, bests, problem.n)
+    if problem.objective == "makespan" and np.isfinite(value) and len(bests) > 1:
+        cap = value * (1 + 1e-12) + 1e-12
+        within = [np.where(b <= cap, b, np.inf) for b in bests]
+        _, masks = combine_tables("total", within, problem.n)
     return value, [tables[k].order(m) for k, m in enumerate(masks)]
 
 

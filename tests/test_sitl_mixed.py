@@ -77,6 +77,7 @@ class Observer:
         self.sysid, self.autopilot = sysid, autopilot
         self.conn = self._connect(url)
         self.seen: list[tuple[float, object]] = []
+        self.clock_ms = -1   # the copter's own clock: the latest ATTITUDE time_boot_ms (sent from boot on)
         self.changed = threading.Condition()
         self.running = True
         self.thread = threading.Thread(target=self._read, daemon=True)
@@ -104,6 +105,12 @@ class Observer:
                 msg = self.conn.recv_match(blocking=True, timeout=0.2)
             except OSError:
                 return
+            if (self.autopilot == "ardupilot" and msg is not None and msg.get_srcSystem() == self.sysid
+                    and msg.get_type() == "ATTITUDE"):   # (only ArduCopter's boot is waited for; PX4 sends it at 100 Hz)
+                with self.changed:
+                    self.clock_ms = max(self.clock_ms, msg.time_boot_ms)
+                    self.changed.notify_all()
+                continue
             if msg is None or msg.get_srcSystem() != self.sysid or msg.get_type() not in self.KEPT:
                 continue
             if msg.get_type() == "HEARTBEAT" and msg.autopilot == M.MAV_AUTOPILOT_INVALID:
@@ -145,20 +152,27 @@ class Observer:
                          timeout_s, since)
 
     def switch_to_real_time(self, booted_s: float, stalled_s: float) -> bool:
-        """ArduCopter: once its own clock passes `booted_s` with a 3D fix, SIM_SPEEDUP 1 (confirmed).
-        Waited for as long as its clock advances (a loaded machine slows it down, it does not stop
-        it); False if its clock stood still for `stalled_s` wall seconds."""
+        """ArduCopter: once its own clock (ATTITUDE's time_boot_ms, sent from boot on) passes
+        `booted_s` with a 3D GPS fix, SIM_SPEEDUP 1 (confirmed). Waited for as long as its clock
+        advances (a loaded machine slows it down, it does not stop it); False if its clock stood
+        still for `stalled_s` wall seconds. (GPS_RAW_INT's time_usec is GPS time: 0 until a fix.)"""
         self.conn.mav.request_data_stream_send(self.sysid, 1, M.MAV_DATA_STREAM_ALL, 4, 1)
-        clock_s, progressed = -1.0, time.monotonic()
+        clock_ms, progressed = -1, time.monotonic()
         while time.monotonic() - progressed < stalled_s:
-            gps = self.wait(lambda m: m.get_type() == "GPS_RAW_INT" and m.time_usec > clock_s * 1e6, 1.0,
-                            since=progressed if clock_s >= 0 else 0.0)
-            if gps is None:
-                continue
-            clock_s, progressed = gps.time_usec / 1e6, time.monotonic()
-            if gps.fix_type >= 3 and clock_s >= booted_s:
+            with self.changed:
+                self.changed.wait_for(lambda: self.clock_ms > clock_ms, timeout=1.0)
+                if self.clock_ms <= clock_ms:
+                    continue
+                clock_ms, progressed = self.clock_ms, time.monotonic()
+            fix = self.latest("GPS_RAW_INT")
+            if clock_ms >= booted_s * 1000 and fix is not None and fix.fix_type >= 3:
                 return self.speedup(1.0)
         return False
+
+    def latest(self, kind: str):
+        """The latest kept message of a type, or None."""
+        with self.changed:
+            return next((m for _, m in reversed(self.seen) if m.get_type() == kind), None)
 
     def speedup(self, factor: float) -> bool:
         """ArduCopter SITL: SIM_SPEEDUP (it takes effect at once), confirmed by its PARAM_VALUE."""
@@ -213,16 +227,17 @@ def wait_journal(proc, journal: Path, pred, timeout_s: float) -> None:
 
     `timeout_s` is a bound the run itself keeps (its ready_timeout plus the flight), so it fails
     a run that broke its own bound, not a slow one: a run that gives up exits, which ends the wait
-    at once. A journal that stops growing for STALLED_S means a hung run."""
+    at once. A journal that, once begun, stops growing for STALLED_S means a hung run (before its
+    first record the run waits for the copters' telemetry, within its ready_timeout)."""
     end = time.monotonic() + timeout_s
-    size, grown = -1, time.monotonic()
+    size, grown = 0, time.monotonic()
     while not pred(journal):
         if proc.poll() is not None:
             raise AssertionError(f"run ended early ({proc.returncode}): {proc.stderr.read()[-2000:]}")
         now_size = journal.stat().st_size if journal.exists() else 0
         if now_size != size:
             size, grown = now_size, time.monotonic()
-        assert time.monotonic() - grown < STALLED_S, f"the run's journal stood still; tail {records(journal)[-3:]}"
+        assert size == 0 or time.monotonic() - grown < STALLED_S, f"the run's journal stood still; tail {records(journal)[-3:]}"
         assert time.monotonic() < end, f"timeout; journal tail {records(journal)[-3:]}"
         time.sleep(0.5)
 

@@ -25,6 +25,9 @@ def test_a_copter_waiting_to_be_armable_does_not_hold_the_others(tmp_path):
         "targets": [{"id": "T1", "sysid": 101, "position": [60, 0], "velocity": [0.5, 0.0]},
                     {"id": "T2", "sysid": 102, "position": [-80, 10], "velocity": [-0.5, 0.0]}],
         "mission": {"capture_radius": 3.0, "altitude_step": 5.0},
+        # every plan counts on b: else, on a loaded machine where b's start drags on, `a` takes both
+        # targets and the run ends before b ever starts
+        "planner": {"use_all_vehicles": True},
         "supervisor": {"step": 0.2, "ready_timeout": 60.0, "max_duration": 200.0},
         "sim": {"seed": 1, "vehicles": {"b": {"armable_after": ARMABLE_AT_S}},
                 "targets": {"T1": {"rate_hz": 2, "noise_m": 0.2}, "T2": {"rate_hz": 2, "noise_m": 0.2}}}})
@@ -37,8 +40,10 @@ def test_a_copter_waiting_to_be_armable_does_not_hold_the_others(tmp_path):
         summary = asyncio.run(asyncio.wait_for(run_live(scn, opts), 240))
     records = read_journal(journal)
     order = [(r["event"], r.get("vehicle"), r.get("target"), r.get("command"), r.get("ok")) for r in records]
-    b_start = next(i for i, r in enumerate(records)
-                   if r["event"] == "command" and r["vehicle"] == "b" and r["command"] == "mission start" and r["ok"])
+    b_starts = [i for i, r in enumerate(records)
+                if r["event"] == "command" and r["vehicle"] == "b" and r["command"] == "mission start" and r["ok"]]
+    assert b_starts, [o for o in order if o[1] == "b" or o[0] in ("start", "unusable", "summary")]
+    b_start = b_starts[0]
     a_catch = next(i for i, r in enumerate(records) if r["event"] == "catch" and r["vehicle"] == "a")
     assert records[b_start]["t"] >= ARMABLE_AT_S - 1.0, order   # (the mock's clock: b could not start sooner)
     assert a_catch < b_start, order

@@ -34,6 +34,7 @@ from ..adapters.link.waiting import cancelled, within
 from ..adapters.planning import solve
 from ..adapters.report_sources import ReportSource
 from ..core import catch as catch_test
+from ..core import confirm
 from ..core.errors import OperationError
 from ..core.evaluate import build_plan
 from ..core.gate import GatedEstimator, Verdict, gate_for
@@ -46,15 +47,13 @@ from ..core.plan import Plan, Route
 from ..core.planners import AUTO_EXACT_MAX, PlannerError, SolveParams, params_from_scenario
 from ..core.problem import problem_from_scenario
 from ..core.pursuit import aim, in_range
-from ..core.replan import (TargetNow, VehicleNow, adoption_margin_s, at_mission_altitude, choose_plan, closest_approach,
-                           drifted, flight_phase, landed_with_work, link_silent, needs_start, needs_upload,
+from ..core.replan import (TargetNow, VehicleNow, adoption_margin_s, at_mission_altitude, choose_plan, drifted,
+                           flight_phase, landed_with_work, link_silent, needs_start, needs_upload,
                            present_scenario, remaining_orders)
 from ..core.scenario import Scenario
 from ..core.target_report import TargetReport
 
-HOME_RADIUS_M = 3.0
 VEHICLE_LOG_PERIOD_S = 1.0   # vehicle positions go to the journal about once a second
-MISS_GRACE_S = 1.0        # after reaching an intercept point, how long a catch may still come
 OVERDUE_S = 2.0           # a planned catch this far in the past without a catch calls for a new plan
 LATE_S = 0.5              # a vehicle this far off its planned time is late (else it is the target that drifted)
 PURSUIT_GIVE_UP_S = 30.0  # mission seconds of pursuit without a catch before the loop plans again
@@ -343,8 +342,9 @@ class Supervisor:
 
     # -- confirm -----------------------------------------------------------------------------------
     def _confirm(self) -> None:
-        targets = self._targets_now()
-        radius = self.scenario.mission.capture_radius_m
+        """Lost and recovered links, then each vehicle's catches, misses and return home, then the catches
+        this tick's reports confirm, then silent targets: decided in `core.confirm`, applied here."""
+        evidence = self._evidence()
         for f in self.fly.values():
             v = self._state(f)
             if v is None or v.east_m is None:
@@ -357,57 +357,30 @@ class Supervisor:
                 continue
             if f.lost and not self._link_back(f, v):
                 continue
-            pos = (v.east_m, v.north_m)
             self._note_phase(f, v)
-            for fix in self._new_fixes(f, v):
-                self._sweep(f, fix, targets, radius)
-            self._check_reached(f, v, targets, radius)
-            self._check_home(f, pos)
-        self._confirm_by_reports(radius)
+            self._sweep(f, v, evidence)
+            self._check_reached(f, v, evidence.targets)
+            self._check_home(f, (v.east_m, v.north_m))
+        self._confirm_by_reports(evidence.radius_m)
         self._check_silent_targets()
 
-    def _new_fixes(self, f: Flying, v: VehicleState) -> list[catch_test.Fix]:
-        """The vehicle's position fixes since the last one swept (all of them: a tick held up by an
-        upload still judges every pass); after a silence or at the start, only the latest."""
-        if f.last_pos is None:
-            return list(v.track)[-1:]
-        return [fx for fx in v.track if fx[0] > f.last_pos_t]
+    def _evidence(self) -> confirm.Evidence:
+        """What this tick's passes are judged against (`confirm.Evidence`)."""
+        targets = self._targets_now()
+        return confirm.Evidence(targets, {tid: self._sigma(tid) for tid in targets}, self.sightings,
+                                self.scenario.mission.capture_radius_m)
 
-    def _sweep(self, f: Flying, fix: catch_test.Fix, targets: dict[str, TargetNow], radius: float) -> None:
-        """Sweep from the previous fix to `fix` (a straight line only over a short gap: a vehicle
-        unseen for longer may have flown around a target) and record the catches it makes."""
-        pos_t, pos = fix[0], (fix[1], fix[2])
-        prev, prev_t = (f.last_pos, f.last_pos_t) if f.last_pos is not None else (pos, pos_t - self.driver.step_s)
-        if pos_t - prev_t > catch_test.MAX_SWEEP_S:
-            prev, prev_t = pos, pos_t - self.driver.step_s
-        f.last_pos, f.last_pos_t = pos, pos_t
-        if not f.started:
-            return
-        sweep = catch_test.sweep_allowance(prev, pos, pos_t - prev_t, self.scenario.vehicle(f.id).speed_mps)
-        for tid, est in targets.items():
-            if tid in self.out.caught:
-                continue
-            sigma = self._sigma(tid)
-            d = closest_approach(prev, pos, est.at(prev_t), est.at(pos_t))
-            if not self._reports_judge(tid, pos_t) and \
-                    catch_test.caught(catch_test.Pass(d, sweep, sigma if sigma is not None else math.inf), radius):
-                self._record_catch(tid, f, d, "prediction", at=pos_t)
-
-    def _reports_judge(self, tid: str, t_s: float) -> bool:
-        """Whether the target's reports around t_s are enough for a fit, which then judges the pass
-        (`_confirm_by_reports`) instead of the estimate: a fit measures its own scatter, and a filter
-        lagging a manoeuvre does not know its bias (stress seed 8: a pass 2.65 m from the estimate
-        within 3 m, really 4.19 m from the target)."""
-        rows = self.sightings.get(tid, ())
-        return sum(1 for x in rows if t_s - catch_test.FIT_WINDOW_S <= x[0] <= t_s) >= catch_test.MIN_FIT_REPORTS
-
-    def _swept_fixes(self, f: Flying, since: float) -> list[catch_test.Fix]:
-        """The station's fixes of the vehicle from `since` up to the last one swept (a report may
-        confirm a pass made over them)."""
-        v = self._state(f)
-        if v is None or f.last_pos is None:
-            return []
-        return [fx for fx in v.track if since <= fx[0] <= f.last_pos_t]
+    def _sweep(self, f: Flying, v: VehicleState, evidence: confirm.Evidence) -> None:
+        """Sweep the vehicle's fixes since the last one swept (`confirm.sweep`) and record its catches."""
+        last = None if f.last_pos is None else (f.last_pos_t, *f.last_pos)
+        fixes = confirm.new_fixes(v.track, None if f.last_pos is None else f.last_pos_t)
+        last, catches = confirm.sweep(f.id, last, fixes, started=f.started, step_s=self.driver.step_s,
+                                      speed_mps=self.scenario.vehicle(f.id).speed_mps, evidence=evidence,
+                                      caught=set(self.out.caught))
+        if last is not None:
+            f.last_pos, f.last_pos_t = (last[1], last[2]), last[0]
+        for c in catches:
+            self._record_catch(c.target, f, c.distance_m, "prediction", at=c.t_s)
 
     def _link_back(self, f: Flying, v: VehicleState) -> bool:
         """A lost vehicle heard again (its own heartbeat within the link timeout) is used again: it
@@ -422,64 +395,33 @@ class Supervisor:
         return True
 
     def _confirm_by_reports(self, radius: float) -> None:
-        """Reports near a started vehicle's flown path make a catch confirmed by a report, or one made
-        on prediction so: the target's recent reports fitted with a line (`catch.fit_reports`, its
-        scatter measured), else one report with its configured noise (`catch.report_near_path`)."""
+        """This tick's reports near a started vehicle's flown path confirm catches (`confirm.by_reports`)."""
         fresh, self.fresh = self.fresh, []
+        if not fresh:
+            return
+        velocity = {}
         for tid in dict.fromkeys(r.target for r in fresh):
-            if tid in self.out.dropped or self.out.evidence.get(tid) == "report":
+            est = self.estimator.estimate(tid)
+            if est is not None:
+                velocity[tid] = (est.vel_east_mps, est.vel_north_mps)
+        settled = set(self.out.dropped) | {t for t, e in self.out.evidence.items() if e == "report"}
+        caught_by = {t: by for t, (by, _at) in self.out.caught.items()}
+        noise = {r.source: self.estimator.config.noise(r.source).pos_sigma_m for r in fresh}   # (a report's own)
+        for c in confirm.by_reports(fresh, self._flown(), sightings=self.sightings, caught_by=caught_by,
+                                    settled=settled, velocity=velocity, noise_m=noise, radius_m=radius):
+            self._confirmed(c.target, self.fly[c.vehicle], c.distance_m, c.t_s)
+
+    def _flown(self) -> list[confirm.Flown]:
+        """The started vehicles still heard, with their fixes up to the last one swept (a report may
+        confirm a pass made over them)."""
+        out = []
+        for f in self.fly.values():
+            if f.lost or not f.started:
                 continue
-            reports = [r for r in fresh if r.target == tid]
-            if not any(self._confirmed_by_fit(tid, end, radius) for end in self._fit_ends(reports)):
-                for r in reports:
-                    if self._confirmed_by_report(r, radius):
-                        break
-
-    def _fit_ends(self, reports: Sequence[TargetReport]) -> list[float]:
-        """The ends of the fit windows that cover a tick's reports (one per FIT_WINDOW_S / 2: a tick
-        held up brings many seconds of them)."""
-        ends: list[float] = []
-        begun = -math.inf
-        for t in sorted(r.t_s for r in reports):
-            if t - begun >= catch_test.FIT_WINDOW_S / 2:
-                begun = t
-                ends.append(t)
-            else:
-                ends[-1] = t
-        return ends
-
-    def _confirmed_by_fit(self, tid: str, end_s: float, radius: float) -> bool:
-        rows = [x for x in self.sightings.get(tid, ()) if end_s - catch_test.FIT_WINDOW_S <= x[0] <= end_s]
-        fit = catch_test.fit_reports(rows)
-        if fit is None:
-            return False
-        since = fit.t_first_s - catch_test.MAX_SWEEP_S
-        for f in self._may_confirm(tid):
-            near = catch_test.fit_near_path(self._swept_fixes(f, since), fit, self.scenario.vehicle(f.id).speed_mps,
-                                            radius)
-            if near is not None and near.probability >= catch_test.P_CONFIRM:
-                self._confirmed(tid, f, near.distance_m, near.t_s)
-                return True
-        return False
-
-    def _confirmed_by_report(self, r: TargetReport, radius: float) -> bool:
-        est = self.estimator.estimate(r.target)
-        vel = (est.vel_east_mps, est.vel_north_mps) if est is not None else (0.0, 0.0)
-        noise = self.estimator.config.noise(r.source).pos_sigma_m   # (the report's own: what it is off by)
-        since = r.t_s - catch_test.REPORT_WINDOW_S - catch_test.MAX_SWEEP_S
-        for f in self._may_confirm(r.target):
-            near = catch_test.report_near_path(self._swept_fixes(f, since), r.t_s, (r.east_m, r.north_m), vel,
-                                               self.scenario.vehicle(f.id).speed_mps)
-            if near is not None and catch_test.within(catch_test.Pass(near[0], 0.0, noise), radius):
-                self._confirmed(r.target, f, max(0.0, near[0]), near[1])
-                return True
-        return False
-
-    def _may_confirm(self, tid: str) -> list[Flying]:
-        """The vehicles whose path may confirm a catch of `tid`: the one that made it on prediction, or
-        every started vehicle still heard."""
-        by = self.out.caught.get(tid, (None,))[0]
-        return [f for f in self.fly.values() if not f.lost and f.started and (by is None or f.id == by)]
+            v = self._state(f)
+            fixes = () if v is None or f.last_pos is None else tuple(fx for fx in v.track if fx[0] <= f.last_pos_t)
+            out.append(confirm.Flown(f.id, self.scenario.vehicle(f.id).speed_mps, fixes))
+        return out
 
     def _confirmed(self, tid: str, f: Flying, distance_m: float, at: float) -> None:
         if tid not in self.out.caught:   # (journalled at the pass, which was up to a fit window ago)
@@ -516,33 +458,25 @@ class Supervisor:
             self.journal.write("landed", self.t, vehicle=f.id, armed=v.armed)
             self.pending.append(Reason(f"{f.id} landed with targets to catch: start it again", forced=True))
 
-    def _check_reached(self, f: Flying, v: VehicleState, targets: dict[str, TargetNow], radius: float) -> None:
-        """An intercept item reached with no catch is a miss: the target goes back into the plan."""
+    def _check_reached(self, f: Flying, v: VehicleState, targets: dict[str, TargetNow]) -> None:
+        """Intercept items reached with no catch are misses (`confirm.misses`): the target goes back into the plan."""
         new = v.reached[f.reached_seen:]
         f.reached_seen = len(v.reached)
         if f.mission is None:
             return
-        for seq, _t in new:
-            row = f.mission.target_of(seq)
-            if row is not None and row.target_id not in self.out.caught and row.target_id in targets:
-                f.reached_at[row.target_id] = self.t
-        for tid, at in list(f.reached_at.items()):
-            if tid in self.out.caught or tid not in targets or tid == f.pursuing:
-                del f.reached_at[tid]
-            elif self.t - at >= MISS_GRACE_S:   # it passed the point and the target was not there
-                del f.reached_at[tid]
-                f.missed = True
-                self.journal.write("miss", self.t, target=tid, vehicle=f.id)
-                self.pending.append(Reason(f"{f.id} missed {tid}", forced=True))
+        reached = [row.target_id for seq, _t in new if (row := f.mission.target_of(seq)) is not None]
+        result = confirm.misses(f.reached_at, reached, self.t, caught=self.out.caught, targets=targets,
+                                pursuing=f.pursuing)
+        f.reached_at = dict(result.waiting)
+        for tid in result.missed:
+            f.missed = True
+            self.journal.write("miss", self.t, target=tid, vehicle=f.id)
+            self.pending.append(Reason(f"{f.id} missed {tid}", forced=True))
 
     def _check_home(self, f: Flying, pos: tuple[float, float]) -> None:
-        """Home: nothing left to catch on its route, and back within a few metres of its home point."""
-        if f.home_time is not None or not f.started:
-            return
-        remaining = set(self._remaining_targets())
-        if any(v.target in remaining for v in (f.route.visits if f.route else ())):
-            return
-        if math.dist(pos, self.scenario.vehicle(f.id).home_point) <= HOME_RADIUS_M:
+        """Home once (`confirm.home`): nothing left to catch and back at its home point."""
+        home_point = self.scenario.vehicle(f.id).home_point
+        if f.home_time is None and confirm.home(f.started, self._has_work(f), pos, home_point):
             f.home_time = self.t
             self.journal.write("home", self.t, vehicle=f.id)
             self.log(f"t={self.t:7.1f}s  {f.id} home")

@@ -1,0 +1,224 @@
+"""Pure catch confirmation: which passes over a tick's fixes are catches, which reports confirm one,
+which intercept points reached were misses, and which vehicle is home.
+
+The supervisor gathers the state (the vehicles' position fixes, the targets' estimates as `TargetNow`
+with their sigmas, the targets' recent reports) and applies what these functions return (journal
+records, the outcome, re-plan reasons). The tests of a single pass and its probability are
+`catch.py`; this module decides which passes to put to them and on what evidence. No clocks: every
+time is an argument.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import AbstractSet, Container, Mapping, Sequence
+
+from . import catch as catch_test
+from .catch import Fix, Sighting
+from .replan import TargetNow, closest_approach
+from .target_report import TargetReport
+
+MISS_GRACE_S = 1.0        # after reaching an intercept point, how long a catch may still come
+HOME_RADIUS_M = 3.0       # a vehicle with nothing left to catch this close to its home point is home
+
+
+@dataclass(frozen=True)
+class Catch:
+    """A pass judged a catch (or the confirmation of one): which target, by which vehicle, how far from
+    the evidence (metres) and when (mission seconds, the time of the pass)."""
+
+    target: str
+    vehicle: str
+    distance_m: float
+    t_s: float
+
+
+@dataclass(frozen=True)
+class Evidence:
+    """What a tick's passes are judged against: every target still to catch at its estimate, the
+    estimate's per-axis sigma (None: never heard, prior only), and each target's recent reports."""
+
+    targets: Mapping[str, TargetNow]
+    sigmas: Mapping[str, float | None]
+    sightings: Mapping[str, Sequence[Sighting]]
+    radius_m: float
+
+
+@dataclass(frozen=True)
+class Flown:
+    """A started vehicle still heard, whose flown path may confirm a catch: its fixes up to the last
+    one swept."""
+
+    id: str
+    speed_mps: float
+    fixes: tuple[Fix, ...]
+
+
+@dataclass(frozen=True)
+class Reached:
+    """The intercept points a vehicle reached and whose catch may still come (target -> when reached),
+    and the targets it missed: reached MISS_GRACE_S ago or more with no catch."""
+
+    waiting: Mapping[str, float]
+    missed: tuple[str, ...]
+
+
+def new_fixes(track: Sequence[Fix], last_swept_s: float | None) -> list[Fix]:
+    """The fixes after the last one swept (all of them: a tick held up by an upload still judges every
+    pass); with none swept yet (the start, or after a silence) only the latest."""
+    if last_swept_s is None:
+        return list(track)[-1:]
+    return [fx for fx in track if fx[0] > last_swept_s]
+
+
+def sweep_start(last: Fix | None, fix: Fix, step_s: float) -> Fix:
+    """Where the sweep to `fix` begins: the previous fix, but a straight line is drawn only over a short
+    gap (a vehicle unseen for longer than MAX_SWEEP_S may have flown around a target); without one, the
+    fix itself a step earlier."""
+    if last is not None and fix[0] - last[0] <= catch_test.MAX_SWEEP_S:
+        return last
+    return (fix[0] - step_s, fix[1], fix[2])
+
+
+def reports_judge(sightings: Sequence[Sighting], t_s: float) -> bool:
+    """Whether the target's reports around t_s are enough for a fit, which then judges the pass
+    (`by_reports`) instead of the estimate: a fit measures its own scatter, and a filter lagging a
+    manoeuvre does not know its bias (stress seed 8: a pass 2.65 m from the estimate within 3 m,
+    really 4.19 m from the target)."""
+    window = sum(1 for x in sightings if t_s - catch_test.FIT_WINDOW_S <= x[0] <= t_s)
+    return window >= catch_test.MIN_FIT_REPORTS
+
+
+def swept_catches(vehicle: str, prev: Fix, fix: Fix, speed_mps: float, evidence: Evidence,
+                  caught: Container[str]) -> list[Catch]:
+    """The catches on prediction of one sweep from `prev` to `fix`: each target not yet caught whose
+    estimate the chord passed close enough (`catch.caught`, the sweep allowed for), unless its reports
+    are enough to judge the pass by a fit."""
+    p0, p1 = (prev[1], prev[2]), (fix[1], fix[2])
+    sweep = catch_test.sweep_allowance(p0, p1, fix[0] - prev[0], speed_mps)
+    out = []
+    for tid, est in evidence.targets.items():
+        if tid in caught:
+            continue
+        sigma = evidence.sigmas.get(tid)
+        d = closest_approach(p0, p1, est.at(prev[0]), est.at(fix[0]))
+        judged = catch_test.Pass(d, sweep, sigma if sigma is not None else math.inf)
+        if not reports_judge(evidence.sightings.get(tid, ()), fix[0]) and catch_test.caught(judged, evidence.radius_m):
+            out.append(Catch(tid, vehicle, d, fix[0]))
+    return out
+
+
+def sweep(vehicle: str, last: Fix | None, fixes: Sequence[Fix], *, started: bool, step_s: float, speed_mps: float,
+          evidence: Evidence, caught: AbstractSet[str]) -> tuple[Fix | None, list[Catch]]:
+    """Sweep a vehicle's new fixes one after the other: the last fix swept, and the catches on
+    prediction made over them in order (a target caught on one sweep is not caught again on the next).
+    A vehicle not started keeps its fixes but catches nothing."""
+    done = set(caught)
+    out: list[Catch] = []
+    for fix in fixes:
+        prev, last = sweep_start(last, fix, step_s), fix
+        if not started:
+            continue
+        for c in swept_catches(vehicle, prev, fix, speed_mps, evidence, done):
+            done.add(c.target)
+            out.append(c)
+    return last, out
+
+
+def fit_ends(times_s: Sequence[float]) -> list[float]:
+    """The ends of the fit windows that cover a tick's report times (one per FIT_WINDOW_S / 2: a tick
+    held up brings many seconds of them)."""
+    ends: list[float] = []
+    begun = -math.inf
+    for t in sorted(times_s):
+        if t - begun >= catch_test.FIT_WINDOW_S / 2:
+            begun = t
+            ends.append(t)
+        else:
+            ends[-1] = t
+    return ends
+
+
+def _since(fixes: Sequence[Fix], since_s: float) -> list[Fix]:
+    return [fx for fx in fixes if since_s <= fx[0]]
+
+
+def by_fit(tid: str, end_s: float, sightings: Sequence[Sighting], flown: Sequence[Flown],
+           radius_m: float) -> Catch | None:
+    """The first vehicle whose path the target's reports in the fit window ending at `end_s`, fitted
+    with a line (`catch.fit_reports`, its scatter measured), put within the radius with at least
+    P_CONFIRM; None without enough reports for a fit, or with no such pass."""
+    fit = catch_test.fit_reports([x for x in sightings if end_s - catch_test.FIT_WINDOW_S <= x[0] <= end_s])
+    if fit is None:
+        return None
+    since = fit.t_first_s - catch_test.MAX_SWEEP_S
+    for f in flown:
+        near = catch_test.fit_near_path(_since(f.fixes, since), fit, f.speed_mps, radius_m)
+        if near is not None and near.probability >= catch_test.P_CONFIRM:
+            return Catch(tid, f.id, near.distance_m, near.t_s)
+    return None
+
+
+def by_report(r: TargetReport, vel_en: tuple[float, float], noise_m: float, flown: Sequence[Flown],
+              radius_m: float) -> Catch | None:
+    """The first vehicle whose path passed within the radius of one report, carried along the
+    estimated velocity, with the report's own noise as sigma (`catch.report_near_path`)."""
+    since = r.t_s - catch_test.REPORT_WINDOW_S - catch_test.MAX_SWEEP_S
+    for f in flown:
+        near = catch_test.report_near_path(_since(f.fixes, since), r.t_s, (r.east_m, r.north_m), vel_en, f.speed_mps)
+        if near is not None and catch_test.within(catch_test.Pass(near[0], 0.0, noise_m), radius_m):
+            return Catch(r.target, f.id, max(0.0, near[0]), near[1])
+    return None
+
+
+def by_reports(fresh: Sequence[TargetReport], flown: Sequence[Flown], *, sightings: Mapping[str, Sequence[Sighting]],
+               caught_by: Mapping[str, str], settled: Container[str], velocity: Mapping[str, tuple[float, float]],
+               noise_m: Mapping[str, float], radius_m: float) -> list[Catch]:
+    """The catches a tick's reports confirm, one at most per target, in the order the targets were
+    first reported: reports near a started vehicle's flown path make a catch confirmed by a report, or
+    one made on prediction so (then only the vehicle that made it can confirm it). The recent reports
+    fitted with a line judge first; failing that, each report alone with its source's noise. A target
+    `settled` (dropped, or already confirmed by a report) is passed over; a target without an estimate
+    velocity is taken as still."""
+    out = []
+    for tid in dict.fromkeys(r.target for r in fresh):
+        if tid in settled:
+            continue
+        reports = [r for r in fresh if r.target == tid]
+        by = caught_by.get(tid)
+        may = [f for f in flown if by is None or f.id == by]
+        found = next((c for end in fit_ends([r.t_s for r in reports])
+                      if (c := by_fit(tid, end, sightings.get(tid, ()), may, radius_m)) is not None), None)
+        if found is None:
+            vel = velocity.get(tid, (0.0, 0.0))
+            found = next((c for r in reports
+                          if (c := by_report(r, vel, noise_m[r.source], may, radius_m)) is not None), None)
+        if found is not None:
+            out.append(found)
+    return out
+
+
+def misses(waiting: Mapping[str, float], reached: Sequence[str], t_s: float, *, caught: Container[str],
+           targets: Container[str], pursuing: str | None) -> Reached:
+    """An intercept point reached with no catch MISS_GRACE_S later is a miss (the target goes back into
+    the plan). `reached`: the targets of the intercept items newly reached at `t_s`. A target caught,
+    gone, or being pursued is no longer waited for."""
+    now = dict(waiting)
+    for tid in reached:
+        if tid not in caught and tid in targets:
+            now[tid] = t_s
+    keep: dict[str, float] = {}
+    missed = []
+    for tid, at in now.items():
+        if tid in caught or tid not in targets or tid == pursuing:
+            continue
+        if t_s - at >= MISS_GRACE_S:   # it passed the point and the target was not there
+            missed.append(tid)
+        else:
+            keep[tid] = at
+    return Reached(keep, tuple(missed))
+
+
+def home(started: bool, has_work: bool, position: tuple[float, float], home_point: Sequence[float]) -> bool:
+    """Home: started, nothing left to catch on its route, and back within HOME_RADIUS_M of its home point."""
+    return started and not has_work and math.dist(position, home_point) <= HOME_RADIUS_M

@@ -1,0 +1,146 @@
+"""Catch confirmation (core/confirm.py), checked against hand geometry: a vehicle flying along the
+east axis at 10 m/s passes a still target at a known least distance, so whether it is a catch, on
+what evidence and by whom, is known without the project's code."""
+import math
+
+import pytest
+
+from mtsp_mav.core import catch, confirm
+from mtsp_mav.core.confirm import Catch, Evidence, Flown
+from mtsp_mav.core.replan import TargetNow
+from mtsp_mav.core.target_report import TargetReport
+
+
+def _still(tid: str, east: float, north: float) -> TargetNow:
+    return TargetNow(tid, 0.0, east, north, 0.0, 0.0)
+
+
+def _evidence(targets, sigma=0.0, sightings=None, radius=2.0) -> Evidence:
+    return Evidence({t.id: t for t in targets}, {t.id: sigma for t in targets}, sightings or {}, radius)
+
+
+def _east(t0: float, t1: float, hz: float = 5.0):
+    """Fixes (t, 10 t, 0): along the east axis at 10 m/s."""
+    return [(t, 10.0 * t, 0.0) for t in (t0 + k / hz for k in range(int(round((t1 - t0) * hz)) + 1))]
+
+
+def test_a_straight_sweep_catches_exactly_the_targets_within_the_radius():
+    # the chord (0, 0) -> (2, 0) passes (1, 1.5) at 1.5 m and (1, 2.5) at 2.5 m; straight: no sweep allowance
+    ev = _evidence([_still("near", 1.0, 1.5), _still("far", 1.0, 2.5)])
+    got = confirm.swept_catches("a", (0.0, 0.0, 0.0), (0.2, 2.0, 0.0), 10.0, ev, caught=set())
+    assert got == [Catch("near", "a", pytest.approx(1.5), 0.2)]
+    assert confirm.swept_catches("a", (0.0, 0.0, 0.0), (0.2, 2.0, 0.0), 10.0, ev, caught={"near"}) == []
+    # a target never heard (prior only) is not caught however close its guess
+    never = Evidence(ev.targets, {"near": None, "far": None}, {}, 2.0)
+    assert confirm.swept_catches("a", (0.0, 0.0, 0.0), (0.2, 2.0, 0.0), 10.0, never, caught=set()) == []
+
+
+def test_a_target_with_enough_reports_for_a_fit_is_not_caught_on_prediction():
+    rows = [(0.2 - 0.5 * k, 1.0, 1.5) for k in range(catch.MIN_FIT_REPORTS)]   # 0.2, -0.3, ... within the window
+    assert confirm.reports_judge(rows, 0.2)
+    assert not confirm.reports_judge(rows[:-1], 0.2)                           # one short
+    assert not confirm.reports_judge(rows, 0.2 + catch.FIT_WINDOW_S + 0.1)     # the last one out of the window
+    ev = _evidence([_still("near", 1.0, 1.5)], sightings={"near": rows})
+    assert confirm.swept_catches("a", (0.0, 0.0, 0.0), (0.2, 2.0, 0.0), 10.0, ev, caught=set()) == []
+
+
+def test_fixes_are_swept_in_order_and_a_target_is_caught_once():
+    ev = _evidence([_still("T", 50.0, 1.0)])
+    fixes = _east(4.0, 6.0)
+    last, got = confirm.sweep("a", None, fixes, started=True, step_s=0.2, speed_mps=10.0, evidence=ev, caught=set())
+    assert last == fixes[-1]
+    # the fix (5.0, 50, 0) is 1 m from the target: the sweep ending there catches it, the next does not again
+    assert got == [Catch("T", "a", pytest.approx(1.0), pytest.approx(5.0))]
+    # a vehicle not started sweeps (its last fix moves on) but catches nothing
+    assert confirm.sweep("a", None, fixes, started=False, step_s=0.2, speed_mps=10.0, evidence=ev,
+                         caught=set()) == (fixes[-1], [])
+    assert confirm.sweep("a", fixes[0], [], started=True, step_s=0.2, speed_mps=10.0, evidence=ev,
+                         caught=set()) == (fixes[0], [])
+
+
+def test_no_line_is_drawn_across_a_gap_in_the_fixes():
+    """(4.0, 40, 0) then (6.0, 60, 0): the chord crosses the target at (50, 0), but over 2 s the vehicle may
+    have flown anywhere; the sweep starts at the new fix a step earlier, 10 m from the target."""
+    assert confirm.sweep_start((4.0, 40.0, 0.0), (6.0, 60.0, 0.0), 0.2) == (pytest.approx(5.8), 60.0, 0.0)
+    assert confirm.sweep_start((5.0, 50.0, 0.0), (6.0, 60.0, 0.0), 0.2) == (5.0, 50.0, 0.0)   # 1 s: still a sweep
+    assert confirm.sweep_start(None, (6.0, 60.0, 0.0), 0.2) == (pytest.approx(5.8), 60.0, 0.0)
+    ev = _evidence([_still("T", 50.0, 0.0)])
+    _, got = confirm.sweep("a", (4.0, 40.0, 0.0), [(6.0, 60.0, 0.0)], started=True, step_s=0.2, speed_mps=10.0,
+                           evidence=ev, caught=set())
+    assert got == []
+
+
+def test_new_fixes_are_those_after_the_last_swept_or_only_the_latest():
+    track = [(1.0, 0.0, 0.0), (2.0, 1.0, 0.0), (3.0, 2.0, 0.0)]
+    assert confirm.new_fixes(track, 2.0) == track[2:]
+    assert confirm.new_fixes(track, 3.0) == []
+    assert confirm.new_fixes(track, None) == track[2:]
+    assert confirm.new_fixes([], None) == []
+
+
+def test_fit_windows_cover_a_held_tick_every_half_window():
+    # FIT_WINDOW_S / 2 = 2 s: windows begin at 0, 2.0 and 4.1 and end at the last report before the next begins
+    assert catch.FIT_WINDOW_S == 4.0
+    assert confirm.fit_ends([2.5, 0.0, 1.0, 0.5, 4.1, 2.0]) == [1.0, 2.5, 4.1]
+    assert confirm.fit_ends([]) == []
+
+
+def _reports(times, east, north, source="test"):
+    return [TargetReport("T", 101, t, east, north, 0.0, 0.0, source) for t in times]
+
+
+def test_reports_fitted_along_a_path_confirm_the_pass_and_name_its_vehicle():
+    # a still target at (3, 1) reported exactly from 9.0 to 12.5 s; "a" flies along north = 0 from t = 10
+    # (1 m from it at x = 3), "b" along north = 50 (49 m)
+    times = [9.0 + k / 2 for k in range(8)]
+    sightings = {"T": [(t, 3.0, 1.0) for t in times]}
+    a = Flown("a", 10.0, ((10.0, 0.0, 0.0), (10.2, 2.0, 0.0), (10.4, 4.0, 0.0), (10.6, 6.0, 0.0)))
+    b = Flown("b", 10.0, tuple((t, e, 50.0) for t, e, _ in a.fixes))
+    fresh = _reports(times[-2:], 3.0, 1.0)
+    kw = dict(sightings=sightings, caught_by={}, settled=set(), velocity={}, noise_m={"test": 3.0}, radius_m=2.0)
+    got = confirm.by_reports(fresh, [b, a], **kw)
+    assert len(got) == 1 and got[0].target == "T" and got[0].vehicle == "a"
+    assert got[0].distance_m == pytest.approx(1.0) and got[0].t_s in (10.2, 10.4)
+    # a catch made on prediction by b can be confirmed by b only; a target settled is passed over
+    assert confirm.by_reports(fresh, [b, a], **{**kw, "caught_by": {"T": "b"}}) == []
+    assert confirm.by_reports(fresh, [b, a], **{**kw, "settled": {"T"}}) == []
+    # a radius under the pass's 1 m: no confirmation (the single reports, 3 m noise, cannot either)
+    assert confirm.by_reports(fresh, [b, a], **{**kw, "radius_m": 0.9}) == []
+
+
+def test_one_report_near_the_path_confirms_when_too_few_for_a_fit():
+    # a report at (3, 1.5) at 10.3 s: the path (10, 0, 0) -> (10.4, 4, 0) passes 1.5 m from it (at x = 2 and 4)
+    a = Flown("a", 10.0, ((10.0, 0.0, 0.0), (10.2, 2.0, 0.0), (10.4, 4.0, 0.0)))
+    fresh = _reports([10.3], 3.0, 1.5, source="exact")
+    kw = dict(sightings={"T": [(10.3, 3.0, 1.5)]}, caught_by={}, settled=set(), velocity={"T": (0.0, 0.0)},
+              noise_m={"exact": 0.0})
+    assert confirm.by_reports(fresh, [a], radius_m=2.0, **kw) == [Catch("T", "a", pytest.approx(1.5), 10.2)]
+    assert confirm.by_reports(fresh, [a], radius_m=1.4, **kw) == []
+    # moving north at 1 m/s the report is carried along: the same time matters, not only the same place
+    # (over 10.2..10.4 the offset is (1 - 2s, 1.4 + 0.2s), least at s = 3.44 / 8.08)
+    moved = confirm.by_reports(fresh, [a], radius_m=2.0, **{**kw, "velocity": {"T": (0.0, 1.0)}})
+    s = 3.44 / 8.08
+    assert [c.distance_m for c in moved] == [pytest.approx(math.hypot(1 - 2 * s, 1.4 + 0.2 * s))]
+    # a vehicle with no fixes swept confirms nothing
+    assert confirm.by_reports(fresh, [Flown("a", 10.0, ())], radius_m=2.0, **kw) == []
+
+
+def test_an_intercept_point_reached_without_a_catch_is_a_miss_after_the_grace():
+    assert confirm.MISS_GRACE_S == 1.0
+    kw = dict(caught=set(), targets={"T1", "T2"}, pursuing=None)
+    r = confirm.misses({}, ["T1", "X"], 5.0, **kw)          # (X: no longer a target: not waited for)
+    assert dict(r.waiting) == {"T1": 5.0} and r.missed == ()
+    assert confirm.misses(r.waiting, [], 5.9, **kw).missed == ()
+    r = confirm.misses({"T1": 5.0, "T2": 5.5}, [], 6.0, **kw)
+    assert r.missed == ("T1",) and dict(r.waiting) == {"T2": 5.5}
+    # caught meanwhile, or now pursued (pursuit follows the target itself): no miss, not waited for
+    r = confirm.misses({"T1": 5.0, "T2": 5.0}, [], 9.0, **{**kw, "caught": {"T1"}, "pursuing": "T2"})
+    assert r.missed == () and dict(r.waiting) == {}
+
+
+def test_home_is_nothing_left_to_catch_and_within_the_home_radius():
+    assert confirm.HOME_RADIUS_M == 3.0
+    assert confirm.home(True, False, (2.9, 0.0), (0.0, 0.0))
+    assert not confirm.home(True, False, (3.0, 0.1), (0.0, 0.0))    # 3.002 m
+    assert not confirm.home(True, True, (0.0, 0.0), (0.0, 0.0))     # targets left on its route
+    assert not confirm.home(False, False, (0.0, 0.0), (0.0, 0.0))   # never started: on its pad, not home

@@ -34,7 +34,7 @@ from ..adapters.link.waiting import cancelled, within
 from ..adapters.planning import solve
 from ..adapters.report_sources import ReportSource
 from ..core import catch as catch_test
-from ..core import confirm
+from ..core import confirm, triggers
 from ..core.errors import OperationError
 from ..core.evaluate import build_plan
 from ..core.gate import GatedEstimator, Verdict, gate_for
@@ -47,15 +47,14 @@ from ..core.plan import Plan, Route
 from ..core.planners import AUTO_EXACT_MAX, PlannerError, SolveParams, params_from_scenario
 from ..core.problem import problem_from_scenario
 from ..core.pursuit import aim, in_range
-from ..core.replan import (TargetNow, VehicleNow, adoption_margin_s, at_mission_altitude, choose_plan, drifted,
+from ..core.replan import (TargetNow, VehicleNow, adoption_margin_s, at_mission_altitude, choose_plan,
                            flight_phase, landed_with_work, link_silent, needs_start, needs_upload,
                            present_scenario, remaining_orders)
 from ..core.scenario import Scenario
 from ..core.target_report import TargetReport
+from ..core.triggers import RETURN_MODES, Reason
 
 VEHICLE_LOG_PERIOD_S = 1.0   # vehicle positions go to the journal about once a second
-OVERDUE_S = 2.0           # a planned catch this far in the past without a catch calls for a new plan
-LATE_S = 0.5              # a vehicle this far off its planned time is late (else it is the target that drifted)
 PURSUIT_GIVE_UP_S = 30.0  # mission seconds of pursuit without a catch before the loop plans again
 MIN_BUDGET_S = 0.5        # wall seconds a re-plan may always take, however fast the vehicles' clock runs
 HEARD_S = 1.5             # wall seconds: a vehicle silent this long gets no upload until it is heard again
@@ -64,18 +63,8 @@ START_LATE_S = 1.0        # a start this long after its plan calls for a new pla
 CONFIRM_CURRENT_S = 3.0   # mission seconds to wait for MISSION_CURRENT (about 1 Hz) before setting it again
 RTL_ROUNDS = 3            # RTL commands at the end of a run before a vehicle is reported not returning
 RTL_CONFIRM_S = 3.0       # mission seconds for its heartbeat to show the return after an accepted RTL
-RETURN_MODES = frozenset({"RTL", "LAND"})
 MAX_FAILURES = 3          # refused uploads or starts in a row after which the plan stops counting on a vehicle
 OFFSET_NOTE_M = 2.0       # a vehicle this far from its scenario start is planned from where it is, saying so
-
-
-@dataclass(frozen=True)
-class Reason:
-    """Why a re-plan happens; `forced` events (the problem itself changed) adopt the new plan even if
-    the flying one, re-timed, looks as good: it no longer describes the world."""
-
-    text: str
-    forced: bool = False
 
 
 def _first_item(m: Mission) -> int:
@@ -482,23 +471,19 @@ class Supervisor:
             self.log(f"t={self.t:7.1f}s  {f.id} home")
 
     def _check_silent_targets(self) -> None:
-        """A target silent for the timeout is dropped (or flagged); one never heard counts from when the
-        vehicles started (issue 17: silent from t = 0, all were "caught" against their predicted positions)."""
-        for tid in list(self._remaining_targets()):
-            last = self.last_report.get(tid, self.t_start)
-            if tid in self.out.flagged:
-                continue
-            if self.t - last > self.cfg.target_timeout_s:
-                action = self.cfg.on_target_timeout
-                self.journal.write("target_timeout", self.t, target=tid, action=action)
-                if action == "drop":
-                    self.out.dropped[tid] = self.t
-                    self.pending.append(Reason(f"target {tid} silent for {self.t - last:.1f} s: dropped", forced=True))
-                else:   # out of the plan until it is heard again: a target nobody hears cannot be caught
-                    self.out.flagged[tid] = self.t
-                    self.suspended.add(tid)
-                    self.pending.append(Reason(f"target {tid} silent for {self.t - last:.1f} s: flagged, "
-                                               f"set aside until heard again", forced=True))
+        """A target silent for the timeout (`triggers.silent_targets`) is dropped, or flagged and set aside."""
+        for tid, silent in triggers.silent_targets(self.t, self._remaining_targets(), self.last_report, self.t_start,
+                                                   self.out.flagged, self.cfg.target_timeout_s):
+            action = self.cfg.on_target_timeout
+            self.journal.write("target_timeout", self.t, target=tid, action=action)
+            if action == "drop":
+                self.out.dropped[tid] = self.t
+                self.pending.append(Reason(f"target {tid} silent for {silent:.1f} s: dropped", forced=True))
+            else:   # out of the plan until it is heard again: a target nobody hears cannot be caught
+                self.out.flagged[tid] = self.t
+                self.suspended.add(tid)
+                self.pending.append(Reason(f"target {tid} silent for {silent:.1f} s: flagged, "
+                                           f"set aside until heard again", forced=True))
 
     def _remaining_targets(self) -> list[str]:
         return [t for t in self.known_targets if t not in self.out.caught and t not in self.out.dropped
@@ -506,58 +491,29 @@ class Supervisor:
 
     # -- decide ------------------------------------------------------------------------------------
     def _triggers(self) -> list[Reason]:
+        """The events noted since the last tick, and, once the re-plan interval has passed, what the
+        world says (`triggers.replan_reasons`)."""
         reasons, self.pending = self.pending, []
-        if self.plan is None and self.t - self.last_replan_t >= self.cfg.min_replan_interval_s:
-            reasons.append(Reason("no plan yet", forced=True))
-        if self.plan is not None and self.t - self.last_replan_t >= self.cfg.min_replan_interval_s:
-            targets = self._targets_now()
-            pursued = {f.pursuing for f in self.fly.values() if f.pursuing is not None}
-            for tid, d in drifted(self.plan, targets, self.cfg.drift_threshold_m, self.t, self._aimed()):
-                if tid not in pursued:   # (a pursuit follows the target wherever it goes)
-                    reasons.append(Reason(f"intercept of {tid} drifted {d:.1f} m"))
-            for r in self.plan.routes:
-                for x in r.visits:
-                    if x.target in targets and x.target not in pursued and x.time_s < self.t - OVERDUE_S \
-                            and not self.fly[r.vehicle].lost and not self.fly[r.vehicle].unusable:
-                        reasons.append(Reason(f"{x.target} not caught at its planned {x.time_s:.1f} s"))
-            reasons += self._late_vehicles(targets)
-        for f in self.fly.values() if self.t - self.last_replan_t >= self.cfg.min_replan_interval_s else ():
-            if not f.lost and not f.unusable and f.expect_seq is None and self._flew_past(f):
-                reasons.append(Reason(f"{f.id} is not flying at its next target (mode "
-                                      f"{commands.mode_name(self._state(f))}, item {self._state(f).mission_seq})"))
-        if any(f.upload_failed_at is not None and not f.lost and not f.unusable for f in self.fly.values()) and \
-                self.t - self.last_replan_t >= self.cfg.min_replan_interval_s:
-            reasons.append(Reason("retry failed upload", forced=True))
-        return reasons
+        if self.t - self.last_replan_t < self.cfg.min_replan_interval_s:
+            return reasons
+        return reasons + triggers.replan_reasons(self.t, self.plan, self._targets_now(), self._flights(),
+                                                 caught=self.out.caught, drift_threshold_m=self.cfg.drift_threshold_m)
 
-    def _aimed(self) -> dict[str, tuple[float, float]]:
-        """Target -> the intercept point its vehicle really flies at: as uploaded and acknowledged."""
-        return {t.target_id: (t.east, t.north) for f in self.fly.values() if f.mission is not None and not f.lost
-                for t in f.mission.targets}
-
-    def _late_vehicles(self, targets: dict[str, TargetNow]) -> list[Reason]:
-        """A vehicle whose arrival at its next intercept point would miss the target by more than the threshold."""
+    def _flights(self) -> list[triggers.Flight]:
+        """Every vehicle as the triggers see it."""
         out = []
         for f in self.fly.values():
             v = self._state(f)
-            if f.lost or f.route is None or v is None or v.east_m is None or not f.started or f.pursuing:
-                continue
-            if not at_mission_altitude(v.relative_alt_m, f.mission.altitude_m if f.mission else 0.0):
-                continue   # still climbing: its horizontal flight has not begun
-            nxt = next((x for x in f.route.visits if x.target not in self.out.caught and x.time_s >= self.t), None)
-            if nxt is None or nxt.target not in targets:
-                continue
-            pts = [p for p in f.route.path if p[2] >= self.t and p[2] <= nxt.time_s]
-            dist, here = 0.0, (v.east_m, v.north_m)
-            for p in pts:
-                dist += math.dist(here, p[:2])
-                here = p[:2]
-            eta = self.t + dist / self.scenario.vehicle(f.id).speed_mps
-            e, n = targets[nxt.target].at(eta)
-            miss = math.hypot(e - nxt.position[0], n - nxt.position[1])
-            if miss > self.cfg.drift_threshold_m and abs(eta - nxt.time_s) > LATE_S:
-                out.append(Reason(f"{f.id} would reach {nxt.target}'s intercept {eta - nxt.time_s:+.1f} s off "
-                                  f"plan ({miss:.1f} m)"))
+            out.append(triggers.Flight(
+                f.id, self.scenario.vehicle(f.id).speed_mps, lost=f.lost, unusable=bool(f.unusable),
+                started=f.started, pursuing=f.pursuing,
+                position=None if v is None or v.east_m is None else (v.east_m, v.north_m),
+                rel_alt_m=None if v is None else v.relative_alt_m,
+                mission_alt_m=f.mission.altitude_m if f.mission else 0.0, route=f.route,
+                aimed=() if f.mission is None else tuple((t.target_id, t.east, t.north) for t in f.mission.targets),
+                upload_failed=f.upload_failed_at is not None, confirming=f.expect_seq is not None,
+                flew_past=self._flew_past(f), mode=None if v is None else commands.mode_name(v),
+                item=None if v is None else v.mission_seq))
         return out
 
     # -- plan from the present ---------------------------------------------------------------------
@@ -669,7 +625,7 @@ class Supervisor:
                                                      if t.target_id not in self.out.caught]
             if not needs_upload(flying, r, moving if f.started else still, failed=f.upload_failed_at is not None,
                                 missed=f.missed or self._flew_past(f)):
-                f.route = r   # (the mission it flies is unchanged within the tolerance: `_aimed` keeps its points)
+                f.route = r   # (its mission is unchanged within the tolerance: `triggers.aimed` keeps its points)
                 continue
             try:
                 changed[r.vehicle] = build_route_mission(self._mission_scenario(now_scn, f), r)
@@ -721,18 +677,13 @@ class Supervisor:
         return now_scn.model_copy(update={"mission": now_scn.mission.model_copy(update={"finish": "land"})})
 
     def _flew_past(self, f: Flying) -> bool:
-        """Not flying at its next target: its current item is past that intercept (it flew by, or
-        was set further on), or it is returning or landing (RTL, LAND) with targets on its route."""
+        """Not flying at its next target (`triggers.flew_past`); never while pursuing or starting."""
         v = self._state(f)
         if f.mission is None or v is None or f.pursuing is not None or not f.started or self._starting(f):
             return False
         remaining = set(self._remaining_targets())
         nxt = next((t.seq for t in f.mission.targets if t.target_id in remaining), None)
-        if nxt is None:
-            return False
-        if commands.mode_name(v) in ("RTL", "LAND"):
-            return True
-        return v.mission_seq is not None and v.mission_seq > nxt + 1   # (+1: its run-out, flown while the catch may come)
+        return triggers.flew_past(nxt, commands.mode_name(v), v.mission_seq)
 
     def _failed(self, f: Flying, why: str) -> None:
         """One more refused upload or start (or a mission that cannot be made); after MAX_FAILURES in a

@@ -34,7 +34,7 @@ from ..adapters.link.waiting import cancelled, within
 from ..adapters.planning import solve
 from ..adapters.report_sources import ReportSource
 from ..core import catch as catch_test
-from ..core import confirm, triggers
+from ..core import confirm, outcome, triggers
 from ..core.errors import OperationError
 from ..core.evaluate import build_plan
 from ..core.gate import GatedEstimator, Verdict, gate_for
@@ -425,8 +425,7 @@ class Supervisor:
         self.out.evidence[tid] = evidence
         self.journal.write("catch", at, target=tid, vehicle=f.id, distance_m=d, evidence=evidence)
         self.log(f"t={self.t:7.1f}s  {f.id} caught {tid} ({evidence})")
-        planned = next((r.vehicle for r in (self.plan.routes if self.plan else ())
-                        if any(x.target == tid for x in r.visits)), f.id)
+        planned = outcome.planned_for(self.plan, tid) or f.id
         if planned != f.id:
             self.pending.append(Reason(f"{tid} caught by {f.id} instead of {planned}", forced=True))
 
@@ -948,49 +947,25 @@ class Supervisor:
             obstacles=[{"id": o.id, "polygon": [list(p) for p in o.polygon]} for o in self.scenario.obstacles],
             objective=self.scenario.objective)
 
-    def _why_not_caught(self, tid: str) -> str:
-        """One phrase for the summary: why the run ended with this target not caught."""
-        if tid in self.out.flagged and tid in self.out.dropped:
-            return "dropped: every report rejected"
-        if tid in self.out.dropped or tid in self.suspended:
-            what = "dropped" if tid in self.out.dropped else "flagged"
-            return f"{what}: silent" if tid in self.last_report else f"{what}: never heard"
-        owner = next((r.vehicle for r in (self.plan.routes if self.plan else ()) if any(x.target == tid for x in r.visits)),
-                     None)
-        f = self.fly.get(owner) if owner else None
-        if f is not None and f.unusable:
-            return f"its vehicle {f.id} cannot be used: {f.unusable}"
-        if f is not None and f.lost:
-            return f"link to its vehicle {f.id} lost"
-        if not any(not g.lost and g.unusable is None for g in self.fly.values()):
-            return "no usable vehicle left"
-        return f"not caught when the run stopped at {self.t:.0f} s" + (f" (planned for {owner})" if owner else "")
-
-
-    def _end_state(self, f: Flying) -> str:
-        if f.home_time is not None:
-            return "home"
-        return self.end_states.get(f.id, "flying" if self.flown(f) else "not flown")
+    def _run_end(self) -> outcome.RunEnd:
+        """The run as it stopped, for its summary's judgement (`core.outcome`)."""
+        vehicles = tuple(outcome.VehicleEnd(f.id, self.flown(f), f.lost, f.unusable, f.home_time,
+                                            self.end_states.get(f.id)) for f in self.fly.values())
+        return outcome.RunEnd(self.t, tuple(self.known_targets), self.out.caught, self.out.evidence, self.out.dropped,
+                              self.out.flagged, self.suspended, set(self.last_report), self.plan, vehicles)
 
     def _summary(self, stopped: str = "done") -> dict[str, Any]:
-        homes = [f.home_time for f in self.fly.values() if f.home_time is not None]
+        """The summary of the run, journalled and returned."""
+        end = self._run_end()
         summary = {
             "scenario": self.scenario.name,
-            "targets": [{"id": t, "caught_by": self.out.caught[t][0] if t in self.out.caught else None,
-                         "time": self.out.caught[t][1] if t in self.out.caught else None,
-                         **({"evidence": self.out.evidence[t]} if t in self.out.evidence else
-                            {"why": self._why_not_caught(t)}),
-                         **({"dropped_at": self.out.dropped[t]} if t in self.out.dropped else {}),
-                         **({"flagged_at": self.out.flagged[t]} if t in self.out.flagged else {})}
-                        for t in self.known_targets],
-            "vehicles": [{"id": f.id, "home_time": f.home_time, "lost": f.lost, "flown": self.flown(f),
-                          "state": self._end_state(f), **({"unusable": f.unusable} if f.unusable else {})}
-                         for f in self.fly.values()],
+            "targets": outcome.target_rows(end),
+            "vehicles": outcome.vehicle_rows(end),
             "stopped": stopped,
             "replans": self.out.replans,
             "rejected_reports": dict(self.estimator.rejected),
             "makespan_planned": self.out.makespan_planned,
-            "makespan_realised": max(homes) if homes else None,
+            "makespan_realised": outcome.makespan_realised(end),
             "journal": str(self.journal.path),
         }
         self.journal.write("summary", self.t, **summary)

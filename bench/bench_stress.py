@@ -25,6 +25,9 @@ bench_clairvoyant.py. Its optimality is certified by the DP itself (`status: opt
 value is cross-checked by `retime_independently`, which re-times the clairvoyant routes with
 this file's own closed-form leg-by-leg catch (no project code). Realised = the summary's
 `makespan_realised` (last vehicle within 3 m of home) over runs that caught every target.
+Beside it, each run's *informed reactive* planner (bench_online_floor.py, same start times): the
+exact plan re-made at every manoeuvre knowing every target's true present state but not its
+future, which is what not foreseeing the turns costs by itself.
 
 Every claimed catch is also scored against the truth: the mock vehicles' true positions, sampled
 at every tick of the stepped clock, against the targets' true tracks. A *false catch* is a claim
@@ -243,9 +246,11 @@ def run_one(seed: int, tuned: bool, source: str) -> dict:
     clair = solve_exact(with_tracks(dataclasses.replace(base, start_time=starts), tracks, before="hold"))
     check = retime_independently(scn, starts, clair.orders, tracks)
     assert abs(check - clair.value) < 1e-3 * clair.value, (seed, check, clair.value)
+    from bench_online_floor import informed_reactive   # (that bench builds on this one's scenarios)
+    reactive, _ = informed_reactive(dataclasses.replace(base, start_time=starts), tracks, starts)
     caught = sum(1 for t in summary["targets"] if t["caught_by"])
     return {"seed": seed, "tuned": tuned, "source": source, "k": len(scn.vehicles), "n": len(scn.targets),
-            "caught": caught, "realised": summary["makespan_realised"], "clairvoyant": clair.value,
+            "caught": caught, "realised": summary["makespan_realised"], "clairvoyant": clair.value, "reactive": reactive,
             "clair_status": clair.status, "replans": len(summary["replans"]) - 1, "wall": wall,
             "by_report": sum(1 for t in summary["targets"] if t.get("evidence") == "report"),
             "unusable": [v["id"] for v in summary["vehicles"] if v.get("unusable")], **truth}
@@ -257,6 +262,8 @@ def _stats(rows: list[dict]) -> str:
     full = [r for r in rows if r["caught"] == r["n"] and r["realised"]]
     ratios = [r["realised"] / r["clairvoyant"] for r in full]
     ratio = f"median {statistics.median(ratios):.3f}, worst {max(ratios):.3f}" if ratios else "-"
+    floor = sorted(r["reactive"] / r["clairvoyant"] for r in rows)
+    ratio += f" (informed reactive planner: median {statistics.median(floor):.3f}, worst {floor[-1]:.3f})"
     return (f"{caught}/{total} targets caught ({100.0 * caught / total:.1f} %), {len(full)}/{len(rows)} runs "
             f"complete; realised/clairvoyant {ratio}; re-plans median {statistics.median(r['replans'] for r in rows):.0f}; "
             f"false catches {sum(r['false_catches'] for r in rows)} (worst true approach "
@@ -280,6 +287,7 @@ def main() -> None:
                 ratio = "-" if not r["realised"] else f"{r['realised'] / r['clairvoyant']:.3f}"
                 print(f"seed {seed} {'tuned' if tuned else 'default'} {source}: K={r['k']} n={r['n']} caught "
                       f"{r['caught']}/{r['n']} realised {r['realised']} clairvoyant {r['clairvoyant']:.1f} "
+                      f"reactive {r['reactive']:.1f} "
                       f"ratio {ratio} re-plans {r['replans']} unusable {r['unusable']} false {r['false_catches']} "
                       f"(worst {r['worst_approach']:.2f} m) late {r['late_claims']} ({r['wall']:.1f} s)",
                       file=sys.stderr, flush=True)
@@ -298,7 +306,8 @@ def main() -> None:
               f"All tuned runs: {_stats([r for r in rows if r['tuned']])}.", "",
               "Runs not complete or worse than 1.10: " + (", ".join(
                   f"seed {r['seed']} {'tuned' if r['tuned'] else 'default'} {r['source']} "
-                  f"({r['caught']}/{r['n']}, {'-' if not r['realised'] else '%.3f' % (r['realised'] / r['clairvoyant'])})"
+                  f"({r['caught']}/{r['n']}, {'-' if not r['realised'] else '%.3f' % (r['realised'] / r['clairvoyant'])}; "
+                  f"informed reactive {r['reactive'] / r['clairvoyant']:.3f})"
                   for r in rows if r["caught"] < r["n"] or not r["realised"] or r["realised"] / r["clairvoyant"] > 1.10)
                   or "none") + "."]
     body = "\n".join(lines)

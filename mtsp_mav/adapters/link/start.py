@@ -33,6 +33,7 @@ EXPLAIN_S = 3.0   # how long a refusal's STATUSTEXT may trail its COMMAND_ACK (P
 # words that mark a text as a reason not to arm (ArduPilot "PreArm: ...", "Arm: ..."; PX4
 # "Arming denied: ...", "Preflight Fail: ...")
 ARM_WORDS = ("arm", "preflight")
+GENERIC_REFUSAL = "resolve system health failures first"   # PX4's refusal that the failing check's text follows
 
 
 class StartError(OperationError, RuntimeError):
@@ -87,7 +88,10 @@ async def arm_when_able(gs: GroundStation, sysid: int, *, vehicle: str, timeout_
         except CommandError as exc:
             # the STATUSTEXT that explains a refusal follows its COMMAND_ACK
             if await gs.wait_for(lambda: bool(arm_texts(gs, sysid, attempt)), EXPLAIN_S):
-                await gs.wait_for(lambda: len(arm_texts(gs, sysid, attempt)) > 1, 0.3)   # PX4's second line
+                # PX4's "Arming denied: Resolve system health failures first" names no check: the line
+                # naming it follows (later under load), so it is waited for as long as the first one
+                generic = all(GENERIC_REFUSAL in t.lower() for t in arm_texts(gs, sysid, attempt))
+                await gs.wait_for(lambda: len(arm_texts(gs, sysid, attempt)) > 1, EXPLAIN_S if generic else 0.3)
             if time.monotonic() + RETRY_S > deadline:
                 why = blocker(gs, gs.vehicles[sysid], began) if exc.result is not None else exc.reason
                 raise StartError(f"vehicle {vehicle}: not armable after {timeout_s:g} s: {why}") from None

@@ -37,11 +37,11 @@ def _supervisor(tmp_path, reports):
         "vehicles": [{"id": "a", "sysid": 1, "speed": 10.0, "start": [0, 0]}],
         "targets": [{"id": "T", "sysid": 101, "position": [50, 0], "velocity": [0, 0]}],
         "mission": {"capture_radius": 2.0}})
-    gs = GroundStation([], origin=scn.anchor)
+    driver = HeldClock()
+    gs = GroundStation([], origin=scn.anchor, clock=driver.now)   # (the station keeps mission time, as in a run)
     v = VehicleState(sysid=1, compid=1, autopilot=3, mav_type=2, link=None)
     v.relative_alt_m = 10.0
     gs.vehicles[1] = v
-    driver = HeldClock()
     sup = Supervisor(scn, gs, driver, RecordedReports(reports), Journal(tmp_path / "j.jsonl"), mode="run")
     sup.fly["a"].started = True
 

@@ -81,11 +81,11 @@ def test_a_garbage_flood_does_not_lose_a_healthy_vehicle(kind):
                 heard_during = []
                 flood = asyncio.create_task(proc.stdout.readline())
                 while not flood.done():                # the vehicle stays, every moment of the flood
-                    await gs.wait_for(lambda: gs.vehicles[SYSID].lost or flood.done(), 0.2)
-                    heard_during.append(not gs.vehicles[SYSID].lost)
+                    await gs.wait_for(lambda: gs.link_lost(gs.vehicles[SYSID]) or flood.done(), 0.2)
+                    heard_during.append(not gs.link_lost(gs.vehicles[SYSID]))
                 got_back = int((await flood).strip())
                 await proc.wait()
-                return events, heard_during, got_back, gs.vehicles[SYSID].lost
+                return events, heard_during, got_back, gs.link_lost(gs.vehicles[SYSID])
             finally:
                 beat.cancel()
                 transport.close()

@@ -93,7 +93,7 @@ def test_lost_after_silence_and_back_when_heartbeats_return(how):
                                      link_timeout_s=1.5) as gs, StreamKeeper(gs):   # (telemetry is asked for)
                 await gs.wait_vehicle(5, 10)
                 await gs.wait_vehicle(6, 10)
-                assert not gs.vehicles[5].lost
+                assert not gs.link_lost(gs.vehicles[5])
                 t0 = time.monotonic()
                 if how == "heartbeat_stops":
                     fleet.stop_heartbeat_at("a")          # telemetry goes on; only HEARTBEAT stops
@@ -107,22 +107,22 @@ def test_lost_after_silence_and_back_when_heartbeats_return(how):
 
                 def lost_now() -> bool:
                     v = gs.vehicles[5]
-                    if v.lost and not seen:
+                    if gs.link_lost(v) and not seen:
                         seen.append(time.monotonic() - v.last_heartbeat_s)
-                    return v.lost
+                    return gs.link_lost(v)
                 assert await gs.wait_for(lost_now, 5.0)
                 lost_after = seen[0]
                 if how == "heartbeat_stops":   # telemetry goes on: some packet comes after the stop
                     heard_meanwhile = await gs.wait_for(lambda: gs.heard_since(5, t0 + 0.2), 5.0)
                 else:                          # nothing at all after the link died
                     heard_meanwhile = gs.heard_since(5, t0 + 0.2)
-                assert not gs.vehicles[6].lost              # the other vehicle is unaffected
+                assert not gs.link_lost(gs.vehicles[6])              # the other vehicle is unaffected
                 if how == "heartbeat_stops":
                     fleet._call(lambda: setattr(fleet.vehicles["a"], "heartbeat_stop_at", None))
                 else:
                     fleet.restore_link("a")
-                assert await gs.wait_for(lambda: not gs.vehicles[5].lost, 5.0)
-                return lost_after, heard_meanwhile, gs.vehicles[6].lost
+                assert await gs.wait_for(lambda: not gs.link_lost(gs.vehicles[5]), 5.0)
+                return lost_after, heard_meanwhile, gs.link_lost(gs.vehicles[6])
 
         lost_after, heard_meanwhile, other_lost = run(go())
         assert lost_after >= 1.5 - 0.01   # never before link_timeout_s after the last heartbeat (and within 5 s: wait_for)

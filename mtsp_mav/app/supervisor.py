@@ -48,7 +48,7 @@ from ..core.planners import AUTO_EXACT_MAX, PlannerError, SolveParams, params_fr
 from ..core.problem import problem_from_scenario
 from ..core.pursuit import aim, in_range
 from ..core.replan import (TargetNow, VehicleNow, adoption_margin_s, at_mission_altitude, choose_plan,
-                           flight_phase, landed_with_work, link_silent, needs_start, needs_upload,
+                           flight_phase, landed_with_work, needs_start, needs_upload,
                            present_scenario, remaining_orders)
 from ..core.scenario import Scenario
 from ..core.target_report import TargetReport
@@ -338,7 +338,7 @@ class Supervisor:
             v = self._state(f)
             if v is None or v.east_m is None:
                 continue
-            if not f.lost and link_silent(self.t, v.last_heartbeat_s, self.cfg.link_timeout_s):
+            if not f.lost and self.gs.link_lost(v):
                 f.lost = True
                 f.upload_failed_at = None   # (issue 17: a lost vehicle's failed upload is not retried forever)
                 self.journal.write("link_lost", self.t, vehicle=f.id)
@@ -374,7 +374,7 @@ class Supervisor:
     def _link_back(self, f: Flying, v: VehicleState) -> bool:
         """A lost vehicle heard again (its own heartbeat within the link timeout) is used again: it
         goes back into the plan from where it is now (the station has asked for its streams again)."""
-        if link_silent(self.t, v.last_heartbeat_s, self.cfg.link_timeout_s):
+        if self.gs.link_lost(v):
             return False
         f.lost = False
         f.last_pos = None   # no catch is swept across the silence

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from typing import Any, Callable, Iterable, Iterator
 
 from ...core.geodesy import Origin
+from ...core.replan import link_silent
 from ...core.target_report import TargetReport
 from .connection import SIGNING_NOTES, Link, mavlink, opaque_id
 from .signing import Signing
@@ -57,7 +58,6 @@ class VehicleState:
     mission_state: int | None = None
     mission_id: int | None = None
     reached: list[tuple[int, float]] = field(default_factory=list)   # (seq, time) of MISSION_ITEM_REACHED
-    lost: bool = False
     position_heard_at: float | None = None   # time.monotonic() of the latest GLOBAL_POSITION_INT
     gps_fix_type: int | None = None          # GPS_RAW_INT fix_type (3 = 3D)
     landed_state: int | None = None          # EXTENDED_SYS_STATE landed_state (1 on ground, 2 in air)
@@ -106,7 +106,6 @@ class GroundStation:
         self.clock = vehicle_clock.now if vehicle_clock is not None else clock
         self.heartbeat_period_s = heartbeat_period_s
         self.time_scale = real_seconds_per_clock_second   # timers run in real time; the clock may be faster
-        self._lost_timers: dict[int, asyncio.TimerHandle] = {}
         self.links: list[Link] = []
         self.vehicles: dict[int, VehicleState] = {}
         self.target_reports: asyncio.Queue[TargetReport] = asyncio.Queue()
@@ -149,9 +148,6 @@ class GroundStation:
             with contextlib.suppress(asyncio.CancelledError):
                 await task
         self._tasks = []
-        for timer in self._lost_timers.values():
-            timer.cancel()
-        self._lost_timers.clear()
         for link in self.links:
             link.close()
         self.links = []
@@ -161,19 +157,14 @@ class GroundStation:
             for link in self.links:
                 link.send(link.mav.heartbeat_encode(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
                                                     mavlink.MAV_STATE_ACTIVE))
+            self._notify()   # (a wait on a silence, such as a lost link, has no message to wake it)
             await asyncio.sleep(self.heartbeat_period_s * self.time_scale)
 
-    def _arm_lost_timer(self, v: VehicleState) -> None:
-        """(Re)start the timer that declares the link lost after `link_timeout_s` without a heartbeat."""
-        old = self._lost_timers.pop(v.sysid, None)
-        if old is not None:
-            old.cancel()
-        self._lost_timers[v.sysid] = asyncio.get_running_loop().call_later(
-            self.link_timeout_s * self.time_scale, self._mark_lost, v)
-
-    def _mark_lost(self, v: VehicleState) -> None:
-        v.lost = True
-        self._notify()
+    def link_lost(self, v: VehicleState) -> bool:
+        """No heartbeat from the vehicle for longer than `link_timeout_s` on the station's clock
+        (mission time): the one lost-link rule (`replan.link_silent`) that the stream keeper and the
+        loop both read."""
+        return link_silent(self.clock(), v.last_heartbeat_s, self.link_timeout_s)
 
     # -- sending ---------------------------------------------------------------------------------
     def send(self, sysid: int, msg: Any) -> None:
@@ -268,7 +259,7 @@ class GroundStation:
             return   # ground stations, companions, gimbals, cameras and other non-autopilot components
         src = msg.get_srcSystem()
         v = self.vehicles.get(src)
-        event = "reconnected" if v is not None and v.lost else None
+        event = "reconnected" if v is not None and self.link_lost(v) else None
         if v is None:
             v = self.vehicles[src] = VehicleState(src, msg.get_srcComponent(), msg.autopilot, msg.type, link)
             event = "discovered"
@@ -280,8 +271,6 @@ class GroundStation:
         v.autopilot, v.mav_type = msg.autopilot, msg.type
         v.base_mode, v.custom_mode, v.system_status = msg.base_mode, msg.custom_mode, msg.system_status
         v.last_heartbeat_s = self.clock()
-        v.lost = False
-        self._arm_lost_timer(v)
         if event is not None:
             self._event(v, event)
         self._notify()

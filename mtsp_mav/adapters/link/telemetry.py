@@ -144,7 +144,7 @@ class StreamKeeper:
                 if self.streaming(sysid):
                     self.attempts[sysid] = 0
                     continue
-                if v.lost or sysid in self._busy:
+                if self.gs.link_lost(v) or sysid in self._busy:
                     continue
                 pause = self.stale_s * min(4, 2 ** max(0, self.attempts.get(sysid, 0) - 1))
                 if now - self.asked_at.get(sysid, -1e9) >= pause:

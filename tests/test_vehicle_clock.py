@@ -1,7 +1,7 @@
 """Mission time from the vehicles' boot-time stamps (SITL --speedup), on a hand-stepped wall clock."""
 import pytest
 
-from mtsp_mav.adapters.link.vehicle_clock import MAX_AHEAD_S, SILENCE_S, VehicleClock
+from mtsp_mav.adapters.link.vehicle_clock import VehicleClock
 
 
 class Wall:
@@ -52,25 +52,21 @@ def test_follows_a_vehicle_five_times_faster_than_the_wall():
     assert clock.rate == pytest.approx(5.0, rel=1e-6)
     wall.t += 0.2          # between packets it runs on at the measured rate ...
     assert clock.now() == pytest.approx(17.0, abs=1e-6)
-    wall.t += 1.5          # ... but not far past the latest stamp: a vehicle silent a moment holds the clock
+    wall.t += 5.0          # ... but not far past the latest stamp: a silent vehicle holds the clock
     assert clock.now() == pytest.approx(16.0 + 0.3 * 5.0, abs=1e-6)
 
 
-def test_with_no_vehicle_heard_for_long_it_runs_on_at_the_last_rate():
-    """A silence of every vehicle is timed, not frozen (a lost link, the run's limit are in mission
-    time): held for SILENCE_S wall seconds, then on at the measured rate, continuous where it resumes."""
+def test_quiet_is_the_wall_time_since_the_last_stamp_while_the_clock_holds():
     wall = Wall()
     clock = VehicleClock(wall)
-    boot = feed(clock, wall, 1, 10.0, 4.0, 3.0)
-    last = clock.now()   # (the latest stamp's mission time)
-    wall.t += SILENCE_S
-    assert clock.now() == pytest.approx(last + MAX_AHEAD_S * 4.0, abs=1e-6)
-    wall.t += 5.0
-    assert clock.now() == pytest.approx(last + MAX_AHEAD_S * 4.0 + 5.0 * 4.0, abs=1e-6)
-    ahead = clock.now()
-    feed(clock, wall, 1, boot + (SILENCE_S + 5.0) * 4.0, 4.0, 0.2)   # heard again, its clock ran on meanwhile
-    assert clock.now() >= ahead
-    assert clock.now() == pytest.approx(last + (SILENCE_S + 5.2) * 4.0, abs=1e-6)   # its own time again
+    assert clock.quiet_s() == 0.0
+    feed(clock, wall, 1, 10.0, 4.0, 3.0)
+    held = clock.now() + 0.3 * 4.0
+    wall.t += 7.5
+    assert clock.quiet_s() == pytest.approx(7.5)
+    assert clock.now() == pytest.approx(held, abs=1e-6)   # mission time does not run on without the vehicles
+    feed(clock, wall, 1, 50.0, 4.0, 0.1)
+    assert clock.quiet_s() == pytest.approx(0.0)
 
 
 def test_never_goes_backwards_and_survives_a_reboot():

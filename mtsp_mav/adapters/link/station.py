@@ -163,8 +163,14 @@ class GroundStation:
     def link_lost(self, v: VehicleState) -> bool:
         """No heartbeat from the vehicle for longer than `link_timeout_s` on the station's clock
         (mission time): the one lost-link rule (`replan.link_silent`) that the stream keeper and the
-        loop both read."""
-        return link_silent(self.clock(), v.last_heartbeat_s, self.link_timeout_s)
+        loop both read. On the vehicles' own clock, which stands still while none of them is heard,
+        a vehicle that sent nothing at all for `link_timeout_s` wall seconds while the clock stood
+        still is lost too: else a fleet gone silent never would be."""
+        if link_silent(self.clock(), v.last_heartbeat_s, self.link_timeout_s):
+            return True
+        silent_s = time.monotonic() - self.last_heard.get(v.sysid, -math.inf)
+        return (self.vehicle_clock is not None and self.vehicle_clock.quiet_s() > self.link_timeout_s
+                and silent_s > self.link_timeout_s)
 
     # -- sending ---------------------------------------------------------------------------------
     def send(self, sysid: int, msg: Any) -> None:

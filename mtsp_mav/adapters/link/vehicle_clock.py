@@ -6,9 +6,8 @@ loop would see targets move S times too slowly and the journal would be wrong. E
 `time_boot_ms` (from GLOBAL_POSITION_INT) gives its time; the clock follows the furthest
 vehicle, runs on at the measured rate for a moment between packets (then waits for the next),
 never goes backwards, and re-anchors a vehicle that rebooted. Before any vehicle is heard it is wall
-time since the clock was made; once no vehicle has been heard for SILENCE_S it runs on again at the
-last measured rate, so that a silence is timed (a lost link, the run's limit) and never freezes
-the loop.
+time since the clock was made. It never runs on without the vehicles (a machine that starves
+SITL stops their time too); how long none has been heard is `quiet_s`, in wall seconds.
 """
 from __future__ import annotations
 
@@ -22,7 +21,6 @@ RATE_WINDOW_S = 5.0       # wall seconds of samples the rate is measured over
 MIN_RATE_SPAN_S = 0.5     # the rate is measured once samples span this much wall time
 MAX_RATE = 1000.0
 MAX_AHEAD_S = 0.3         # wall seconds the clock may run on past the latest stamp of its furthest vehicle
-SILENCE_S = 2.0           # wall seconds with no vehicle heard after which the clock runs on without them
 
 
 @dataclass
@@ -68,15 +66,19 @@ class VehicleClock:
         if span >= MIN_RATE_SPAN_S:
             tr.rate = min(MAX_RATE, max(1e-3, (t - tr.samples[0][1]) / span))
 
+    def quiet_s(self) -> float:
+        """Wall seconds since any counted vehicle's stamp came (0 before the first): while every
+        vehicle is silent mission time stands still, and this is how long it has."""
+        if not self._tracks:
+            return 0.0
+        return max(0.0, self.wall() - max(tr.last_at for tr in self._tracks.values()))
+
     def now(self) -> float:
         at = self.wall()
         if self._tracks:
             # between packets it runs on, but never more than MAX_AHEAD_S of wall past a vehicle's latest
             # stamp: packets come in bursts on a busy machine, and time gained by guessing is never given back
             t = max(tr.last_t + min(at - tr.last_at, MAX_AHEAD_S) * tr.rate for tr in self._tracks.values())
-            quiet = at - max(tr.last_at for tr in self._tracks.values())
-            if quiet > SILENCE_S:   # nobody heard: run on (continuous at SILENCE_S) so the silence is timed
-                t += (quiet - SILENCE_S) * self.rate
         else:
             t = at - self.t0
         self._last = max(self._last, t)

@@ -40,7 +40,7 @@ from mtsp_mav.core.problem import Problem, problem_from_scenario  # noqa: E402
 
 from results import machine_line, replace_section  # noqa: E402
 
-T0_S = 0.2   # the loop's first plan, one tick in (bench_stress measures it per run: 0.2 s in every run)
+T0_S = 0.2   # the loop's first plan, one tick in (bench_stress uses each run's own: 1.2 s in the CSV replays)
 
 
 def velocity_at(track, t: float) -> tuple[float, float]:

@@ -9,8 +9,8 @@ import pytest
 from mtsp_mav.core import catch
 from mtsp_mav.core.plan import Plan, Route, Visit
 from mtsp_mav.core.replan import (ON_GROUND_M, TargetNow, VehicleNow, adoption_margin_s, at_mission_altitude,
-                                  choose_plan, drifted, flight_phase, landed_with_work, link_silent, needs_start,
-                                  needs_upload, present_scenario)
+                                  choose_plan, drifted, flight_phase, keeps_pursuit, landed_with_work, link_silent,
+                                  needs_start, needs_upload, present_scenario)
 from mtsp_mav.core.scenario import scenario_from_dict
 
 
@@ -160,6 +160,15 @@ def test_a_replan_after_a_miss_uploads_even_if_the_intercept_barely_moved():
     assert needs_upload(flying, new, 1.0, missed=True)
     assert needs_upload(flying, new, 1.0, failed=True)
     assert needs_upload(flying, _route([("T1", 20.0, 51.5, 0.0)]), 1.0)
+
+
+def test_a_pursuit_goes_on_while_the_new_mission_starts_with_its_target():
+    new = _route([("T1", 20.0, 50.0, 0.0), ("T2", 30.0, 80.0, 10.0)])
+    assert keeps_pursuit("T1", new, caught=set())
+    assert not keeps_pursuit("T2", new, caught=set())       # T1 comes first now: the mission takes over
+    assert keeps_pursuit("T2", new, caught={"T1"})          # (T1 caught since the plan was made)
+    assert not keeps_pursuit(None, new, caught=set())       # not pursuing: the mission is flown
+    assert not keeps_pursuit("T1", _route([]), caught=set())   # nothing left: home
 
 
 def test_hysteresis_margin_is_what_the_estimate_uncertainty_explains():

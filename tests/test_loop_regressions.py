@@ -168,3 +168,23 @@ def test_a_vehicle_3_m_from_its_scenario_start_is_planned_from_where_it_is(tmp_p
     assert [r["vehicle"] for r in records if r["event"] == "vehicle_offset"] == ["a"]
     assert_all_caught_for_real(summary, records, truth, fleet)
     assert summary["vehicles"][0]["home_time"] is not None
+
+
+def test_a_replan_during_a_pursuit_leaves_the_vehicle_pursuing(tmp_path):
+    """A re-plan that uploads a new mission while the vehicle pursues its next target pointed the
+    vehicle at the mission (AUTO) and the pursuit took it back (GUIDED) a tick later, at every
+    upload (the stress bench: every second of a 4 s pursuit). Here T1, the target after T2, turns
+    at 21 s while the vehicle closes on T2: the new missions go up and the vehicle stays on T2,
+    in GUIDED, until T2 is caught."""
+    scn = scenario()   # the vehicle goes for T2, then T1
+    doc = scn.model_dump(by_alias=True, exclude_none=True)
+    doc["sim"]["targets"]["T1"]["legs"] = [{"t": 0, "velocity": [0.0, 0.5]}, {"t": 21, "velocity": [3.0, 0.0]}]
+    scn = scenario_from_dict(doc)
+    summary, records, truth, fleet = run(scn, tmp_path)
+    begin = next(i for i, r in enumerate(records) if r["event"] == "pursuit" and r["begin"] and r["target"] == "T2")
+    caught = next(i for i, r in enumerate(records) if r["event"] == "catch" and r["target"] == "T2")
+    during = [r for r in records[begin + 1:caught] if r.get("vehicle") == "a"]   # (the journal's order)
+    assert [r for r in during if r["event"] == "upload" and r["ok"]], "no upload during the pursuit: nothing tested"
+    assert not [r for r in during if r["event"] == "command" and r["command"].startswith("mode")], during
+    assert not [r for r in during if r["event"] == "pursuit"], during
+    assert_all_caught_for_real(summary, records, truth, fleet)

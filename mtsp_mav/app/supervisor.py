@@ -48,7 +48,7 @@ from ..core.planners import AUTO_EXACT_MAX, PlannerError, SolveParams, params_fr
 from ..core.problem import problem_from_scenario
 from ..core.pursuit import aim, in_range
 from ..core.replan import (TargetNow, VehicleNow, adoption_margin_s, at_mission_altitude, choose_plan,
-                           flight_phase, landed_with_work, needs_start, needs_upload,
+                           flight_phase, keeps_pursuit, landed_with_work, needs_start, needs_upload,
                            present_scenario, remaining_orders)
 from ..core.scenario import Scenario
 from ..core.target_report import TargetReport
@@ -656,13 +656,15 @@ class Supervisor:
                     self._failed(f, f"upload failed: {res}")
                 continue
             f.upload_failed_at, f.failures, f.missed = None, 0, False
-            f.pursuing = None   # the new mission takes over (pursuit resumes if its next target is close)
+            pursuing = keeps_pursuit(f.pursuing, routes[vid], self.out.caught)
+            if not pursuing:
+                f.pursuing = None   # the new mission takes over (pursuit resumes if its next target is close)
             f.mission, f.route = m, routes[vid]
             if f.route.visits:
                 f.home_time = None
             f.reached_seen = len(self.gs.vehicles[f.sysid].reached) if f.sysid in self.gs.vehicles else 0
             f.mission_id = res.opaque_id
-            if f.started:
+            if f.started and not pursuing:
                 await self._point_at_first_item(f)
 
     def _mission_scenario(self, now_scn: Scenario, f: Flying) -> Scenario:

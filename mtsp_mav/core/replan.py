@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Mapping, Sequence
+from typing import Container, Mapping, Sequence
 
 from .plan import Plan, Route
 from .scenario import Scenario, Target, Vehicle
@@ -131,6 +131,16 @@ def remaining_orders(plan: Plan, vehicles: Sequence[str], targets: Sequence[str]
     keep_t, keep_v = set(targets), set(vehicles)
     orders = {v: [t for t in order if t in keep_t] for v, order in plan.orders.items() if v in keep_v}
     return {v: orders.get(v, []) for v in vehicles}
+
+
+def keeps_pursuit(pursuing: str | None, new: Route, caught: Container[str]) -> bool:
+    """Whether a vehicle in close-in pursuit goes on pursuing after its new mission is uploaded: it
+    does while the mission's next target is still the one it pursues. Pointing it at the mission
+    instead switches it to AUTO and, a tick later, back to GUIDED, at every re-plan of the pursuit
+    (mocks: re-plans each second through a 4 s pursuit); its mission takes over when the pursuit
+    ends, at the item after the catch."""
+    nxt = next((x.target for x in new.visits if x.target not in caught), None)
+    return pursuing is not None and nxt == pursuing
 
 
 def needs_upload(flying: Sequence[tuple[str, float, float]] | None, new: Route, tol_m: float, *,

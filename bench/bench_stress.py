@@ -1,7 +1,8 @@
 """Seeded stress test of the closed loop (issue 13): does it leave a target behind, and how far from
 the clairvoyant optimum does it end?
 
-    .venv/bin/python bench/bench_stress.py [--quick] [--scenarios N] [--no-write]
+    .venv/bin/python bench/bench_stress.py [--quick] [--scenarios N] [--first-seed S] [--jobs J]
+                                           [--noise-m M] [--no-write]
 
 Scenarios (`make_scenario(seed)`): K = 2-5 vehicles at 10 m/s starting 10 m apart at the centre
 of a 400 m square, n = 4-12 targets placed uniformly in it (at least 40 m from the centre) at
@@ -29,6 +30,11 @@ Beside it, each run's *informed reactive* planner (bench_online_floor.py, same s
 exact plan re-made at every manoeuvre knowing every target's true present state but not its
 future, which is what not foreseeing the turns costs by itself.
 
+`--jobs J` flies the runs in J processes (each run is on its own stepped clock, so the results are
+the same as one process's); `--noise-m M` reports the targets with M m of noise per axis instead of
+1 m, both as mocks and in the CSV (0: the true positions, what the loop loses to noise; such a run
+writes its own section of RESULTS.md).
+
 Every claimed catch is also scored against the truth: the mock vehicles' true positions, sampled
 at every tick of the stepped clock, against the targets' true tracks. A *false catch* is a claim
 whose true closest approach (within 1.5 s of the claim, swept linearly between samples) exceeds
@@ -46,6 +52,7 @@ import statistics
 import sys
 import tempfile
 import time
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -69,7 +76,7 @@ HORIZON_S = 1.0e4
 RECORD_S = 240.0   # the CSV recordings last this long (the 120 s before 2026-12-17 ran out under seed 19 default csv)
 
 
-def make_scenario(seed: int, tuned: bool = False) -> Scenario:
+def make_scenario(seed: int, tuned: bool = False, noise_m: float = NOISE_M) -> Scenario:
     rng = random.Random(seed)
     k, n = rng.randint(2, 5), rng.randint(4, 12)
     vehicles = [{"id": f"uav{i + 1}", "sysid": i + 1, "speed": SPEED, "start": [10.0 * i - 5.0 * (k - 1), 0.0],
@@ -102,7 +109,7 @@ def make_scenario(seed: int, tuned: bool = False) -> Scenario:
                 legs.append({"t": t, "velocity": [round(new[0], 3), round(new[1], 3)]})
         tid = f"T{j + 1}"
         targets.append({"id": tid, "sysid": 101 + j, "position": p, "velocity": vel})
-        sim_targets[tid] = {"rate_hz": RATE_HZ, "noise_m": NOISE_M, "legs": legs}
+        sim_targets[tid] = {"rate_hz": RATE_HZ, "noise_m": noise_m, "legs": legs}
     doc = {"name": f"stress-{seed}", "objective": "makespan",
            "origin": {"lat": 47.397742, "lon": 8.545594, "alt": 488.0},
            "vehicles": vehicles, "targets": targets,
@@ -167,14 +174,14 @@ def retime_independently(scn: Scenario, start_times, orders: dict[str, list[str]
     return worst
 
 
-def write_csv(scn: Scenario, tracks, path: Path, seed: int) -> None:
+def write_csv(scn: Scenario, tracks, path: Path, seed: int, noise_m: float = NOISE_M) -> None:
     rng = np.random.default_rng(seed)
     rows = ["time,target,east,north"]
     for k in range(int(RECORD_S * RATE_HZ) + 1):
         t = k / RATE_HZ
         for tid, tr in tracks.items():
             e, n = _at(tr, t)
-            rows.append(f"{t:.2f},{tid},{e + rng.normal(0, NOISE_M):.3f},{n + rng.normal(0, NOISE_M):.3f}")
+            rows.append(f"{t:.2f},{tid},{e + rng.normal(0, noise_m):.3f},{n + rng.normal(0, noise_m):.3f}")
     path.write_text("\n".join(rows) + "\n")
 
 
@@ -216,9 +223,9 @@ def score_catches(records, samples, tracks, radius: float) -> dict:
             "worst_approach": max(approaches, default=0.0)}
 
 
-def run_one(seed: int, tuned: bool, source: str) -> dict:
+def run_one(seed: int, tuned: bool, source: str, noise_m: float = NOISE_M) -> dict:
     import json
-    scn = make_scenario(seed, tuned)
+    scn = make_scenario(seed, tuned, noise_m)
     tracks = {t.id: true_track(scn, t.id) for t in scn.targets}
     samples: dict[str, list[tuple[float, float, float]]] = {v.id: [] for v in scn.vehicles}
     fleet_box = []
@@ -233,7 +240,7 @@ def run_one(seed: int, tuned: bool, source: str) -> dict:
                           seed=seed, quiet=True, on_tick=sample)
         if source == "csv":
             csv = Path(tmp) / "tracks.csv"
-            write_csv(scn, tracks, csv, seed)
+            write_csv(scn, tracks, csv, seed, noise_m)
             opts = dataclasses.replace(opts, recorded=read_tracks(csv, scn, allow_new=True))
         wall = time.perf_counter()
         summary = asyncio.run(run_with_mocks(scn, opts, prepare=fleet_box.append))
@@ -270,31 +277,43 @@ def _stats(rows: list[dict]) -> str:
             f"{max(r['worst_approach'] for r in rows):.2f} m), late claims {sum(r['late_claims'] for r in rows)}")
 
 
+def _run_spec(spec: tuple[int, bool, str, float]) -> dict:
+    return run_one(*spec)
+
+
+def _line(r: dict) -> str:
+    ratio = "-" if not r["realised"] else f"{r['realised'] / r['clairvoyant']:.3f}"
+    return (f"seed {r['seed']} {'tuned' if r['tuned'] else 'default'} {r['source']}: K={r['k']} n={r['n']} caught "
+            f"{r['caught']}/{r['n']} realised {r['realised']} clairvoyant {r['clairvoyant']:.1f} "
+            f"reactive {r['reactive']:.1f} "
+            f"ratio {ratio} re-plans {r['replans']} unusable {r['unusable']} false {r['false_catches']} "
+            f"(worst {r['worst_approach']:.2f} m) late {r['late_claims']} ({r['wall']:.1f} s)")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="12 scenarios instead of 36")
     ap.add_argument("--scenarios", type=int, default=None)
     ap.add_argument("--first-seed", type=int, default=0)
+    ap.add_argument("--jobs", type=int, default=1, help="runs in parallel processes (stepped clocks: same results)")
+    ap.add_argument("--noise-m", type=float, default=NOISE_M,
+                    help=f"report noise per axis, m (default {NOISE_M:g}; others write their own section)")
     ap.add_argument("--no-write", action="store_true")
     args = ap.parse_args()
     count = args.scenarios or (12 if args.quick else 36)
+    specs = [(seed, tuned, source, args.noise_m) for seed in range(args.first_seed, args.first_seed + count)
+             for tuned in (False, True) for source in ("legs", "csv")]
     rows = []
-    for seed in range(args.first_seed, args.first_seed + count):
-        for tuned in (False, True):
-            for source in ("legs", "csv"):
-                r = run_one(seed, tuned, source)
-                rows.append(r)
-                ratio = "-" if not r["realised"] else f"{r['realised'] / r['clairvoyant']:.3f}"
-                print(f"seed {seed} {'tuned' if tuned else 'default'} {source}: K={r['k']} n={r['n']} caught "
-                      f"{r['caught']}/{r['n']} realised {r['realised']} clairvoyant {r['clairvoyant']:.1f} "
-                      f"reactive {r['reactive']:.1f} "
-                      f"ratio {ratio} re-plans {r['replans']} unusable {r['unusable']} false {r['false_catches']} "
-                      f"(worst {r['worst_approach']:.2f} m) late {r['late_claims']} ({r['wall']:.1f} s)",
-                      file=sys.stderr, flush=True)
-    flags = (" --quick" if args.quick else "") + (f" --scenarios {args.scenarios}" if args.scenarios else "")
+    with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
+        for r in pool.map(_run_spec, specs):
+            rows.append(r)
+            print(_line(r), file=sys.stderr, flush=True)
+    flags = ((" --quick" if args.quick else "") + (f" --scenarios {args.scenarios}" if args.scenarios else "")
+             + (f" --first-seed {args.first_seed}" if args.first_seed else "") + (f" --jobs {args.jobs}" if args.jobs > 1 else "")
+             + (f" --noise-m {args.noise_m:g}" if args.noise_m != NOISE_M else ""))
     lines = [machine_line(), "",
              f"Command: `.venv/bin/python bench/bench_stress.py{flags}` ({count} scenarios, seeds "
-             f"{args.first_seed}-{args.first_seed + count - 1}, 4 runs each)", "",
+             f"{args.first_seed}-{args.first_seed + count - 1}, 4 runs each, report noise {args.noise_m:g} m)", "",
              "See the docstring of bench/bench_stress.py for the scenarios and the clairvoyant reference "
              "(exact DP on the true tracks, certified optimal, re-timed by the bench's own catch code).", "",
              "| settings | targets | result |", "|---|---|---|"]
@@ -303,17 +322,33 @@ def main() -> None:
             sel = [r for r in rows if r["tuned"] == tuned and r["source"] == source]
             lines.append(f"| {'tuned' if tuned else 'default'} | {source} | {_stats(sel)} |")
     lines += ["", f"All default runs: {_stats([r for r in rows if not r['tuned']])}.",
-              f"All tuned runs: {_stats([r for r in rows if r['tuned']])}.", "",
+              f"All tuned runs: {_stats([r for r in rows if r['tuned']])}.",
+              f"All runs: {_stats(rows)}; realised/clairvoyant mean {_mean_ratio(rows):.3f}.", "",
               "Runs not complete or worse than 1.10: " + (", ".join(
                   f"seed {r['seed']} {'tuned' if r['tuned'] else 'default'} {r['source']} "
                   f"({r['caught']}/{r['n']}, {'-' if not r['realised'] else '%.3f' % (r['realised'] / r['clairvoyant'])}; "
                   f"informed reactive {r['reactive'] / r['clairvoyant']:.3f})"
                   for r in rows if r["caught"] < r["n"] or not r["realised"] or r["realised"] / r["clairvoyant"] > 1.10)
                   or "none") + "."]
+    full = [r for r in rows if r["caught"] == r["n"] and r["realised"]]
+    if full:
+        gaps = [(r["realised"] - r["reactive"]) / r["clairvoyant"] for r in full]
+        worst = max(full, key=lambda r: (r["realised"] - r["reactive"]) / r["clairvoyant"])
+        lines += ["", f"Loop above the informed reactive planner (realised - reactive, over clairvoyant): median "
+                      f"{statistics.median(gaps):+.3f}, worst {max(gaps):+.3f} (seed {worst['seed']} "
+                      f"{'tuned' if worst['tuned'] else 'default'} {worst['source']}); runs above 1.10 whose informed "
+                      f"reactive planner is within 1.10 too: "
+                      f"{sum(1 for r in full if r['realised'] / r['clairvoyant'] > 1.10 and r['reactive'] / r['clairvoyant'] <= 1.10)}."]
     body = "\n".join(lines)
     print(body)
     if not args.no_write:
-        replace_section("Closed-loop stress", body)
+        replace_section("Closed-loop stress" if args.noise_m == NOISE_M else
+                        f"Closed-loop stress, report noise {args.noise_m:g} m", body)
+
+
+def _mean_ratio(rows: list[dict]) -> float:
+    full = [r["realised"] / r["clairvoyant"] for r in rows if r["caught"] == r["n"] and r["realised"]]
+    return statistics.mean(full) if full else math.nan
 
 
 if __name__ == "__main__":

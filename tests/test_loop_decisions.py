@@ -99,6 +99,28 @@ def test_a_line_fitted_to_the_reports_measures_their_scatter():
     assert fit.sigma_at(0.0) == pytest.approx(fit.resid_sigma_m * math.sqrt(1 / 400 + t.mean() ** 2 / sxx))
 
 
+def test_a_fit_judges_with_the_upper_bound_of_the_scatter_it_measured():
+    """chi2_quantile against scipy's chi-square; the bound against simulation: fits of 9 reports
+    with 1 m of noise put sigma_bound_at at or above the fit's true sigma 90 % of the time
+    (binomial sd 0.5 % over 4000 fits), where sigma_at is below it more than half the time."""
+    from scipy.stats import chi2
+    for dof in (4, 5, 14, 30, 200):
+        for p in (0.1, 0.5, 0.9):
+            assert catch.chi2_quantile(dof, p) == pytest.approx(chi2.ppf(p, dof), rel=0.01)
+    rng = np.random.default_rng(17)
+    t = 32.0 + np.arange(9) / 2.0
+    covered = below = 0
+    trials = 4000
+    for _ in range(trials):
+        fit = catch.fit_reports(list(zip(t, 3.0 * t + rng.normal(0, 1, 9), -t + rng.normal(0, 1, 9))))
+        true = math.sqrt(1 / 9 + (35.5 - fit.t_mean_s) ** 2 / fit.sxx_s2)     # the fit's sigma at 35.5 s, noise 1 m
+        covered += fit.sigma_bound_at(35.5) >= true
+        below += fit.sigma_at(35.5) < true
+    assert 0.88 < covered / trials < 0.92, covered / trials
+    assert 0.5 < below / trials < 0.7, below / trials
+    assert fit.sigma_bound_at(35.5) == pytest.approx(fit.sigma_at(35.5) * math.sqrt(14 / chi2.ppf(0.1, 14)), rel=0.002)
+
+
 def test_a_fitted_target_confirms_the_pass_through_it():
     # a still target at (3, 1), reported exactly: the path along north = 0 passes 1 m from it
     fit = catch.fit_reports([(9.0 + k / 2, 3.0, 1.0) for k in range(8)])   # (reports to 12.5 s)

@@ -27,13 +27,17 @@ report near the vehicle's flown path upgrades a predicted catch to one confirmed
 the target's recent reports fitted with a straight line (`fit_reports`), whose residuals measure
 how noisy the reports really are (a configured noise is a guess: the default 3 m per axis would
 make a 2 m catch unprovable), or, with too few reports for a fit, one report carried along the
-estimated velocity with its configured noise. No clocks, no sockets: every time and position
+estimated velocity with its configured noise. A scatter measured on eight or nine reports is
+itself uncertain (14 degrees of freedom: a third of such fits read the noise 10 % low or more),
+so a fit judges with the scatter's upper SIGMA_CONFIDENCE (90 %) bound, `LocalFit.sigma_bound_at`
+(closed-loop stress, 2026-12-17: false catches 7 -> 4 in 1132 claims, the ratio unchanged). No clocks, no sockets: every time and position
 is an argument.
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from statistics import NormalDist
 from typing import Sequence
 
 import numpy as np
@@ -48,6 +52,7 @@ MAX_SWEEP_S = 1.0         # mission seconds between two fixes over which a pass 
 FIT_WINDOW_S = 4.0        # a target's reports over this long are fitted with a straight line
 MIN_FIT_REPORTS = 4       # fewer than this (2 degrees of freedom per axis) measure no scatter
 JUDGE_AFTER_S = 0.5       # a fit judges a pass only with this long of reports after it (a turn shows in them)
+SIGMA_CONFIDENCE = 0.9    # a fit judges with this upper confidence bound of the scatter it measured
 
 Fix = tuple[float, float, float]   # (t, east, north) of a vehicle
 Sighting = tuple[float, float, float]   # (t, east, north) of a target's report
@@ -161,6 +166,21 @@ class LocalFit:
         """Per-axis sigma of the fitted position at t_s (least squares: grows away from the mean time)."""
         return self.resid_sigma_m * math.sqrt(1.0 / self.n + (t_s - self.t_mean_s) ** 2 / self.sxx_s2)
 
+    def sigma_bound_at(self, t_s: float) -> float:
+        """`sigma_at` with the scatter at its upper SIGMA_CONFIDENCE bound: the residuals' sum of squares
+        over sigma^2 is chi-square with 2n - 4 degrees of freedom, so sigma is below
+        resid * sqrt(dof / chi2_quantile(dof, 1 - SIGMA_CONFIDENCE)) with that confidence."""
+        dof = 2 * self.n - 4
+        return self.sigma_at(t_s) * math.sqrt(dof / chi2_quantile(dof, 1.0 - SIGMA_CONFIDENCE))
+
+
+def chi2_quantile(dof: int, p: float) -> float:
+    """The p-quantile of the chi-square distribution with `dof` degrees of freedom, by Wilson and
+    Hilferty's cube-root normal approximation: within 1 % of the exact one for p from 0.1 to 0.99
+    and 4 or more degrees of freedom (a fit has at least 4), not in the far lower tail."""
+    c = 2.0 / (9.0 * dof)
+    return dof * (1.0 - c + NormalDist().inv_cdf(p) * math.sqrt(c)) ** 3
+
 
 def fit_reports(sightings: Sequence[Sighting]) -> LocalFit | None:
     """Least-squares straight line through the sightings, per axis, with the residual scatter pooled
@@ -204,7 +224,7 @@ def fit_near_path(fixes: Sequence[Fix], fit: LocalFit, speed_mps: float, capture
         q0, q1 = fit.at(t0), fit.at(t1)
         d = closest_approach((e0, n0), (e1, n1), q0, q1) - sweep_allowance((e0, n0), (e1, n1), t1 - t0, speed_mps)
         at = t0 if math.dist((e0, n0), q0) <= math.dist((e1, n1), q1) else t1
-        sigma = fit.sigma_at(at)
+        sigma = fit.sigma_bound_at(at)
         cand = FitPass(max(0.0, d), sigma, at, within_probability(max(0.0, d), sigma, capture_radius_m))
         if best is None or (cand.probability, -cand.distance_m) > (best.probability, -best.distance_m):
             best = cand

@@ -274,7 +274,8 @@ def _stats(rows: list[dict]) -> str:
     return (f"{caught}/{total} targets caught ({100.0 * caught / total:.1f} %), {len(full)}/{len(rows)} runs "
             f"complete; realised/clairvoyant {ratio}; re-plans median {statistics.median(r['replans'] for r in rows):.0f}; "
             f"false catches {sum(r['false_catches'] for r in rows)} (worst true approach "
-            f"{max(r['worst_approach'] for r in rows):.2f} m), late claims {sum(r['late_claims'] for r in rows)}")
+            f"{max(r['worst_approach'] for r in rows):.2f} m), late claims {sum(r['late_claims'] for r in rows)}; "
+            f"above 1.10: {sum(1 for x in ratios if x > 1.10)}")
 
 
 def _run_spec(spec: tuple[int, bool, str, float]) -> dict:
@@ -314,8 +315,9 @@ def main() -> None:
     lines = [machine_line(), "",
              f"Command: `.venv/bin/python bench/bench_stress.py{flags}` ({count} scenarios, seeds "
              f"{args.first_seed}-{args.first_seed + count - 1}, 4 runs each, report noise {args.noise_m:g} m)", "",
-             "See the docstring of bench/bench_stress.py for the scenarios and the clairvoyant reference "
-             "(exact DP on the true tracks, certified optimal, re-timed by the bench's own catch code).", "",
+             "See the docstring of bench/bench_stress.py for the scenarios, the clairvoyant reference "
+             "(exact DP on the true tracks, certified optimal, re-timed by the bench's own catch code) and the "
+             "informed reactive planner (bench_online_floor.py; section \"Informed reactive planner vs clairvoyant\").", "",
              "| settings | targets | result |", "|---|---|---|"]
     for tuned in (False, True):
         for source in ("legs", "csv"):

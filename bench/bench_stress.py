@@ -263,10 +263,15 @@ def run_one(seed: int, tuned: bool, source: str, noise_m: float = NOISE_M) -> di
             "unusable": [v["id"] for v in summary["vehicles"] if v.get("unusable")], **truth}
 
 
+def _complete(rows: list[dict]) -> list[dict]:
+    """The runs that caught every target and came home (the ones a ratio is measured on)."""
+    return [r for r in rows if r["caught"] == r["n"] and r["realised"]]
+
+
 def _stats(rows: list[dict]) -> str:
     total = sum(r["n"] for r in rows)
     caught = sum(r["caught"] for r in rows)
-    full = [r for r in rows if r["caught"] == r["n"] and r["realised"]]
+    full = _complete(rows)
     ratios = [r["realised"] / r["clairvoyant"] for r in full]
     ratio = f"median {statistics.median(ratios):.3f}, worst {max(ratios):.3f}" if ratios else "-"
     floor = sorted(r["reactive"] / r["clairvoyant"] for r in rows)
@@ -332,10 +337,10 @@ def main() -> None:
                   f"informed reactive {r['reactive'] / r['clairvoyant']:.3f})"
                   for r in rows if r["caught"] < r["n"] or not r["realised"] or r["realised"] / r["clairvoyant"] > 1.10)
                   or "none") + "."]
-    full = [r for r in rows if r["caught"] == r["n"] and r["realised"]]
+    full = _complete(rows)
     if full:
         gaps = [(r["realised"] - r["reactive"]) / r["clairvoyant"] for r in full]
-        worst = max(full, key=lambda r: (r["realised"] - r["reactive"]) / r["clairvoyant"])
+        worst = full[gaps.index(max(gaps))]
         lines += ["", f"Loop above the informed reactive planner (realised - reactive, over clairvoyant): median "
                       f"{statistics.median(gaps):+.3f}, worst {max(gaps):+.3f} (seed {worst['seed']} "
                       f"{'tuned' if worst['tuned'] else 'default'} {worst['source']}); runs above 1.10 whose informed "
@@ -349,8 +354,8 @@ def main() -> None:
 
 
 def _mean_ratio(rows: list[dict]) -> float:
-    full = [r["realised"] / r["clairvoyant"] for r in rows if r["caught"] == r["n"] and r["realised"]]
-    return statistics.mean(full) if full else math.nan
+    full = _complete(rows)
+    return statistics.mean(r["realised"] / r["clairvoyant"] for r in full) if full else math.nan
 
 
 if __name__ == "__main__":

@@ -656,15 +656,15 @@ class Supervisor:
                     self._failed(f, f"upload failed: {res}")
                 continue
             f.upload_failed_at, f.failures, f.missed = None, 0, False
-            pursuing = keeps_pursuit(f.pursuing, routes[vid], self.out.caught)
-            if not pursuing:
+            keep = keeps_pursuit(f.pursuing, routes[vid], self.out.caught)
+            if not keep:
                 f.pursuing = None   # the new mission takes over (pursuit resumes if its next target is close)
             f.mission, f.route = m, routes[vid]
             if f.route.visits:
                 f.home_time = None
             f.reached_seen = len(self.gs.vehicles[f.sysid].reached) if f.sysid in self.gs.vehicles else 0
             f.mission_id = res.opaque_id
-            if f.started and not pursuing:
+            if f.started and not keep:
                 await self._point_at_first_item(f)
 
     def _mission_scenario(self, now_scn: Scenario, f: Flying) -> Scenario:

@@ -30,8 +30,8 @@ make a 2 m catch unprovable), or, with too few reports for a fit, one report car
 estimated velocity with its configured noise. A scatter measured on eight or nine reports is
 itself uncertain (14 degrees of freedom: a third of such fits read the noise 10 % low or more),
 so a fit judges with the scatter's upper SIGMA_CONFIDENCE (90 %) bound, `LocalFit.sigma_bound_at`
-(closed-loop stress, 2026-12-17: false catches 7 -> 4 in 1132 claims, the ratio unchanged). No clocks, no sockets: every time and position
-is an argument.
+(closed-loop stress, 2026-12-17: false catches 7 -> 4 in 1132 claims, the ratio unchanged).
+No clocks, no sockets: every time and position is an argument.
 """
 from __future__ import annotations
 

@@ -168,9 +168,9 @@ class GroundStation:
         still is lost too: else a fleet gone silent never would be."""
         if link_silent(self.clock(), v.last_heartbeat_s, self.link_timeout_s):
             return True
-        silent_s = time.monotonic() - self.last_heard.get(v.sysid, -math.inf)
-        return (self.vehicle_clock is not None and self.vehicle_clock.quiet_s() > self.link_timeout_s
-                and silent_s > self.link_timeout_s)
+        if self.vehicle_clock is None or self.vehicle_clock.quiet_s() <= self.link_timeout_s:
+            return False
+        return time.monotonic() - self.last_heard.get(v.sysid, -math.inf) > self.link_timeout_s
 
     # -- sending ---------------------------------------------------------------------------------
     def send(self, sysid: int, msg: Any) -> None:

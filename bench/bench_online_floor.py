@@ -15,7 +15,8 @@ until the next manoeuvre. Between manoeuvres the plan is exact, so a catch plann
 next manoeuvre happens as planned. The makespan after the last manoeuvre is its value.
 
 Its ratio to the clairvoyant optimum is what a loop that plans on present velocities loses to
-the turns alone; the loop's own ratio (bench_stress.py) can only be near 1.0 where this one is.
+the turns alone; the loop's own ratio (bench_stress.py) can be near 1.0 reliably only where this
+one is (elsewhere only by luck: a plan made on a wrong velocity can turn out better).
 Scenarios, tracks, start times and the clairvoyant reference are bench_stress.py's (same seeds,
 the same default and tuned settings; the loop's first plan at t0 = T0_S).
 """

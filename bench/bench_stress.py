@@ -32,8 +32,9 @@ future, which is what not foreseeing the turns costs by itself.
 
 `--jobs J` flies the runs in J processes (each run is on its own stepped clock, so the results are
 the same as one process's); `--noise-m M` reports the targets with M m of noise per axis instead of
-1 m, both as mocks and in the CSV (0: the true positions, what the loop loses to noise; such a run
-writes its own section of RESULTS.md).
+1 m, both as mocks and in the CSV (0: the true positions, what the loop loses to noise). A run at
+another noise, or on seeds other than 0-35 (`--first-seed`, `--scenarios`, `--quick`: cases the
+loop was not tuned on), writes its own section of RESULTS.md beside the benchmark's.
 
 Every claimed catch is also scored against the truth: the mock vehicles' true positions, sampled
 at every tick of the stepped clock, against the targets' true tracks. A *false catch* is a claim
@@ -349,8 +350,18 @@ def main() -> None:
     body = "\n".join(lines)
     print(body)
     if not args.no_write:
-        replace_section("Closed-loop stress" if args.noise_m == NOISE_M else
-                        f"Closed-loop stress, report noise {args.noise_m:g} m", body)
+        replace_section(_section(args.first_seed, count, args.noise_m), body)
+
+
+def _section(first_seed: int, count: int, noise_m: float) -> str:
+    """The RESULTS.md section a run writes: the 36 seeds from 0 at 1 m of noise are the benchmark's
+    own; other seeds or another noise write beside it, not over it."""
+    name = "Closed-loop stress"
+    if (first_seed, count) != (0, 36):
+        name += f", seeds {first_seed}-{first_seed + count - 1}"
+    if noise_m != NOISE_M:
+        name += f", report noise {noise_m:g} m"
+    return name
 
 
 def _mean_ratio(rows: list[dict]) -> float:

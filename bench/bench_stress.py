@@ -39,8 +39,11 @@ loop was not tuned on), writes its own section of RESULTS.md beside the benchmar
 Every claimed catch is also scored against the truth: the mock vehicles' true positions, sampled
 at every tick of the stepped clock, against the targets' true tracks. A *false catch* is a claim
 whose true closest approach (within 1.5 s of the claim, swept linearly between samples) exceeds
-the capture radius; a *late claim* is a target that some vehicle truly came within the capture
-radius of more than 3 s before the loop claimed it (a real pass the loop did not count).
+the capture radius (by more than 5 cm, the sampling's own error); a *late claim* is a target that
+some vehicle truly came within the capture radius of more than 3 s before the loop claimed it (a
+real pass the loop did not count). Each claim also says how likely its pass was within the radius
+on its evidence (at least P_CONFIRM, 0.8); the false catches those probabilities expect are the
+sum of 1 - p over the claims, beside the false catches counted.
 """
 from __future__ import annotations
 
@@ -212,7 +215,9 @@ def first_true_pass(samples_by_vehicle, track, radius: float) -> float | None:
 
 
 def score_catches(records, samples, tracks, radius: float) -> dict:
-    """False catches and late claims (module docstring), from the journal's catch records."""
+    """False catches and late claims (module docstring), from the journal's catch records, and the false
+    catches the claims themselves expect: the sum over claims of 1 - the probability each gave its pass
+    (what a catch test whose probabilities are right makes on average)."""
     catches = [r for r in records if r["event"] == "catch"]
     approaches = [true_approach(samples[r["vehicle"]], tracks[r["target"]], r["t"] - 1.5, r["t"] + 1.5)
                   for r in catches]
@@ -221,7 +226,8 @@ def score_catches(records, samples, tracks, radius: float) -> dict:
         first = first_true_pass(samples, tracks[r["target"]], radius)
         late += first is not None and r["t"] - first > 3.0
     return {"false_catches": sum(a > radius + 0.05 for a in approaches), "late_claims": late,
-            "worst_approach": max(approaches, default=0.0)}
+            "worst_approach": max(approaches, default=0.0),
+            "expected_false": sum(1.0 - r.get("probability", 1.0) for r in catches)}
 
 
 def run_one(seed: int, tuned: bool, source: str, noise_m: float = NOISE_M) -> dict:
@@ -279,7 +285,8 @@ def _stats(rows: list[dict]) -> str:
     ratio += f" (informed reactive planner: median {statistics.median(floor):.3f}, worst {floor[-1]:.3f})"
     return (f"{caught}/{total} targets caught ({100.0 * caught / total:.1f} %), {len(full)}/{len(rows)} runs "
             f"complete; realised/clairvoyant {ratio}; re-plans median {statistics.median(r['replans'] for r in rows):.0f}; "
-            f"false catches {sum(r['false_catches'] for r in rows)} (worst true approach "
+            f"false catches {sum(r['false_catches'] for r in rows)} ({sum(r['expected_false'] for r in rows):.1f} "
+            f"expected by the claims' own probabilities; worst true approach "
             f"{max(r['worst_approach'] for r in rows):.2f} m), late claims {sum(r['late_claims'] for r in rows)}; "
             f"above 1.10: {sum(1 for x in ratios if x > 1.10)}")
 

@@ -28,11 +28,26 @@ def test_a_straight_sweep_catches_exactly_the_targets_within_the_radius():
     # the chord (0, 0) -> (2, 0) passes (1, 1.5) at 1.5 m and (1, 2.5) at 2.5 m; straight: no sweep allowance
     ev = _evidence([_still("near", 1.0, 1.5), _still("far", 1.0, 2.5)])
     got = confirm.swept_catches("a", (0.0, 0.0, 0.0), (0.2, 2.0, 0.0), 10.0, ev, caught=set())
-    assert got == [Catch("near", "a", pytest.approx(1.5), 0.2)]
+    assert got == [Catch("near", "a", pytest.approx(1.5), 0.2, 1.0)]   # (exact evidence: certain)
     assert confirm.swept_catches("a", (0.0, 0.0, 0.0), (0.2, 2.0, 0.0), 10.0, ev, caught={"near"}) == []
     # a target never heard (prior only) is not caught however close its guess
     never = Evidence(ev.targets, {"near": None, "far": None}, {}, 2.0)
     assert confirm.swept_catches("a", (0.0, 0.0, 0.0), (0.2, 2.0, 0.0), 10.0, never, caught=set()) == []
+
+
+def test_a_catch_says_how_likely_the_pass_was_within_the_radius():
+    """With 0.5 m of per-axis sigma on the estimate, a pass 1.5 m from it is within 2 m with the
+    probability of the Rice distribution (scipy's, not the project's integration)."""
+    rice = pytest.importorskip("scipy.stats").rice
+    ev = _evidence([_still("near", 1.0, 1.5)], sigma=0.5)
+    [got] = confirm.swept_catches("a", (0.0, 0.0, 0.0), (0.2, 2.0, 0.0), 10.0, ev, caught=set())
+    assert got.probability == pytest.approx(rice.cdf(2.0 / 0.5, 1.5 / 0.5), abs=1e-6)
+    assert got.probability >= catch.P_CONFIRM
+    # one report 1.5 m from the path with 0.4 m of noise confirms with its own probability
+    a = Flown("a", 10.0, ((10.0, 0.0, 0.0), (10.2, 2.0, 0.0), (10.4, 4.0, 0.0)))
+    [c] = confirm.by_reports(_reports([10.3], 3.0, 1.5, source="s"), [a], sightings={"T": [(10.3, 3.0, 1.5)]},
+                             caught_by={}, settled=set(), velocity={"T": (0.0, 0.0)}, noise_m={"s": 0.4}, radius_m=2.0)
+    assert c.probability == pytest.approx(rice.cdf(2.0 / 0.4, 1.5 / 0.4), abs=1e-6)
 
 
 def test_a_target_with_enough_reports_for_a_fit_is_not_caught_on_prediction():
@@ -50,7 +65,7 @@ def test_fixes_are_swept_in_order_and_a_target_is_caught_once():
     last, got = confirm.sweep("a", None, fixes, started=True, step_s=0.2, speed_mps=10.0, evidence=ev, caught=set())
     assert last == fixes[-1]
     # the fix (5.0, 50, 0) is 1 m from the target: the sweep ending there catches it, the next does not again
-    assert got == [Catch("T", "a", pytest.approx(1.0), pytest.approx(5.0))]
+    assert got == [Catch("T", "a", pytest.approx(1.0), pytest.approx(5.0), 1.0)]
     # a vehicle not started sweeps (its last fix moves on) but catches nothing
     assert confirm.sweep("a", None, fixes, started=False, step_s=0.2, speed_mps=10.0, evidence=ev,
                          caught=set()) == (fixes[-1], [])
@@ -114,7 +129,7 @@ def test_one_report_near_the_path_confirms_when_too_few_for_a_fit():
     fresh = _reports([10.3], 3.0, 1.5, source="exact")
     kw = dict(sightings={"T": [(10.3, 3.0, 1.5)]}, caught_by={}, settled=set(), velocity={"T": (0.0, 0.0)},
               noise_m={"exact": 0.0})
-    assert confirm.by_reports(fresh, [a], radius_m=2.0, **kw) == [Catch("T", "a", pytest.approx(1.5), 10.2)]
+    assert confirm.by_reports(fresh, [a], radius_m=2.0, **kw) == [Catch("T", "a", pytest.approx(1.5), 10.2, 1.0)]
     assert confirm.by_reports(fresh, [a], radius_m=1.4, **kw) == []
     # moving north at 1 m/s the report is carried along: the same time matters, not only the same place
     # (over 10.2..10.4 the offset is (1 - 2s, 1.4 + 0.2s), least at s = 3.44 / 8.08)

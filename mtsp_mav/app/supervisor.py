@@ -369,7 +369,7 @@ class Supervisor:
         if last is not None:
             f.last_pos, f.last_pos_t = (last[1], last[2]), last[0]
         for c in catches:
-            self._record_catch(c.target, f, c.distance_m, "prediction", at=c.t_s)
+            self._record_catch(c, f, "prediction")
 
     def _link_back(self, f: Flying, v: VehicleState) -> bool:
         """A lost vehicle heard again (its own heartbeat within the link timeout) is used again: it
@@ -398,7 +398,7 @@ class Supervisor:
         noise = {r.source: self.estimator.config.noise(r.source).pos_sigma_m for r in fresh}   # (a report's own)
         for c in confirm.by_reports(fresh, self._flown(), sightings=self.sightings, caught_by=caught_by,
                                     settled=settled, velocity=velocity, noise_m=noise, radius_m=radius):
-            self._confirmed(c.target, self.fly[c.vehicle], c.distance_m, c.t_s)
+            self._confirmed(c, self.fly[c.vehicle])
 
     def _flown(self) -> list[confirm.Flown]:
         """The started vehicles still heard, with their fixes up to the last one swept (a report may
@@ -412,18 +412,20 @@ class Supervisor:
             out.append(confirm.Flown(f.id, self.scenario.vehicle(f.id).speed_mps, fixes))
         return out
 
-    def _confirmed(self, tid: str, f: Flying, distance_m: float, at: float) -> None:
+    def _confirmed(self, c: confirm.Catch, f: Flying) -> None:
+        tid = c.target
         if tid not in self.out.caught:   # (journalled at the pass, which was up to a fit window ago)
-            self._record_catch(tid, f, distance_m, "report", at=at)
+            self._record_catch(c, f, "report")
         else:
             self.out.evidence[tid] = "report"
             self.journal.write("catch_confirmed", self.t, target=tid, vehicle=f.id, by="report")
 
-    def _record_catch(self, tid: str, f: Flying, d: float, evidence: str, at: float | None = None) -> None:
-        at = self.t if at is None else at
+    def _record_catch(self, c: confirm.Catch, f: Flying, evidence: str) -> None:
+        tid, at = c.target, c.t_s
         self.out.caught[tid] = (f.id, at)
         self.out.evidence[tid] = evidence
-        self.journal.write("catch", at, target=tid, vehicle=f.id, distance_m=d, evidence=evidence)
+        self.journal.write("catch", at, target=tid, vehicle=f.id, distance_m=c.distance_m,
+                           probability=c.probability, evidence=evidence)
         self.log(f"t={self.t:7.1f}s  {f.id} caught {tid} ({evidence})")
         planned = outcome.planned_for(self.plan, tid) or f.id
         if planned != f.id:

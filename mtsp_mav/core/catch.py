@@ -109,10 +109,14 @@ def within_probability(distance_m: float, sigma_m: float, radius_m: float, steps
     return float(min(1.0, max(0.0, ((hi - lo) / steps / 3.0) * float(w @ density))))
 
 
+def pass_probability(p: Pass, capture_radius_m: float) -> float:
+    """How likely it is that the vehicle came within the capture radius on this pass (the sweep taken off)."""
+    return within_probability(max(0.0, p.distance_m - p.sweep_m), p.sigma_m, capture_radius_m)
+
+
 def within(p: Pass, capture_radius_m: float) -> bool:
-    """Whether the vehicle more likely than not came within the capture radius on this pass."""
-    d = max(0.0, p.distance_m - p.sweep_m)
-    return within_probability(d, p.sigma_m, capture_radius_m) >= P_CONFIRM
+    """Whether the vehicle came within the capture radius on this pass with at least P_CONFIRM."""
+    return pass_probability(p, capture_radius_m) >= P_CONFIRM
 
 
 def caught(p: Pass, capture_radius_m: float) -> bool:

@@ -25,12 +25,14 @@ HOME_RADIUS_M = 3.0       # a vehicle with nothing left to catch this close to i
 @dataclass(frozen=True)
 class Catch:
     """A pass judged a catch (or the confirmation of one): which target, by which vehicle, how far from
-    the evidence (metres) and when (mission seconds, the time of the pass)."""
+    the evidence (metres), when (mission seconds, the time of the pass), and how likely it is, on that
+    evidence, that the vehicle came within the capture radius (at least P_CONFIRM)."""
 
     target: str
     vehicle: str
     distance_m: float
     t_s: float
+    probability: float
 
 
 @dataclass(frozen=True)
@@ -104,7 +106,7 @@ def swept_catches(vehicle: str, prev: Fix, fix: Fix, speed_mps: float, evidence:
         d = closest_approach(p0, p1, est.at(prev[0]), est.at(fix[0]))
         judged = catch_test.Pass(d, sweep, sigma if sigma is not None else math.inf)
         if not reports_judge(evidence.sightings.get(tid, ()), fix[0]) and catch_test.caught(judged, evidence.radius_m):
-            out.append(Catch(tid, vehicle, d, fix[0]))
+            out.append(Catch(tid, vehicle, d, fix[0], catch_test.pass_probability(judged, evidence.radius_m)))
     return out
 
 
@@ -155,7 +157,7 @@ def by_fit(tid: str, end_s: float, sightings: Sequence[Sighting], flown: Sequenc
     for f in flown:
         near = catch_test.fit_near_path(_since(f.fixes, since), fit, f.speed_mps, radius_m)
         if near is not None and near.probability >= catch_test.P_CONFIRM:
-            return Catch(tid, f.id, near.distance_m, near.t_s)
+            return Catch(tid, f.id, near.distance_m, near.t_s, near.probability)
     return None
 
 
@@ -166,8 +168,11 @@ def by_report(r: TargetReport, vel_en: tuple[float, float], noise_m: float, flow
     since = r.t_s - catch_test.REPORT_WINDOW_S - catch_test.MAX_SWEEP_S
     for f in flown:
         near = catch_test.report_near_path(_since(f.fixes, since), r.t_s, (r.east_m, r.north_m), vel_en, f.speed_mps)
-        if near is not None and catch_test.within(catch_test.Pass(near[0], 0.0, noise_m), radius_m):
-            return Catch(r.target, f.id, max(0.0, near[0]), near[1])
+        if near is None:
+            continue
+        probability = catch_test.pass_probability(catch_test.Pass(near[0], 0.0, noise_m), radius_m)
+        if probability >= catch_test.P_CONFIRM:
+            return Catch(r.target, f.id, max(0.0, near[0]), near[1], probability)
     return None
 
 

@@ -295,9 +295,14 @@ def _run_spec(spec: tuple[int, bool, str, float]) -> dict:
     return run_one(*spec)
 
 
+def _run_name(r: dict) -> str:
+    """A run as the output names it: seed, settings and target source ("seed 6 default csv")."""
+    return f"seed {r['seed']} {'tuned' if r['tuned'] else 'default'} {r['source']}"
+
+
 def _line(r: dict) -> str:
     ratio = "-" if not r["realised"] else f"{r['realised'] / r['clairvoyant']:.3f}"
-    return (f"seed {r['seed']} {'tuned' if r['tuned'] else 'default'} {r['source']}: K={r['k']} n={r['n']} caught "
+    return (f"{_run_name(r)}: K={r['k']} n={r['n']} caught "
             f"{r['caught']}/{r['n']} realised {r['realised']} clairvoyant {r['clairvoyant']:.1f} "
             f"reactive {r['reactive']:.1f} "
             f"ratio {ratio} re-plans {r['replans']} unusable {r['unusable']} false {r['false_catches']} "
@@ -340,8 +345,7 @@ def main() -> None:
               f"All tuned runs: {_stats([r for r in rows if r['tuned']])}.",
               f"All runs: {_stats(rows)}; realised/clairvoyant mean {_mean_ratio(rows):.3f}.", "",
               "Runs not complete or worse than 1.10: " + (", ".join(
-                  f"seed {r['seed']} {'tuned' if r['tuned'] else 'default'} {r['source']} "
-                  f"({r['caught']}/{r['n']}, {'-' if not r['realised'] else '%.3f' % (r['realised'] / r['clairvoyant'])}; "
+                  f"{_run_name(r)} ({r['caught']}/{r['n']}, {'-' if not r['realised'] else '%.3f' % (r['realised'] / r['clairvoyant'])}; "
                   f"informed reactive {r['reactive'] / r['clairvoyant']:.3f})"
                   for r in rows if r["caught"] < r["n"] or not r["realised"] or r["realised"] / r["clairvoyant"] > 1.10)
                   or "none") + "."]
@@ -350,8 +354,7 @@ def main() -> None:
         gaps = [(r["realised"] - r["reactive"]) / r["clairvoyant"] for r in full]
         worst = full[gaps.index(max(gaps))]
         lines += ["", f"Loop above the informed reactive planner (realised - reactive, over clairvoyant): median "
-                      f"{statistics.median(gaps):+.3f}, worst {max(gaps):+.3f} (seed {worst['seed']} "
-                      f"{'tuned' if worst['tuned'] else 'default'} {worst['source']}); runs above 1.10 whose informed "
+                      f"{statistics.median(gaps):+.3f}, worst {max(gaps):+.3f} ({_run_name(worst)}); runs above 1.10 whose informed "
                       f"reactive planner is within 1.10 too: "
                       f"{sum(1 for r in full if r['realised'] / r['clairvoyant'] > 1.10 and r['reactive'] / r['clairvoyant'] <= 1.10)}."]
     body = "\n".join(lines)

@@ -19,13 +19,24 @@ the turns alone; the loop's own ratio (bench_stress.py) can be near 1.0 reliably
 one is (elsewhere only by luck: a plan made on a wrong velocity can turn out better).
 Scenarios, tracks, start times and the clairvoyant reference are bench_stress.py's (same seeds,
 the same default and tuned settings; the loop's first plan at t0 = T0_S).
+
+`--hedge M` (measured, not in the product) makes the same planner hedge against manoeuvres
+instead of planning on present velocities alone: at each plan it draws M futures from a generic
+manoeuvre model (each target manoeuvres as a Poisson process of `--hedge-rate` per second over
+the next `--hedge-horizon` seconds; each manoeuvre is a stop, a turn uniform in +-180 degrees, or a
+speed change of x0.5-1.5, equally likely), solves each future exactly for a candidate plan, and
+flies the candidate with the least mean makespan over the M futures (orders kept, re-timed on
+each) among those within `--hedge-slack` of the optimum on present velocities.
 """
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
+import random
 import statistics
 import sys
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -34,9 +45,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from bench_stress import CLIMB, _at, make_scenario, retime_independently, true_track  # noqa: E402
+from mtsp_mav.core.evaluate import build_plan, orders_value  # noqa: E402
 from mtsp_mav.core.mission import vehicle_altitude  # noqa: E402
 from mtsp_mav.core.piecewise import with_tracks  # noqa: E402
 from mtsp_mav.core.planners.exact import solve_exact  # noqa: E402
+from mtsp_mav.core.plan import Plan  # noqa: E402
 from mtsp_mav.core.problem import Problem, problem_from_scenario  # noqa: E402
 
 from results import machine_line, replace_section  # noqa: E402
@@ -73,17 +86,77 @@ def present_problem(base: Problem, tracks, left: list[str], t: float, where: np.
                                start=where.copy(), start_time=ready.copy(), motion=None)
 
 
-def informed_reactive(base: Problem, tracks, starts: np.ndarray) -> tuple[float, int]:
+@dataclasses.dataclass(frozen=True)
+class Hedge:
+    """The manoeuvre model and choice rule of `--hedge` (samples = 0: plan on present velocities)."""
+
+    samples: int = 0
+    rate_per_s: float = 0.03
+    horizon_s: float = 40.0
+    slack: float = 0.01
+    seed: int = 0
+
+
+def sampled_future(p: Problem, t: float, rng: random.Random, hedge: Hedge) -> Problem:
+    """`p` with each target on a track drawn from the manoeuvre model from its present state at t."""
+    cap = 0.9 * float(np.min(p.speed))
+    tracks = []
+    for j in range(p.n):
+        pos, vel = p.tpos[j] + p.tvel[j] * t, np.array(p.tvel[j], dtype=np.float64)
+        cruise, pts, when = max(float(np.hypot(*vel)), 1.0), [(t, float(pos[0]), float(pos[1]))], t
+        while (when := when + rng.expovariate(hedge.rate_per_s)) <= t + hedge.horizon_s:
+            pos = pos + vel * (when - pts[-1][0])
+            pts.append((when, float(pos[0]), float(pos[1])))
+            vel = _manoeuvre(vel, cruise, rng)
+            if np.hypot(*vel) > cap:
+                vel = vel * cap / np.hypot(*vel)
+        pos = pos + vel * (1e4 - pts[-1][0])
+        tracks.append(pts + [(1e4, float(pos[0]), float(pos[1]))])
+    return with_tracks(p, tracks, before="hold")
+
+
+def _manoeuvre(vel: np.ndarray, cruise: float, rng: random.Random) -> np.ndarray:
+    """One manoeuvre of the model: a stop, a turn (a stopped target sets off at its cruise speed) or a new speed."""
+    kind, speed = rng.randrange(3), float(np.hypot(*vel))
+    if kind == 0:
+        return np.zeros(2)
+    if kind == 1 or speed == 0.0:
+        h = (math.atan2(vel[1], vel[0]) if speed else 0.0) + rng.uniform(-math.pi, math.pi)
+        return (speed or cruise) * np.array([math.cos(h), math.sin(h)])
+    return vel * rng.uniform(0.5, 1.5)
+
+
+def _index_orders(plan: Plan, p: Problem) -> tuple[tuple[int, ...], ...]:
+    index = {tid: j for j, tid in enumerate(p.target_ids)}
+    return tuple(tuple(index[v.target] for v in r.visits) for r in plan.routes)
+
+
+def hedged_plan(p: Problem, t: float, rng: random.Random, hedge: Hedge) -> Plan:
+    """The exact plan on present velocities, or a candidate better on average over sampled futures."""
+    nominal = solve_exact(p)
+    if hedge.samples == 0:
+        return nominal
+    futures = [sampled_future(p, t, rng, hedge) for _ in range(hedge.samples)]
+    mine = _index_orders(nominal, p)
+    candidates = {mine} | {_index_orders(solve_exact(f), f) for f in futures}
+    close = [c for c in sorted(candidates) if orders_value(p, c) <= (1 + hedge.slack) * nominal.value]
+    best = min(close, key=lambda c: statistics.fmean(orders_value(f, c) for f in futures))
+    if best == mine:
+        return nominal
+    return build_plan(p, [list(o) for o in best], method="hedged", lower_bound=0.0, solve_seconds=0.0)
+
+
+def informed_reactive(base: Problem, tracks, starts: np.ndarray, hedge: Hedge = Hedge()) -> tuple[float, int]:
     """(makespan, plans made) of the informed reactive planner on the true tracks."""
     t = float(starts.min())
     events = sorted({p[0] for tr in tracks.values() for p in tr[1:-1] if p[0] > t})
     left = list(base.target_ids)
     where, ready = base.start.copy(), starts.astype(np.float64).copy()
-    plans = 0
+    plans, rng = 0, random.Random(hedge.seed)
     while True:
-        plan = solve_exact(present_problem(base, tracks, left, t, where, ready))
+        plan = hedged_plan(present_problem(base, tracks, left, t, where, ready), t, rng, hedge)
         plans += 1
-        assert plan.status == "optimal", plan.status
+        assert plan.status == "optimal" or hedge.samples, plan.status
         nxt = next((e for e in events if e > t), None)
         if nxt is None:
             return plan.value, plans
@@ -98,7 +171,7 @@ def informed_reactive(base: Problem, tracks, starts: np.ndarray) -> tuple[float,
         t = nxt
 
 
-def run(seed: int, tuned: bool) -> dict:
+def run(seed: int, tuned: bool, hedge: Hedge = Hedge()) -> dict:
     scn = make_scenario(seed, tuned)
     tracks = {t.id: true_track(scn, t.id) for t in scn.targets}
     starts = np.array([T0_S + vehicle_altitude(scn, v.id) / CLIMB for v in scn.vehicles])
@@ -106,39 +179,88 @@ def run(seed: int, tuned: bool) -> dict:
     clair = solve_exact(with_tracks(base, tracks, before="hold"))
     check = retime_independently(scn, starts, clair.orders, tracks)
     assert abs(check - clair.value) < 1e-3 * clair.value, (seed, check, clair.value)
-    value, plans = informed_reactive(base, tracks, starts)
+    value, plans = informed_reactive(base, tracks, starts, dataclasses.replace(hedge, seed=1000 + seed))
     assert value >= clair.value - 1e-6 * clair.value, (seed, value, clair.value)   # a strategy cannot beat the optimum
     return {"seed": seed, "tuned": tuned, "k": len(scn.vehicles), "n": len(scn.targets), "clairvoyant": clair.value,
             "reactive": value, "plans": plans}
 
 
+def _run_both(job: tuple[int, bool, Hedge]) -> dict:
+    """One scenario planned on present velocities and, if the hedge samples, hedged too."""
+    seed, tuned, hedge = job
+    row = run(seed, tuned)
+    if hedge.samples:
+        row["hedged"] = run(seed, tuned, hedge)["reactive"]
+    return row
+
+
+def _label(r: dict) -> str:
+    return f"seed {r['seed']} {'tuned' if r['tuned'] else 'default'}"
+
+
+def _summary(ratios: list[float]) -> str:
+    ratios = sorted(ratios)
+    return (f"{statistics.median(ratios):.3f} | {statistics.fmean(ratios):.3f} | {ratios[-1]:.3f} | "
+            f"{sum(x > 1.10 for x in ratios)}")
+
+
+def report(rows: list[dict], command: str, hedged: bool) -> str:
+    """The RESULTS section: the ratio by settings (and hedged beside it), then the worst runs."""
+    lines = [machine_line(), "", f"Command: `{command}`", ""]
+    if not hedged:
+        lines += ["| settings | scenarios | informed reactive / clairvoyant: median | worst | above 1.10 |",
+                  "|---|---:|---:|---:|---:|"]
+        for tuned in (False, True):
+            ratios = sorted(r["reactive"] / r["clairvoyant"] for r in rows if r["tuned"] == tuned)
+            lines.append(f"| {'tuned' if tuned else 'default'} | {len(ratios)} | {statistics.median(ratios):.3f} | "
+                         f"{ratios[-1]:.3f} | {sum(x > 1.10 for x in ratios)} |")
+        worst = sorted(rows, key=lambda r: -r["reactive"] / r["clairvoyant"])[:8]
+        lines += ["", "Worst: " + ", ".join(f"{_label(r)} {r['reactive'] / r['clairvoyant']:.3f}" for r in worst) + "."]
+        return "\n".join(lines)
+    lines += ["| settings | planner | median | mean | worst | above 1.10 |", "|---|---|---:|---:|---:|---:|"]
+    for name, pick in (("default", [False]), ("tuned", [True]), ("all", [False, True])):
+        sub = [r for r in rows if r["tuned"] in pick]
+        for planner, key in (("present velocities", "reactive"), ("hedged", "hedged")):
+            lines.append(f"| {name} | {planner} | {_summary([r[key] / r['clairvoyant'] for r in sub])} |")
+    better = sum(r["hedged"] < r["reactive"] - 1e-6 for r in rows)
+    worse = sum(r["hedged"] > r["reactive"] + 1e-6 for r in rows)
+    moved = sorted(rows, key=lambda r: -abs(r["hedged"] - r["reactive"]) / r["clairvoyant"])[:8]
+    lines += ["", f"Hedged against present velocities: {better} runs better, {worse} worse, "
+              f"{len(rows) - better - worse} the same. Moved most: "
+              + ", ".join(f"{_label(r)} {r['reactive'] / r['clairvoyant']:.3f} -> {r['hedged'] / r['clairvoyant']:.3f}"
+                          for r in moved) + "."]
+    return "\n".join(lines)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--scenarios", type=int, default=36)
+    ap.add_argument("--hedge", type=int, default=0, metavar="M", help="sampled futures per plan (0: no hedging)")
+    ap.add_argument("--hedge-rate", type=float, default=Hedge.rate_per_s, help="manoeuvres per target per second")
+    ap.add_argument("--hedge-horizon", type=float, default=Hedge.horizon_s, help="seconds ahead that manoeuvres are drawn")
+    ap.add_argument("--hedge-slack", type=float, default=Hedge.slack, help="candidates within this fraction of the optimum")
+    ap.add_argument("--jobs", type=int, default=1)
     ap.add_argument("--no-write", action="store_true")
     args = ap.parse_args()
-    rows = []
-    for seed in range(args.scenarios):
-        for tuned in (False, True):
-            r = run(seed, tuned)
+    hedge = Hedge(args.hedge, args.hedge_rate, args.hedge_horizon, args.hedge_slack)
+    jobs = [(seed, tuned, hedge) for seed in range(args.scenarios) for tuned in (False, True)]
+    with ProcessPoolExecutor(args.jobs) as pool:
+        rows = []
+        for r in pool.map(_run_both, jobs):
             rows.append(r)
-            print(f"seed {seed} {'tuned' if tuned else 'default'}: K={r['k']} n={r['n']} clairvoyant "
-                  f"{r['clairvoyant']:.2f} reactive {r['reactive']:.2f} ratio {r['reactive'] / r['clairvoyant']:.3f} "
-                  f"({r['plans']} plans)", file=sys.stderr, flush=True)
-    lines = [machine_line(), "", f"Command: `.venv/bin/python bench/bench_online_floor.py --scenarios {args.scenarios}`",
-             "", "| settings | scenarios | informed reactive / clairvoyant: median | worst | above 1.10 |",
-             "|---|---:|---:|---:|---:|"]
-    for tuned in (False, True):
-        ratios = sorted(r["reactive"] / r["clairvoyant"] for r in rows if r["tuned"] == tuned)
-        lines.append(f"| {'tuned' if tuned else 'default'} | {len(ratios)} | {statistics.median(ratios):.3f} | "
-                     f"{ratios[-1]:.3f} | {sum(x > 1.10 for x in ratios)} |")
-    worst = sorted(rows, key=lambda r: -r["reactive"] / r["clairvoyant"])[:8]
-    lines += ["", "Worst: " + ", ".join(f"seed {r['seed']} {'tuned' if r['tuned'] else 'default'} "
-                                        f"{r['reactive'] / r['clairvoyant']:.3f}" for r in worst) + "."]
-    body = "\n".join(lines)
+            print(f"{_label(r)}: K={r['k']} n={r['n']} clairvoyant {r['clairvoyant']:.2f} reactive {r['reactive']:.2f} "
+                  f"ratio {r['reactive'] / r['clairvoyant']:.3f}"
+                  + (f" hedged {r['hedged'] / r['clairvoyant']:.3f}" if hedge.samples else "")
+                  + f" ({r['plans']} plans)", file=sys.stderr, flush=True)
+    command = f".venv/bin/python bench/bench_online_floor.py --scenarios {args.scenarios}"
+    if hedge.samples:
+        command += (f" --hedge {hedge.samples} --hedge-rate {hedge.rate_per_s:g} --hedge-horizon {hedge.horizon_s:g}"
+                    f" --hedge-slack {hedge.slack:g} --jobs {args.jobs}")
+    body = report(rows, command, bool(hedge.samples))
     print(body)
     if not args.no_write:
-        replace_section("Informed reactive planner vs clairvoyant", body)
+        replace_section("Informed reactive planner, hedged against manoeuvres" if hedge.samples
+                        else "Informed reactive planner vs clairvoyant", body)
 
 
 if __name__ == "__main__":

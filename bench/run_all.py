@@ -35,6 +35,8 @@ BENCHES: dict[str, list[str]] = {
     "clairvoyant": ["bench_clairvoyant.py"],
     "replan": ["bench_replan.py"],
     "stress": ["bench_stress.py"],
+    "online-floor": ["bench_online_floor.py"],
+    "online-floor-hedged": ["bench_online_floor.py", "--hedge", "8", "--jobs", "2"],
     "sitl-ardupilot": ["bench_sitl.py"],
     "sitl-px4": ["bench_sitl.py", "--px4"],
 }

@@ -98,6 +98,34 @@ def test_defaults_home_start_time_and_sysids(tmp_path):
     assert s.vehicles[1].sysid == 3   # lowest sysid not taken by a vehicle or target
 
 
+@pytest.mark.parametrize("number", ["1e3", "3.5e1", "2E-3", "-1e+2", "1.0e+300", "0.5e1", "1e-7", "30", "30.5"])
+def test_yaml_reads_scientific_notation_as_json_does(number):
+    # PyYAML's YAML 1.1 floats need a dot and a signed exponent; an operator writes 1e3 (yaml/pyyaml#173)
+    from mtsp_mav.core.text import parse_yaml
+    assert parse_yaml(f"x: {number}\ny: [{number}]\n", "s.yaml") == json.loads(f'{{"x": {number}, "y": [{number}]}}')
+
+
+@pytest.mark.parametrize("text", ["1e", "e3", "1e3x", "1.2.3e4", "'1e3'"])
+def test_yaml_strings_that_only_look_like_numbers_stay_strings(text):
+    from mtsp_mav.core.text import parse_yaml
+    assert parse_yaml(f"x: {text}", "s.yaml")["x"] == yaml.safe_load(f"x: {text}")["x"]
+
+
+def test_a_scenario_in_scientific_notation_plans_as_the_same_scenario_in_decimals(tmp_path, capsys):
+    plain = tmp_path / "plain.yaml"
+    plain.write_text(yaml.safe_dump(BASE))
+    sci = tmp_path / "sci.yaml"
+    sci.write_text(plain.read_text().replace("speed: 10.0", "speed: 1e1").replace("- 35", "- 3.5e1")
+                   .replace("-0.8", "-8e-1"))
+    assert sci.read_text().count("e1") == 2 and "-8e-1" in sci.read_text()
+    plans = []
+    for f in (plain, sci):
+        assert main(["plan", str(f), "--json"]) == 0
+        plans.append(json.loads(capsys.readouterr().out))
+        del plans[-1]["solve_seconds"]   # (a wall time)
+    assert plans[0] == plans[1]
+
+
 @pytest.mark.parametrize("text,needle", [("vehicles: [\n  - {id: a", "not valid YAML"), ("- 1\n- 2\n", "mapping")])
 def test_unparsable_files(tmp_path, capsys, text, needle):
     f = tmp_path / "bad.yaml"

@@ -8,6 +8,7 @@ naming the file and the problem instead of a traceback.
 from __future__ import annotations
 
 import json
+import re
 from typing import Any
 
 import yaml
@@ -15,6 +16,20 @@ import yaml
 from .errors import InputError
 
 MAX_DEPTH = 64      # nesting levels: a scenario or a mission file needs fewer than 10
+
+
+class _Loader(yaml.SafeLoader):
+    """PyYAML's safe loader reading scientific notation as YAML 1.2 and JSON do.
+
+    PyYAML implements YAML 1.1, whose floats need a dot and a signed exponent, so `1e3`,
+    `3.5e1` and `2E-3` were strings, and a scenario that gave a speed as `1e1` was refused as
+    "not a valid number" (yaml/pyyaml#173). Forms YAML 1.1 already reads resolve as before."""
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
+    list("-+0123456789."))
 
 
 class InputFileError(InputError, ValueError):
@@ -33,9 +48,10 @@ def parse_json(text: str, source: str) -> Any:
 
 
 def parse_yaml(text: str, source: str) -> Any:
-    """A YAML document (safe loader), refused when invalid or nested deeper than MAX_DEPTH."""
+    """A YAML document (safe loader, scientific notation as in YAML 1.2), refused when invalid or
+    nested deeper than MAX_DEPTH."""
     try:
-        doc = yaml.safe_load(text)
+        doc = yaml.load(text, Loader=_Loader)
     except yaml.YAMLError as exc:
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise InputFileError(f"{source}: not valid YAML: {first}") from None

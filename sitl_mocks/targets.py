@@ -108,7 +108,7 @@ class TrackCsvError(ValueError):
 def read_track_csv(path: Path, target_id: str, origin: Origin) -> Track:
     """Rows of `time,target,lat,lon` or `time,target,east,north` for one target."""
     try:
-        with open(path, newline="", encoding="utf-8") as fh:
+        with open(path, newline="", encoding="utf-8-sig") as fh:   # (a leading BOM is no part of the header)
             rows = list(csv.DictReader(fh))
             header = set(rows[0].keys()) if rows else set()
     except OSError as exc:

@@ -99,6 +99,38 @@ def test_deeply_nested_mock_config(tmp_path, capsys):
     one_line_exit_2(capsys, mocks_main(["--scenario", str(f), "--duration", "1"]), str(f), "nested")
 
 
+# -- byte order marks (Windows editors and Excel's "CSV UTF-8" write one) ------------------------
+
+BOM = b"\xef\xbb\xbf"
+
+
+@pytest.mark.parametrize("suffix", [".yaml", ".json"])
+def test_scenario_with_a_byte_order_mark_plans_as_without(tmp_path, capsys, suffix):
+    import yaml
+    doc = yaml.safe_load(SCENARIO.read_text())
+    text = json.dumps(doc) if suffix == ".json" else SCENARIO.read_text()
+    plans = []
+    for name, data in (("plain", text.encode()), ("bom", BOM + text.encode())):
+        f = tmp_path / f"{name}{suffix}"
+        f.write_bytes(data)
+        assert main(["plan", str(f), "--json"]) == 0, capsys.readouterr().err
+        plan = json.loads(capsys.readouterr().out)
+        del plan["solve_seconds"]   # (a wall time)
+        plans.append(plan)
+    assert plans[0] == plans[1] and plans[0]["status"] == "optimal"
+
+
+def test_track_csv_with_a_byte_order_mark_reads_as_without(tmp_path):
+    from mtsp_mav.adapters.track_files import read_tracks_csv
+    text = "time,target,east,north\n0,A,1,2\n0.5,B,3,4\n"
+    plain, marked = tmp_path / "plain.csv", tmp_path / "bom.csv"
+    plain.write_text(text)
+    marked.write_bytes(BOM + text.encode())
+    reports = read_tracks_csv(marked)
+    assert reports == read_tracks_csv(plain)
+    assert [(r.target, r.t_s, r.east_m, r.north_m) for r in reports] == [("A", 0.0, 1.0, 2.0), ("B", 0.5, 3.0, 4.0)]
+
+
 # -- extreme numbers ---------------------------------------------------------------------------
 
 def _scenario_file(tmp_path: Path, edit) -> Path:

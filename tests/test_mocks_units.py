@@ -386,6 +386,16 @@ def test_track_csv_both_forms(tmp_path):
         read_track_csv(loc, "A", ORIGIN)
 
 
+def test_track_csv_with_a_byte_order_mark_reads_as_without(tmp_path):
+    # Excel's "CSV UTF-8" starts the file with EF BB BF; the header must still be time,target,...
+    text = "time,target,east,north\n0,A,1,2\n10,A,21,2\n"
+    plain, marked = tmp_path / "plain.csv", tmp_path / "bom.csv"
+    plain.write_text(text)
+    marked.write_bytes(b"\xef\xbb\xbf" + text.encode())
+    assert read_track_csv(marked, "A", ORIGIN) == read_track_csv(plain, "A", ORIGIN)
+    assert read_track_csv(marked, "A", ORIGIN).position(5.0) == (11.0, 2.0)
+
+
 def test_target_reports_flags_and_noise_seeded():
     motion = Legs((0.0, 0.0), ((0.0, (3.0, 4.0)),))
     a = TargetSim("A", 101, motion, ORIGIN, noise_m=2.0, reports=("adsb", "global_position_int"), seed=3)

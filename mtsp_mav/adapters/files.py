@@ -13,10 +13,11 @@ from ..core.text import InputFileError, parse_json, parse_yaml
 
 
 def read_text(path: str | Path, what: str = "file") -> str:
-    """The file's text as UTF-8; unreadable or non-UTF-8 files raise InputFileError."""
+    """The file's text as UTF-8 (a leading byte order mark, as Windows editors write, dropped);
+    unreadable or non-UTF-8 files raise InputFileError."""
     p = Path(path)
     try:
-        return p.read_text(encoding="utf-8")
+        return p.read_text(encoding="utf-8-sig")
     except OSError as exc:
         raise InputFileError(f"{p}: cannot read {what} ({exc.strerror or exc})") from None
     except UnicodeDecodeError as exc:

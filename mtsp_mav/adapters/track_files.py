@@ -49,7 +49,7 @@ def read_tracks_csv(path: str | Path, origin: Origin | None = None,
     """Reports from a CSV track file (see the module docstring); `sysids` maps target -> sysid (else 0)."""
     p = Path(path)
     try:
-        with open(p, newline="", encoding="utf-8") as fh:
+        with open(p, newline="", encoding="utf-8-sig") as fh:   # (-sig: Excel's "CSV UTF-8" starts with a BOM)
             return _sorted(list(_csv_reports(p, csv.reader(fh), origin, dict(sysids or {}))))
     except OSError as exc:
         raise TrackFileError(f"{p}: cannot read track file ({exc.strerror})") from None

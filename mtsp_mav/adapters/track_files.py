@@ -91,7 +91,9 @@ def _csv_reports(p: Path, reader: Any, origin: Origin | None, sysids: dict[str, 
                 value = float(text)
             except ValueError:
                 raise TrackFileError(f"{p}: line {line}: column {name!r}: not a number ({text!r})") from None
-            if not math.isfinite(value) or not lo <= value <= hi:
+            if not math.isfinite(value):
+                raise TrackFileError(f"{p}: line {line}: column {name!r}: not a finite number ({text!r})")
+            if not lo <= value <= hi:
                 raise TrackFileError(f"{p}: line {line}: column {name!r}: {text} is out of range [{lo:g}, {hi:g}]")
             return value
 

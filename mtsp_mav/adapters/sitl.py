@@ -4,7 +4,8 @@ ArduCopter (`ardupilot-sitl`) and PX4 with its built-in SIH quadrotor (`px4-sitl
 The launcher (`ardupilot-sitl`, see ../shared/sitl/README.md) runs the unmodified firmware
 headless; each vehicle needs its own instance number N (TCP 5760 + 10 N and the simulator's
 own ports), so instances are claimed with an exclusive lock file, which keeps parallel test
-workers and other users of the machine apart. The process quits when its parent exits, so
+workers and other users of the machine apart; the vehicle's processes inherit the lock, so an
+instance whose firmware outlived the run that started it stays claimed. The process quits when its parent exits, so
 it is started in its own session from the process that stays alive, and stopped with
 SIGTERM (SIGKILL if it lingers).
 
@@ -157,9 +158,13 @@ class SitlVehicle:
                 "--out", f"udp:127.0.0.1:{self.udp_port}", "--speedup", f"{speedup:g}"]
 
     def _spawn(self, args: list[str]) -> None:
+        """Start the launcher holding the instance's lock too: the lock is then held while any process
+        of the vehicle lives, so a run killed without stopping it (a SIGKILL, a CI job cancelled) leaves
+        an instance that the next run skips instead of one it collides with."""
+        keep = () if self._lock is None else (self._lock.fileno(),)
         with open(self.log_path, "wb") as log:
             self.proc = subprocess.Popen(args, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
-                                         start_new_session=True)
+                                         start_new_session=True, pass_fds=keep)
 
     @property
     def url(self) -> str:

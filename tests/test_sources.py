@@ -59,6 +59,31 @@ def test_csv_lat_lon_round_trip_sorted_with_velocity(tmp_path):
         assert r.source == "csv" and r.sysid == (101 if r.target == "a" else 0)
 
 
+@pytest.mark.parametrize("sep", [";", "\t"])
+def test_csv_separated_by_semicolons_or_tabs_reads_as_with_commas(tmp_path, sep):
+    # spreadsheets in locales whose decimal mark is a comma write ";" between columns
+    rows = [["time", "target", "east", "north"], ["0", "a", "1.5", "-2"], ["0.5", "b", "3", "4"]]
+    (tmp_path / "comma.csv").write_text("".join(",".join(r) + "\n" for r in rows))
+    (tmp_path / "other.csv").write_text("".join(sep.join(r) + "\n" for r in rows))
+    other = read_tracks_csv(tmp_path / "other.csv")
+    assert other == read_tracks_csv(tmp_path / "comma.csv")
+    assert [(r.target, r.t_s, r.east_m, r.north_m) for r in other] == [("a", 0.0, 1.5, -2.0), ("b", 0.5, 3.0, 4.0)]
+
+
+def test_csv_with_decimal_commas_names_the_cell(tmp_path):
+    path = tmp_path / "t.csv"
+    path.write_text("time;target;east;north\n0;a;1,5;2\n")
+    with pytest.raises(TrackFileError, match=r"t\.csv: line 2: column 'east': not a number \('1,5'\)"):
+        read_tracks_csv(path)
+
+
+def test_empty_csv_says_it_is_empty(tmp_path):
+    path = tmp_path / "t.csv"
+    path.write_text("")
+    with pytest.raises(TrackFileError, match="empty file"):
+        read_tracks_csv(path)
+
+
 def test_csv_local_frame_and_scenario_dispatch(tmp_path):
     path = _write_csv(tmp_path / "t.csv", [" Time", "target", "east", "north", "ve", "vn"],
                       [["2", "b", "5", "6", "", ""], ["1", "a", "1.5", "-2", "0.5", "0"], []])

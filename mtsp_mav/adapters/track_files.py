@@ -5,7 +5,9 @@ Two formats:
 * CSV with a header row: `time,target` and either `east,north` (local metres) or `lat,lon`
   (degrees, converted through the scenario origin); optional velocity columns `ve,vn` or
   `vel_east,vel_north` (m/s; empty cells mean "no velocity"). If both east/north and
-  lat/lon are present, east/north are used. Times are seconds of scenario time.
+  lat/lon are present, east/north are used. Times are seconds of scenario time. Columns are
+  separated by commas, or by semicolons or tabs when the header has no comma (as spreadsheets
+  write CSV in locales whose decimal mark is a comma; the numbers must still use a point).
 * MAVLink telemetry logs (`.tlog`, as QGroundControl and MAVProxy write them: each message
   preceded by its 8-byte big-endian microsecond Unix timestamp) holding ADSB_VEHICLE,
   FOLLOW_TARGET or GLOBAL_POSITION_INT from target sysids (ADSB_VEHICLE may also be matched
@@ -18,6 +20,7 @@ Every problem raises `TrackFileError` with one line naming the file, line and co
 from __future__ import annotations
 
 import csv
+import itertools
 import math
 import struct
 from pathlib import Path
@@ -50,13 +53,22 @@ def read_tracks_csv(path: str | Path, origin: Origin | None = None,
     p = Path(path)
     try:
         with open(p, newline="", encoding="utf-8-sig") as fh:   # (-sig: Excel's "CSV UTF-8" starts with a BOM)
-            return _sorted(list(_csv_reports(p, csv.reader(fh), origin, dict(sysids or {}))))
+            header = fh.readline()
+            reader = csv.reader(itertools.chain([header] if header else [], fh), delimiter=csv_delimiter(header))
+            return _sorted(list(_csv_reports(p, reader, origin, dict(sysids or {}))))
     except OSError as exc:
         raise TrackFileError(f"{p}: cannot read track file ({exc.strerror})") from None
     except UnicodeDecodeError:
         raise TrackFileError(f"{p}: not a UTF-8 text file") from None
     except csv.Error as exc:
         raise TrackFileError(f"{p}: not valid CSV ({exc})") from None
+
+
+def csv_delimiter(header: str) -> str:
+    """The column separator a header line uses: a comma, else a semicolon or a tab if it has one."""
+    if "," in header:
+        return ","
+    return next((d for d in (";", "\t") if d in header), ",")
 
 
 def _csv_reports(p: Path, reader: Any, origin: Origin | None, sysids: dict[str, int]) -> Iterable[TargetReport]:

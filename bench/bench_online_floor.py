@@ -45,7 +45,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from bench_stress import CLIMB, _at, make_scenario, retime_independently, true_track  # noqa: E402
-from mtsp_mav.core.evaluate import build_plan, orders_value  # noqa: E402
+from mtsp_mav.core.evaluate import build_plan, orders_from_plan, orders_value  # noqa: E402
 from mtsp_mav.core.mission import vehicle_altitude  # noqa: E402
 from mtsp_mav.core.piecewise import with_tracks  # noqa: E402
 from mtsp_mav.core.planners.exact import solve_exact  # noqa: E402
@@ -127,8 +127,8 @@ def _manoeuvre(vel: np.ndarray, cruise: float, rng: random.Random) -> np.ndarray
 
 
 def _index_orders(plan: Plan, p: Problem) -> tuple[tuple[int, ...], ...]:
-    index = {tid: j for j, tid in enumerate(p.target_ids)}
-    return tuple(tuple(index[v.target] for v in r.visits) for r in plan.routes)
+    """The plan's visiting orders in index form, hashable (a candidate set's key)."""
+    return tuple(map(tuple, orders_from_plan(p, plan)))
 
 
 def hedged_plan(p: Problem, t: float, rng: random.Random, hedge: Hedge) -> Plan:
@@ -172,6 +172,8 @@ def informed_reactive(base: Problem, tracks, starts: np.ndarray, hedge: Hedge = 
 
 
 def run(seed: int, tuned: bool, hedge: Hedge = Hedge()) -> dict:
+    """One scenario: the clairvoyant optimum, the informed reactive planner on present velocities
+    and, if the hedge samples, hedged too (`hedged`)."""
     scn = make_scenario(seed, tuned)
     tracks = {t.id: true_track(scn, t.id) for t in scn.targets}
     starts = np.array([T0_S + vehicle_altitude(scn, v.id) / CLIMB for v in scn.vehicles])
@@ -179,19 +181,19 @@ def run(seed: int, tuned: bool, hedge: Hedge = Hedge()) -> dict:
     clair = solve_exact(with_tracks(base, tracks, before="hold"))
     check = retime_independently(scn, starts, clair.orders, tracks)
     assert abs(check - clair.value) < 1e-3 * clair.value, (seed, check, clair.value)
-    value, plans = informed_reactive(base, tracks, starts, dataclasses.replace(hedge, seed=1000 + seed))
-    assert value >= clair.value - 1e-6 * clair.value, (seed, value, clair.value)   # a strategy cannot beat the optimum
-    return {"seed": seed, "tuned": tuned, "k": len(scn.vehicles), "n": len(scn.targets), "clairvoyant": clair.value,
-            "reactive": value, "plans": plans}
-
-
-def _run_both(job: tuple[int, bool, Hedge]) -> dict:
-    """One scenario planned on present velocities and, if the hedge samples, hedged too."""
-    seed, tuned, hedge = job
-    row = run(seed, tuned)
+    value, plans = informed_reactive(base, tracks, starts)
+    row = {"seed": seed, "tuned": tuned, "k": len(scn.vehicles), "n": len(scn.targets), "clairvoyant": clair.value,
+           "reactive": value, "plans": plans}
     if hedge.samples:
-        row["hedged"] = run(seed, tuned, hedge)["reactive"]
+        row["hedged"], _ = informed_reactive(base, tracks, starts, dataclasses.replace(hedge, seed=1000 + seed))
+    for key in ("reactive", "hedged"):
+        if key in row:   # a strategy cannot beat the optimum
+            assert row[key] >= clair.value - 1e-6 * clair.value, (seed, key, row[key], clair.value)
     return row
+
+
+def _run_job(job: tuple[int, bool, Hedge]) -> dict:
+    return run(*job)
 
 
 def _label(r: dict) -> str:
@@ -246,7 +248,7 @@ def main() -> None:
     jobs = [(seed, tuned, hedge) for seed in range(args.scenarios) for tuned in (False, True)]
     with ProcessPoolExecutor(args.jobs) as pool:
         rows = []
-        for r in pool.map(_run_both, jobs):
+        for r in pool.map(_run_job, jobs):
             rows.append(r)
             print(f"{_label(r)}: K={r['k']} n={r['n']} clairvoyant {r['clairvoyant']:.2f} reactive {r['reactive']:.2f} "
                   f"ratio {r['reactive'] / r['clairvoyant']:.3f}"

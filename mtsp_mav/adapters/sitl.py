@@ -4,10 +4,10 @@ ArduCopter (`ardupilot-sitl`) and PX4 with its built-in SIH quadrotor (`px4-sitl
 The launcher (`ardupilot-sitl`, see ../shared/sitl/README.md) runs the unmodified firmware
 headless; each vehicle needs its own instance number N (TCP 5760 + 10 N and the simulator's
 own ports), so instances are claimed with an exclusive lock file, which keeps parallel test
-workers and other users of the machine apart; the vehicle's processes inherit the lock, so an
-instance whose firmware outlived the run that started it stays claimed. The process quits when its parent exits, so
-it is started in its own session from the process that stays alive, and stopped with
-SIGTERM (SIGKILL if it lingers).
+workers and other users of the machine apart. The ArduCopter process quits when its parent
+exits, so it is started in its own session from the process that stays alive, and stopped with
+SIGTERM (SIGKILL if it lingers). PX4 was seen to outlive a run killed without stopping it, so
+the vehicle's processes inherit the lock: such an instance stays claimed until its firmware ends.
 
 The two launchers differ only in their arguments and in who dials whom: ArduCopter sends to a
 UDP port the ground station listens on (`udpin`); PX4 instance N listens on 18570 + N and answers

@@ -230,6 +230,20 @@ def score_catches(records, samples, tracks, radius: float) -> dict:
             "expected_false": sum(1.0 - r.get("probability", 1.0) for r in catches)}
 
 
+def reassignments(records) -> int:
+    """Targets handed from one vehicle to another between consecutive adopted plans (the journal's `plan`
+    records): how often the loop changed its mind about who catches what, the churn hysteresis is for."""
+    moved, before = 0, None
+    for r in records:
+        if r["event"] != "plan":
+            continue
+        now = {v["target"]: route["vehicle"] for route in r["routes"] for v in route["visits"]}
+        if before is not None:
+            moved += sum(1 for tid, vid in now.items() if tid in before and before[tid] != vid)
+        before = now
+    return moved
+
+
 def run_one(seed: int, tuned: bool, source: str, noise_m: float = NOISE_M) -> dict:
     import json
     scn = make_scenario(seed, tuned, noise_m)
@@ -266,6 +280,7 @@ def run_one(seed: int, tuned: bool, source: str, noise_m: float = NOISE_M) -> di
     return {"seed": seed, "tuned": tuned, "source": source, "k": len(scn.vehicles), "n": len(scn.targets),
             "caught": caught, "realised": summary["makespan_realised"], "clairvoyant": clair.value, "reactive": reactive,
             "clair_status": clair.status, "replans": len(summary["replans"]) - 1, "wall": wall,
+            "reassigned": reassignments(records),
             "by_report": sum(1 for t in summary["targets"] if t.get("evidence") == "report"),
             "unusable": [v["id"] for v in summary["vehicles"] if v.get("unusable")], **truth}
 
@@ -285,6 +300,7 @@ def _stats(rows: list[dict]) -> str:
     ratio += f" (informed reactive planner: median {statistics.median(floor):.3f}, worst {floor[-1]:.3f})"
     return (f"{caught}/{total} targets caught ({100.0 * caught / total:.1f} %), {len(full)}/{len(rows)} runs "
             f"complete; realised/clairvoyant {ratio}; re-plans median {statistics.median(r['replans'] for r in rows):.0f}; "
+            f"targets reassigned {sum(r['reassigned'] for r in rows)}; "
             f"false catches {sum(r['false_catches'] for r in rows)} ({sum(r['expected_false'] for r in rows):.1f} "
             f"expected by the claims' own probabilities; worst true approach "
             f"{max(r['worst_approach'] for r in rows):.2f} m), late claims {sum(r['late_claims'] for r in rows)}; "
@@ -305,7 +321,7 @@ def _line(r: dict) -> str:
     return (f"{_run_name(r)}: K={r['k']} n={r['n']} caught "
             f"{r['caught']}/{r['n']} realised {r['realised']} clairvoyant {r['clairvoyant']:.1f} "
             f"reactive {r['reactive']:.1f} "
-            f"ratio {ratio} re-plans {r['replans']} unusable {r['unusable']} false {r['false_catches']} "
+            f"ratio {ratio} re-plans {r['replans']} reassigned {r['reassigned']} unusable {r['unusable']} false {r['false_catches']} "
             f"(worst {r['worst_approach']:.2f} m) late {r['late_claims']} ({r['wall']:.1f} s)")
 
 

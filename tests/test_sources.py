@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import csv
 import math
+import struct
 
 import numpy as np
 import pymap3d
@@ -208,3 +209,37 @@ def test_tlog_adsb_latitudes_off_the_globe_are_not_targets(tmp_path):
     write_tlog(path, [(T0, 102, good), (T0 + 1, 102, north), (T0 + 2, 102, south), (T0 + 3, 102, far)])
     reports = read_tlog(path, ORIGIN, {102: "b"})
     assert [(r.t_s, round(r.east_m, 1), round(r.north_m, 1)) for r in reports] == [(0.0, 5.0, 6.0)]   # degE7: cm
+
+
+def test_tlog_cut_off_in_a_new_message_type_under_a_bin_directory(tmp_path):
+    """A log whose last frame, cut off, is the first of its type (a HEARTBEAT after the targets'
+    positions) gave a traceback from pymavlink's index; a log in a directory named bin was executed
+    as a program. Both read up to the last whole frame, as written."""
+    hb = M.MAVLink_heartbeat_message(M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_ARDUPILOTMEGA, 0, 0, 4, 3)
+    written = [(T0 + i, 101, _gpi(float(i), 2.0 * i)) for i in range(4)]
+    (tmp_path / "bin").mkdir()
+    for path in (tmp_path / "cut.tlog", tmp_path / "bin" / "f.tlog"):
+        write_tlog(path, [*written, (T0 + 5, 1, hb)])
+        path.write_bytes(path.read_bytes()[:-3])
+        path.chmod(0o755)
+        reports = read_tlog(path, ORIGIN, {101: "a"})
+        assert [r.t_s for r in reports] == [0.0, 1.0, 2.0, 3.0]
+        for r, (_, _, m) in zip(reports, written):
+            e, n = _enu(m.lat / 1e7, m.lon / 1e7)
+            assert abs(r.east_m - e) < 1e-3 and abs(r.north_m - n) < 1e-3
+
+
+def test_tlog_frames_after_garbage_and_in_mavlink_1(tmp_path):
+    """Bytes that are no frame (before the first, between two) are skipped to the next whole frame;
+    MAVLink 1 frames read as MAVLink 2 ones do."""
+    from pymavlink.dialects.v10 import ardupilotmega as M1
+    v1 = M1.MAVLink(None, srcSystem=101, srcComponent=1)
+    path = tmp_path / "g.tlog"
+    write_tlog(path, [(T0 + i, 101, _gpi(float(i), 0.0)) for i in range(3)])
+    frames = path.read_bytes()
+    one = M1.MAVLink_global_position_int_message(0, *_geo(7.0, 0.0), 0, 0, 0, 0, 0, 65535).pack(v1)
+    step = len(frames) // 3
+    path.write_bytes(b"\xfd\x09garbage\xfe" + frames[:step] + bytes(range(250, 256)) * 3 + frames[step:]
+                     + struct.pack(">Q", int((T0 + 7) * 1e6)) + one)
+    reports = read_tlog(path, ORIGIN, {101: "a"})
+    assert [(r.t_s, round(r.east_m, 1)) for r in reports] == [(0.0, 0.0), (1.0, 1.0), (2.0, 2.0), (7.0, 7.0)]

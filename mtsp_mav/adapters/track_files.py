@@ -24,13 +24,13 @@ import itertools
 import math
 import struct
 from pathlib import Path
-from typing import Any, Iterable, Mapping
+from typing import Any, Iterable, Iterator, Mapping
 
 from ..core.errors import InputError
 from ..core.geodesy import Origin
 from ..core.scenario import MAX_DISTANCE_M, MAX_SPEED_MPS, MAX_TIME_S
 from ..core.target_report import TargetReport
-from .link.connection import mavlink, mavutil
+from .link.connection import mavlink
 from .link.station import target_report
 
 TARGET_MESSAGES = ("ADSB_VEHICLE", "FOLLOW_TARGET", "GLOBAL_POSITION_INT")
@@ -142,37 +142,31 @@ def read_tlog(path: str | Path, origin: Origin | None, sysid_targets: Mapping[in
         raise TrackFileError(f"{p}: cannot read telemetry log (no such file)")
     icao = dict(icao_targets or {})
     try:
-        conn = mavutil.mavlink_connection(str(p), notimestamps=False, robust_parsing=True)
+        data = p.read_bytes()
     except OSError as exc:
         raise TrackFileError(f"{p}: cannot read telemetry log ({exc.strerror or exc})") from None
     reports: list[TargetReport] = []
     first: float | None = None
     seen = 0
     fix_types: dict[int, int] = {}   # sysid -> latest GPS_RAW_INT fix_type (GLOBAL_POSITION_INT without a fix is no report)
-    try:
-        while (msg := conn.recv_match(blocking=False)) is not None:
-            kind = msg.get_type()
-            if kind == "BAD_DATA":
-                continue
-            seen += 1
-            stamp = float(msg._timestamp)
-            first = stamp if first is None else first
-            src = msg.get_srcSystem()
-            if kind == "GPS_RAW_INT":
-                fix_types[src] = msg.fix_type
-                continue
-            if kind not in TARGET_MESSAGES:
-                continue
-            target = icao.get(msg.ICAO_address) if kind == "ADSB_VEHICLE" else None
-            target = target or sysid_targets.get(src)
-            if target is None:
-                continue
-            report = target_report(target, src, kind, msg, origin, stamp - (first if t0 is None else t0),
-                                   fix_types.get(src))
-            if report is not None and _plausible(msg, report):
-                reports.append(report)
-    finally:
-        conn.close()
+    for stamp, msg in tlog_frames(data):
+        kind = msg.get_type()
+        seen += 1
+        first = stamp if first is None else first
+        src = msg.get_srcSystem()
+        if kind == "GPS_RAW_INT":
+            fix_types[src] = msg.fix_type
+            continue
+        if kind not in TARGET_MESSAGES:
+            continue
+        target = icao.get(msg.ICAO_address) if kind == "ADSB_VEHICLE" else None
+        target = target or sysid_targets.get(src)
+        if target is None:
+            continue
+        report = target_report(target, src, kind, msg, origin, stamp - (first if t0 is None else t0),
+                               fix_types.get(src))
+        if report is not None and _plausible(msg, report):
+            reports.append(report)
     if seen == 0:
         raise TrackFileError(f"{p}: no MAVLink messages (not a telemetry log?)")
     if not reports:
@@ -180,6 +174,36 @@ def read_tlog(path: str | Path, origin: Origin | None, sysid_targets: Mapping[in
         raise TrackFileError(f"{p}: {seen} messages but no usable {'/'.join(TARGET_MESSAGES)} from target sysids "
                              f"({wanted})")
     return _sorted(reports)
+
+
+def tlog_frames(data: bytes) -> Iterator[tuple[float, Any]]:
+    """(Unix seconds, message) for each whole frame of a .tlog (8-byte big-endian microseconds, then a
+    MAVLink 1 or 2 frame). What is no frame of a known message with a good checksum (garbage, a frame
+    cut off at the end of the log) is skipped a byte at a time, up to the next frame.
+
+    Not pymavlink's file reader: `mavlink_connection` executes a file whose path has a /bin/ in it,
+    and its index of a log fails (AttributeError) when a message's first frame is the one cut off."""
+    mav = mavlink.MAVLink(None)
+    ofs = 0
+    while ofs + 16 <= len(data):   # the smallest frame: a timestamp, a MAVLink 1 header and checksum
+        marker, length = data[ofs + 8], data[ofs + 9]
+        if marker == mavlink.PROTOCOL_MARKER_V1:
+            size = length + 8
+        elif marker == mavlink.PROTOCOL_MARKER_V2 and ofs + 11 <= len(data):
+            size = length + 12 + (mavlink.MAVLINK_SIGNATURE_BLOCK_LEN if data[ofs + 10] & mavlink.MAVLINK_IFLAG_SIGNED
+                                  else 0)
+        else:
+            ofs += 1
+            continue
+        try:
+            msg = mav.decode(bytearray(data[ofs + 8:ofs + 8 + size])) if ofs + 8 + size <= len(data) else None
+        except mavlink.MAVError:
+            msg = None
+        if msg is None or isinstance(msg, mavlink.MAVLink_unknown):
+            ofs += 1
+            continue
+        yield struct.unpack_from(">Q", data, ofs)[0] * 1e-6, msg
+        ofs += 8 + size
 
 
 def _plausible(msg: Any, report: TargetReport) -> bool:

@@ -122,3 +122,20 @@ def test_cli_report_bad_input(tmp_path, capsys, monkeypatch, setup, args, messag
     assert main(["report", *args]) == 2
     err = capsys.readouterr().err
     assert message in err and err.count("\n") == 1 and err.startswith("mtsp-mav: error: ")
+
+
+def test_cli_report_picture_that_cannot_be_written(tmp_path, capsys, monkeypatch):
+    """--png at a directory, or a picture the file system refuses: one line naming the file, exit 2, and
+    nothing on stdout (the summary used to be printed first, then a traceback, exit 1)."""
+    journal = _write_run(tmp_path / "run.jsonl")
+    (tmp_path / "dir.png").mkdir()
+    assert main(["report", str(journal), "--json", "--png", str(tmp_path / "dir.png")]) == 2
+    out = capsys.readouterr()
+    assert out.out == "" and out.err == f"mtsp-mav: error: --png: {tmp_path / 'dir.png'} is a directory\n"
+
+    def refused(records, png):
+        raise PermissionError(13, "Permission denied", str(png))
+    monkeypatch.setattr("mtsp_mav.app.runreport.plot_run", refused)
+    assert main(["report", str(journal), "--json", "--png", str(tmp_path / "x.png")]) == 2
+    out = capsys.readouterr()
+    assert out.out == "" and out.err == f"mtsp-mav: error: --png: cannot write {tmp_path / 'x.png'} (Permission denied)\n"

@@ -212,6 +212,30 @@ def test_demo_command_json_summary(tmp_path, capsys):
             "summary"} <= kinds
 
 
+def test_demo_outputs_that_cannot_be_written(tmp_path, capsys, monkeypatch):
+    """A --journal or --png that is a directory is refused before the run (it was a traceback, exit 1,
+    the --png one after the whole run); a picture refused after the run still prints the summary,
+    says why in one line and exits 1."""
+    (tmp_path / "d.png").mkdir()
+    (tmp_path / "d.jsonl").mkdir()
+    j = tmp_path / "demo.jsonl"
+    assert main(["demo", "--journal", str(j), "--png", str(tmp_path / "d.png"), "--quiet"]) == 2
+    assert capsys.readouterr().err == f"mtsp-mav: error: --png: {tmp_path / 'd.png'} is a directory\n"
+    assert main(["demo", "--journal", str(tmp_path / "d.jsonl"), "--quiet"]) == 2
+    assert capsys.readouterr().err == f"mtsp-mav: error: --journal: {tmp_path / 'd.jsonl'} is a directory\n"
+    assert not j.exists()
+
+    def refused(records, png):
+        raise PermissionError(13, "Permission denied", str(png))
+    monkeypatch.setattr("mtsp_mav.app.runreport.plot_run", refused)
+    assert main(["demo", "--journal", str(j), "--png", str(tmp_path / "x.png"), "--quiet", "--json"]) == 1
+    out = capsys.readouterr()
+    doc = json.loads(out.out)
+    assert doc["png"] is None and all(t["caught_by"] is not None for t in doc["targets"])
+    assert out.err == f"mtsp-mav: error: --png: cannot write {tmp_path / 'x.png'} (Permission denied)\n"
+    assert read_journal(j)[-1]["event"] == "summary"
+
+
 def test_run_command_bad_input(tmp_path, capsys):
     f = tmp_path / "s.json"
     f.write_text(scenario().model_dump_json(by_alias=True, exclude_none=True))

@@ -6,6 +6,7 @@ exit status 2; nothing is written before the input has been validated.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 from typing import NoReturn, Sequence
@@ -71,6 +72,10 @@ def _check_writable(path: str, suffix: str, flag: str) -> None:
         raise UsageError(f"{flag}: {path} must end in {suffix}")
     if not p.parent.exists():
         raise UsageError(f"{flag}: directory {p.parent} does not exist")
+    if p.is_dir():
+        raise UsageError(f"{flag}: {path} is a directory")
+    if not p.parent.is_dir() or not os.access(p.parent, os.W_OK):
+        raise UsageError(f"{flag}: cannot write in {p.parent}" + ("" if p.parent.is_dir() else " (not a directory)"))
 
 
 def _cmd_export(args: argparse.Namespace) -> int:
@@ -145,11 +150,14 @@ def _cmd_report(args: argparse.Namespace) -> int:
     if not records:
         raise UsageError(f"{args.journal}: no events in the journal")
     summary = summary_from_journal(records)
+    try:   # (before the summary is printed: an error leaves no half output)
+        plot_run(records, png)
+    except OSError as exc:
+        raise UsageError(f"--png: cannot write {png} ({exc.strerror or exc})") from None
     if args.json:
         print(json.dumps(summary, indent=2, allow_nan=False))
     else:
         print_summary(summary)
-    plot_run(records, png)
     if not args.json:
         print(f"wrote {png}")
     return 0

@@ -64,10 +64,17 @@ def _paths(args: argparse.Namespace, name: str) -> tuple[Path, Path]:
     for p, flag in ((journal, "--journal"), (png, "--png")):
         if p.parent.exists() and not p.parent.is_dir():
             raise UsageError(f"{flag}: {p.parent} is not a directory")
-    journal.parent.mkdir(parents=True, exist_ok=True)
-    png.parent.mkdir(parents=True, exist_ok=True)
-    if journal.exists():
-        journal.unlink()   # a journal is one run; it is appended to as the run goes
+        if p.is_dir():
+            raise UsageError(f"{flag}: {p} is a directory")
+        try:
+            p.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise UsageError(f"{flag}: cannot make directory {p.parent} ({exc.strerror or exc})") from None
+        try:   # written now and removed: what cannot be written is said before the run, not after it
+            p.write_bytes(b"")   # (and a journal is one run; it is appended to as the run goes)
+            p.unlink()
+        except OSError as exc:
+            raise UsageError(f"{flag}: cannot write {p} ({exc.strerror or exc})") from None
     return journal, png
 
 
@@ -110,13 +117,20 @@ def _need_origin(scenario, what: str) -> None:
 def _finish(summary: dict[str, Any], journal: Path, png: Path, as_json: bool) -> int:
     from ..adapters.journal import read_journal
     from .runreport import plot_run, print_summary
-    plot_run(read_journal(journal), png)
+    try:   # checked before the run, but the run is done: its summary is printed whatever happens here
+        plot_run(read_journal(journal), png)
+        failed = None
+    except OSError as exc:
+        failed = f"--png: cannot write {png} ({exc.strerror or exc})"
     if as_json:
-        print(json.dumps({**summary, "png": str(png)}, indent=2, allow_nan=False))
+        print(json.dumps({**summary, "png": None if failed else str(png)}, indent=2, allow_nan=False))
     else:
         print_summary(summary)
-        print(f"journal {journal}\npicture {png}")
-    return _exit_status(summary)
+        print(f"journal {journal}" + ("" if failed else f"\npicture {png}"))
+    status = _exit_status(summary)
+    if failed:
+        print(f"mtsp-mav: error: {failed}", file=sys.stderr)
+    return status or (1 if failed else 0)
 
 
 def _why_dropped(target: dict[str, Any]) -> str:

@@ -114,6 +114,11 @@ def test_cli_report(tmp_path, capsys):
     ("", ["empty.jsonl"], "no events"),
     ('{"event":"start","t":0}\n', ["ok.jsonl", "--png", "x.jpg"], "--png: "),
     ('{"event":"start","t":0}\n', ["ok.jsonl", "--png", "nodir/x.png"], "does not exist"),
+    # a traceback each (ValueError drawing the zone, KeyError rebuilding the summary)
+    ('{"event":"start","t":0,"obstacles":[{"id":"z","polygon":[[0,0,1],[5,0,1],[5,5,1]]}]}\n', ["z.jsonl"],
+     "record 1 (start): obstacles[0].polygon[0]: expected two numbers [east, north], got 3"),
+    ('{"event":"start","t":0}\n{"event":"catch","t":2,"target":"x"}\n', ["c.jsonl"],
+     "record 2 (catch): vehicle: missing required field"),
 ])
 def test_cli_report_bad_input(tmp_path, capsys, monkeypatch, setup, args, message):
     monkeypatch.chdir(tmp_path)

@@ -20,6 +20,7 @@ from .scenario import describe_error
 Num = Annotated[float, Strict(), Field(allow_inf_nan=False)]
 Id = Annotated[str, Strict()]
 Pair = Annotated[list[Num], Field(min_length=2)]
+Point = Annotated[list[Num], Field(min_length=2, max_length=2)]   # a vertex, drawn as east, north
 PathPoint = Annotated[list[Num], Field(min_length=3)]
 
 
@@ -49,7 +50,7 @@ class _StartVehicle(_Open):
 
 class _Obstacle(_Open):
     id: Id
-    polygon: Annotated[list[Pair], Field(min_length=1)]
+    polygon: Annotated[list[Point], Field(min_length=1)]
 
 
 class Start(_Record):
@@ -67,8 +68,10 @@ class VehicleAt(_Position, _Record):
     vehicle: Id
 
 
-class Catch(_Targeted, _Position):
+class Catch(_Position):   # (not a _Targeted: its vehicle is required, and named after target and t)
+    target: Id
     t: Num
+    vehicle: Id
 
 
 class Home(_Record):

@@ -243,3 +243,18 @@ def test_tlog_frames_after_garbage_and_in_mavlink_1(tmp_path):
                      + struct.pack(">Q", int((T0 + 7) * 1e6)) + one)
     reports = read_tlog(path, ORIGIN, {101: "a"})
     assert [(r.t_s, round(r.east_m, 1)) for r in reports] == [(0.0, 0.0), (1.0, 1.0), (2.0, 2.0), (7.0, 7.0)]
+
+
+@pytest.mark.parametrize("bad, words", [("x" * 65, "at most 64 characters"), ("a\x1b[31mb", "control character")])
+def test_csv_target_ids_the_scenario_would_refuse(tmp_path, bad, words):
+    """A replay plans for a target it has never heard of, so its id must be one a scenario could have:
+    a 65-character id or one with a control character stopped the replay mid-mission (a pydantic
+    ValidationError at the next re-plan, every target abandoned); now the file is refused, naming the cell."""
+    from mtsp_mav.core.scenario import ScenarioError
+    doc = {"name": "s", "vehicles": [{"id": "v", "speed": 10.0}], "targets": [{"id": bad, "position": [0.0, 0.0]}]}
+    with pytest.raises(ScenarioError, match=words):
+        scenario_from_dict(doc)
+    path = _write_csv(tmp_path / "t.csv", ["time", "target", "east", "north"], [["0", "a", "1", "2"], ["1", bad, "1", "2"]])
+    with pytest.raises(TrackFileError, match=f"t.csv: line 3: column 'target': .*{words}") as info:
+        read_tracks(path, _scenario(), allow_new=True)
+    assert "\n" not in str(info.value)

@@ -26,9 +26,11 @@ import struct
 from pathlib import Path
 from typing import Any, Iterable, Iterator, Mapping
 
+from pydantic import TypeAdapter, ValidationError
+
 from ..core.errors import InputError
 from ..core.geodesy import Origin
-from ..core.scenario import MAX_DISTANCE_M, MAX_SPEED_MPS, MAX_TIME_S
+from ..core.scenario import MAX_DISTANCE_M, MAX_SPEED_MPS, MAX_TIME_S, Ident
 from ..core.target_report import TargetReport
 from .link.connection import mavlink
 from .link.station import target_report
@@ -112,6 +114,8 @@ def _csv_reports(p: Path, reader: Any, origin: Origin | None, sysids: dict[str, 
         target = row[cols["target"]].strip()
         if not target:
             raise TrackFileError(f"{p}: line {line}: column 'target': empty")
+        if (problem := _id_problem(target)) is not None:   # (a replay plans for it: the scenario's rule for ids)
+            raise TrackFileError(f"{p}: line {line}: column 'target': {problem}")
         t = num("time", -MAX_TIME_S, MAX_TIME_S)
         if geo:
             east, north, _ = origin.to_local(num("lat", -90, 90), num("lon", -180, 180))   # type: ignore[union-attr]
@@ -127,6 +131,19 @@ def _csv_reports(p: Path, reader: Any, origin: Origin | None, sysids: dict[str, 
         yield TargetReport(target, sysids.get(target, 0), t, east, north, ve, vn, "csv")
     if count == 0:
         raise TrackFileError(f"{p}: no track rows after the header")
+
+
+_IDENT = TypeAdapter(Ident)
+
+
+def _id_problem(text: str) -> str | None:
+    """Why `text` cannot be a target id (too long, a control character), or None."""
+    try:
+        _IDENT.validate_python(text)
+    except ValidationError as exc:
+        msg = exc.errors()[0]["msg"].removeprefix("Value error, ")
+        return msg[0].lower() + msg[1:]
+    return None
 
 
 # -- MAVLink telemetry logs ------------------------------------------------------------------

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import errno
 import os
-import tempfile
+import secrets
 from pathlib import Path
 
 from ..core.export import NAME_MAX
@@ -36,12 +36,21 @@ def load_scenario(path: str | Path) -> Scenario:
     return scenario_from_dict(data, str(p))
 
 
-def _staged(path: Path, text: str) -> str:
-    """`text` written and synced to a temporary file beside `path`; returns the temporary's name."""
-    fd, tmp = tempfile.mkstemp(prefix=".mtsp-", suffix=".tmp", dir=path.parent)
+def _staged(path: Path, text: str | bytes) -> str:
+    """`text` (or bytes) written and synced to a temporary file beside `path`; returns the temporary's
+    name. The file is created with mode 0o666 less the umask, as a plain open() would make it (a
+    mkstemp file is 0o600, and the rename kept that: a mission exported for a ground station run by
+    another user could not be read by it)."""
+    while True:
+        tmp = str(path.parent / f".mtsp-{secrets.token_hex(8)}.tmp")
+        try:
+            fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+            break
+        except FileExistsError:
+            continue
     try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
-            fh.write(text)
+        with os.fdopen(fd, "wb") as fh:      # text as UTF-8 bytes: "\n" stays "\n" on every platform
+            fh.write(text.encode("utf-8") if isinstance(text, str) else text)
             fh.flush()
             os.fsync(fh.fileno())
     except BaseException:
@@ -57,12 +66,12 @@ def _unlink(path: str | Path) -> None:
         pass
 
 
-def write_atomic(path: str | Path, text: str) -> Path:
+def write_atomic(path: str | Path, text: str | bytes) -> Path:
     """Write via a temporary file in the same directory and rename, so no half file is ever seen."""
     return write_all({Path(path): text})[0]
 
 
-def write_all(files: dict[Path, str]) -> list[Path]:
+def write_all(files: dict[Path, str | bytes]) -> list[Path]:
     """Write every file or none: all are staged to temporary files first (a name the file system
     refuses, a full disk), and only when every one is staged are they renamed into place."""
     for p in files:

@@ -39,3 +39,33 @@ def test_plan_table_and_plot(tmp_path, capsys):
 def test_plot_bad_path_is_refused_before_planning(tmp_path, capsys):
     assert main(["plan", "configs/paper_two_uav.yaml", "--plot", str(tmp_path / "nodir" / "x.png")]) == 2
     assert "--plot" in capsys.readouterr().err
+
+
+def test_plot_path_that_is_a_directory_is_refused_before_planning(tmp_path, capsys):
+    d = tmp_path / "picture.png"
+    d.mkdir()
+    assert main(["plan", "configs/paper_two_uav.yaml", "--plot", str(d)]) == 2
+    out, err = capsys.readouterr()
+    assert out == "" and err.count("\n") == 1 and "--plot" in err and "is a directory" in err
+    assert list(d.iterdir()) == []
+
+
+def test_plot_that_cannot_be_written_is_one_line_and_nothing_printed(tmp_path, capsys, monkeypatch):
+    """The write fails for real after the checks (another process takes the name as a directory):
+    one line naming --plot, exit 2, no plan half printed, no staged file left behind."""
+    import mtsp_mav.app.plot as plot
+    png = tmp_path / "two.png"
+    drawn = plot.plot_plan
+
+    def draw_then_lose_the_name(scenario, plan):
+        data = drawn(scenario, plan)
+        png.mkdir()
+        return data
+    monkeypatch.setattr(plot, "plot_plan", draw_then_lose_the_name)
+    for extra in ([], ["--json"]):
+        if png.exists():
+            png.rmdir()
+        assert main(["plan", "configs/paper_two_uav.yaml", "--plot", str(png), *extra]) == 2
+        out, err = capsys.readouterr()
+        assert out == "" and err.startswith("mtsp-mav: error: --plot: cannot write") and err.count("\n") == 1, err
+        assert [p.name for p in tmp_path.iterdir()] == ["two.png"] and list(png.iterdir()) == []

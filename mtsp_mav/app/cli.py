@@ -36,14 +36,18 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         _check_writable(args.plot, ".png", "--plot")
     progress = None if args.json else _stderr_progress()
     plan = solve(problem_from_scenario(scenario), _with_progress(params, progress))
+    if args.plot is not None:      # before anything is printed: a failed write is one line, no half output
+        from ..adapters.files import write_atomic
+        from .plot import plot_plan
+        try:
+            write_atomic(args.plot, plot_plan(scenario, plan))
+        except OSError as exc:
+            raise UsageError(f"--plot: cannot write {args.plot} ({exc.strerror or exc})") from None
     if args.json:
         print(plan_to_json(plan))
     else:
         plan_table(plan)
-    if args.plot is not None:
-        from .plot import plot_plan
-        plot_plan(scenario, plan, args.plot)
-        if not args.json:
+        if args.plot is not None:
             print(f"wrote {args.plot}")
     return 0
 

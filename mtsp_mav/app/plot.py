@@ -1,7 +1,7 @@
 """Plan pictures with matplotlib: target tracks, vehicle routes, catch points, zones."""
 from __future__ import annotations
 
-from pathlib import Path
+import io
 
 from matplotlib import rcParams
 from matplotlib.figure import Figure
@@ -10,8 +10,8 @@ from ..core.plan import Plan
 from ..core.scenario import Scenario
 
 
-def plot_plan(scenario: Scenario, plan: Plan, path: str | Path) -> None:
-    """Draw the plan like the paper's Fig. 4a / Fig. 5 and save it as a PNG."""
+def plot_plan(scenario: Scenario, plan: Plan) -> bytes:
+    """Draw the plan like the paper's Fig. 4a / Fig. 5; returns the PNG (the shell writes it)."""
     fig = Figure(figsize=(7.5, 7.0), dpi=110)   # no pyplot: no GUI backend chosen or forced
     ax = fig.subplots()
     t_end = max([plan.value if plan.objective == "makespan" else 0.0] + [r.return_time_s for r in plan.routes])
@@ -44,4 +44,6 @@ def plot_plan(scenario: Scenario, plan: Plan, path: str | Path) -> None:
     ax.grid(True, alpha=0.3)
     ax.legend(loc="best", fontsize=8)
     fig.tight_layout()
-    fig.savefig(path)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    return buf.getvalue()

@@ -146,3 +146,38 @@ def test_subprocess_no_traceback(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "mtsp_mav", "plan", str(f), "--time-limit", "-3"],
                           capture_output=True, text=True)
     assert proc.returncode == 2 and "--time-limit" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+
+
+def _fleet(n_vehicles, target_sysids=(), vehicle_sysids=None):
+    doc = copy.deepcopy(BASE)
+    doc["vehicles"] = [{"id": f"v{i}", "speed": 10.0, "start": [i, 0]} for i in range(n_vehicles)]
+    for i, sysid in (vehicle_sysids or {}).items():
+        doc["vehicles"][i]["sysid"] = sysid
+    for t, sysid in zip(doc["targets"], target_sysids):
+        t["sysid"] = sysid
+    return doc
+
+
+@pytest.mark.parametrize("n, target_sysids, vehicle_sysids", [
+    (254, (), None),                    # exactly MAVLink's 254: every one used
+    (253, (7,), None),                  # one taken by a target
+    (252, (1, 254), {100: 9}),          # taken at both ends and by a vehicle in the middle
+])
+def test_a_fleet_that_fits_in_254_sysids_gets_distinct_free_ones(n, target_sysids, vehicle_sysids):
+    from mtsp_mav.core.scenario import scenario_from_dict
+    s = scenario_from_dict(_fleet(n, target_sysids, vehicle_sysids))
+    got = [v.sysid for v in s.vehicles]
+    # the truth, counted here: vehicles without a sysid take the lowest free ones in order
+    taken = set(target_sysids) | set((vehicle_sysids or {}).values())
+    free = iter(x for x in range(1, 255) if x not in taken)
+    want = [(vehicle_sysids or {}).get(i) or next(free) for i in range(n)]
+    assert got == want and len(set(got) | set(target_sysids)) == n + len(target_sysids)
+
+
+@pytest.mark.parametrize("n, target_sysids, index", [(255, (), 254), (254, (200,), 253), (300, (3, 4), 252)])
+def test_more_vehicles_than_free_sysids_is_one_line_naming_the_first_left_without(tmp_path, capsys, n,
+                                                                                     target_sysids, index):
+    code, out = _run(tmp_path, _fleet(n, target_sysids), capsys)
+    assert code == 2 and out.out == "" and "Traceback" not in out.err   # it was StopIteration
+    (line,) = out.err.strip().splitlines()
+    assert f"vehicles[{index}].sysid" in line and f"v{index}" in line and "254" in line

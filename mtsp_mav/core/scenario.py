@@ -229,6 +229,12 @@ def _check_sysids(s: Scenario) -> None:
             if item.sysid in seen:
                 raise ValueError(f"{field}[{i}].sysid: sysid {item.sysid} already used by {seen[item.sysid]}")
             seen[item.sysid] = item.id
+    free = 254 - len(seen)      # vehicles without a sysid get the free ones (_with_default_sysids)
+    unset = [i for i, v in enumerate(s.vehicles) if v.sysid is None]
+    if len(unset) > free:
+        i = unset[free]
+        raise ValueError(f"vehicles[{i}].sysid: no sysid left for vehicle {s.vehicles[i].id}: MAVLink has 254 "
+                         f"(1-254), all taken by the other vehicles and the targets with a sysid")
 
 
 def _with_default_sysids(s: Scenario) -> Scenario:

@@ -69,3 +69,14 @@ def test_plot_that_cannot_be_written_is_one_line_and_nothing_printed(tmp_path, c
         out, err = capsys.readouterr()
         assert out == "" and err.startswith("mtsp-mav: error: --plot: cannot write") and err.count("\n") == 1, err
         assert [p.name for p in tmp_path.iterdir()] == ["two.png"] and list(png.iterdir()) == []
+
+
+def test_negative_seed_is_refused_naming_the_flag(capsys):
+    # numpy's default_rng(-1) raises "expected non-negative integer": that was the whole line
+    assert main(["plan", "configs/paper_two_uav.yaml", "--method", "heuristic", "--seed", "-1"]) == 2
+    out, err = capsys.readouterr()
+    assert out == "" and err.count("\n") == 1 and "--seed" in err and "0 or more" in err
+    assert main(["plan", "configs/paper_two_uav.yaml", "--method", "heuristic", "--seed", str(2**70), "--json",
+                 "--time-limit", "1"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert math.isclose(doc["value"], brute_force(load_scenario("configs/paper_two_uav.yaml"))[0], rel_tol=1e-9)

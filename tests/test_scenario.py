@@ -58,6 +58,8 @@ BAD = [
     ("bad planner method", _mutate(["planner"], {"method": "magic"}), ["planner.method"]),
     ("bad time limit", _mutate(["planner"], {"time_limit": -1.0}), ["planner.time_limit"]),
     ("origin latitude", _mutate(["origin"], {"lat": 95.0, "lon": 8.0}), ["origin.lat"]),
+    # numpy's generators refuse it: only the methods that run the heuristic failed, with a line naming no field
+    ("negative seed", _mutate(["planner"], {"seed": -1}), ["planner.seed", "greater than or equal to 0"]),
 ]
 
 

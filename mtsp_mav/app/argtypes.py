@@ -6,14 +6,16 @@ import math
 from typing import Callable
 
 
-def int_range(lo: int, hi: int) -> Callable[[str], int]:
-    """An integer from lo to hi inclusive."""
+def int_range(lo: int, hi: int | None) -> Callable[[str], int]:
+    """An integer from lo to hi inclusive (hi None: no upper bound)."""
     def parse(text: str) -> int:
         try:
             value = int(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-        if not lo <= value <= hi:
+        if hi is None and value < lo:
+            raise argparse.ArgumentTypeError(f"must be {lo} or more, got {text!r}")
+        if hi is not None and not lo <= value <= hi:
             raise argparse.ArgumentTypeError(f"must be between {lo} and {hi}, got {text!r}")
         return value
     return parse

@@ -180,7 +180,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--solver", choices=("highs", "cbc"), default=None, help="MILP solver")
     p.add_argument("--breakpoints", type=int_range(2, 64), default=None, metavar="N",
                    help="--method paper: piecewise-linear points per cost (2-64, default: the scenario's, else 6)")
-    p.add_argument("--seed", type=int, default=None, help="heuristic seed (default: the scenario's, else 0)")
+    p.add_argument("--seed", type=int_range(0, None), default=None, metavar="N",
+                   help="heuristic seed, 0 or more (default: the scenario's, else 0)")
     p.add_argument("--json", action="store_true", help="print the plan document as JSON on stdout")
     p.add_argument("--plot", default=None, metavar="FILE.png", help="draw the plan")
     p.set_defaults(func=_cmd_plan)

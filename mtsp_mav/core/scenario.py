@@ -129,7 +129,7 @@ class PlannerConfig(_Model):
     solver: Literal["highs", "cbc"] = "highs"
     breakpoints: Annotated[int, Strict(), Field(ge=2, le=64)] = 6
     use_all_vehicles: bool = False
-    seed: Annotated[int, Strict()] = 0
+    seed: Annotated[int, Strict(), Field(ge=0)] = 0     # numpy's generators take no negative seed
     gap: Annotated[float, Strict(), Field(allow_inf_nan=False, ge=0, lt=1)] = 1e-6
     obstacle_margin_m: Length = Field(0.0, alias="obstacle_margin")
     horizon_s: Duration | None = Field(None, alias="horizon")

@@ -123,3 +123,65 @@ def test_exported_files_get_the_mode_a_plain_open_gives(tmp_path, capsys, umask)
     assert want == 0o666 & ~umask
     modes = {p.name: stat.S_IMODE(p.stat().st_mode) for p in out.iterdir()}
     assert len(modes) == 4 and set(modes.values()) == {want}, modes
+
+
+def _plan_of_two(tmp_path, capsys):
+    assert main(["plan", TWO, "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    return doc, tmp_path / "plan.json"
+
+
+def _edited_two(tmp_path, edit):
+    doc = yaml.safe_load(open(TWO))
+    edit(doc)
+    scen = tmp_path / "edited.yaml"
+    scen.write_text(yaml.safe_dump(doc))
+    return scen, doc
+
+
+@pytest.mark.parametrize("edit", [
+    lambda d: d["vehicles"][0].update(start=[100, 100], home=[0, 0]),   # moved: the intercepts are not where it flies
+    lambda d: d["vehicles"][0].update(speed=5.0),                       # slower: DO_CHANGE_SPEED and times disagree
+    lambda d: d["targets"][0].update(velocity=[4.0, 4.0]),              # the target goes elsewhere
+], ids=["vehicle moved", "vehicle slower", "target velocity"])
+def test_plan_of_the_scenario_before_an_edit_is_refused(tmp_path, capsys, edit):
+    """The plan names the scenario, but its vehicles or targets changed since: the missions would fly to
+    where the targets were planned to be. Refused naming the vehicle and catch, with the catch time the
+    scenario now gives, computed here in closed form."""
+    from helpers import scalar_catch
+    plan, plan_file = _plan_of_two(tmp_path, capsys)
+    plan_file.write_text(json.dumps(plan))
+    scen, doc = _edited_two(tmp_path, lambda d: (edit(d), d["mission"].update(finish="land")))   # land: a moved
+    # start is not its home, and rtl would be refused for that alone
+    out = tmp_path / "out"
+    assert main(["export", str(plan_file), "--scenario", str(scen), "--out", str(out)]) == 2
+    line = _one_line_error(capsys)
+    assert not out.exists()
+    route = plan["routes"][0]              # uav1's first catch, now
+    v = doc["vehicles"][0]
+    first = next(t for t in doc["targets"] if t["id"] == route["visits"][0]["target"])
+    t_now = scalar_catch(tuple(v["start"]), 0.0, tuple(first["position"]), tuple(first.get("velocity", (0, 0))),
+                         v["speed"])
+    if abs(t_now - route["visits"][0]["time"]) > 1e-6:
+        assert f"vehicle uav1 catches {first['id']} at {route['visits'][0]['time']:.6g} s in the plan but at " \
+               f"{t_now:.6g} s" in line, line
+    else:   # uav1's first catch is unchanged: a later one is named
+        assert "vehicle uav1 catches" in line and "in the plan but at" in line, line
+
+
+@pytest.mark.parametrize("edit, words", [
+    (lambda p: p["routes"].append(json.loads(json.dumps(p["routes"][0]))), "two routes for vehicle uav1"),
+    (lambda p: p["routes"][1]["visits"].append(p["routes"][0]["visits"][0]), "caught twice"),
+    (lambda p: p["routes"][0]["visits"].pop(), "caught by no route"),
+    (lambda p: p["routes"][0].update(vehicle=["uav1"]), "routes[0].vehicle is list, not a string id"),
+    (lambda p: p["routes"][0]["visits"][0].update(target={"id": "A"}), "routes[0].visits[0].target is dict"),
+], ids=["route twice", "target twice", "target left out", "vehicle not a string", "target not a string"])
+def test_plan_that_does_not_cover_its_scenario_is_refused(tmp_path, capsys, edit, words):
+    """A route silently replaced the other, a target left out, or an id that is no string (a traceback)."""
+    plan, plan_file = _plan_of_two(tmp_path, capsys)
+    edit(plan)
+    plan_file.write_text(json.dumps(plan))
+    out = tmp_path / "out"
+    assert main(["export", str(plan_file), "--scenario", TWO, "--out", str(out)]) == 2
+    assert words in _one_line_error(capsys)
+    assert not out.exists()

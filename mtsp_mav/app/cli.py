@@ -97,11 +97,16 @@ def _cmd_export(args: argparse.Namespace) -> int:
         if args.scenario is None:
             raise UsageError(f"export: {source} is a plan; give its scenario with --scenario FILE "
                              f"(for the origin and the vehicles)")
+        from ..core.evaluate import plan_misfit
+        from ..core.problem import problem_from_scenario
         scenario = load_scenario(args.scenario)
         try:
             plan = plan_from_dict(doc)
         except (KeyError, TypeError, ValueError, IndexError) as exc:
             raise UsageError(f"{source}: not a valid plan document ({type(exc).__name__}: {exc})") from None
+        misfit = plan.scenario == scenario.name and plan_misfit(problem_from_scenario(scenario), plan)
+        if misfit:     # (another scenario's name is build_missions' to refuse)
+            raise UsageError(f"{source}: not a plan of {args.scenario} as it is now: {misfit}; plan it again")
     else:
         if args.scenario is not None:
             raise UsageError(f"export: --scenario is only for a plan JSON; {source} is a scenario")

@@ -90,3 +90,37 @@ def orders_from_plan(problem: Problem, plan: Plan) -> list[list[int]]:
 
 
 
+
+
+def plan_misfit(problem: Problem, plan: Plan, tol_s: float = 1e-6) -> str | None:
+    """Why `plan` is not a plan of `problem` as it is now, or None when it is: every route for a vehicle
+    of the problem (one each), every target caught once, and the catch and return times the plan
+    gives are those its orders take in the problem (a plan read from a file, for a scenario edited
+    since: a vehicle moved or slower, a target with another velocity or added)."""
+    vehicles = {vid: k for k, vid in enumerate(problem.vehicle_ids)}
+    index = {tid: j for j, tid in enumerate(problem.target_ids)}
+    seen_vehicles: set[str] = set()
+    caught: dict[str, str] = {}
+    for r in plan.routes:
+        if r.vehicle not in vehicles:
+            return f"route for vehicle {r.vehicle!r}, which scenario {problem.name} does not have"
+        if r.vehicle in seen_vehicles:
+            return f"two routes for vehicle {r.vehicle}"
+        seen_vehicles.add(r.vehicle)
+        for v in r.visits:
+            if v.target not in index:
+                return f"vehicle {r.vehicle} catches target {v.target!r}, which scenario {problem.name} does not have"
+            if v.target in caught:
+                return f"target {v.target} is caught twice (by {caught[v.target]} and {r.vehicle})"
+            caught[v.target] = r.vehicle
+    missing = [tid for tid in problem.target_ids if tid not in caught]
+    if missing:
+        return f"target {missing[0]} of scenario {problem.name} is caught by no route"
+    for r in plan.routes:
+        times, t_home = route_times(problem, vehicles[r.vehicle], [index[v.target] for v in r.visits])
+        planned = [(f"catches {v.target}", v.time_s) for v in r.visits] + [("is home", r.return_time_s)]
+        for (what, t_plan), t_now in zip(planned, [*times, t_home]):
+            if not abs(t_now - t_plan) <= tol_s * max(1.0, abs(t_now)):
+                return (f"vehicle {r.vehicle} {what} at {t_plan:.6g} s in the plan but at {t_now:.6g} s in scenario "
+                        f"{problem.name} (its vehicles or targets changed since the plan was made)")
+    return None

@@ -84,15 +84,21 @@ def plan_from_dict(doc: dict[str, Any]) -> Plan:
     """Read a plan document back (inverse of plan_to_dict)."""
     def fin(x: Any) -> float:
         return math.nan if x is None else float(x)
+
+    def ident(x: Any, where: str) -> str:   # ids are looked up and become file names: strings only
+        if not isinstance(x, str):
+            raise TypeError(f"{where} is {type(x).__name__}, not a string id")
+        return x
     routes = tuple(
         Route(
-            vehicle=r["vehicle"],
-            visits=tuple(Visit(v["target"], float(v["time"]), (float(v["position"][0]), float(v["position"][1])))
-                         for v in r["visits"]),
+            vehicle=ident(r["vehicle"], f"routes[{i}].vehicle"),
+            visits=tuple(Visit(ident(v["target"], f"routes[{i}].visits[{j}].target"), float(v["time"]),
+                               (float(v["position"][0]), float(v["position"][1])))
+                         for j, v in enumerate(r["visits"])),
             return_time_s=float(r["return_time"]),
             path=tuple((float(p[0]), float(p[1]), float(p[2])) for p in r["path"]),
         )
-        for r in doc["routes"]
+        for i, r in enumerate(doc["routes"])
     )
     return Plan(doc["scenario"], doc["objective"], fin(doc["value"]), fin(doc["lower_bound"]), doc["status"],
                 doc["method"], float(doc["solve_seconds"]), routes,

@@ -183,3 +183,39 @@ def test_more_vehicles_than_free_sysids_is_one_line_naming_the_first_left_withou
     assert code == 2 and out.out == "" and "Traceback" not in out.err   # it was StopIteration
     (line,) = out.err.strip().splitlines()
     assert f"vehicles[{index}].sysid" in line and f"v{index}" in line and "254" in line
+
+
+@pytest.mark.parametrize("suffix, text, words", [
+    (".yaml", "name: t\nvehicles: [{id: u1, speed: 10}]\ntargets: [{id: A, position: [1, 2]}]\n"
+              "vehicles: [{id: u2, speed: 12}]\n", ["line 4", "'vehicles' given twice", "line 2"]),
+    (".yaml", "name: t\nvehicles:\n  - id: u1\n    speed: 10\n    speed: 1\ntargets: [{id: A, position: [1, 2]}]\n",
+     ["line 5", "'speed' given twice"]),
+    (".yaml", "name: t\nvehicles: [{id: u1, speed: 10}]\ntargets: [{id: A, position: [1, 2]}]\n"
+              "planner: {method: exact, method: heuristic}\n", ["line 4", "'method' given twice"]),
+    (".json", '{"name": "t", "vehicles": [{"id": "u1", "speed": 10}], "targets": [{"id": "A", "position": [1, 2]}],'
+              ' "targets": [{"id": "B", "position": [5, 5]}]}', ["'targets' given twice"]),
+    (".json", '{"name": "t", "vehicles": [{"id": "u1", "speed": 10, "speed": 1}],'
+              ' "targets": [{"id": "A", "position": [1, 2]}]}', ["'speed' given twice"]),
+], ids=["yaml top", "yaml vehicle", "yaml flow", "json top", "json vehicle"])
+def test_a_key_given_twice_is_refused_in_yaml_and_json(tmp_path, capsys, suffix, text, words):
+    """PyYAML and json.loads keep the last of two keys silently: a second `targets:` dropped the first
+    list and the plan left those targets out."""
+    f = tmp_path / f"s{suffix}"
+    f.write_text(text)
+    assert main(["plan", str(f)]) == 2
+    out = capsys.readouterr()
+    (line,) = out.err.strip().splitlines()
+    assert out.out == "" and str(f) in line, line
+    for w in words:
+        assert w in line, line
+
+
+def test_yaml_merge_keys_may_still_be_overridden(tmp_path):
+    """`<<: *base` then a key of its own is YAML's override, not a key given twice."""
+    f = tmp_path / "s.yaml"
+    f.write_text("name: t\nvehicles:\n  - &base {id: u1, speed: 10, altitude: 40, start: [1, 2]}\n"
+                 "  - {<<: *base, id: u2, speed: 12}\n  - {<<: [*base], id: u3}\n"
+                 "targets: [{id: A, position: [1, 2]}]\n")
+    s = load_scenario(f)
+    got = [(v.id, v.speed_mps, v.altitude_m, v.start) for v in s.vehicles]
+    assert got == [("u1", 10.0, 40.0, (1.0, 2.0)), ("u2", 12.0, 40.0, (1.0, 2.0)), ("u3", 10.0, 40.0, (1.0, 2.0))]

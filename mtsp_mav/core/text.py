@@ -36,22 +36,72 @@ class InputFileError(InputError, ValueError):
     """A file that cannot be used: the message is one line naming the file and the problem."""
 
 
+class _DuplicateKey(ValueError):
+    pass
+
+
+def _unique_pairs(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    """A JSON object whose keys are all distinct (json.loads would keep the last of two silently)."""
+    doc: dict[str, Any] = {}
+    for key, value in pairs:
+        if key in doc:
+            raise _DuplicateKey(key)
+        doc[key] = value
+    return doc
+
+
 def parse_json(text: str, source: str) -> Any:
-    """A JSON document, refused when invalid or nested deeper than MAX_DEPTH."""
+    """A JSON document, refused when invalid, with a key twice in one object, or nested deeper than
+    MAX_DEPTH."""
     try:
-        doc = json.loads(text)
+        doc = json.loads(text, object_pairs_hook=_unique_pairs)
     except json.JSONDecodeError as exc:
         raise InputFileError(f"{source}: not valid JSON: {exc.msg} (line {exc.lineno})") from None
+    except _DuplicateKey as exc:
+        raise InputFileError(f"{source}: key {exc.args[0]!r} given twice in one object (the first would be "
+                             f"ignored)") from None
     except RecursionError:
         raise _too_deep(source) from None
     return check_depth(doc, source)
 
 
+def _check_unique_keys(root: yaml.Node, source: str) -> None:
+    """Refuse a mapping that gives one key twice: PyYAML keeps the last silently, so a second
+    `targets:` dropped the first list. Keys brought in by a merge (`<<: *defaults`) may be given
+    again, as YAML means them to be overridden."""
+    seen_nodes: set[int] = set()
+    stack = [root]
+    while stack:
+        node = stack.pop()
+        if id(node) in seen_nodes:
+            continue
+        seen_nodes.add(id(node))
+        if isinstance(node, yaml.MappingNode):
+            keys: dict[tuple[str, str], yaml.Node] = {}
+            for key, value in node.value:
+                if isinstance(key, yaml.ScalarNode) and key.tag != "tag:yaml.org,2002:merge":
+                    if (key.tag, key.value) in keys:
+                        raise InputFileError(f"{source}: line {key.start_mark.line + 1}: key {key.value!r} given "
+                                             f"twice in one mapping (first on line "
+                                             f"{keys[key.tag, key.value].start_mark.line + 1})")
+                    keys[key.tag, key.value] = key
+                stack.extend((key, value))
+        elif isinstance(node, yaml.SequenceNode):
+            stack.extend(node.value)
+
+
 def parse_yaml(text: str, source: str) -> Any:
-    """A YAML document (safe loader, scientific notation as in YAML 1.2), refused when invalid or
-    nested deeper than MAX_DEPTH."""
+    """A YAML document (safe loader, scientific notation as in YAML 1.2), refused when invalid, with a
+    key twice in one mapping, or nested deeper than MAX_DEPTH."""
     try:
-        doc = yaml.load(text, Loader=_Loader)
+        loader = _Loader(text)
+        try:
+            node = loader.get_single_node()
+            if node is not None:
+                _check_unique_keys(node, source)
+            doc = loader.construct_document(node) if node is not None else None
+        finally:
+            loader.dispose()
     except yaml.YAMLError as exc:
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise InputFileError(f"{source}: not valid YAML: {first}") from None

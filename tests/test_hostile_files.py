@@ -99,6 +99,45 @@ def test_deeply_nested_mock_config(tmp_path, capsys):
     one_line_exit_2(capsys, mocks_main(["--scenario", str(f), "--duration", "1"]), str(f), "nested")
 
 
+def _laughs(levels: int) -> str:
+    """A "billion laughs" block: level i is ten aliases of level i - 1, 10**levels strings in all."""
+    lines = ["  l0: &l0 [ha, ha, ha, ha, ha, ha, ha, ha, ha, ha]"]
+    lines += [f"  l{i}: &l{i} [" + ", ".join([f"*l{i - 1}"] * 10) + "]" for i in range(1, levels + 1)]
+    return "\n".join(lines) + "\n"
+
+
+def test_billion_laughs_in_a_scenario_is_read_in_its_size_not_expanded(tmp_path, capsys):
+    """Aliases share one object; the depth check walked every path (1e9 here) and plan never ended.
+    It now plans at once, as the same scenario without the block (the aliases sit in `sim`)."""
+    import time
+    plain = tmp_path / "plain.yaml"
+    plain.write_text(SCENARIO.read_text())
+    laughs = tmp_path / "laughs.yaml"
+    laughs.write_text(SCENARIO.read_text() + "sim:\n" + _laughs(9))
+    assert main(["plan", str(plain), "--json"]) == 0
+    want = json.loads(capsys.readouterr().out)
+    start = time.monotonic()
+    assert main(["plan", str(laughs), "--json"]) == 0
+    assert time.monotonic() - start < 20
+    got = json.loads(capsys.readouterr().out)
+    assert [r["visits"] for r in got["routes"]] == [r["visits"] for r in want["routes"]]
+
+
+@pytest.mark.parametrize("text, deep", [
+    ("a: &a [*a]\n", True),                                               # contains itself
+    ("x: &x " + "[" * 40 + "]" * 40 + "\ny: " + "[" * 30 + "*x" + "]" * 30 + "\n", True),   # 1 + 30 + 40 levels
+    ("x: &x " + "[" * 40 + "]" * 40 + "\ny: " + "[" * 20 + "*x" + "]" * 20 + "\n", False),  # 1 + 20 + 40 = 61
+])
+def test_depth_through_an_alias_counts_the_path_it_is_reached_by(tmp_path, capsys, text, deep):
+    """The deepest path decides, also when it runs through an anchor first met on a shallower one."""
+    from mtsp_mav.core.text import InputFileError, parse_yaml
+    if deep:
+        with pytest.raises(InputFileError, match="nested deeper than 64"):
+            parse_yaml(text, "s.yaml")
+    else:
+        assert parse_yaml(text, "s.yaml")["y"][0][0] is not None
+
+
 # -- byte order marks (Windows editors and Excel's "CSV UTF-8" write one) ------------------------
 
 BOM = b"\xef\xbb\xbf"

@@ -110,17 +110,35 @@ def parse_yaml(text: str, source: str) -> Any:
     return check_depth(doc, source)
 
 
+def _containers(node: Any) -> list[Any]:
+    children = node.values() if isinstance(node, dict) else node if isinstance(node, list) else ()
+    return [c for c in children if isinstance(c, (dict, list))]
+
+
 def check_depth(doc: Any, source: str) -> Any:
-    """`doc` itself when no list or mapping in it is nested deeper than MAX_DEPTH (iterative walk)."""
-    stack: list[tuple[Any, int]] = [(doc, 1)]
+    """`doc` itself when no list or mapping in it is nested deeper than MAX_DEPTH (iterative walk).
+
+    A YAML alias is the anchored object itself, not a copy, so each list or mapping is measured once
+    (its height: the longest chain of containers below it). Walking every path instead took forever on
+    a "billion laughs" file (nine lists of ten aliases of the one before: 1e9 paths in a few hundred
+    bytes). A document that contains itself (`&a [*a]`) is infinitely deep."""
+    height: dict[int, int] = {}
+    on_path: set[int] = set()
+    stack: list[tuple[Any, bool]] = [(doc, False)]
     while stack:
-        node, depth = stack.pop()
-        children = node.values() if isinstance(node, dict) else node if isinstance(node, list) else ()
-        for child in children:
-            if isinstance(child, (dict, list)):
-                if depth + 1 > MAX_DEPTH:
-                    raise _too_deep(source)
-                stack.append((child, depth + 1))
+        node, children_done = stack.pop()
+        key = id(node)
+        if children_done:
+            on_path.discard(key)
+            height[key] = 1 + max((height[id(c)] for c in _containers(node)), default=0)
+            if height[key] > MAX_DEPTH:
+                raise _too_deep(source)
+        elif key in on_path:
+            raise _too_deep(source)
+        elif key not in height:
+            on_path.add(key)
+            stack.append((node, True))
+            stack.extend((c, False) for c in _containers(node) if id(c) not in height)
     return doc
 
 

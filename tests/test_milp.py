@@ -161,3 +161,33 @@ def test_with_no_fly_zones_the_bound_stays_valid_and_auto_uses_the_dp():
     assert plan.lower_bound <= truth * (1 + 1e-9) <= plan.value * (1 + 2e-9)
     auto = solve(p, SolveParams(method="auto", time_limit_s=5))
     assert auto.extra["auto"] == "exact" and auto.status == "optimal"
+
+
+def test_a_cbc_process_that_dies_leaves_the_incumbent_not_a_traceback(monkeypatch):
+    """CBC 2.10 (PuLP's binary) was seen to die of SIGSEGV given a MIP start and a short -sec in the
+    second round; PuLP raises PulpSolverError, which is no RuntimeError, and `plan --solver cbc` ended
+    in a traceback. Now the method stops there with its best plan and only what it proved."""
+    import pulp
+    from mtsp_mav.core.planners.paper import solve_paper
+    real = pulp.PULP_CBC_CMD.actualSolve
+    calls = []
+
+    def dies_from_the_second_round(self, lp, **kw):
+        calls.append(1)
+        if len(calls) == 1:
+            return real(self, lp, **kw)
+        raise pulp.PulpSolverError("Pulp: Error while trying to execute, use msg=True for more details" + self.path)
+    monkeypatch.setattr(pulp.PULP_CBC_CMD, "actualSolve", dies_from_the_second_round)
+    p = _problem(10, 5, 2, "total", False)      # two rounds with a solver that lives
+    truth = solve_exact(p).value
+    plan = solve_milp(p, MaxRuntime(60), solver="cbc", use_dp_bound=False)
+    assert len(calls) == 2 and plan.extra["stopped"] == "cbc failed" and plan.extra["rounds"] == 2
+    assert plan.value >= truth * (1 - 1e-9) and plan.lower_bound <= truth * (1 + 1e-9)
+    assert math.isclose(plan.value, orders_value(p, [[p.target_ids.index(t) for t in o]
+                                                     for o in plan.orders.values()]), rel_tol=1e-12)
+    calls.append(1)     # from now on every call dies
+    paper = solve_paper(p, MaxRuntime(60), solver="cbc")
+    assert "fallback" in paper.extra and paper.value >= truth * (1 - 1e-9) and paper.lower_bound <= truth * (1 + 1e-9)
+    # and through the dispatcher the CLI uses: a plan, not an exception
+    got = solve(p, SolveParams(method="milp", solver="cbc", time_limit_s=60))
+    assert got.value >= truth * (1 - 1e-9) and got.lower_bound <= truth * (1 + 1e-9)

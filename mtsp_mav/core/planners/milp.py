@@ -52,7 +52,7 @@ class SolveResult:
     orders: list[list[int]] | None
     objective: float
     bound: float
-    status: str            # 'optimal' | 'time_limit' | 'infeasible' | 'no_solution'
+    status: str            # 'optimal' | 'time_limit' | 'infeasible' | 'no_solution' | 'solver_failed'
     times: dict[int, float] = field(default_factory=dict)
     cycles: list[list[int]] = field(default_factory=list)
 
@@ -346,7 +346,10 @@ def _solve_cbc(prob: pulp.LpProblem, time_limit_s: float, warm: bool, gap_rel: f
     if not solver.available():
         raise MilpUnavailable("planner.solver: cbc is not available; use --solver highs")
     try:
-        prob.solve(solver)
+        try:
+            prob.solve(solver)
+        except pulp.PulpSolverError:    # the cbc process died (seen: SIGSEGV on a MIP start with a short -sec)
+            return SolveResult(None, math.inf, -math.inf, "solver_failed")
         text = open(log, errors="replace").read()
     finally:
         try:
@@ -491,6 +494,9 @@ def solve_milp(problem: Problem, stop: StopRule, *, solver: str = "highs", gap: 
             break
         rounds += 1
         res = model.solve(solver, remaining, start=model.set_start(best_orders), gap_rel=min(gap / 10, 1e-7))
+        if res.status == "solver_failed":   # keep the incumbent and the bound proven so far
+            status_note = f"{solver} failed"
+            break
         if res.status == "infeasible":
             # every plan no worse than the incumbent is feasible in the model: the incumbent is optimal
             lb = max(lb, best)

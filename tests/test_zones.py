@@ -422,3 +422,24 @@ def test_catch_from_the_point_where_a_target_leaves_a_zone():
     hand = (40 - 6.74 + 2 + math.dist((-1, -40), (-35.694, -39.018))) / 10
     for x in (ex, 1.0, float(np.nextafter(1.0, 0.0)), float(np.nextafter(1.0, 2.0))):
         assert float(p.catch(0, 1, x, ey, t_exit)) == pytest.approx(t_exit + hand, abs=1e-6)
+
+
+RING = [{"id": "n", "polygon": [[-20, 10], [20, 10], [20, 20], [-20, 20]]},
+        {"id": "s", "polygon": [[-20, -20], [20, -20], [20, -10], [-20, -10]]},
+        {"id": "w", "polygon": [[-20, -20], [-10, -20], [-10, 20], [-20, 20]]},
+        {"id": "e", "polygon": [[10, -20], [20, -20], [20, 20], [10, 20]]}]
+
+
+@pytest.mark.parametrize("vehicle, target", [((0.0, 0.0), (50.0, 0.0)), ((50.0, 0.0), (0.0, 0.0))],
+                         ids=["vehicle walled in", "target walled in"])
+def test_a_walled_off_target_is_not_said_to_be_inside_a_zone(tmp_path, capsys, vehicle, target):
+    """The target stands in the open (shapely: in no zone); only the ring of zones parts it from the
+    vehicle. The line said "(it stays inside a no-fly zone)", which sent the operator to the wrong place."""
+    from shapely.geometry import Point, Polygon
+    assert not any(Polygon(z["polygon"]).intersects(Point(target)) for z in RING)
+    f = tmp_path / "s.yaml"
+    f.write_text(yaml.safe_dump({"vehicles": [{"id": "u", "speed": 10.0, "start": list(vehicle)}],
+                                 "targets": [{"id": "T", "position": list(target)}], "obstacles": RING}))
+    assert main(["plan", str(f)]) == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert "targets[0]: target T cannot be caught" in line and "wall it off from every vehicle" in line, line

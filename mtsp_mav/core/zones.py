@@ -656,7 +656,8 @@ def attach_zones(problem: Any, scenario: Any) -> Any:
         if not any(np.isfinite(space.catch(p, k, j, p.start[k, 0], p.start[k, 1], p.start_time[k]))
                    for k in range(p.k)):
             raise UnreachableError(f"targets[{j}]: target {p.target_ids[j]} cannot be caught by any vehicle within "
-                                   f"the planning horizon of {space.horizon_s:g} s (it stays inside a no-fly zone)")
+                                   f"the planning horizon of {space.horizon_s:g} s (it stays inside a no-fly zone, "
+                                   f"or the zones wall it off from every vehicle)")
     return p
 
 

@@ -219,3 +219,17 @@ def test_yaml_merge_keys_may_still_be_overridden(tmp_path):
     s = load_scenario(f)
     got = [(v.id, v.speed_mps, v.altitude_m, v.start) for v in s.vehicles]
     assert got == [("u1", 10.0, 40.0, (1.0, 2.0)), ("u2", 12.0, 40.0, (1.0, 2.0)), ("u3", 10.0, 40.0, (1.0, 2.0))]
+
+
+@pytest.mark.parametrize("written", ["NO", "no", "On", "yes", "off"])
+def test_an_id_yaml_reads_as_a_boolean_says_to_quote_it(tmp_path, capsys, written):
+    """A target named for Norway (`NO`) or a switch (`on`) is a boolean to YAML 1.1, and the line said only
+    'input should be a valid string (got False)'. Quoted, the same id is taken as written."""
+    f = tmp_path / "s.yaml"
+    text = "name: t\nvehicles: [{id: u1, speed: 10}]\ntargets: [{id: %s, position: [1, 2]}]\n"
+    f.write_text(text % written)
+    assert main(["plan", str(f)]) == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert "targets[0].id" in line and "quote it" in line, line
+    f.write_text(text % f'"{written}"')
+    assert load_scenario(f).targets[0].id == written

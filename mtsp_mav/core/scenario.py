@@ -277,7 +277,10 @@ def describe_error(err: dict[str, Any], prefix: str = "") -> str:
     got = err.get("input")
     shown = repr(got) if not isinstance(got, (dict, list)) else type(got).__name__
     shown = shown if len(shown) <= 40 else shown[:37] + "..."   # a 300-character id stays a short line
-    return f"{loc}: {msg[0].lower() + msg[1:]} (got {shown})"
+    hint = ""
+    if kind == "string_type" and isinstance(got, bool):   # YAML 1.1: an id `no`, `on` or `yes` is a boolean
+        hint = "; YAML reads an unquoted yes/no/on/off/true/false as a boolean, so quote it"
+    return f"{loc}: {msg[0].lower() + msg[1:]} (got {shown}){hint}"
 
 
 _POINT_FIELDS = ("position", "velocity", "start", "home", "polygon")

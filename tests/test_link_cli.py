@@ -196,3 +196,61 @@ def test_signed_upload_with_key_from_environment(tmp_path, capsys, monkeypatch):
         assert main(["upload", str(src), *conn(fleet, "ap"), "--gcs-sysid", "250", "--gcs-compid", "191"]) == 0
         assert "verified by download" in capsys.readouterr().out
         assert same_items(fields(m.items, 1), stored(fleet, "ap"), "ardupilot")
+
+
+class _HeartbeatOnly:
+    """A vehicle that heartbeats (ArduPilot, sysid 1) on a UDP port and answers nothing else, in a
+    thread of its own (the CLI runs its own event loop): raw sockets and pymavlink's encoder only."""
+
+    def __init__(self) -> None:
+        import socket
+        import threading
+        from mtsp_mav.adapters.link.connection import mavlink as M
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.settimeout(0.05)
+        self.port = self.sock.getsockname()[1]
+        self.mav = M.MAVLink(None, srcSystem=1, srcComponent=1)
+        self.hb = M.MAVLink_heartbeat_message(M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_ARDUPILOTMEGA, 1, 0, 3, 3)
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=self._serve, daemon=True)
+
+    def _serve(self) -> None:
+        peer = None
+        while not self.stop.is_set():
+            try:
+                _, peer = self.sock.recvfrom(4096)
+            except OSError:
+                pass
+            if peer is not None:
+                self.sock.sendto(self.hb.pack(self.mav), peer)
+
+    def __enter__(self):
+        self.thread.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.stop.set()
+        self.thread.join(2.0)
+        self.sock.close()
+
+
+def test_upload_to_a_vehicle_that_never_answers_names_the_transfer_timeout(tmp_path, capsys, monkeypatch):
+    """The mission client's own timeout (a MissionTimeout is a TimeoutError) is what the operator is
+    told, not the command's overall cap: that said 'gave up after 190 s' 35 s after the start."""
+    import functools
+    import time
+    from mtsp_mav.adapters.link.mission_client import Timeouts, upload
+    from mtsp_mav.app import cli_link
+    short = Timeouts(step_s=0.3, item_s=0.05, retries=2, patience=4, adaptive=False, bound_s=1.0, per_item_s=0.1)
+    monkeypatch.setattr(cli_link, "upload", functools.partial(upload, timeouts=short))
+    src = tmp_path / "ap.plan"
+    src.write_text(plan_dumps(mission("ardupilot", 6)))
+    with _HeartbeatOnly() as peer:
+        t0 = time.monotonic()
+        assert main(["upload", str(src), "--connect", f"udpout:127.0.0.1:{peer.port}", "--sysid", "1",
+                     "--timeout", "5"]) == 2
+        took = time.monotonic() - t0
+    err = one_line_error(capsys)
+    assert "vehicle sysid 1: mission upload" in err and "gave up after" not in err, err
+    assert took < short.transfer_bound_s(6) + 5.0

@@ -22,7 +22,7 @@ from ..adapters.link.mission_client import download_settled, download_with_id, s
 from ..adapters.link.signing import ENV_VAR, Signing, SigningKeyError, command_line_signing, load_key
 from ..adapters.link.station import GroundStation, VehicleState
 from ..adapters.link.waiting import within
-from ..core.errors import UsageError
+from ..core.errors import MtspError, UsageError
 from ..core.export import (FIRMWARE_TYPE, MissionFile, MissionFileError, check_sendable, for_vehicle, home_item,
                            item_frame, plan_dumps, plan_fence, plan_loads, wpl_dumps, wpl_loads)
 from ..core.geofence import FencePolygon
@@ -95,7 +95,9 @@ def _run(args: argparse.Namespace, coro: Awaitable[T]) -> T:
     async def capped() -> T:
         try:
             return await within(coro, cap)
-        except asyncio.TimeoutError:
+        except asyncio.TimeoutError as exc:
+            if isinstance(exc, MtspError):   # a transfer's own timeout (MissionTimeout) says what timed out
+                raise
             raise UsageError(f"{args.connect}: sysid {args.sysid}: gave up after {cap:g} s") from None
     return asyncio.run(capped())
 

@@ -155,11 +155,16 @@ def _bad_cases(tmp_path, fleet):
         "bad out suffix": (["download", *conn(fleet, "ap"), "--out", str(tmp_path / "x.json")], "must end in .plan"),
         "out dir missing": (["download", *conn(fleet, "ap"), "--out", str(tmp_path / "no" / "x.plan")],
                             "does not exist"),
+        "out name too long": (["download", *conn(fleet, "ap"), "--out", str(tmp_path / ("a" * 260 + ".plan"))],
+                              "File name too long"),    # the OS's ENAMETOOLONG; is_dir raised it as a traceback
+        "out dir name too long": (["download", *conn(fleet, "ap"), "--out", str(tmp_path / ("d" * 260) / "x.plan")],
+                                  "File name too long"),
     }
 
 
 BAD = ["missing file", "invalid json", "invalid wpl", "unknown suffix", "bad url", "not a url", "sysid 0",
-       "no heartbeat", "dialect mismatch", "bad key", "bad out suffix", "out dir missing"]
+       "no heartbeat", "dialect mismatch", "bad key", "bad out suffix", "out dir missing",
+       "out name too long", "out dir name too long"]
 
 
 @pytest.mark.parametrize("case", BAD)

@@ -177,10 +177,13 @@ def cmd_upload(args: argparse.Namespace) -> int:
 def _check_out(path: Path) -> None:
     if path.suffix.lower() not in SUFFIXES:
         raise UsageError(f"--out: {path} must end in .plan or .waypoints")
-    if not path.parent.is_dir():
-        raise UsageError(f"--out: directory {path.parent} does not exist")
-    if path.is_dir():
-        raise UsageError(f"--out: {path} is a directory")
+    try:
+        if not path.parent.is_dir():
+            raise UsageError(f"--out: directory {path.parent} does not exist")
+        if path.is_dir():
+            raise UsageError(f"--out: {path} is a directory")
+    except OSError as exc:          # is_dir passes on only some errors: a name too long for the file system
+        raise UsageError(f"--out: cannot write {path} ({exc.strerror or exc})") from None
 
 
 def _as_item(d: dict[str, Any], seq: int) -> MissionItem:

@@ -172,6 +172,27 @@ def test_render_and_atomic_write(tmp_path):
         render_files("x", {"../evil": missions("ardupilot")}, ("plan",))
 
 
+@pytest.mark.parametrize("umask", [0o022, 0o077, 0o002])
+def test_atomic_write_gives_the_mode_open_gives_new_files(tmp_path, umask):
+    """A written mission file has the permissions the OS gives any new file under the umask (the truth:
+    a file made with open() beside it), not the temporary file's 0o600, which a ground station running
+    as another user could not read; an overwritten file gets them too."""
+    import os
+    import stat
+    old = os.umask(umask)
+    try:
+        (tmp_path / "plain.txt").write_text("x")
+        want = stat.S_IMODE((tmp_path / "plain.txt").stat().st_mode)
+        fresh = write_atomic(tmp_path / "fresh.plan", "{}\n")
+        (tmp_path / "old.waypoints").write_text("old\n")
+        again = write_atomic(tmp_path / "old.waypoints", "QGC WPL 110\n")
+    finally:
+        os.umask(old)
+    assert want == 0o666 & ~umask
+    assert stat.S_IMODE(fresh.stat().st_mode) == want and stat.S_IMODE(again.stat().st_mode) == want
+    assert again.read_text() == "QGC WPL 110\n" and not list(tmp_path.glob(".*.tmp"))
+
+
 def test_plan_refuses_a_home_item_it_cannot_carry():
     m = missions("ardupilot")
     odd = replace(m, items=(replace(m.items[0], param1=3.0), *m.items[1:]))

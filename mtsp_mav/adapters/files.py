@@ -36,18 +36,23 @@ def load_scenario(path: str | Path) -> Scenario:
     return scenario_from_dict(data, str(p))
 
 
-def _staged(path: Path, text: str | bytes) -> str:
-    """`text` (or bytes) written and synced to a temporary file beside `path`; returns the temporary's
-    name. The file is created with mode 0o666 less the umask, as a plain open() would make it (a
-    mkstemp file is 0o600, and the rename kept that: a mission exported for a ground station run by
-    another user could not be read by it)."""
-    while True:
-        tmp = str(path.parent / f".mtsp-{secrets.token_hex(8)}.tmp")
+def _temporary_beside(path: Path) -> tuple[int, str]:
+    """A new file beside `path`, open for writing, with the mode open() gives new files (0o666 less
+    the umask): mkstemp's 0o600 stayed on the file once renamed, and a mission file downloaded or
+    exported for a ground station that runs as another user could not be read by it."""
+    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_BINARY", 0)
+    for _ in range(100):
+        tmp = str(path.parent / f".mtsp-{secrets.token_hex(6)}.tmp")
         try:
-            fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
-            break
+            return os.open(tmp, flags, 0o666), tmp
         except FileExistsError:
             continue
+    raise FileExistsError(errno.EEXIST, "no free temporary file name", str(path.parent))
+
+
+def _staged(path: Path, text: str | bytes) -> str:
+    """`text` (or bytes) written and synced to a temporary file beside `path`; returns the temporary's name."""
+    fd, tmp = _temporary_beside(path)
     try:
         with os.fdopen(fd, "wb") as fh:      # text as UTF-8 bytes: "\n" stays "\n" on every platform
             fh.write(text.encode("utf-8") if isinstance(text, str) else text)

@@ -10,7 +10,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from mtsp_mav.core.export import MissionFileError, plan_dict, plan_fence, plan_dumps, plan_loads, render_files, wpl_dumps, wpl_loads
 from mtsp_mav.adapters.files import write_atomic
-from mtsp_mav.core.mission import MissionItem, build_missions
+from mtsp_mav.core.mission import Mission, MissionItem, build_missions
 
 from test_mission import hand_plan, scenario
 
@@ -246,3 +246,70 @@ def test_plan_fence_reader_names_the_bad_field(fence, message):
     doc["geoFence"] = {"version": 2, "circles": [], **fence}
     with pytest.raises(MissionFileError, match=message):
         plan_fence(json.dumps(doc), "f.plan")
+
+
+# A PX4 plan as QGroundControl writes it: items numbered by doJumpId from 1 (home at 0), and a
+# DO_JUMP whose param1 is the doJumpId of its target (QGC resolves it so on load, and sends
+# param1 - 1 to a vehicle without a home item: PlanManager::writeMissionItems).
+QGC_PX4_JUMP_PLAN = {
+    "fileType": "Plan", "version": 1, "groundStation": "QGroundControl",
+    "geoFence": {"circles": [], "polygons": [], "version": 2},
+    "rallyPoints": {"points": [], "version": 2},
+    "mission": {"version": 2, "firmwareType": 12, "vehicleType": 2, "cruiseSpeed": 15, "hoverSpeed": 5,
+                "globalPlanAltitudeMode": 1, "plannedHomePosition": [47.3977419, 8.5455938, 488], "items": [
+        {"type": "SimpleItem", "command": 22, "frame": 3, "doJumpId": 1, "autoContinue": True,
+         "AMSLAltAboveTerrain": None, "Altitude": 30, "AltitudeMode": 1,
+         "params": [0, 0, 0, None, 47.3977419, 8.5455938, 30]},
+        {"type": "SimpleItem", "command": 16, "frame": 3, "doJumpId": 2, "autoContinue": True,
+         "AMSLAltAboveTerrain": None, "Altitude": 30, "AltitudeMode": 1,
+         "params": [0, 0, 0, None, 47.3985, 8.5462, 30]},
+        {"type": "SimpleItem", "command": 16, "frame": 3, "doJumpId": 3, "autoContinue": True,
+         "AMSLAltAboveTerrain": None, "Altitude": 30, "AltitudeMode": 1,
+         "params": [0, 0, 0, None, 47.399, 8.547, 30]},
+        {"type": "SimpleItem", "command": 177, "frame": 2, "doJumpId": 4, "autoContinue": True,
+         "params": [2, 3, 0, 0, 0, 0, 0]},
+        {"type": "SimpleItem", "command": 20, "frame": 2, "doJumpId": 5, "autoContinue": True,
+         "params": [0, 0, 0, 0, 0, 0, 0]}]},
+}
+
+
+def _jump_target(items, jump):
+    """The item a DO_JUMP (param1 = a seq of `items`) goes to."""
+    (target,) = [it for it in items if it.seq == int(jump.param1)]
+    return target
+
+
+def test_px4_plan_do_jump_goes_where_qgc_sends_it():
+    doc = QGC_PX4_JUMP_PLAN
+    entries = doc["mission"]["items"]
+    (jump_entry,) = [e for e in entries if e["command"] == M.MAV_CMD_DO_JUMP]
+    (want,) = [e for e in entries if e["doJumpId"] == jump_entry["params"][0]]   # QGC's meaning of param1
+    mf = plan_loads(json.dumps(doc))
+    (jump,) = [it for it in mf.items if it.command == M.MAV_CMD_DO_JUMP]
+    target = _jump_target(mf.items, jump)
+    assert (target.x_lat_e7, target.y_lon_e7) == (round(want["params"][4] * 1e7), round(want["params"][5] * 1e7))
+    assert jump.param1 == 1.0                 # PX4's seq of the first waypoint: what QGC sends
+    # and written back, the file says what QGC wrote
+    m = Mission("v", None, "px4", mf.items, (), 0, mf.home_lat_e7, mf.home_lon_e7, mf.home_alt_amsl_m, 0.0, 15.0)
+    again = json.loads(plan_dumps(m))["mission"]["items"]
+    assert [e["params"][0] for e in again if e["command"] == M.MAV_CMD_DO_JUMP] == [2]
+    assert [e["doJumpId"] for e in again] == [e["doJumpId"] for e in entries]
+
+
+def test_px4_waypoints_do_jump_counts_the_home_row_as_pymavlink_reads_it(tmp_path):
+    """In a WPL 110 file row 0 is the home whatever the autopilot (QGC keeps a DO_JUMP's param1 as the
+    row when it reads one): pymavlink's loader finds the same target row in the file we write."""
+    mf = plan_loads(json.dumps(QGC_PX4_JUMP_PLAN))
+    m = Mission("v", None, "px4", mf.items, (), 0, mf.home_lat_e7, mf.home_lon_e7, mf.home_alt_amsl_m, 0.0, 15.0)
+    (jump,) = [it for it in mf.items if it.command == M.MAV_CMD_DO_JUMP]
+    target = _jump_target(mf.items, jump)
+    path = tmp_path / "px.waypoints"
+    path.write_text(wpl_dumps(m))
+    loader = mavwp.MAVWPLoader()
+    loader.load(str(path))
+    rows = [loader.wp(i) for i in range(loader.count())]
+    (w_jump,) = [w for w in rows if w.command == M.MAV_CMD_DO_JUMP]
+    w_target = rows[int(w_jump.param1)]
+    assert (round(w_target.x * 1e7), round(w_target.y * 1e7)) == (target.x_lat_e7, target.y_lon_e7)
+    back = wpl_loads(path.read_text(), "px4")
+    assert same_item_list(back.items, mf.items)

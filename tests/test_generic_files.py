@@ -45,3 +45,24 @@ def test_plan_and_waypoints_put_the_same_items_on_a_generic_vehicle(autopilot, t
     want = [(i, it.command, it.x_lat_e7, it.y_lon_e7) for i, it in enumerate(body)]
     assert [g[:4] for g in from_plan] == want
     assert from_wpl == from_plan
+
+
+def test_a_do_jump_goes_to_the_same_item_on_a_generic_vehicle(tmp_path, capsys):
+    """An ArduPilot mission's DO_JUMP names its target by ArduPilot's seq (home at 0); a generic vehicle
+    gets the list without the home item, so the target's seq there is one less (QGC's PlanManager
+    subtracts 1 from a DO_JUMP's param1 for a vehicle without a home item). Checked on what MAVSDK got."""
+    import dataclasses
+    from mtsp_mav.core.mission import MissionItem
+    m = build_missions(scenario("ardupilot"), hand_plan())["a"]
+    target = next(it for it in m.items if it.command == 16 and it.seq > 1)
+    jump = MissionItem(len(m.items), 2, 177, 0, 1, float(target.seq), 2.0, 0.0, 0.0, 0, 0, 0.0)
+    m = dataclasses.replace(m, items=(*m.items, jump))
+    plan, wpl = tmp_path / "j.plan", tmp_path / "j.waypoints"
+    plan.write_text(plan_dumps(m))
+    wpl.write_text(wpl_dumps(m))
+    for path in (plan, wpl):
+        got = received_by_mavsdk(path)
+        (j,) = [g for g in got if g[1] == 177]
+        (t,) = [g for g in got if g[0] == int(j[4])]
+        assert (t[1], t[2], t[3]) == (target.command, target.x_lat_e7, target.y_lon_e7), path.name
+    capsys.readouterr()

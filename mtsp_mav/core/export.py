@@ -12,6 +12,10 @@ Conventions of the files (those of QGroundControl, MAVProxy and Mission Planner)
 - WPL: row 0 is the home position for every autopilot (QGC reads row 0 of a WPL 110 file
   as the planned home). For ArduPilot that row is the mission's home item; for PX4 a home
   row is added in front and dropped again when reading with autopilot "px4".
+- So both files count items with the home at 0 for every autopilot, and so do their DO_JUMP
+  targets (param1; in a `.plan` the target's doJumpId): QGC subtracts 1 from a DO_JUMP's
+  param1 when it sends to a vehicle without a home item and adds 1 when it reads one back
+  (PlanManager), and so does `_renumbered` here.
 """
 from __future__ import annotations
 
@@ -45,6 +49,7 @@ _FROM_FILE_FRAME = {v: k for k, v in _TO_FILE_FRAME.items()}
 _ALTITUDE_MODE = {mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT: 1, mavlink.MAV_FRAME_GLOBAL: 2,
                   mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT: 4}
 _CALC_ABOVE_TERRAIN = 3
+MAV_CMD_DO_JUMP = mavlink.MAV_CMD_DO_JUMP
 
 
 class MissionFileError(InvalidMissionError):
@@ -73,6 +78,13 @@ def item_frame(frame: int) -> int:
     return _FROM_FILE_FRAME.get(frame, frame)
 
 
+def _renumbered(items: Sequence[MissionItem], by: int) -> tuple[MissionItem, ...]:
+    """`items` with their seq and every DO_JUMP's target seq (param1) moved by `by`: between a list
+    with the home at seq 0 (ArduPilot's, and the files' numbering) and one without (PX4's)."""
+    return tuple(replace(it, seq=it.seq + by,
+                         param1=it.param1 + by if it.command == MAV_CMD_DO_JUMP else it.param1) for it in items)
+
+
 def home_item(home_lat_e7: int, home_lon_e7: int, home_alt: float) -> MissionItem:
     """The home row ArduPilot keeps at seq 0 (and WPL files carry first): a waypoint at the home position."""
     return MissionItem(0, FRAME_GLOBAL_INT, MAV_CMD_NAV_WAYPOINT, 0, 1, 0.0, 0.0, 0.0, 0.0,
@@ -98,7 +110,7 @@ def _num_from_json(x: Any, where: str) -> float:
 
 def plan_dict(mission: Mission, fence: Sequence[Sequence[tuple[float, float]]] = ()) -> dict[str, Any]:
     """The QGC `.plan` document of a mission; `fence` polygons (lat, lon) become exclusion zones."""
-    items = mission.items[1:] if mission.autopilot == "ardupilot" else mission.items
+    items = mission.items[1:] if mission.autopilot == "ardupilot" else _renumbered(mission.items, 1)
     if mission.autopilot == "ardupilot" and not (mission.items and mission.items[0].same_as(
             home_item(mission.home_lat_e7, mission.home_lon_e7, mission.home_alt_amsl_m))):
         raise MissionFileError(f"vehicle {mission.vehicle_id}, item 0: not the home item of the mission's home "
@@ -162,7 +174,7 @@ def plan_loads(text: str, source: str = "plan") -> MissionFile:
     raw = m.get("items")
     if not isinstance(raw, list):
         raise MissionFileError(f"{source}: mission.items: expected a list")
-    items: list[MissionItem] = [home_item(home_lat, home_lon, h[2])] if autopilot == "ardupilot" else []
+    items: list[MissionItem] = [home_item(home_lat, home_lon, h[2])]   # QGC numbers the items from 1, home at 0
     for i, entry in enumerate(raw):
         where = f"{source}: mission.items[{i}]"
         if not isinstance(entry, dict) or entry.get("type") != "SimpleItem":
@@ -182,7 +194,8 @@ def plan_loads(text: str, source: str = "plan") -> MissionFile:
         items.append(MissionItem(len(items), item_frame(entry["frame"]), entry["command"], 0,
                                  int(entry["autoContinue"]), p[0], p[1], p[2], p[3], to_e7(p[4]), to_e7(p[5]), p[6]))
     speed = m.get("cruiseSpeed")
-    return MissionFile(autopilot, home_lat, home_lon, h[2], tuple(items),
+    return MissionFile(autopilot, home_lat, home_lon, h[2],
+                       tuple(items) if autopilot == "ardupilot" else _renumbered(items[1:], -1),
                        float(speed) if isinstance(speed, (int, float)) and not isinstance(speed, bool) else None)
 
 
@@ -269,7 +282,8 @@ def wpl_dumps(mission: Mission) -> str:
     rows = [WPL_HEADER]
     items = list(mission.items)
     if mission.autopilot == "px4":
-        items.insert(0, home_item(mission.home_lat_e7, mission.home_lon_e7, mission.home_alt_amsl_m))
+        items = [home_item(mission.home_lat_e7, mission.home_lon_e7, mission.home_alt_amsl_m),
+                 *_renumbered(items, 1)]
     rows.extend(_wpl_row(it, i) for i, it in enumerate(items))
     return "\n".join(rows) + "\n"
 
@@ -304,7 +318,7 @@ def wpl_loads(text: str, autopilot: str = "ardupilot", source: str = "waypoints"
     if not rows:
         raise MissionFileError(f"{source}: no items (row 0 must be the home position)")
     home = rows[0]
-    items = rows if autopilot == "ardupilot" else [replace(it, seq=it.seq - 1) for it in rows[1:]]
+    items = rows if autopilot == "ardupilot" else _renumbered(rows[1:], -1)
     return MissionFile(autopilot, home.x_lat_e7, home.y_lon_e7, home.z_alt_m, tuple(items))
 
 
@@ -315,7 +329,7 @@ def for_vehicle(mf: MissionFile, dialect: str) -> tuple[MissionItem, ...]:
     as a `.waypoints` file's home row does, so both files of one mission put the same items up."""
     if dialect == "ardupilot" or mf.autopilot != "ardupilot":
         return mf.items
-    return tuple(replace(it, seq=it.seq - 1) for it in mf.items[1:])
+    return _renumbered(mf.items[1:], -1)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -1,6 +1,7 @@
 """`mtsp-mav upload` / `download` against mock autopilots over real UDP: files written by export.py
 go up, come back down, and match what the vehicle really stores; bad input is one line, exit 2."""
 import dataclasses
+import json
 
 import pytest
 
@@ -137,6 +138,9 @@ def _bad_cases(tmp_path, fleet):
     broken.write_text("{not json")
     short = tmp_path / "short.waypoints"
     short.write_text("QGC WPL 110\n0\t1\t0\t16\n")
+    rally = tmp_path / "rally.plan"     # QGC writes rally points as [lat, lon, alt above home]
+    rally.write_text(json.dumps({**json.loads(plan_dumps(mission("ardupilot", 6))),
+                                 "rallyPoints": {"version": 2, "points": [[47.398, 8.546, 30.0]]}}))
     badkey = tmp_path / "key.bin"
     badkey.write_bytes(b"too short")
     return {
@@ -152,6 +156,7 @@ def _bad_cases(tmp_path, fleet):
                           "--timeout", "1.5"], "no heartbeat from sysid 7 within 1.5 s (heard sysid 1 instead)"),
         "dialect mismatch": (["upload", str(px), *conn(fleet, "ap")], "a px4 plan, but sysid 1 is ardupilot"),
         "bad key": (["upload", str(good), *conn(fleet, "ap"), "--signing-key", str(badkey)], "--signing-key"),
+        "rally points": (["upload", str(rally), *conn(fleet, "ap")], "rallyPoints: rally points are not supported"),
         "bad out suffix": (["download", *conn(fleet, "ap"), "--out", str(tmp_path / "x.json")], "must end in .plan"),
         "out dir missing": (["download", *conn(fleet, "ap"), "--out", str(tmp_path / "no" / "x.plan")],
                             "does not exist"),
@@ -163,7 +168,7 @@ def _bad_cases(tmp_path, fleet):
 
 
 BAD = ["missing file", "invalid json", "invalid wpl", "unknown suffix", "bad url", "not a url", "sysid 0",
-       "no heartbeat", "dialect mismatch", "bad key", "bad out suffix", "out dir missing",
+       "no heartbeat", "dialect mismatch", "bad key", "rally points", "bad out suffix", "out dir missing",
        "out name too long", "out dir name too long"]
 
 

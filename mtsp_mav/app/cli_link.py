@@ -23,8 +23,8 @@ from ..adapters.link.signing import ENV_VAR, Signing, SigningKeyError, command_l
 from ..adapters.link.station import GroundStation, VehicleState
 from ..adapters.link.waiting import within
 from ..core.errors import MtspError, UsageError
-from ..core.export import (FIRMWARE_TYPE, MissionFile, MissionFileError, check_sendable, for_vehicle, home_item,
-                           item_frame, plan_dumps, plan_fence, plan_loads, wpl_dumps, wpl_loads)
+from ..core.export import (FIRMWARE_TYPE, MissionFile, MissionFileError, check_no_rally_points, check_sendable,
+                           for_vehicle, home_item, item_frame, plan_dumps, plan_fence, plan_loads, wpl_dumps, wpl_loads)
 from ..core.geofence import FencePolygon
 from ..core.mission import Mission, MissionItem, mavlink_fields
 from .argtypes import int_range, positive_float
@@ -119,10 +119,12 @@ def _read_mission_file(path: Path, autopilot: str = "ardupilot") -> MissionFile:
 
 
 def _read_fence(path: Path) -> tuple[FencePolygon, ...]:
-    """A `.plan` file's geoFence polygons (checked); a `.waypoints` file has none."""
+    """A `.plan` file's geoFence polygons (checked; rally points refused); a `.waypoints` file has none."""
     if path.suffix.lower() != ".plan":
         return ()
-    return plan_fence(read_text(path, "mission file"), str(path))
+    text = read_text(path, "mission file")
+    check_no_rally_points(text, str(path))     # what is not uploaded is refused, as the fence's circles are
+    return plan_fence(text, str(path))
 
 
 def cmd_upload(args: argparse.Namespace) -> int:

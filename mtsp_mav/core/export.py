@@ -233,6 +233,19 @@ def plan_fence(text: str, source: str = "plan") -> tuple[FencePolygon, ...]:
     return tuple(_fence_polygon(p, f"{source}: geoFence.polygons[{i}]") for i, p in enumerate(polygons))
 
 
+def check_no_rally_points(text: str, source: str = "plan") -> None:
+    """Refuse a `.plan` document whose rallyPoints section has points: mtsp-mav uploads the mission
+    and the geoFence polygons only, and a plan must not go up with part of it left out unsaid."""
+    try:
+        doc = parse_json(text, source)
+    except InputFileError as exc:
+        raise MissionFileError(str(exc)) from None
+    rally = doc.get("rallyPoints", {}) if isinstance(doc, dict) else {}
+    if not isinstance(rally, dict) or rally.get("points"):
+        raise MissionFileError(f"{source}: rallyPoints: rally points are not supported (only the mission and "
+                               f"geoFence polygons are uploaded); remove them, or upload the plan with QGC")
+
+
 def _fence_polygon(entry: Any, where: str) -> FencePolygon:
     if not isinstance(entry, dict) or not isinstance(entry.get("polygon"), list):
         raise MissionFileError(f"{where}: expected an object with a polygon list")

@@ -264,3 +264,26 @@ def test_upload_to_a_vehicle_that_never_answers_names_the_transfer_timeout(tmp_p
     err = one_line_error(capsys)
     assert "vehicle sysid 1: mission upload" in err and "gave up after" not in err, err
     assert took < short.transfer_bound_s(6) + 5.0
+
+
+def test_an_empty_px4_mission_downloaded_goes_back_up_as_the_protocols_clear(fleet, tmp_path, capsys):
+    """A PX4 file with no items (QGC's empty plan; what `download` writes for a cleared PX4) is
+    MISSION_COUNT 0: the vehicle's mission is cleared, as an ArduPilot file with only its home row
+    leaves ArduPilot with only its home. It was refused, 'mission has no items'."""
+    full = tmp_path / "full.plan"
+    full.write_text(plan_dumps(mission("px4", 9)))
+    assert main(["upload", str(full), *conn(fleet, "px"), "--no-verify"]) == 0
+    empty = mission("px4", 9)
+    empty = dataclasses.replace(empty, items=())
+    for name, text in (("empty.plan", plan_dumps(empty)), ("empty.waypoints", wpl_dumps(empty))):
+        assert main(["upload", str(full), *conn(fleet, "px"), "--no-verify"]) == 0
+        assert len(stored(fleet, "px")) == 8
+        (tmp_path / name).write_text(text)
+        capsys.readouterr()
+        assert main(["upload", str(tmp_path / name), *conn(fleet, "px")]) == 0, capsys.readouterr().err
+        assert "0 items" in capsys.readouterr().out
+        assert stored(fleet, "px") == []                     # the vehicle's own truth
+    out = tmp_path / "back.waypoints"
+    assert main(["download", *conn(fleet, "px"), "--out", str(out)]) == 0
+    assert main(["upload", str(out), *conn(fleet, "px")]) == 0
+    capsys.readouterr()

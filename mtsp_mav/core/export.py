@@ -357,7 +357,8 @@ def check_sendable(mf: MissionFile, source: str) -> MissionFile:
     """`mf` itself when every item fits MAVLink's fields (uint16 command, uint8 frame, float32
     params, int32 degE7, at most 65535 items) and is one a vehicle may fly (validate_mission:
     latitudes within +-90, current and autocontinue 0 or 1, finite altitudes, positive heights
-    above home); else MissionFileError naming the file and item. Checked before connecting."""
+    above home); else MissionFileError naming the file and item. Checked before connecting. No items
+    at all (PX4's convention: no home item) is the empty mission a download of a cleared vehicle writes."""
     if len(mf.items) > MAX_MISSION_ITEMS:
         raise MissionFileError(f"{source}: {len(mf.items)} items, more than the {MAX_MISSION_ITEMS} MAVLink can count")
     for i, it in enumerate(mf.items):
@@ -368,6 +369,8 @@ def check_sendable(mf: MissionFile, source: str) -> MissionFile:
             value = getattr(it, name)
             if math.isfinite(value) and abs(value) > FLOAT32_MAX:
                 raise MissionFileError(f"{source}: item {i}: {name} {value:g} does not fit MAVLink's float32")
+    if not mf.items:
+        return mf      # a PX4 file with nothing in it: MISSION_COUNT 0, the protocol's clear, as QGC sends an empty plan
     tag = "\0file\0"
     mission = Mission(tag, None, mf.autopilot, mf.items, (), 0, mf.home_lat_e7, mf.home_lon_e7,
                       mf.home_alt_amsl_m, 0.0, mf.cruise_speed_mps or 0.0)

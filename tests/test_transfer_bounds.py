@@ -208,6 +208,40 @@ def test_every_upload_has_a_bound_in_wall_time():
     assert peer.acks_in[-1:] == [M.MAV_MISSION_OPERATION_CANCELLED]
 
 
+class CountsOnly(Receiver):
+    """Heartbeats and answers MISSION_REQUEST_LIST with a count of 5, but never sends an item: alive, so
+    every transaction that times out is restarted."""
+
+    def on_message(self, msg) -> None:
+        if msg.get_type() == "MISSION_REQUEST_LIST":
+            self.transactions += 1
+            self.send(M.MAVLink_mission_count_message(255, 190, 5, 0))
+        elif msg.get_type() == "MISSION_ACK":
+            self.acks_in.append(msg.type)
+
+
+def test_every_download_has_a_bound_in_wall_time_restarts_included():
+    """The bound of a download is the whole transfer's, as an upload's (README, "Timeouts and retries"):
+    it was each transaction's, so restarts multiplied it (a vehicle that heartbeats but never answers
+    held `mtsp-mav download` 79 s against a bound of 30 s)."""
+    import time
+    patient = Timeouts(step_s=1.0, item_s=0.1, retries=3, patience=10, adaptive=False, restarts=5,
+                       bound_s=1.0, per_item_s=0.1)
+
+    async def action(gs):
+        t0 = time.monotonic()
+        with pytest.raises(MissionTimeout, match="download did not finish within 1.5 s, its bound for 5 items"):
+            await download(gs, SYSID, timeouts=patient)
+        took = time.monotonic() - t0
+        await until(lambda: Receiver.latest.acks_in)
+        return took
+
+    took, peer = run(with_peer(CountsOnly, [], action))
+    assert took < patient.transfer_bound_s(5) + 0.5, took
+    assert peer.transactions >= 2                      # it was restarted, and the bound still held
+    assert peer.acks_in[-1:] == [M.MAV_MISSION_OPERATION_CANCELLED]
+
+
 class Healthy(Receiver):
     sysid = 8
 

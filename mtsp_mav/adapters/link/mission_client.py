@@ -437,17 +437,32 @@ async def download_with_id(gs: GroundStation, sysid: int, *, mission_type: int =
     (ACCEPTED, NO_SPACE, INVALID_SEQUENCE, CANCELLED, INVALID_PARAMn, ...) are leftovers of an
     earlier upload and never end a download; a refusal that could be the answer (ERROR, DENIED,
     UNSUPPORTED) ends it only after `STALE_ACKS` of them (ArduPilot answers every item resent
-    after it stored an upload with ERROR, and those may still arrive). Each transaction is
-    bounded by `timeouts.transfer_bound_s` of the vehicle's count."""
+    after it stored an upload with ERROR, and those may still arrive). The whole download, restarts
+    included, is bounded by `timeouts.transfer_bound_s` of the vehicle's count (of 0 items until the
+    vehicle has sent one), as an upload is: bounded per transaction, a vehicle that heartbeats but
+    never answers held it for three transactions, 79 s."""
     name = _name(gs, sysid, vehicle)
     pacer = _pacer or _Pacer(timeouts)
-    return await _restarting(lambda: _download_once(gs, sysid, name, mission_type, timeouts, compid, pacer),
-                             timeouts)
+    start = asyncio.get_running_loop().time()
+    count = [0]
+    try:
+        async with asyncio.timeout(timeouts.transfer_bound_s(0)) as bound:
+            def counted(n: int) -> None:
+                count[0] = n
+                bound.reschedule(start + timeouts.transfer_bound_s(n))
+            return await _restarting(
+                lambda: _download_once(gs, sysid, name, mission_type, timeouts, compid, pacer, counted), timeouts)
+    except TimeoutError as exc:
+        if isinstance(exc, MissionError):
+            raise
+        _cancel(gs, sysid, compid, mission_type)
+        raise MissionTimeout(name, f"mission download did not finish within {timeouts.transfer_bound_s(count[0]):g} s, "
+                                   f"its bound for {count[0]} items") from None
 
 
 async def _download_once(gs: GroundStation, sysid: int, name: str, mission_type: int, timeouts: Timeouts,
-                         compid: int, pacer: _Pacer) -> tuple[list[dict[str, Any]], int]:
-    """One download transaction (MISSION_REQUEST_LIST to our ACK)."""
+                         compid: int, pacer: _Pacer, counted: Callable[[int], None]) -> tuple[list[dict[str, Any]], int]:
+    """One download transaction (MISSION_REQUEST_LIST to our ACK); `counted` is told the vehicle's count."""
     mav = gs.mav(sysid)
     refusals = [0]   # refusing ACKs seen in this transaction
     with gs.listen(sysid, "MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_ACK") as q:
@@ -467,7 +482,8 @@ async def _download_once(gs: GroundStation, sysid: int, name: str, mission_type:
                     pacer.item_wait, timeouts, name, f"download (item {seq})", refusals, mission_type)
                 pacer.observe(time.monotonic() - t0)
                 items.append(_item_dict(msg, name))
-        await _within_bound(fetch(), gs, sysid, compid, mission_type, name, "download", count_msg.count, timeouts)
+        counted(count_msg.count)
+        await fetch()
         gs.send(sysid, mav.mission_ack_encode(sysid, compid, mavlink.MAV_MISSION_ACCEPTED, mission_type))
     return items, opaque_id(count_msg)
 

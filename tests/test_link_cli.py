@@ -287,3 +287,32 @@ def test_an_empty_px4_mission_downloaded_goes_back_up_as_the_protocols_clear(fle
     assert main(["download", *conn(fleet, "px"), "--out", str(out)]) == 0
     assert main(["upload", str(out), *conn(fleet, "px")]) == 0
     capsys.readouterr()
+
+
+PX4_SPEED_FIRST = ("QGC WPL 110\n"
+                   "0\t1\t0\t16\t0\t0\t0\t0\t47.397742\t8.545594\t488.0\t1\n"
+                   "1\t0\t2\t178\t1\t5\t-1\t0\t0\t0\t0\t1\n"
+                   "2\t0\t3\t22\t0\t0\t0\tnan\t47.397742\t8.545594\t30\t1\n"
+                   "3\t0\t3\t16\t0\t0\t0\tnan\t47.3985\t8.5462\t30\t1\n"
+                   "4\t0\t2\t20\t0\t0\t0\t0\t0\t0\t0\t1\n")
+
+
+def test_a_px4_waypoints_file_is_not_held_to_ardupilots_takeoff_rule(fleet, tmp_path, capsys):
+    """A .waypoints file does not say its autopilot; before connecting it was checked as ArduPilot's
+    and a PX4 mission with its speed item first was refused ('ArduPilot needs the takeoff at item 1').
+    PX4 gets it (pymavlink's loader is the reading of the file); ArduPilot still refuses it."""
+    from pymavlink import mavwp
+    src = tmp_path / "px.waypoints"
+    src.write_text(PX4_SPEED_FIRST)
+    assert main(["upload", str(src), *conn(fleet, "px")]) == 0, capsys.readouterr().err
+    assert "4 items" in capsys.readouterr().out
+    loader = mavwp.MAVWPLoader()
+    loader.load(str(src))
+    rows = [loader.wp(i) for i in range(1, loader.count())]          # row 0 is the home
+    got = stored(fleet, "px")
+    assert [(g["command"], g["x"], g["y"]) for g in got] == \
+        [(w.command, round(w.x * 1e7), round(w.y * 1e7)) for w in rows]
+    before = stored(fleet, "ap")
+    assert main(["upload", str(src), *conn(fleet, "ap")]) == 2
+    assert "ArduPilot needs the takeoff at item 1" in one_line_error(capsys)
+    assert stored(fleet, "ap") == before

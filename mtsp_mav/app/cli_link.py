@@ -109,13 +109,26 @@ def _file_autopilot(v: VehicleState) -> str:
 
 # -- upload ------------------------------------------------------------------------------------
 
-def _read_mission_file(path: Path, autopilot: str = "ardupilot") -> MissionFile:
+def _read_mission_file(path: Path, autopilot: str | None = None) -> MissionFile:
+    """The file's mission, checked sendable. A `.waypoints` file does not say which autopilot it is
+    for: read before connecting (`autopilot` None) it must be sendable in ArduPilot's or in PX4's
+    convention (a PX4 mission whose takeoff is not row 1 was refused as 'ArduPilot needs the takeoff
+    at item 1'), and it is read again in the vehicle's own once that is known."""
     suffix = path.suffix.lower()
     if suffix not in SUFFIXES:
         raise UsageError(f"{path}: unknown mission file type {suffix or '(none)'!r} (expected .plan or .waypoints)")
     text = read_text(path, "mission file")
-    mf = plan_loads(text, str(path)) if suffix == ".plan" else wpl_loads(text, autopilot, str(path))
-    return check_sendable(mf, str(path))
+    if suffix == ".plan":
+        return check_sendable(plan_loads(text, str(path)), str(path))
+    if autopilot is not None:
+        return check_sendable(wpl_loads(text, autopilot, str(path)), str(path))
+    try:
+        return check_sendable(wpl_loads(text, "ardupilot", str(path)), str(path))
+    except MissionFileError as as_ardupilot:
+        try:
+            return check_sendable(wpl_loads(text, "px4", str(path)), str(path))
+        except MissionFileError:
+            raise as_ardupilot from None
 
 
 def _read_fence(path: Path) -> tuple[FencePolygon, ...]:

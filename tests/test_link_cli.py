@@ -289,21 +289,21 @@ def test_an_empty_px4_mission_downloaded_goes_back_up_as_the_protocols_clear(fle
     capsys.readouterr()
 
 
-PX4_SPEED_FIRST = ("QGC WPL 110\n"
-                   "0\t1\t0\t16\t0\t0\t0\t0\t47.397742\t8.545594\t488.0\t1\n"
-                   "1\t0\t2\t178\t1\t5\t-1\t0\t0\t0\t0\t1\n"
-                   "2\t0\t3\t22\t0\t0\t0\tnan\t47.397742\t8.545594\t30\t1\n"
-                   "3\t0\t3\t16\t0\t0\t0\tnan\t47.3985\t8.5462\t30\t1\n"
-                   "4\t0\t2\t20\t0\t0\t0\t0\t0\t0\t0\t1\n")
+PX4_WAYPOINT_FIRST = ("QGC WPL 110\n"
+                      "0\t1\t0\t16\t0\t0\t0\t0\t47.397742\t8.545594\t488.0\t1\n"
+                      "1\t0\t2\t178\t1\t5\t-1\t0\t0\t0\t0\t1\n"
+                      "2\t0\t3\t16\t0\t0\t0\tnan\t47.3985\t8.5462\t30\t1\n"
+                      "3\t0\t3\t22\t0\t0\t0\tnan\t47.397742\t8.545594\t30\t1\n"
+                      "4\t0\t2\t20\t0\t0\t0\t0\t0\t0\t0\t1\n")
 
 
 def test_a_px4_waypoints_file_is_not_held_to_ardupilots_takeoff_rule(fleet, tmp_path, capsys):
     """A .waypoints file does not say its autopilot; before connecting it was checked as ArduPilot's
-    and a PX4 mission with its speed item first was refused ('ArduPilot needs the takeoff at item 1').
-    PX4 gets it (pymavlink's loader is the reading of the file); ArduPilot still refuses it."""
+    and a PX4 mission with a waypoint before its takeoff was refused ('ArduPilot needs the takeoff at
+    item 1'). PX4 gets it (pymavlink's loader is the reading of the file); ArduPilot still refuses it."""
     from pymavlink import mavwp
     src = tmp_path / "px.waypoints"
-    src.write_text(PX4_SPEED_FIRST)
+    src.write_text(PX4_WAYPOINT_FIRST)
     assert main(["upload", str(src), *conn(fleet, "px")]) == 0, capsys.readouterr().err
     assert "4 items" in capsys.readouterr().out
     loader = mavwp.MAVWPLoader()
@@ -314,5 +314,5 @@ def test_a_px4_waypoints_file_is_not_held_to_ardupilots_takeoff_rule(fleet, tmp_
         [(w.command, round(w.x * 1e7), round(w.y * 1e7)) for w in rows]
     before = stored(fleet, "ap")
     assert main(["upload", str(src), *conn(fleet, "ap")]) == 2
-    assert "ArduPilot needs the takeoff at item 1" in one_line_error(capsys)
+    assert "item 3 (NAV_TAKEOFF): ArduPilot starts a mission on the ground only with its takeoff" in one_line_error(capsys)
     assert stored(fleet, "ap") == before

@@ -203,6 +203,37 @@ def test_validation_names_vehicle_and_item():
     validate_mission(bad(4, param4=math.nan), 500)     # NaN yaw is fine on a waypoint
 
 
+# What ArduCopter SITL (../shared/sitl, raw pymavlink: upload, GUIDED, arm, MISSION_START) did with
+# these missions after the home item: flew them (AUTO, climbed to 10 m, reached the waypoint), or
+# refused AUTO with "Auto: Missing Takeoff Cmd" (AP_Mission::starts_with_takeoff_cmd: the first
+# navigation command, DO commands and NAV_DELAY passed over, must be the takeoff).
+ARDUCOPTER_STARTS = {
+    (TAKEOFF, SPEED, WP): True,
+    (SPEED, TAKEOFF, WP): True,
+    (M.MAV_CMD_NAV_DELAY, SPEED, TAKEOFF, WP): True,
+    (WP, TAKEOFF, WP): False,
+}
+
+
+@pytest.mark.parametrize("commands", list(ARDUCOPTER_STARTS))
+def test_ardupilot_takeoff_rule_is_the_firmwares(commands):
+    """The takeoff need not be item 1: DO commands before it were refused ('ArduPilot needs the takeoff
+    at item 1', from Mission Planner and QGC files that ArduCopter flies)."""
+    from mtsp_mav.core.mission import MissionItem
+    m = build_missions(scenario(), hand_plan())["a"]
+    home = m.items[0]
+    rows = {TAKEOFF: (6, 0.0, 0, 0, 10.0), SPEED: (2, 1.0, 0, 0, 0.0), M.MAV_CMD_NAV_DELAY: (2, 1.0, 0, 0, 0.0),
+            WP: (6, 0.0, home.x_lat_e7 + 2000, home.y_lon_e7, 10.0)}
+    items = [home] + [MissionItem(i, rows[c][0], c, 0, 1, rows[c][1], 0.0, 0.0, 0.0, *rows[c][2:])
+                      for i, c in enumerate(commands, start=1)]
+    mission = replace(m, items=tuple(items), targets=(), first_seq=0)
+    if ARDUCOPTER_STARTS[commands]:
+        validate_mission(mission, 500)
+    else:
+        with pytest.raises(InvalidMissionError, match=r"item 2 \(NAV_TAKEOFF\): .* item 1 \(NAV_WAYPOINT\) is flown before"):
+            validate_mission(mission, 500)
+
+
 def test_non_finite_plan_position_is_refused_by_name():
     plan = hand_plan()
     a = plan.routes[0]

@@ -53,6 +53,10 @@ _POSITIONAL = frozenset({MAV_CMD_NAV_WAYPOINT, MAV_CMD_NAV_TAKEOFF, MAV_CMD_NAV_
 _FLYING = frozenset({MAV_CMD_NAV_WAYPOINT, MAV_CMD_NAV_TAKEOFF, MAV_CMD_NAV_LOITER_UNLIM})   # altitude must be > 0
 _NAN_PARAM4_OK = _POSITIONAL   # ArduPilot accepts NaN only in param4 of these (yaw: keep the current heading mode)
 _MATCH_TOL_M = 1e-6
+# ArduPilot's navigation commands (AP_Mission::is_nav_cmd): ids up to MAV_CMD_NAV_LAST (95) and these
+_AP_NAV_EXTRA = frozenset({mavlink.MAV_CMD_NAV_SET_YAW_SPEED, mavlink.MAV_CMD_NAV_SCRIPT_TIME,
+                           mavlink.MAV_CMD_NAV_ATTITUDE_TIME})
+_AP_TAKEOFFS = frozenset({MAV_CMD_NAV_TAKEOFF, mavlink.MAV_CMD_NAV_TAKEOFF_LOCAL, mavlink.MAV_CMD_NAV_VTOL_TAKEOFF})
 
 
 class InvalidMissionError(InputError, ValueError):
@@ -349,6 +353,24 @@ _LAT_E7 = 90 * 10**7
 _LON_E7 = 180 * 10**7
 
 
+def _check_ardupilot_takeoff(mission: Mission, who: str) -> None:
+    """A mission with a takeoff must start with it, as ArduPilot judges it when AUTO starts on the
+    ground (AP_Mission::starts_with_takeoff_cmd): the first navigation command after the home item,
+    DO and CONDITION commands and NAV_DELAY passed over, is the takeoff ("Auto: Missing Takeoff
+    Cmd" otherwise; ArduCopter SITL flew DO_CHANGE_SPEED, then the takeoff, and refused a waypoint first)."""
+    takeoff_at = [it.seq for it in mission.items[1:] if it.command in _AP_TAKEOFFS]
+    if not takeoff_at:
+        return
+    navigation = (it for it in mission.items[1:] if it.command != mavlink.MAV_CMD_NAV_DELAY
+                  and (it.command <= mavlink.MAV_CMD_NAV_LAST or it.command in _AP_NAV_EXTRA))
+    first = next(navigation)
+    if first.command not in _AP_TAKEOFFS:
+        name = command_name(mission.items[takeoff_at[0]].command)
+        raise InvalidMissionError(f"{who}, item {takeoff_at[0]} ({name}): ArduPilot starts a mission on the ground "
+                                  f"only with its takeoff, and item {first.seq} ({command_name(first.command)}) "
+                                  f"is flown before it")
+
+
 def validate_mission(mission: Mission, max_items: int) -> None:
     """Refuse anything that must not reach a vehicle; the message names the vehicle and item."""
     who = f"vehicle {mission.vehicle_id}"
@@ -396,10 +418,7 @@ def validate_mission(mission: Mission, max_items: int) -> None:
         if it.frame == FRAME_RELATIVE_ALT_INT and it.command in _FLYING and not it.z_alt_m > 0:
             raise InvalidMissionError(f"{where}: altitude {it.z_alt_m:g} m above home must be positive")
     if mission.autopilot == "ardupilot":
-        takeoff_at = [it.seq for it in mission.items if it.command == MAV_CMD_NAV_TAKEOFF]
-        if takeoff_at and takeoff_at != [1]:
-            raise InvalidMissionError(f"{who}, item {takeoff_at[0]} (NAV_TAKEOFF): "
-                                      f"ArduPilot needs the takeoff at item 1")
+        _check_ardupilot_takeoff(mission, who)
     seqs = {t.seq for t in mission.targets}
     for t in mission.targets:
         if not 0 <= t.seq < len(mission.items) or mission.items[t.seq].command != MAV_CMD_NAV_WAYPOINT:

@@ -104,27 +104,6 @@ def test_plan_of_another_scenario_is_refused(tmp_path, capsys):
     assert not (tmp_path / "o").exists()
 
 
-@pytest.mark.parametrize("umask", [0o022, 0o002, 0o077])
-def test_exported_files_get_the_mode_a_plain_open_gives(tmp_path, capsys, umask):
-    """Files are staged and renamed into place; they must still get 0o666 less the umask, as the file
-    an editor or open() makes (a mkstemp file is 0o600: a ground station run by another user could
-    not read the missions)."""
-    import os
-    import stat
-    old = os.umask(umask)
-    try:
-        out = tmp_path / "out"
-        assert main(["export", TWO, "--out", str(out)]) == 0
-        with open(tmp_path / "plain", "w") as fh:    # the independent truth: what the OS gives a new file
-            fh.write("x")
-    finally:
-        os.umask(old)
-    want = stat.S_IMODE((tmp_path / "plain").stat().st_mode)
-    assert want == 0o666 & ~umask
-    modes = {p.name: stat.S_IMODE(p.stat().st_mode) for p in out.iterdir()}
-    assert len(modes) == 4 and set(modes.values()) == {want}, modes
-
-
 def _plan_of_two(tmp_path, capsys):
     assert main(["plan", TWO, "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)

@@ -231,24 +231,29 @@ async def upload(gs: GroundStation, sysid: int, items: Sequence[Any], *, mission
                                  f"(connect to the real vehicle alone)")
     fields = [{**item_fields(it), "seq": i, "mission_type": mission_type} for i, it in enumerate(items)]
     return await _within_bound(
-        _restarting(lambda: _upload_once(gs, sysid, fields, name, mission_type, timeouts, compid), timeouts),
+        lambda _counted: _restarting(lambda: _upload_once(gs, sysid, fields, name, mission_type, timeouts, compid),
+                                     timeouts),
         gs, sysid, compid, mission_type, name, "upload", len(fields), timeouts)
 
 
-async def _within_bound(work: Awaitable[T], gs: GroundStation, sysid: int, compid: int, mission_type: int, name: str,
-                        what: str, count: int, timeouts: Timeouts) -> T:
-    """`work` given `timeouts.transfer_bound_s(count)` of wall time; past it, the vehicle's side of the
-    transfer is cancelled and the transfer is a MissionTimeout."""
-    bound = timeouts.transfer_bound_s(count)
+async def _within_bound(work: Callable[[Callable[[int], None]], Awaitable[T]], gs: GroundStation, sysid: int,
+                        compid: int, mission_type: int, name: str, what: str, count: int, timeouts: Timeouts) -> T:
+    """`work(counted)` given `timeouts.transfer_bound_s(count)` of wall time from now, or of the count
+    it passes to `counted` once it learns one (a download: the vehicle's MISSION_COUNT); past it, the
+    vehicle's side of the transfer is cancelled and the transfer is a MissionTimeout."""
+    start, items = asyncio.get_running_loop().time(), [count]
     try:
-        async with asyncio.timeout(bound):
-            return await work
+        async with asyncio.timeout(timeouts.transfer_bound_s(count)) as bound:
+            def counted(n: int) -> None:
+                items[0] = n
+                bound.reschedule(start + timeouts.transfer_bound_s(n))
+            return await work(counted)
     except TimeoutError as exc:
         if isinstance(exc, MissionError):
             raise
         _cancel(gs, sysid, compid, mission_type)
-        raise MissionTimeout(name, f"mission {what} did not finish within {bound:g} s, its bound for "
-                                   f"{count} items") from None
+        raise MissionTimeout(name, f"mission {what} did not finish within {timeouts.transfer_bound_s(items[0]):g} s, "
+                                   f"its bound for {items[0]} items") from None
 
 
 def _cancel(gs: GroundStation, sysid: int, compid: int, mission_type: int,
@@ -443,21 +448,10 @@ async def download_with_id(gs: GroundStation, sysid: int, *, mission_type: int =
     never answers held it for three transactions, 79 s."""
     name = _name(gs, sysid, vehicle)
     pacer = _pacer or _Pacer(timeouts)
-    start = asyncio.get_running_loop().time()
-    count = [0]
-    try:
-        async with asyncio.timeout(timeouts.transfer_bound_s(0)) as bound:
-            def counted(n: int) -> None:
-                count[0] = n
-                bound.reschedule(start + timeouts.transfer_bound_s(n))
-            return await _restarting(
-                lambda: _download_once(gs, sysid, name, mission_type, timeouts, compid, pacer, counted), timeouts)
-    except TimeoutError as exc:
-        if isinstance(exc, MissionError):
-            raise
-        _cancel(gs, sysid, compid, mission_type)
-        raise MissionTimeout(name, f"mission download did not finish within {timeouts.transfer_bound_s(count[0]):g} s, "
-                                   f"its bound for {count[0]} items") from None
+    return await _within_bound(
+        lambda counted: _restarting(
+            lambda: _download_once(gs, sysid, name, mission_type, timeouts, compid, pacer, counted), timeouts),
+        gs, sysid, compid, mission_type, name, "download", 0, timeouts)
 
 
 async def _download_once(gs: GroundStation, sysid: int, name: str, mission_type: int, timeouts: Timeouts,

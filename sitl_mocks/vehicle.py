@@ -436,6 +436,16 @@ class VehicleSim:
         self._start_item(seq + 1)
 
     # -- commands ----------------------------------------------------------------------------
+    def _starts_with_takeoff(self) -> bool:
+        """ArduPilot's AP_Mission::starts_with_takeoff_cmd: the first navigation command after the home
+        (ids up to MAV_CMD_NAV_LAST, 95; DO and CONDITION commands run first), NAV_DELAYs passed over, is
+        a takeoff. SITL starts DO_CHANGE_SPEED, NAV_TAKEOFF on the ground and refuses NAV_WAYPOINT first."""
+        for item in self.items[1:]:
+            if item.command > M.MAV_CMD_NAV_LAST or item.command == M.MAV_CMD_NAV_DELAY:
+                continue
+            return item.command in (M.MAV_CMD_NAV_TAKEOFF, M.MAV_CMD_NAV_TAKEOFF_LOCAL)
+        return False
+
     def _refuse(self) -> int:
         return M.MAV_RESULT_FAILED if self.dialect == "ardupilot" else M.MAV_RESULT_DENIED
 
@@ -444,8 +454,7 @@ class VehicleSim:
         if name not in MODES or MODES[name][0 if self.dialect == "ardupilot" else 1] is None:
             return M.MAV_RESULT_FAILED if self.dialect == "ardupilot" else M.MAV_RESULT_UNSUPPORTED
         if name == "AUTO":
-            if self.dialect == "ardupilot" and self.armed and self.landed and (
-                    self.real_count == 0 or self.items[1].command != M.MAV_CMD_NAV_TAKEOFF):
+            if self.dialect == "ardupilot" and self.armed and self.landed and not self._starts_with_takeoff():
                 self._text(M.MAV_SEVERITY_CRITICAL, "Auto: Missing Takeoff Cmd")
                 self._text(M.MAV_SEVERITY_WARNING, "Mode change to AUTO failed: init failed")
                 return M.MAV_RESULT_FAILED

@@ -197,6 +197,31 @@ def test_arducopter_refusals_and_their_texts():
     assert _cmd(v, M.MAV_CMD_DO_SET_MODE, 1, 99)[0] == M.MAV_RESULT_FAILED
 
 
+TAKEOFF, WP, SPEED, DELAY = M.MAV_CMD_NAV_TAKEOFF, M.MAV_CMD_NAV_WAYPOINT, M.MAV_CMD_DO_CHANGE_SPEED, M.MAV_CMD_NAV_DELAY
+
+
+@pytest.mark.parametrize("first, starts", [
+    ([TAKEOFF, WP], True),
+    ([SPEED, TAKEOFF, WP], True),            # flown on ArduCopter SITL (2026-12-17): the speed, then the takeoff
+    ([DELAY, SPEED, TAKEOFF, WP], True),     # flown on SITL too: NAV_DELAY is passed over
+    ([WP, TAKEOFF], False),                  # SITL: "Auto: Missing Takeoff Cmd"
+    ([SPEED, WP, TAKEOFF], False),
+])
+def test_auto_on_the_ground_needs_the_first_navigation_command_to_be_the_takeoff(first, starts):
+    """ArduPilot's rule (AP_Mission::starts_with_takeoff_cmd): DO and CONDITION commands and NAV_DELAY
+    before the takeoff do not count against it; the mock took only a takeoff at item 1."""
+    v = _vehicle(armable_after=0.0)
+    _feed(v, [item(0, 16)] + [item(i + 1, cmd, 47.3978, 8.5456, 10.0, p1=1.0 if cmd == DELAY else 0.0)
+                              for i, cmd in enumerate(first)])
+    assert _cmd(v, M.MAV_CMD_DO_SET_MODE, 1, 4)[0] == M.MAV_RESULT_ACCEPTED
+    assert _cmd(v, M.MAV_CMD_COMPONENT_ARM_DISARM, 1)[0] == M.MAV_RESULT_ACCEPTED
+    missing = (M.MAV_RESULT_FAILED, ["Auto: Missing Takeoff Cmd", "Mode change to AUTO failed: init failed"])
+    assert _cmd(v, M.MAV_CMD_MISSION_START) == ((M.MAV_RESULT_ACCEPTED, []) if starts else missing)
+    if starts:   # and it flies: up to the takeoff's 10 m (after the 1 s delay, where there is one)
+        _run(v, 12.0)
+        assert v.body.u == pytest.approx(10.0, abs=0.5)
+
+
 def test_disarms_itself_after_disarm_delay_on_the_ground():
     v = _vehicle(disarm_delay=10.0)
     assert _cmd(v, M.MAV_CMD_DO_SET_MODE, 1, 4)[0] == M.MAV_RESULT_ACCEPTED

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import json
 import re
-from typing import Any
+from typing import Any, Callable
 
 import yaml
 
@@ -36,30 +36,27 @@ class InputFileError(InputError, ValueError):
     """A file that cannot be used: the message is one line naming the file and the problem."""
 
 
-class _DuplicateKey(ValueError):
-    pass
-
-
-def _unique_pairs(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
-    """A JSON object whose keys are all distinct (json.loads would keep the last of two silently)."""
-    doc: dict[str, Any] = {}
-    for key, value in pairs:
-        if key in doc:
-            raise _DuplicateKey(key)
-        doc[key] = value
-    return doc
+def _unique_pairs(source: str) -> Callable[[list[tuple[str, Any]]], dict[str, Any]]:
+    """json.loads' object hook for `source`: a JSON object whose keys are all distinct (json.loads
+    alone keeps the last of two silently)."""
+    def pairs(items: list[tuple[str, Any]]) -> dict[str, Any]:
+        doc: dict[str, Any] = {}
+        for key, value in items:
+            if key in doc:
+                raise InputFileError(f"{source}: key {key!r} given twice in one object (the first would be "
+                                     f"ignored)")
+            doc[key] = value
+        return doc
+    return pairs
 
 
 def parse_json(text: str, source: str) -> Any:
     """A JSON document, refused when invalid, with a key twice in one object, or nested deeper than
     MAX_DEPTH."""
     try:
-        doc = json.loads(text, object_pairs_hook=_unique_pairs)
+        doc = json.loads(text, object_pairs_hook=_unique_pairs(source))
     except json.JSONDecodeError as exc:
         raise InputFileError(f"{source}: not valid JSON: {exc.msg} (line {exc.lineno})") from None
-    except _DuplicateKey as exc:
-        raise InputFileError(f"{source}: key {exc.args[0]!r} given twice in one object (the first would be "
-                             f"ignored)") from None
     except RecursionError:
         raise _too_deep(source) from None
     return check_depth(doc, source)

@@ -356,3 +356,26 @@ def test_unplannable_scenario_is_refused_before_any_vehicle_moves(tmp_path, caps
     f.write_text(json.dumps(doc))
     assert main(["run", str(f), "--vehicle", "1=udpout:127.0.0.1:9", "--vehicle", "2=udpout:127.0.0.1:9"]) == 2
     assert "no origin" in capsys.readouterr().err
+
+
+def test_a_slow_link_at_the_start_does_not_move_the_run_on_the_stepped_clock(tmp_path, monkeypatch):
+    """The stepped clock makes a run independent of the machine's speed: the truth is the same run
+    without the delay. Here the vehicles' stream requests are answered 0.5 s of wall time late (a busy
+    machine): the warm-up used to step on meanwhile, so the first plan came later in mission time and
+    the whole run differed (seen on the stress bench under load: one run 1.012 -> 1.315)."""
+    from mtsp_mav.adapters.link import telemetry
+
+    def mission_times(summary, records):
+        plans = [r["t"] for r in records if r["event"] == "plan"]
+        return plans[0], sorted((t["id"], t["caught_by"], t["time"]) for t in summary["targets"]), \
+            summary["makespan_realised"]
+
+    scn = scenario()
+    prompt = mission_times(*run(scn, tmp_path, name="prompt")[:2])
+    answer = telemetry.request_streams
+
+    async def late(*args, **kwargs):
+        await asyncio.sleep(0.5)
+        return await answer(*args, **kwargs)
+    monkeypatch.setattr(telemetry, "request_streams", late)
+    assert mission_times(*run(scn, tmp_path, name="late")[:2]) == prompt

@@ -59,6 +59,10 @@ class SteppedDriver:
     def now(self) -> float:
         return self.clock.now()
 
+    def expect(self, sysids: Sequence[int]) -> None:
+        """Wait for these vehicles at the barrier again (from the next step), responsive or not before."""
+        self.unresponsive.difference_update(sysids)
+
     async def tick(self) -> float:
         t = round(self.clock.now() + self.step_s, 9)
         self.clock.advance_to(t)

@@ -67,11 +67,11 @@ async def run_with_mocks(scenario: Scenario, opts: RunOptions, *, prepare=None) 
         gs = GroundStation(urls, origin=scenario.anchor or fleet.origin, target_sysids=target_sysids,
                            link_timeout_s=scenario.supervisor.link_timeout_s, clock=fleet.clock.now,
                            signing=opts.signing)
-        async with gs, StreamKeeper(gs, rates_for_step(scenario.supervisor.step_s), log=_log(opts)):
+        async with gs, StreamKeeper(gs, rates_for_step(scenario.supervisor.step_s), log=_log(opts)) as keeper:
             sysids = {v: fleet.endpoints[v].sysid for v in vehicle_ids}
             driver = SteppedDriver(fleet.clock, gs, list(sysids.values()), scenario.supervisor.step_s)
             # let heartbeats and first reports through before planning
-            await _warm_up(driver, gs, sysids.values())
+            await _warm_up(driver, gs, keeper, list(sysids.values()))
             reports = LiveReports(gs) if live_targets else RecordedReports(opts.recorded or [])
             with Journal(opts.journal_path) as journal:
                 sup = Supervisor(scenario, gs, driver, reports, journal, mode=opts.mode, sysids=sysids,
@@ -133,14 +133,25 @@ def targets_follow(targets: Any, then: Callable[[Supervisor], None] | None = Non
     return tick
 
 
-async def _warm_up(driver: SteppedDriver, gs: GroundStation, sysids) -> None:
-    """Step the clock until every vehicle has been heard and has sent a position (which it does once
-    the station has asked for it)."""
-    for _ in range(50):
+WARM_UP_STEPS = 50     # clock steps at most for the heartbeats, and again for the first positions
+WARM_UP_WAIT_S = 5.0   # wall seconds the warm-up waits for each thing it needs (a busy machine is slow, not wrong)
+
+
+async def _warm_up(driver: SteppedDriver, gs: GroundStation, keeper: StreamKeeper, sysids: Sequence[int]) -> None:
+    """Before the first plan: every vehicle heard, its stream request answered, then its first
+    position. Each step waits (bounded in wall time) for what it must bring instead of stepping on
+    while the machine is busy: stepping on gave the first plan up to 10 s of mission time later on a
+    loaded machine (the streams are asked for in wall time), so a run's result depended on the load."""
+    for _ in range(WARM_UP_STEPS):
+        if await gs.wait_for(lambda: all(s in gs.vehicles for s in sysids), WARM_UP_WAIT_S):
+            break
+        await driver.tick()
+    await keeper.settled(sysids, WARM_UP_WAIT_S)
+    for _ in range(WARM_UP_STEPS):
         if all(s in gs.vehicles and gs.vehicles[s].east_m is not None for s in sysids):
             return
+        driver.expect(sysids)   # each step waits for the positions, even of a vehicle that sent none yet
         await driver.tick()
-        await asyncio.sleep(0)
 
 
 async def _wait_telemetry(gs: GroundStation, keeper: StreamKeeper, sysids: Sequence[int], timeout_s: float) -> None:

@@ -12,11 +12,13 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import time
-from typing import Callable, Mapping
+from typing import Callable, Mapping, Sequence
 
 from .commands import CommandError, command
 from .connection import mavlink
 from .station import GroundStation, VehicleState
+
+SETTLE_POLL_S = 0.01   # wall seconds between looks at whether the stream requests are done
 
 # message id -> rate (Hz of vehicle time) the loop wants
 DEFAULT_RATES_HZ: Mapping[int, float] = {
@@ -118,6 +120,18 @@ class StreamKeeper:
             self.method[sysid] = method
         finally:
             self._busy.discard(sysid)
+
+    async def settled(self, sysids: Sequence[int], timeout_s: float) -> bool:
+        """Wait until every one of `sysids` has been asked for its streams and the request is done
+        (answered, or given up); False if that took longer than `timeout_s` of wall time."""
+        async def done() -> None:
+            while not all(s in self.asked_at and s not in self._busy for s in sysids):
+                await asyncio.sleep(SETTLE_POLL_S)
+        try:
+            await asyncio.wait_for(done(), timeout_s)
+            return True
+        except asyncio.TimeoutError:
+            return False
 
     def streaming(self, sysid: int) -> bool:
         """Positions from `sysid` arrived within the last `stale_s` seconds."""

@@ -12,7 +12,7 @@ pytestmark = pytest.mark.udp   # real MAVLink over loopback UDP
 ORIGIN = {"lat": 47.397742, "lon": 8.545594, "alt": 488.0}
 
 
-def scenario(vehicles=None, targets=None, **sim):
+def scenario(vehicles=None, targets=None, targets_sim=None, **sim):
     vehicles = vehicles or [{"id": "a", "sysid": 1, "speed": 10.0, "start": [0, 0], "autopilot": "ardupilot"}]
     targets = targets or [{"id": "T1", "sysid": 101, "position": [150, 0], "velocity": [0.0, 0.5]},
                           {"id": "T2", "sysid": 102, "position": [120, 60], "velocity": [-0.5, 0.0]}]
@@ -20,7 +20,7 @@ def scenario(vehicles=None, targets=None, **sim):
         "name": "loop-regression", "origin": ORIGIN, "vehicles": vehicles, "targets": targets,
         "supervisor": {"max_duration": 200.0},
         "sim": {"seed": 5, "vehicles": {v["id"]: {"climb_rate": 3.0} for v in vehicles},
-                "targets": {t["id"]: {"rate_hz": 2, "noise_m": 1.0} for t in targets}, **sim}})
+                "targets": {t["id"]: targets_sim or {"rate_hz": 2, "noise_m": 1.0} for t in targets}, **sim}})
 
 
 def run(scn, tmp_path, at_s=None, inject=None, prepare=None):
@@ -103,9 +103,14 @@ def test_a_vehicle_in_rtl_with_targets_left_is_planned_from_the_air(tmp_path):
 def test_a_real_pass_through_a_turn_at_the_acceptance_radius_is_a_catch(tmp_path):
     """Issue 13 step 1: the vehicle turns at its waypoint acceptance radius (2 m, the capture radius
     too) before the intercept point; the fixes fall before and after the turn, so the straight line
-    between them ran further from the target than the vehicle really passed: a false miss."""
+    between them ran further from the target than the vehicle really passed: a false miss. The
+    targets report with 0.3 m of noise, so that what decides is the sweep through the turn, not the
+    estimate: the true pass is 1.9-2.0 m, on the capture radius, and with 1 m of noise the estimate's
+    error decided it (a miss with the fixes at one phase, a catch at another). Without the sweep
+    allowance (`catch.sweep_allowance` 0) this run has three misses of T2."""
     scn = scenario(targets=[{"id": "T1", "sysid": 101, "position": [101.1, 0], "velocity": [0.0, 0.0]},
-                            {"id": "T2", "sysid": 102, "position": [40, 40], "velocity": [0.0, 0.0]}])
+                            {"id": "T2", "sysid": 102, "position": [40, 40], "velocity": [0.0, 0.0]}],
+                   targets_sim={"rate_hz": 2, "noise_m": 0.3})
     scn = scn.model_copy(update={"mission": scn.mission.model_copy(update={"run_out_m": 0.0}),
                                  "supervisor": scn.supervisor.model_copy(update={"pursuit_range_m": 0.0})})
     summary, records, truth, fleet = run(scn, tmp_path)

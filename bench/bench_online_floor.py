@@ -54,7 +54,7 @@ from mtsp_mav.core.problem import Problem, problem_from_scenario  # noqa: E402
 
 from results import machine_line, replace_section  # noqa: E402
 
-T0_S = 0.2   # the loop's first plan, one tick in (bench_stress uses each run's own: 1.2 s in the CSV replays)
+T0_S = 0.2   # the loop's first plan, one tick in (bench_stress uses each run's own: 0.4 s since the warm-up fix, d71c05d)
 
 
 def velocity_at(track, t: float) -> tuple[float, float]:

@@ -167,7 +167,6 @@ def _cmd_report(args: argparse.Namespace) -> int:
         print(json.dumps(summary, indent=2, allow_nan=False))
     else:
         print_summary(summary)
-    if not args.json:
         print(f"wrote {png}")
     return 0
 

@@ -89,9 +89,6 @@ def orders_from_plan(problem: Problem, plan: Plan) -> list[list[int]]:
     return [by_vehicle.get(vid, []) for vid in problem.vehicle_ids]
 
 
-
-
-
 def plan_misfit(problem: Problem, plan: Plan, tol_s: float = 1e-6) -> str | None:
     """Why `plan` is not a plan of `problem` as it is now, or None when it is: every route for a vehicle
     of the problem (one each), every target caught once, and the catch and return times the plan
@@ -116,8 +113,9 @@ def plan_misfit(problem: Problem, plan: Plan, tol_s: float = 1e-6) -> str | None
     missing = [tid for tid in problem.target_ids if tid not in caught]
     if missing:
         return f"target {missing[0]} of scenario {problem.name} is caught by no route"
+    orders = orders_from_plan(problem, plan)
     for r in plan.routes:
-        times, t_home = route_times(problem, vehicles[r.vehicle], [index[v.target] for v in r.visits])
+        times, t_home = route_times(problem, vehicles[r.vehicle], orders[vehicles[r.vehicle]])
         planned = [(f"catches {v.target}", v.time_s) for v in r.visits] + [("is home", r.return_time_s)]
         for (what, t_plan), t_now in zip(planned, [*times, t_home]):
             if not abs(t_now - t_plan) <= tol_s * max(1.0, abs(t_now)):

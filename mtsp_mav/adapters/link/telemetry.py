@@ -18,8 +18,6 @@ from .commands import CommandError, command
 from .connection import mavlink
 from .station import GroundStation, VehicleState
 
-SETTLE_POLL_S = 0.01   # wall seconds between looks at whether the stream requests are done
-
 # message id -> rate (Hz of vehicle time) the loop wants
 DEFAULT_RATES_HZ: Mapping[int, float] = {
     mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 5.0,
@@ -74,8 +72,7 @@ class StreamKeeper:
         self.method: dict[int, str] = {}            # sysid -> how its streams were last asked for
         self.asked_at: dict[int, float] = {}        # sysid -> time.monotonic() of the last request
         self.attempts: dict[int, int] = {}
-        self._busy: set[int] = set()
-        self._tasks: set[asyncio.Task] = set()
+        self._requests: dict[int, asyncio.Task] = {}   # sysid -> its latest stream request
         self._watch: asyncio.Task | None = None
         gs.on_vehicle_event(self._on_event)
 
@@ -89,11 +86,13 @@ class StreamKeeper:
         await self.close()
 
     async def close(self) -> None:
-        for task in [*self._tasks, *([self._watch] if self._watch else [])]:
+        for task in [*self._requests.values(), *([self._watch] if self._watch else [])]:
+            if task.done():
+                continue
             task.cancel()
             with contextlib.suppress(asyncio.CancelledError):
                 await task
-        self._tasks.clear()
+        self._requests.clear()
         self._watch = None
 
     def _on_event(self, v: VehicleState, event: str) -> None:
@@ -101,37 +100,31 @@ class StreamKeeper:
             self.attempts[v.sysid] = 0
             self._ask(v.sysid)
 
+    def _asking(self, sysid: int) -> bool:
+        task = self._requests.get(sysid)
+        return task is not None and not task.done()
+
     def _ask(self, sysid: int) -> None:
-        if sysid in self._busy:
-            return
-        self._busy.add(sysid)
-        task = asyncio.create_task(self._request(sysid), name=f"streams-{sysid}")
-        self._tasks.add(task)
-        task.add_done_callback(self._tasks.discard)
+        if not self._asking(sysid):
+            self._requests[sysid] = asyncio.create_task(self._request(sysid), name=f"streams-{sysid}")
 
     async def _request(self, sysid: int) -> None:
-        try:
-            self.asked_at[sysid] = time.monotonic()
-            self.attempts[sysid] = self.attempts.get(sysid, 0) + 1
-            method = await request_streams(self.gs, sysid, self.rates_hz)
-            if self.attempts[sysid] > 1:   # asked before and still nothing: the other way too
-                request_data_streams(self.gs, sysid, max(self.rates_hz.values()))
-                method = f"{method} and REQUEST_DATA_STREAM"
-            self.method[sysid] = method
-        finally:
-            self._busy.discard(sysid)
+        self.asked_at[sysid] = time.monotonic()
+        self.attempts[sysid] = self.attempts.get(sysid, 0) + 1
+        method = await request_streams(self.gs, sysid, self.rates_hz)
+        if self.attempts[sysid] > 1:   # asked before and still nothing: the other way too
+            request_data_streams(self.gs, sysid, max(self.rates_hz.values()))
+            method = f"{method} and REQUEST_DATA_STREAM"
+        self.method[sysid] = method
 
     async def settled(self, sysids: Sequence[int], timeout_s: float) -> bool:
-        """Wait until every one of `sysids` has been asked for its streams and the request is done
-        (answered, or given up); False if that took longer than `timeout_s` of wall time."""
-        async def done() -> None:
-            while not all(s in self.asked_at and s not in self._busy for s in sysids):
-                await asyncio.sleep(SETTLE_POLL_S)
-        try:
-            await asyncio.wait_for(done(), timeout_s)
-            return True
-        except asyncio.TimeoutError:
+        """Wait until the stream request of every one of `sysids` is done (answered, or given up);
+        False if one was never made, or they took longer than `timeout_s` of wall time."""
+        tasks = [self._requests.get(s) for s in sysids]
+        if any(t is None for t in tasks):
             return False
+        _, pending = await asyncio.wait(tasks, timeout=timeout_s)
+        return not pending
 
     def streaming(self, sysid: int) -> bool:
         """Positions from `sysid` arrived within the last `stale_s` seconds."""
@@ -158,7 +151,7 @@ class StreamKeeper:
                 if self.streaming(sysid):
                     self.attempts[sysid] = 0
                     continue
-                if self.gs.link_lost(v) or sysid in self._busy:
+                if self.gs.link_lost(v) or self._asking(sysid):
                     continue
                 pause = self.stale_s * min(4, 2 ** max(0, self.attempts.get(sysid, 0) - 1))
                 if now - self.asked_at.get(sysid, -1e9) >= pause:

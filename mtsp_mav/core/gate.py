@@ -78,11 +78,17 @@ def absolute_check(report: Report, gate: GateConfig, noise: NoiseModel) -> str |
     return None
 
 
+def reach_m(elapsed_s: float, gate: GateConfig, noise: NoiseModel) -> float:
+    """How far a target can be from where it was `elapsed_s` earlier: the speed bound over that
+    time (none if negative) plus the noise of both positions (`jump_sigmas` sigmas each)."""
+    return gate.speed_bound_mps * max(elapsed_s, 0.0) + 2.0 * gate.jump_sigmas * noise.pos_sigma_m
+
+
 def jump_check(last: Report, report: Report, gate: GateConfig, noise: NoiseModel) -> str | None:
     """Why the move from `last` to `report` is impossible at the speed bound (None: possible)."""
     dt = report.t_s - last.t_s
     moved = math.hypot(report.east_m - last.east_m, report.north_m - last.north_m)
-    reach = gate.speed_bound_mps * max(dt, 0.0) + 2.0 * gate.jump_sigmas * noise.pos_sigma_m
+    reach = reach_m(dt, gate, noise)
     if moved > reach:
         return f"jumped {moved:.1f} m in {dt:.2f} s, more than {reach:.1f} m possible at {gate.speed_bound_mps:g} m/s"
     return None

@@ -1,17 +1,24 @@
 """The plausibility gate: which target reports the loop may believe.
 
-A report steers vehicles only if it could be true. Three tests, cheapest first:
+A report steers vehicles only if it could be true. Four tests, cheapest first:
 
 * absolute: within `max_range_m` of the scenario's origin, and a reported velocity no faster than
   `speed_bound_mps` (the fastest vehicle: the scenario refuses targets a vehicle cannot catch);
 * physical jump: no farther from the target's last accepted report than `speed_bound_mps * dt`
   plus the noise of both reports (`jump_sigmas` position sigmas each);
+* declared start: a target's first report (none accepted yet) no farther from where the scenario
+  declared it (its anchor: its position at t = 0, mission time zero) than the same reach, with the
+  declaration in the part of the last report: `speed_bound_mps * |t|` plus the jump test's margin
+  of report noise (the declaration itself is taken as exact, so this errs towards believing). A
+  report from before the declared time is as far from it in time as one after;
 * innovation: the squared Mahalanobis distance of the reported position from the filter's
   prediction (chi-square, 2 degrees of freedom) at most `chi2_threshold` (18.42: p = 1e-4).
 
-A target that really turns leaves the prediction behind, so innovation (and jump) rejections are
-"suspects": `reacquire_after` consecutive suspects that are physically consistent with each other
-restart the track from them. Absolute rejections never do. A target with `untrusted_after`
+A target that really turns leaves the prediction behind, so innovation, jump and declared-start
+rejections are "suspects": `reacquire_after` consecutive suspects that are physically consistent
+with each other restart the track from them (so a stale declaration costs those few reports, not
+the target). Absolute rejections never do. A target without an anchor (one the scenario does not
+declare) has its first report checked only absolutely. A target with `untrusted_after`
 rejected reports and none accepted is untrusted: the loop flags it instead of chasing its prior.
 
 Pure functions over frozen dataclasses, plus `GatedEstimator`, the `TrackEstimator` that uses them.
@@ -19,8 +26,8 @@ Pure functions over frozen dataclasses, plus `GatedEstimator`, the `TrackEstimat
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import Any, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
@@ -29,10 +36,13 @@ from .estimate import (EstimatorConfig, NoiseModel, Report, TrackEstimator, Trac
 
 CHI2_2DOF_P1E4 = -2.0 * math.log(1e-4)   # chi-square survival with 2 dof is exp(-x/2)
 
+Anchor = tuple[float, float, float]   # (t_s, east_m, north_m): where a target was declared to be, and when
+
 
 @dataclass(frozen=True)
 class GateConfig:
-    """Bounds a report must meet (see the module docstring)."""
+    """Bounds a report must meet (see the module docstring). `anchors`: target id -> where and
+    when the scenario declared it (`Anchor`), against which its first report is judged."""
 
     speed_bound_mps: float
     max_range_m: float
@@ -40,12 +50,17 @@ class GateConfig:
     jump_sigmas: float = 3.0
     reacquire_after: int = 3
     untrusted_after: int = 5
+    anchors: Mapping[str, Anchor] = field(default_factory=dict, hash=False)
+
+    def __post_init__(self) -> None:   # (a copy: the caller's dict changing later does not change the gate)
+        object.__setattr__(self, "anchors", {tid: tuple(map(float, a)) for tid, a in self.anchors.items()})
 
 
 @dataclass(frozen=True)
 class Verdict:
     """What the gate made of one report: accepted, or rejected with a one-line reason.
-    `suspect`: rejected only for disagreeing with the track (may start a reacquisition)."""
+    `suspect`: rejected only for disagreeing with the track, or with the target's declared start
+    (may start a reacquisition)."""
 
     accepted: bool
     reason: str | None = None
@@ -58,11 +73,13 @@ ACCEPT = Verdict(True)
 
 def gate_for(scenario: Any, horizon_s: float = 3600.0) -> GateConfig:
     """The gate of a scenario: speed bound = its fastest vehicle; range = its farthest point from
-    the origin plus what that speed covers in `horizon_s` (or the run's `max_duration`)."""
+    the origin plus what that speed covers in `horizon_s` (or the run's `max_duration`); each
+    target anchored at its declared position at t = 0 (mission time zero)."""
     speed = max(v.speed_mps for v in scenario.vehicles)
     points = [p for v in scenario.vehicles for p in (v.start, v.home_point)] + [t.position for t in scenario.targets]
     horizon = scenario.supervisor.max_duration_s or horizon_s
-    return GateConfig(speed, max(math.hypot(*p) for p in points) + speed * horizon)
+    anchors = {t.id: (0.0, float(t.position[0]), float(t.position[1])) for t in scenario.targets}
+    return GateConfig(speed, max(math.hypot(*p) for p in points) + speed * horizon, anchors=anchors)
 
 
 def absolute_check(report: Report, gate: GateConfig, noise: NoiseModel) -> str | None:
@@ -94,6 +111,20 @@ def jump_check(last: Report, report: Report, gate: GateConfig, noise: NoiseModel
     return None
 
 
+def anchor_check(anchor: Anchor, report: Report, gate: GateConfig, noise: NoiseModel) -> str | None:
+    """Why a first report cannot be the target the scenario declared at `anchor` (None: it can).
+    The reach is `jump_check`'s over the time between the declaration and the report, either way
+    (a report from before the declared time is as far from it as one after)."""
+    t0, east, north = anchor
+    dt = report.t_s - t0
+    off = math.hypot(report.east_m - east, report.north_m - north)
+    reach = reach_m(abs(dt), gate, noise)
+    if off > reach:
+        return (f"first report {off:.1f} m from where the scenario declared {report.target} (at {t0:g} s), "
+                f"more than {reach:.1f} m possible in {abs(dt):.2f} s at {gate.speed_bound_mps:g} m/s")
+    return None
+
+
 def innovation_nis(state: TrackState, report: Report, config: EstimatorConfig, noise: NoiseModel) -> float:
     """Normalised innovation squared of the report's position against the prediction at its time."""
     pred = predict(state, report.t_s, config.accel_psd)
@@ -105,13 +136,17 @@ def innovation_nis(state: TrackState, report: Report, config: EstimatorConfig, n
 
 def judge(state: TrackState | None, last: Report | None, report: Report, gate: GateConfig,
           config: EstimatorConfig, noise: NoiseModel) -> Verdict:
-    """The gate's verdict on one report given the track and its last accepted report."""
+    """The gate's verdict on one report given the track and its last accepted report (None: the
+    target's first report, judged against its anchor when the gate has one)."""
     reason = absolute_check(report, gate, noise)
     if reason is not None:
         return Verdict(False, reason)
     if state is not None and report.t_s < state.t_s:
         return Verdict(False, f"older ({report.t_s:g} s) than the track ({state.t_s:g} s)")
     if last is not None and (reason := jump_check(last, report, gate, noise)) is not None:
+        return Verdict(False, reason, suspect=True)
+    if last is None and (anchor := gate.anchors.get(report.target)) is not None \
+            and (reason := anchor_check(anchor, report, gate, noise)) is not None:
         return Verdict(False, reason, suspect=True)
     if state is not None:
         nis = innovation_nis(state, report, config, noise)

@@ -244,9 +244,10 @@ def reassignments(records) -> int:
     return moved
 
 
-def run_one(seed: int, tuned: bool, source: str, noise_m: float = NOISE_M) -> dict:
+def run_one(seed: int, tuned: bool, source: str, noise_m: float = NOISE_M, scn: Scenario | None = None) -> dict:
+    """One stress run (`scn`: fly this scenario instead of the seed's own; the seed still seeds the run)."""
     import json
-    scn = make_scenario(seed, tuned, noise_m)
+    scn = scn or make_scenario(seed, tuned, noise_m)
     tracks = {t.id: true_track(scn, t.id) for t in scn.targets}
     samples: dict[str, list[tuple[float, float, float]]] = {v.id: [] for v in scn.vehicles}
     fleet_box = []

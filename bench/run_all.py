@@ -37,6 +37,7 @@ BENCHES: dict[str, list[str]] = {
     "stress": ["bench_stress.py"],
     "online-floor": ["bench_online_floor.py"],
     "online-floor-hedged": ["bench_online_floor.py", "--hedge", "8", "--jobs", "2"],
+    "causal-bound": ["bench_causal_bound.py"],
     "sitl-ardupilot": ["bench_sitl.py"],
     "sitl-px4": ["bench_sitl.py", "--px4"],
 }

@@ -86,14 +86,13 @@ class MockFleet:
                  seed: int | None = None, base_port: int = 0, gcs: str | tuple[str, int] | None = None,
                  host: str = "127.0.0.1", base_dir: str | Path | None = None,
                  signing_keys: dict[str, bytes] | None = None, physics_dt: float | None = None) -> None:
+        source: str | None = None      # check's default: the scenario's name
         if isinstance(scenario, (str, Path)):
             base_dir = base_dir if base_dir is not None else Path(scenario).parent
             source = str(scenario)
             scenario = load_scenario(scenario)
-        else:
-            source = scenario.name
         self.scenario = scenario
-        self.config: SimConfig = sim_config(scenario, source=source, base_dir=base_dir)
+        self.config: SimConfig = self.check(scenario, source=source, base_dir=base_dir)
         self.seed = self.config.seed if seed is None else seed
         self.speedup = self.config.speedup if speedup is None else speedup
         self.physics_dt = physics_dt or self.config.physics_dt
@@ -108,6 +107,15 @@ class MockFleet:
         self._loop: asyncio.AbstractEventLoop | None = None
         self._thread: threading.Thread | None = None
         self._build()
+
+    @staticmethod
+    def check(scenario: Scenario, *, source: str | None = None, base_dir: str | Path | None = None) -> SimConfig:
+        """The scenario's ``sim:`` section as this fleet reads it, validated without a socket or a
+        thread: the product's ``plan``/``export``/``run`` call this (through the entry point) so a bad
+        section is refused there with the very line ``demo`` would give. ``source`` names the scenario
+        in the message (default: its name, as for a fleet built from a Scenario); relative
+        ``file:`` paths are taken from ``base_dir`` (default: the working directory)."""
+        return sim_config(scenario, source=scenario.name if source is None else source, base_dir=base_dir)
 
     # -- construction -----------------------------------------------------------------
     def _build(self) -> None:

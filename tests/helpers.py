@@ -95,3 +95,37 @@ def _enumerate(s: Scenario):
             best_val = val
             best_orders = {vs[k].id: [ts[j].id for j in r[1]] for k, r in enumerate(routes)}
     return best_val, best_orders, every
+
+
+# sim: sections the mock fleet refuses (an unknown key, a target the scenario lacks, a track file that is
+# not there: relative, so it shows the file is looked for where demo looks), for paper_two_uav.yaml
+BAD_SIMS = ["{seeed: 3}", "{targets: {X: {noise_m: 1.0}}}", "{targets: {A: {file: no-such-track.csv}}}"]
+
+
+def with_sim(tmp_path, sim: str, name: str = "sim.yaml"):
+    """configs/paper_two_uav.yaml with `sim: <sim>` appended, written under tmp_path."""
+    from pathlib import Path
+    f = tmp_path / name
+    f.write_text(Path("configs/paper_two_uav.yaml").read_text() + f"sim: {sim}\n")
+    return f
+
+
+def demo_refusal(scenario_file, tmp_path, capsys) -> str:
+    """The one stderr line with which `mtsp-mav demo` refuses the file (the mock fleet refuses it
+    while it is built, before any socket is opened); asserts exit 2 and that no journal was left."""
+    from mtsp_mav.app.cli import main
+    journal = tmp_path / "demo.jsonl"
+    assert main(["demo", "--scenario", str(scenario_file), "--journal", str(journal), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("mtsp-mav: error: "), err
+    assert not journal.exists()
+    return err
+
+
+def spy_fleet_check(monkeypatch) -> list[str]:
+    """The names of the scenarios the mock fleet's `check` is asked about from now on (it still checks)."""
+    from sitl_mocks.fleet import MockFleet
+    asked: list[str] = []
+    real = MockFleet.check
+    monkeypatch.setattr(MockFleet, "check", staticmethod(lambda s, **kw: asked.append(s.name) or real(s, **kw)))
+    return asked

@@ -2,12 +2,13 @@
 import json
 import math
 
+import pytest
 from PIL import Image
 
 from mtsp_mav.app.cli import main
 from mtsp_mav.core.plan import plan_from_dict, plan_to_dict
 
-from helpers import brute_force
+from helpers import BAD_SIMS, brute_force, demo_refusal, spy_fleet_check, with_sim
 from mtsp_mav.adapters.files import load_scenario
 
 
@@ -80,3 +81,55 @@ def test_negative_seed_is_refused_naming_the_flag(capsys):
                  "--time-limit", "1"]) == 0
     doc = json.loads(capsys.readouterr().out)
     assert math.isclose(doc["value"], brute_force(load_scenario("configs/paper_two_uav.yaml"))[0], rel_tol=1e-9)
+
+
+@pytest.mark.parametrize("sim", BAD_SIMS)
+def test_sim_section_demo_refuses_is_refused_by_plan_with_the_same_line(tmp_path, capsys, sim):
+    """The sim: section is the mocks', but `plan` is how an operator checks a file: a section `demo`
+    refuses was accepted silently. Now plan refuses it first, before planning (nothing printed, no
+    picture), with demo's very line; and that line is the mocks' own reader's, called here directly."""
+    from mtsp_mav.core.errors import ScenarioError
+    from sitl_mocks.config import sim_config
+    f = with_sim(tmp_path, sim)
+    png = tmp_path / "plan.png"
+    for extra in ([], ["--json"]):
+        assert main(["plan", str(f), "--plot", str(png), *extra]) == 2
+        out, err = capsys.readouterr()
+        assert out == "" and not png.exists()
+        assert err == demo_refusal(f, tmp_path, capsys)
+    scenario = load_scenario(f)
+    with pytest.raises(ScenarioError) as exc:
+        sim_config(scenario, source=scenario.name)
+    assert err == f"mtsp-mav: error: {exc.value}\n"
+
+
+def test_good_sim_section_is_checked_by_the_fleet_and_plans(tmp_path, capsys, monkeypatch):
+    """A good section is judged by the fleet (not skipped) and the scenario plans as before."""
+    checked = spy_fleet_check(monkeypatch)
+    assert main(["plan", str(with_sim(tmp_path, "{seed: 3, targets: {A: {noise_m: 1.0}}}")), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["scenario"] == "paper-two-uav"
+    assert checked == ["paper-two-uav"]
+    assert main(["plan", "configs/paper_two_uav.yaml", "--json"]) == 0     # no sim: section, nothing to check
+    capsys.readouterr()
+    assert checked == ["paper-two-uav"]
+
+
+class _FleetWithoutCheck:
+    """An installed fleet's entry point, whose fleet class offers no `check`."""
+
+    @staticmethod
+    def load() -> type:
+        return type("Fleet", (), {})
+
+
+@pytest.mark.parametrize("installed", [[], [_FleetWithoutCheck()]], ids=["no fleet", "fleet without check"])
+def test_sim_section_is_the_fleets_to_judge(tmp_path, capsys, monkeypatch, installed):
+    """On a machine without the mocks (or with a fleet that cannot check) the section is nobody's
+    business: the file the mock fleet refuses plans."""
+    import mtsp_mav.adapters.fleets as fleets
+    f = with_sim(tmp_path, BAD_SIMS[0])
+    assert main(["plan", str(f)]) == 2
+    capsys.readouterr()
+    monkeypatch.setattr(fleets, "entry_points", lambda **kw: installed)
+    assert main(["plan", str(f), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["scenario"] == "paper-two-uav"

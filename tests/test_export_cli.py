@@ -8,6 +8,8 @@ from pymavlink import mavwp
 from mtsp_mav.app.cli import main
 from mtsp_mav.core.export import plan_loads, wpl_loads
 
+from helpers import BAD_SIMS, demo_refusal, spy_fleet_check, with_sim
+
 TWO = "configs/paper_two_uav.yaml"
 
 
@@ -164,3 +166,22 @@ def test_plan_that_does_not_cover_its_scenario_is_refused(tmp_path, capsys, edit
     assert main(["export", str(plan_file), "--scenario", TWO, "--out", str(out)]) == 2
     assert words in _one_line_error(capsys)
     assert not out.exists()
+
+
+@pytest.mark.parametrize("sim", BAD_SIMS)
+def test_sim_section_demo_refuses_is_refused_before_planning_and_writes_nothing(tmp_path, capsys, sim):
+    """export of a scenario accepted a sim: section demo refuses; now it is demo's line, exit 2, no files."""
+    f = with_sim(tmp_path, sim)
+    out = tmp_path / "out"
+    assert main(["export", str(f), "--out", str(out)]) == 2
+    assert _one_line_error(capsys) == demo_refusal(f, tmp_path, capsys)
+    assert not out.exists()
+
+
+def test_good_sim_section_is_checked_by_the_fleet_and_exports(tmp_path, capsys, monkeypatch):
+    checked = spy_fleet_check(monkeypatch)
+    out = tmp_path / "out"
+    assert main(["export", str(with_sim(tmp_path, "{seed: 3, targets: {A: {noise_m: 1.0}}}")), "--format", "wpl",
+                 "--out", str(out)]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["paper-two-uav-uav1.waypoints", "paper-two-uav-uav2.waypoints"]
+    assert checked == ["paper-two-uav"]

@@ -106,14 +106,22 @@ def _laughs(levels: int) -> str:
     return "\n".join(lines) + "\n"
 
 
-def test_billion_laughs_in_a_scenario_is_read_in_its_size_not_expanded(tmp_path, capsys):
+def test_billion_laughs_in_a_scenario_is_read_in_its_size_not_expanded(tmp_path, capsys, monkeypatch):
     """Aliases share one object; the depth check walked every path (1e9 here) and plan never ended.
-    It now plans at once, as the same scenario without the block (the aliases sit in `sim`)."""
+    It now plans at once, as the same scenario without the block (the aliases sit in `sim`, which
+    only the mock fleet reads: so with no fleet installed). With the mocks installed, plan checks
+    the section as demo does, and that too is one line at once (l0 is no key of theirs)."""
     import time
+
+    import mtsp_mav.adapters.fleets as fleets
     plain = tmp_path / "plain.yaml"
     plain.write_text(SCENARIO.read_text())
     laughs = tmp_path / "laughs.yaml"
     laughs.write_text(SCENARIO.read_text() + "sim:\n" + _laughs(9))
+    start = time.monotonic()
+    one_line_exit_2(capsys, main(["plan", str(laughs), "--json"]), "sim.l0", "unknown key")
+    assert time.monotonic() - start < 20
+    monkeypatch.setattr(fleets, "entry_points", lambda **kw: [])
     assert main(["plan", str(plain), "--json"]) == 0
     want = json.loads(capsys.readouterr().out)
     start = time.monotonic()

@@ -15,6 +15,8 @@ from mtsp_mav.adapters.journal import read_journal
 from mtsp_mav.app.runner import RunOptions, run_with_mocks
 from mtsp_mav.core.scenario import scenario_from_dict
 
+from helpers import BAD_SIMS, demo_refusal, with_sim
+
 pytestmark = pytest.mark.udp   # real MAVLink over loopback UDP
 
 ORIGIN = {"lat": 47.397742, "lon": 8.545594, "alt": 488.0}
@@ -246,6 +248,16 @@ def test_run_command_bad_input(tmp_path, capsys):
     assert "SYSID=URL" in capsys.readouterr().err
     assert main(["replay", str(tmp_path / "missing.csv"), "--scenario", str(f)]) == 2
     assert len(capsys.readouterr().err.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("sim", BAD_SIMS)
+def test_run_refuses_the_sim_section_demo_refuses(tmp_path, capsys, sim):
+    """run ignores sim:, but one file has one rule: the line demo gives, first (before the missing
+    endpoints), and no journal."""
+    f = with_sim(tmp_path, sim)
+    assert main(["run", str(f), "--journal", str(tmp_path / "run.jsonl")]) == 2
+    assert capsys.readouterr().err == demo_refusal(f, tmp_path, capsys)
+    assert not (tmp_path / "run.jsonl").exists()
 
 
 def test_replay_of_a_tlog_with_a_new_target(tmp_path, capsys):

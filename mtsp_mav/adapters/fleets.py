@@ -7,14 +7,34 @@ from importlib.metadata import entry_points
 from typing import Any
 
 from ..core.errors import UsageError
+from ..core.scenario import Scenario
 
 GROUP = "mtsp_mav.fleets"
 
 
+def _installed(name: str) -> Any | None:
+    """The fleet class registered as `name`, or None when no such fleet is installed."""
+    found = entry_points(group=GROUP, name=name)
+    return next(iter(found)).load() if found else None
+
+
 def fleet_class(name: str = "mock") -> Any:
     """The fleet class registered as `name`; a one-line UsageError when none is installed."""
-    found = entry_points(group=GROUP, name=name)
-    if not found:
+    cls = _installed(name)
+    if cls is None:
         raise UsageError(f"no '{name}' fleet is installed (entry point group {GROUP}): "
                          f"install mtsp-mav with its sitl_mocks package (pip install -e .)")
-    return next(iter(found)).load()
+    return cls
+
+
+def check_sim(scenario: Scenario, name: str = "mock") -> None:
+    """Refuse a scenario whose `sim:` section the fleet would refuse (a ScenarioError, one line), so
+    that `plan`, `export` and `run` reject the same file `demo` does, with the same line, before any
+    work. The section belongs to the fleet, so only the fleet can judge it: with no `sim:` section,
+    no fleet installed, or a fleet that offers no `check`, there is nothing to do."""
+    if scenario.sim is None:
+        return
+    cls = _installed(name)
+    check = getattr(cls, "check", None)
+    if check is not None:
+        check(scenario)      # the fleet's defaults are demo's: named as the scenario, files from the working directory

@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from ..adapters.files import load_scenario
+from ..adapters.fleets import check_sim
 from ..core.errors import UsageError
 from .liveview import LiveView
 
@@ -225,6 +226,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     from .runner import RunOptions, run_live
     scenario = load_scenario(args.scenario)
     _need_origin(scenario, "run")
+    check_sim(scenario)   # run ignores sim:, but one file has one rule: refused as (and where) demo refuses it
     urls = _vehicle_urls(args.vehicle, scenario)
     missing = [v.id for v in scenario.vehicles if v.sysid not in urls]
     if missing:

@@ -103,10 +103,10 @@ BAD_SIMS = ["{seeed: 3}", "{targets: {X: {noise_m: 1.0}}}", "{targets: {A: {file
 
 
 def with_sim(tmp_path, sim: str, name: str = "sim.yaml"):
-    """configs/paper_two_uav.yaml with `sim: <sim>` appended, written under tmp_path."""
+    """configs/paper_two_uav.yaml with `sim: <sim>` appended, written under tmp_path (from any working directory)."""
     from pathlib import Path
     f = tmp_path / name
-    f.write_text(Path("configs/paper_two_uav.yaml").read_text() + f"sim: {sim}\n")
+    f.write_text((Path(__file__).resolve().parents[1] / "configs/paper_two_uav.yaml").read_text() + f"sim: {sim}\n")
     return f
 
 
@@ -129,3 +129,41 @@ def spy_fleet_check(monkeypatch) -> list[str]:
     real = MockFleet.check
     monkeypatch.setattr(MockFleet, "check", staticmethod(lambda s, **kw: asked.append(s.name) or real(s, **kw)))
     return asked
+
+
+# A recorded track for configs/paper_two_uav.yaml's target A, unlike its scenario motion (south at
+# 4.6 m/s): east at 3 m/s for 10 s, then north at 3 m/s for 10 s, then still. Rows (t, east, north).
+A_TRACK = [(0.0, 35.0, 12.0), (10.0, 65.0, 12.0), (20.0, 65.0, 42.0)]
+
+
+def on_a_track(t: float) -> tuple[float, float]:
+    """Where A_TRACK puts A at time t (straight between its rows, held after the last)."""
+    for (t0, e0, n0), (t1, e1, n1) in zip(A_TRACK, A_TRACK[1:]):
+        if t <= t1:
+            f = max(0.0, (t - t0) / (t1 - t0))
+            return e0 + f * (e1 - e0), n0 + f * (n1 - n0)
+    return A_TRACK[-1][1], A_TRACK[-1][2]
+
+
+def with_track_file(folder, tracks_in=None, noise_m: float = 0.5):
+    """folder/s.yaml: configs/paper_two_uav.yaml whose mock target A replays `file: tracks/a.csv`
+    (relative), and that file written under `tracks_in` (default: folder, i.e. beside the scenario):
+    A on A_TRACK, B and C on their scenario motion, 1 Hz for 60 s (so it is also a replay's recording)."""
+    import csv
+    from pathlib import Path
+
+    from mtsp_mav.adapters.files import load_scenario
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    f = with_sim(folder, f"{{targets: {{A: {{file: tracks/a.csv, noise_m: {noise_m}}}}}}}", name="s.yaml")
+    scenario = load_scenario(f)
+    csv_file = Path(tracks_in if tracks_in is not None else folder) / "tracks" / "a.csv"
+    csv_file.parent.mkdir(parents=True, exist_ok=True)
+    with open(csv_file, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["time", "target", "east", "north"])
+        for k in range(61):
+            for tg in scenario.targets:
+                e, n = on_a_track(k) if tg.id == "A" else tg.at(float(k))
+                w.writerow([f"{k:.1f}", tg.id, f"{e:.3f}", f"{n:.3f}"])
+    return f

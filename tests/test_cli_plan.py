@@ -87,7 +87,8 @@ def test_negative_seed_is_refused_naming_the_flag(capsys):
 def test_sim_section_demo_refuses_is_refused_by_plan_with_the_same_line(tmp_path, capsys, sim):
     """The sim: section is the mocks', but `plan` is how an operator checks a file: a section `demo`
     refuses was accepted silently. Now plan refuses it first, before planning (nothing printed, no
-    picture), with demo's very line; and that line is the mocks' own reader's, called here directly."""
+    picture), with demo's very line; and that line is the mocks' own reader's, called here directly
+    (relative track files from the scenario file's folder, as demo's fleet reads them)."""
     from mtsp_mav.core.errors import ScenarioError
     from sitl_mocks.config import sim_config
     f = with_sim(tmp_path, sim)
@@ -99,7 +100,7 @@ def test_sim_section_demo_refuses_is_refused_by_plan_with_the_same_line(tmp_path
         assert err == demo_refusal(f, tmp_path, capsys)
     scenario = load_scenario(f)
     with pytest.raises(ScenarioError) as exc:
-        sim_config(scenario, source=scenario.name)
+        sim_config(scenario, source=scenario.name, base_dir=f.parent)
     assert err == f"mtsp-mav: error: {exc.value}\n"
 
 

@@ -11,11 +11,12 @@ from pathlib import Path
 import pytest
 
 from mtsp_mav.app.cli import main
+from mtsp_mav.adapters.files import load_scenario
 from mtsp_mav.adapters.journal import read_journal
 from mtsp_mav.app.runner import RunOptions, run_with_mocks
 from mtsp_mav.core.scenario import scenario_from_dict
 
-from helpers import BAD_SIMS, demo_refusal, with_sim
+from helpers import A_TRACK, BAD_SIMS, demo_refusal, on_a_track, with_sim, with_track_file
 
 pytestmark = pytest.mark.udp   # real MAVLink over loopback UDP
 
@@ -258,6 +259,42 @@ def test_run_refuses_the_sim_section_demo_refuses(tmp_path, capsys, sim):
     assert main(["run", str(f), "--journal", str(tmp_path / "run.jsonl")]) == 2
     assert capsys.readouterr().err == demo_refusal(f, tmp_path, capsys)
     assert not (tmp_path / "run.jsonl").exists()
+
+
+def test_demo_replays_the_track_file_beside_the_scenario_from_another_directory(tmp_path, capsys, monkeypatch):
+    """sim.targets.A.file: tracks/a.csv is relative to the scenario file (README): demo run from
+    another working directory refused it (no such file), as python -m sitl_mocks did not. Now it
+    runs, and the mock target really flies the file's track: every report of A the journal holds
+    lies on the CSV's own rows (within the 0.5 m noise and the 1 s between reports), and is far
+    from A's scenario motion, which the mock would fly without the file."""
+    f = with_track_file(tmp_path / "scenario")
+    (tmp_path / "elsewhere").mkdir()
+    monkeypatch.chdir(tmp_path / "elsewhere")
+    j = tmp_path / "demo.jsonl"
+    assert main(["demo", "--scenario", str(f), "--journal", str(j), "--quiet", "--json"]) == 0
+    assert {t["id"]: t["caught_by"] is not None for t in json.loads(capsys.readouterr().out)["targets"]} == \
+        {"A": True, "B": True, "C": True}
+    reports = [r for r in read_journal(j) if r["event"] == "report" and r["target"] == "A"]
+    assert len(reports) >= 10
+    for r in reports:   # a report sent at s is journalled when the clock reaches t, s in [t - 1, t]
+        off = min(math.dist((r["east"], r["north"]), on_a_track(r["t"] - k / 20)) for k in range(21))
+        assert off <= 2.5, r
+    a = next(t for t in load_scenario(f).targets if t.id == "A")
+    later = [r for r in reports if r["t"] >= 5]
+    assert later and all(math.dist((r["east"], r["north"]), a.at(r["t"])) > 10 for r in later)
+    assert A_TRACK[-1][0] < reports[-1]["t"]      # the whole track was flown, to its last row
+
+
+def test_replay_on_the_mocks_reads_the_track_file_beside_the_scenario(tmp_path, capsys, monkeypatch):
+    """replay's mock fleet too builds A from its sim file: from another working directory it was
+    refused; now the replay (of the same recording) runs and catches everything."""
+    f = with_track_file(tmp_path / "scenario")
+    (tmp_path / "elsewhere").mkdir()
+    monkeypatch.chdir(tmp_path / "elsewhere")
+    j = tmp_path / "replay.jsonl"
+    assert main(["replay", str(f.parent / "tracks" / "a.csv"), "--scenario", str(f), "--journal", str(j),
+                 "--quiet", "--json"]) == 0
+    assert all(t["caught_by"] is not None for t in json.loads(capsys.readouterr().out)["targets"])
 
 
 def test_replay_of_a_tlog_with_a_new_target(tmp_path, capsys):

@@ -4,6 +4,7 @@ never imports its own test doubles. A fleet is any class registered under the en
 from __future__ import annotations
 
 from importlib.metadata import entry_points
+from pathlib import Path
 from typing import Any
 
 from ..core.errors import UsageError
@@ -27,14 +28,16 @@ def fleet_class(name: str = "mock") -> Any:
     return cls
 
 
-def check_sim(scenario: Scenario, name: str = "mock") -> None:
+def check_sim(scenario: Scenario, *, base_dir: str | Path, name: str = "mock") -> None:
     """Refuse a scenario whose `sim:` section the fleet would refuse (a ScenarioError, one line), so
     that `plan`, `export` and `run` reject the same file `demo` does, with the same line, before any
     work. The section belongs to the fleet, so only the fleet can judge it: with no `sim:` section,
-    no fleet installed, or a fleet that offers no `check`, there is nothing to do."""
+    no fleet installed, or a fleet that offers no `check`, there is nothing to do. `base_dir` is the
+    scenario file's directory, which its relative `sim.targets.<id>.file:` paths are read from (as
+    demo's fleet reads them); the message names the scenario as demo's does."""
     if scenario.sim is None:
         return
     cls = _installed(name)
     check = getattr(cls, "check", None)
     if check is not None:
-        check(scenario)      # the fleet's defaults are demo's: named as the scenario, files from the working directory
+        check(scenario, base_dir=base_dir)

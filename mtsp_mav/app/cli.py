@@ -31,7 +31,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     from .report import plan_table
 
     scenario = load_scenario(args.scenario)
-    check_sim(scenario)        # a sim: section demo would refuse is refused here too, before planning
+    check_sim(scenario, base_dir=Path(args.scenario).parent)   # a sim: section demo refuses is refused here too
     params = params_from_scenario(scenario, method=args.method, time_limit_s=args.time_limit, solver=args.solver,
                                   breakpoints=getattr(args, "breakpoints", None), seed=getattr(args, "seed", None))
     if args.plot is not None:
@@ -116,7 +116,7 @@ def _cmd_export(args: argparse.Namespace) -> int:
         from ..core.planners import params_from_scenario
         from ..core.problem import problem_from_scenario
         scenario = load_scenario(source)
-        check_sim(scenario)
+        check_sim(scenario, base_dir=source.parent)
         if scenario.anchor is None:     # refuse before spending time planning
             raise UsageError(f"scenario {scenario.name}: no origin, so its local plan cannot become a mission "
                              f"(add origin: {{lat: .., lon: .., alt: ..}})")

@@ -186,7 +186,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     _need_origin(scenario, "demo")
     journal, png = _paths(args, scenario.name)
-    opts = RunOptions("demo", journal, seed=args.seed, quiet=args.quiet)
+    opts = RunOptions("demo", journal, base_dir=Path(args.scenario).parent, seed=args.seed, quiet=args.quiet)
     if args.sitl is not None:
         from .runner import run_with_sitl
         from ..adapters.sitl import find_launcher
@@ -207,6 +207,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
     from ..adapters.track_files import read_tracks
     scenario = load_scenario(args.scenario)
     _need_origin(scenario, "replay")
+    base_dir = Path(args.scenario).parent
     try:
         reports = read_tracks(args.tracks, scenario, allow_new=True)
     except OSError as exc:   # (a TrackFileError is an MtspError, which `main` reports)
@@ -215,7 +216,8 @@ def cmd_replay(args: argparse.Namespace) -> int:
         raise UsageError(f"{args.tracks}: no target reports in the file")
     journal, png = _paths(args, scenario.name + "-replay")
     urls = _vehicle_urls(args.vehicle, scenario)
-    opts = RunOptions("replay", journal, vehicle_urls=urls, recorded=reports, seed=args.seed, quiet=args.quiet)
+    opts = RunOptions("replay", journal, vehicle_urls=urls, recorded=reports, base_dir=base_dir, seed=args.seed,
+                      quiet=args.quiet)
     summary = _run(run_live(scenario, opts) if args.vehicle else run_with_mocks(scenario, opts))
     return _finish(summary, journal, png, args.json)
 
@@ -226,7 +228,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     from .runner import RunOptions, run_live
     scenario = load_scenario(args.scenario)
     _need_origin(scenario, "run")
-    check_sim(scenario)   # run ignores sim:, but one file has one rule: refused as (and where) demo refuses it
+    # run ignores sim:, but one file has one rule: refused as (and where) demo refuses it
+    check_sim(scenario, base_dir=Path(args.scenario).parent)
     urls = _vehicle_urls(args.vehicle, scenario)
     missing = [v.id for v in scenario.vehicles if v.sysid not in urls]
     if missing:

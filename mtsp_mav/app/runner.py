@@ -38,6 +38,7 @@ class RunOptions:
     vehicle_urls: dict[int, str] = field(default_factory=dict)   # sysid -> URL (real endpoints)
     target_urls: Sequence[str] = ()                  # further links that carry target reports
     recorded: Sequence[TargetReport] | None = None   # replay: the recorded target reports
+    base_dir: Path | None = None                     # scenario file's folder, for the mocks' relative sim file: paths
     signing: Signing | None = None
     seed: int | None = None
     quiet: bool = False
@@ -54,7 +55,7 @@ async def run_with_mocks(scenario: Scenario, opts: RunOptions, *, prepare=None) 
     """The supervisor against an in-process mock fleet on a stepped clock (demo, replay)."""
     MockFleet = fleet_class("mock")
 
-    async with MockFleet(scenario, stepped=True, seed=opts.seed) as fleet:
+    async with MockFleet(scenario, stepped=True, seed=opts.seed, base_dir=opts.base_dir) as fleet:
         if prepare is not None:
             prepare(fleet)
         vehicle_ids = [v.id for v in scenario.vehicles]
@@ -98,7 +99,8 @@ async def run_with_sitl(scenario: Scenario, opts: RunOptions, *, launcher: Path,
         "sim": {k: v for k, v in (scenario.sim or {}).items() if k != "vehicles"}})
     gcs_port = free_udp_port()
     with SitlFleet(specs, launcher=launcher, speedup=speedup) as sitl, \
-            MockFleet(emitters, stepped=True, gcs=("127.0.0.1", gcs_port), seed=opts.seed, physics_dt=1.0) as targets:
+            MockFleet(emitters, stepped=True, gcs=("127.0.0.1", gcs_port), seed=opts.seed, physics_dt=1.0,
+                      base_dir=opts.base_dir) as targets:
         live = replace(opts, vehicle_urls={v.spec.sysid: v.url for v in sitl.vehicles},
                        target_urls=(f"udpin:127.0.0.1:{gcs_port}",), on_tick=targets_follow(targets, opts.on_tick))
         return await run_live(copters, live)

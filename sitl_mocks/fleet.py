@@ -111,8 +111,8 @@ class MockFleet:
     @staticmethod
     def check(scenario: Scenario, *, source: str | None = None, base_dir: str | Path | None = None) -> SimConfig:
         """The scenario's ``sim:`` section as this fleet reads it, validated without a socket or a
-        thread: the product's ``plan``/``export``/``run`` call this (through the entry point) so a bad
-        section is refused there with the very line ``demo`` would give. ``source`` names the scenario
+        thread: the product's ``plan``/``export``/``run``/``replay`` call this (through the entry point)
+        so a bad section is refused there with the very line ``demo`` would give. ``source`` names the scenario
         in the message (default: its name, as for a fleet built from a Scenario); relative
         ``file:`` paths are taken from ``base_dir`` (default: the working directory)."""
         return sim_config(scenario, source=scenario.name if source is None else source, base_dir=base_dir)

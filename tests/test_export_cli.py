@@ -178,6 +178,20 @@ def test_sim_section_demo_refuses_is_refused_before_planning_and_writes_nothing(
     assert not out.exists()
 
 
+@pytest.mark.parametrize("sim", BAD_SIMS)
+def test_sim_section_demo_refuses_is_refused_with_a_plan_too(tmp_path, capsys, sim):
+    """export PLAN.json --scenario FILE loaded the scenario without asking the fleet, so it wrote
+    missions for a file plan, run and demo refuse; now it is demo's line too, and no files."""
+    assert main(["plan", TWO, "--json"]) == 0
+    plan_file = tmp_path / "plan.json"
+    plan_file.write_text(capsys.readouterr().out)
+    f = with_sim(tmp_path, sim)
+    out = tmp_path / "out"
+    assert main(["export", str(plan_file), "--scenario", str(f), "--out", str(out)]) == 2
+    assert _one_line_error(capsys) == demo_refusal(f, tmp_path, capsys)
+    assert not out.exists()
+
+
 def test_good_sim_section_is_checked_by_the_fleet_and_exports(tmp_path, capsys, monkeypatch):
     checked = spy_fleet_check(monkeypatch)
     out = tmp_path / "out"

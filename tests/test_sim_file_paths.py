@@ -36,9 +36,14 @@ def _plan_json(tmp_path, capsys) -> Path:
 COMMANDS = {
     "plan": lambda f, tmp: ["plan", str(f), "--json"],
     "export": lambda f, tmp: ["export", str(f), "--format", "wpl", "--out", str(tmp / "out")],
+    "export plan": lambda f, tmp: ["export", str(tmp / "plan.json"), "--scenario", str(f), "--format", "wpl",
+                                   "--out", str(tmp / "out")],
     "run": lambda f, tmp: ["run", str(f), "--journal", str(tmp / "run.jsonl")],
     "replay": lambda f, tmp: ["replay", "tracks/a.csv", "--scenario", str(f), "--journal", str(tmp / "run.jsonl"),
                               "--quiet"],
+    "replay --vehicle": lambda f, tmp: ["replay", "tracks/a.csv", "--scenario", str(f), "--vehicle",
+                                        "1=udpout:127.0.0.1:9", "--vehicle", "2=udpout:127.0.0.1:9",
+                                        "--journal", str(tmp / "run.jsonl"), "--quiet"],
 }
 
 

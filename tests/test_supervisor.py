@@ -261,6 +261,20 @@ def test_run_refuses_the_sim_section_demo_refuses(tmp_path, capsys, sim):
     assert not (tmp_path / "run.jsonl").exists()
 
 
+@pytest.mark.parametrize("sim", BAD_SIMS)
+def test_replay_with_real_vehicles_refuses_the_sim_section_demo_refuses(tmp_path, capsys, sim):
+    """replay --vehicle builds no fleet, so nothing read the section: it went on to wait for the
+    vehicles. Now it is demo's line at once (as replay on the mocks gives), and no journal."""
+    f = with_sim(tmp_path, sim)
+    tracks = tmp_path / "tracks.csv"
+    tracks.write_text("time,target,east,north\n0,A,35,12\n")
+    j = tmp_path / "replay.jsonl"
+    assert main(["replay", str(tracks), "--scenario", str(f), "--vehicle", "1=udpout:127.0.0.1:9",
+                 "--vehicle", "2=udpout:127.0.0.1:9", "--journal", str(j), "--quiet"]) == 2
+    assert capsys.readouterr().err == demo_refusal(f, tmp_path, capsys)
+    assert not j.exists()
+
+
 def test_demo_replays_the_track_file_beside_the_scenario_from_another_directory(tmp_path, capsys, monkeypatch):
     """sim.targets.A.file: tracks/a.csv is relative to the scenario file (README): demo run from
     another working directory refused it (no such file), as python -m sitl_mocks did not. Now it

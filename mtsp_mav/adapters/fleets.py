@@ -30,11 +30,11 @@ def fleet_class(name: str = "mock") -> Any:
 
 def check_sim(scenario: Scenario, *, base_dir: str | Path, name: str = "mock") -> None:
     """Refuse a scenario whose `sim:` section the fleet would refuse (a ScenarioError, one line), so
-    that `plan`, `export` and `run` reject the same file `demo` does, with the same line, before any
-    work. The section belongs to the fleet, so only the fleet can judge it: with no `sim:` section,
-    no fleet installed, or a fleet that offers no `check`, there is nothing to do. `base_dir` is the
-    scenario file's directory, which its relative `sim.targets.<id>.file:` paths are read from (as
-    demo's fleet reads them); the message names the scenario as demo's does."""
+    that `plan`, `export`, `run` and `replay` reject the same file `demo` does, with the same line,
+    before any work. The section belongs to the fleet, so only the fleet can judge it: with no
+    `sim:` section, no fleet installed, or a fleet that offers no `check`, there is nothing to do.
+    `base_dir` is the scenario file's directory, which its relative `sim.targets.<id>.file:` paths
+    are read from (as demo's fleet reads them); the message names the scenario as demo's does."""
     if scenario.sim is None:
         return
     cls = _installed(name)

@@ -102,6 +102,7 @@ def _cmd_export(args: argparse.Namespace) -> int:
         from ..core.evaluate import plan_misfit
         from ..core.problem import problem_from_scenario
         scenario = load_scenario(args.scenario)
+        check_sim(scenario, base_dir=Path(args.scenario).parent)
         try:
             plan = plan_from_dict(doc)
         except (KeyError, TypeError, ValueError, IndexError) as exc:

@@ -208,6 +208,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     _need_origin(scenario, "replay")
     base_dir = Path(args.scenario).parent
+    check_sim(scenario, base_dir=base_dir)   # as run (with --vehicle) and as the mock fleet (without) would
     try:
         reports = read_tracks(args.tracks, scenario, allow_new=True)
     except OSError as exc:   # (a TrackFileError is an MtspError, which `main` reports)

@@ -2,8 +2,8 @@
 
 ``sim_config(scenario, source=..., base_dir=...)`` validates ``scenario.sim`` and returns
 a frozen ``SimConfig``; any problem raises ``mtsp_mav.core.scenario.ScenarioError`` with one
-line naming the field (``sim.targets.A.track[1].t: ...``). See sitl_mocks/README.md
-for the schema with an example.
+line naming the field (``sim.targets.A.track[1].t: ...``). The README's section "Mock
+autopilots and targets" has the schema with an example.
 """
 from __future__ import annotations
 

@@ -10,7 +10,7 @@ import pytest
 
 from mtsp_mav.app.cli import main
 
-from helpers import demo_refusal, with_track_file
+from helpers import BAD_SIMS, demo_refusal, with_sim, with_track_file
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -93,3 +93,20 @@ def test_absolute_track_file_is_read_where_it_says(tmp_path, capsys, elsewhere):
     track.unlink()
     assert main(["plan", str(f), "--json"]) == 2
     assert capsys.readouterr().err == f"mtsp-mav: error: paper-two-uav: sim.targets.A.file: no such file {str(track)!r}\n"
+
+
+@pytest.mark.parametrize("sim", BAD_SIMS)
+def test_demo_on_sitl_refuses_a_bad_sim_section_before_it_starts_a_copter(sim, tmp_path, capsys):
+    """`demo --sitl` starts its copters before the target mocks read the sim: section; the section is
+    checked first, so a bad one is demo's one line and no launcher ever runs (a stand-in launcher
+    that leaves a mark if it is started)."""
+    mark = tmp_path / "launched"
+    launcher = tmp_path / "fake-sitl"
+    launcher.write_text(f"#!/bin/sh\ntouch {mark}\nexit 1\n")
+    launcher.chmod(0o755)
+    f = with_sim(tmp_path, sim)
+    line = demo_refusal(f, tmp_path, capsys)
+    journal = tmp_path / "sitl.jsonl"
+    assert main(["demo", "--scenario", str(f), "--sitl", str(launcher), "--journal", str(journal), "--quiet"]) == 2
+    assert capsys.readouterr().err == line
+    assert not mark.exists() and not journal.exists()

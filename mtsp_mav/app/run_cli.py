@@ -185,8 +185,10 @@ def cmd_demo(args: argparse.Namespace) -> int:
     from .runner import RunOptions, run_with_mocks
     scenario = load_scenario(args.scenario)
     _need_origin(scenario, "demo")
+    base_dir = Path(args.scenario).parent
+    check_sim(scenario, base_dir=base_dir)   # (before --sitl starts any copter; the mock fleet would refuse it later)
     journal, png = _paths(args, scenario.name)
-    opts = RunOptions("demo", journal, base_dir=Path(args.scenario).parent, seed=args.seed, quiet=args.quiet)
+    opts = RunOptions("demo", journal, base_dir=base_dir, seed=args.seed, quiet=args.quiet)
     if args.sitl is not None:
         from .runner import run_with_sitl
         from ..adapters.sitl import find_launcher

@@ -1,13 +1,16 @@
 """What no loop can reach (issue 13): a certified lower bound on realised/clairvoyant for any loop
-that does not know the future, on one scenario of the stress family.
+that does not know the future, on a pair of scenarios of the stress family.
 
-    .venv/bin/python bench/bench_causal_bound.py [--cell-m 1.0] [--no-write]
+    .venv/bin/python bench/bench_causal_bound.py [--cell-m 2.2] [--tau 24] [--dist-m 80]
+                                                 [--spread-m 180] [--flee-mps 3.5] [--no-fly] [--no-write]
 
 The stress bench (bench_stress.py) scores the loop against the clairvoyant optimum: the exact plan
 made knowing every target's whole true track, manoeuvres included. The argument here is the
 standard one for online problems. Take two futures S and S' of one scenario that are identical up
-to a time tau and differ after it (one target manoeuvre each way). Up to tau a loop cannot tell
-them apart, so it has flown its vehicles to the same positions p = (p_1, .., p_K) in both. From tau
+to a time tau and differ after it (here every target manoeuvres at tau, differently in each). Up to
+tau a loop cannot tell them apart (nor, with the same report noise in both, can its reports), so
+it has flown its vehicles to the same positions p = (p_1, .., p_K) in both; a loop that draws
+random numbers does so for each seed. From tau
 on, grant it everything: it learns which future it is in and flies that future's exact optimum
 from p. Its best ratio in future X is then R_X(p) = opt_X(p, tau) / C_X, and whatever it did
 before tau,
@@ -25,9 +28,12 @@ the optimum from p moves by at most L |dp| when one vehicle's position moves by 
 L = (1 + u/v) / (v - u) * ((v + u) / (v - u)) ** (m - 1) for a route of up to m catches of targets
 no faster than u (a pursuer displaced by d catches its first target at most d / (v - u) later; a
 catch delayed by dt starts the next leg from at most u dt away, dt late: at most
-(v + u) dt / (v - u) later; the return home adds u / v of the last delay). A cell pair whose
-centre value minus L times the cell's half-diagonal over C is at least the bound is settled; the
-others are split until the cells are `--cell-m` wide. Everything here is this file's own: the
+(v + u) dt / (v - u) later; the return home adds u / v of the last delay; L = 1 / v for a vehicle
+that only flies home). Over a pair of cells, the value at their centres with every route made
+faster by its L times the cells' half-diagonal is a lower bound; pairs whose lower bound is above
+the best value found at a reachable pair of points cannot hold the minimum and are dropped, the
+others split in four each way, until the cells are `--cell-m` wide; the bound is the least lower
+bound left. Everything here is this file's own: the
 catch (closed form, leg by leg, as bench_stress.catch_on_track but over arrays), the subset DP
 over orders, and the clairvoyant value, which is cross-checked against the project's `solve_exact`.
 

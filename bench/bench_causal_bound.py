@@ -1,7 +1,7 @@
 """What no loop can reach (issue 13): a certified lower bound on realised/clairvoyant for any loop
 that does not know the future, on a pair of scenarios of the stress family.
 
-    .venv/bin/python bench/bench_causal_bound.py [--cell-m 2.2] [--tau 24] [--dist-m 80]
+    .venv/bin/python bench/bench_causal_bound.py [--cell-m 2.2] [--tau 24] [--dist-m 80] [--jitter 10]
                                                  [--spread-m 180] [--flee-mps 3.5] [--no-fly] [--no-write]
 
 The stress bench (bench_stress.py) scores the loop against the clairvoyant optimum: the exact plan
@@ -49,6 +49,7 @@ import argparse
 import dataclasses
 import itertools
 import math
+import random
 import sys
 import time
 from pathlib import Path
@@ -84,23 +85,44 @@ def _doc(name: str, targets: list[dict], legs: dict[str, list[dict]]) -> dict:
 
 
 def futures(tau: float = 24.0, dist_m: float = 80.0, spread_m: float = 180.0,
-            speed_mps: float = 4.0, turn_deg: float = 150.0, flee_mps: float = 3.5) -> tuple[Scenario, Scenario]:
+            speed_mps: float = 4.0, turn_deg: float = 150.0, flee_mps: float = 3.5, *,
+            jitter: int | None = None) -> tuple[Scenario, Scenario]:
     """Two clusters of two targets, north and south of the centre, all fleeing outward at
     `speed_mps`. At tau, in S, the north pair slows to `flee_mps` and flees on while the south pair
-    turns back by `turn_deg`; in S' the pairs swap parts. Before tau the two are the same scenario."""
+    turns back by `turn_deg`; in S' the pairs swap parts. Before tau the two are the same scenario.
+    `jitter` (a seed): each target's start moved by up to 10 m each way, its speed 3.5-4 m/s, its
+    manoeuvre anywhere in tau +- 1 s and its turn 140-150 degrees, the same in S and S' (which
+    then agree up to the earliest manoeuvre)."""
+    rng = random.Random(jitter)
     targets, flee, back = [], {}, {}
     for j, (side, dx) in enumerate(itertools.product((1, -1), (-1, 1))):
         tid = f"T{j + 1}"
-        pos = [dx * spread_m / 2, side * dist_m]
-        vel = [0.0, side * speed_mps]
+        move, spd, t_j, turn = ((rng.uniform(-10, 10), rng.uniform(-10, 10)), rng.uniform(3.5, 4.0),
+                                tau + rng.uniform(-1, 1), rng.uniform(140, 150)) if jitter is not None \
+            else ((0.0, 0.0), speed_mps, tau, turn_deg)
+        pos = [round(dx * spread_m / 2 + move[0], 3), round(side * dist_m + move[1], 3)]
+        vel = [0.0, round(side * spd, 6)]
         targets.append({"id": tid, "position": pos, "velocity": vel})
-        c, s = math.cos(math.radians(turn_deg) * dx), math.sin(math.radians(turn_deg) * dx)
-        flee[tid] = [{"t": 0, "velocity": vel}, {"t": tau, "velocity": [0.0, side * flee_mps]}]
-        back[tid] = [{"t": 0, "velocity": vel}, {"t": tau, "velocity": [round(-s * vel[1], 6), round(c * vel[1], 6)]}]
+        c, s = math.cos(math.radians(turn) * dx), math.sin(math.radians(turn) * dx)
+        t_j = round(t_j, 3)
+        flee[tid] = [{"t": 0, "velocity": vel}, {"t": t_j, "velocity": [0.0, side * min(flee_mps, spd - 0.1)]}]
+        back[tid] = [{"t": 0, "velocity": vel}, {"t": t_j, "velocity": [round(-s * vel[1], 6), round(c * vel[1], 6)]}]
     north = [t["id"] for t in targets if t["position"][1] > 0]
     s_legs = {tid: (flee if tid in north else back)[tid] for tid in flee}
     s2_legs = {tid: (back if tid in north else flee)[tid] for tid in flee}
     return (scenario_from_dict(_doc("bound-S", targets, s_legs)), scenario_from_dict(_doc("bound-S2", targets, s2_legs)))
+
+
+def parting(s1: Scenario, s2: Scenario) -> float:
+    """When two futures of one scenario part: the earliest time their targets' legs differ."""
+    out = math.inf
+    for t in s1.targets:
+        a, b = s1.sim["targets"][t.id]["legs"], s2.sim["targets"][t.id]["legs"]
+        for la, lb in zip(a, b):
+            if la != lb:
+                out = min(out, float(min(la["t"], lb["t"])))
+                break
+    return out
 
 
 def in_family(scn: Scenario) -> list[str]:
@@ -333,6 +355,23 @@ def self_check(scn: Scenario, st: Setting, tau: float, speed: float, rng: np.ran
         assert mine >= st.clairvoyant * (1 - 1e-12)     # (no present beats knowing the future from the start)
 
 
+def certify(s_scn: Scenario, s2_scn: Scenario, cell_m: float, log=print) -> dict:
+    """The bound for a pair of futures, after checking that they are in the family, that nothing can
+    be caught before they part, and this file's catch and DP against independent code."""
+    for scn in (s_scn, s2_scn):
+        assert not in_family(scn), in_family(scn)
+    tau = parting(s_scn, s2_scn)
+    s1, s2 = setting(s_scn), setting(s2_scn)
+    first = min(earliest_catch(s1, SPEED), earliest_catch(s2, SPEED))
+    assert tau < first, (tau, first)
+    rng = np.random.default_rng(0)
+    for scn, st in ((s_scn, s1), (s2_scn, s2)):
+        self_check(scn, st, tau, SPEED, rng)
+    u = max(math.hypot(*lg["velocity"]) for scn in (s_scn, s2_scn) for tl in scn.sim["targets"].values()
+            for lg in tl["legs"])
+    return {**bound(s1, s2, tau, SPEED, u, cell_m, log), "tau": tau, "first": first, "settings": (s1, s2)}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--cell-m", type=float, default=2.2, help="stop splitting at cells this wide")
@@ -341,6 +380,7 @@ def main() -> None:
     ap.add_argument("--spread-m", type=float, default=180.0, help="the distance between a cluster's two targets")
     ap.add_argument("--flee-mps", type=float, default=3.5, help="the fleeing pair's speed after tau")
     ap.add_argument("--no-fly", action="store_true", help="skip flying the loop itself on both futures")
+    ap.add_argument("--jitter", type=int, default=10, metavar="N", help="also bound N perturbed copies of the pair")
     ap.add_argument("--no-write", action="store_true")
     args = ap.parse_args()
     lines: list[str] = []
@@ -351,34 +391,33 @@ def main() -> None:
 
     wall = time.perf_counter()
     s_scn, s2_scn = futures(args.tau, args.dist_m, args.spread_m, flee_mps=args.flee_mps)
-    for scn in (s_scn, s2_scn):
-        assert not in_family(scn), in_family(scn)
-    s1, s2 = setting(s_scn), setting(s2_scn)
-    first = min(earliest_catch(s1, SPEED), earliest_catch(s2, SPEED))
-    assert args.tau < first, (args.tau, first)
-    rng = np.random.default_rng(0)
-    for scn, st in ((s_scn, s1), (s2_scn, s2)):
-        self_check(scn, st, args.tau, SPEED, rng)
+    head = certify(s_scn, s2_scn, args.cell_m)
+    s1, s2, tau, out = head["settings"][0], head["settings"][1], head["tau"], head
     say(f"- Clairvoyant optimum: S {s1.clairvoyant:.3f} s, S' {s2.clairvoyant:.3f} s (both vehicles climb until "
-        f"{s1.starts[0]:.1f} s); the earliest catch any loop could make is at {first:.2f} s, after tau = {args.tau:g} s. "
-        f"This file's catch and DP agree with bench_stress's catch and with `solve_exact` from 20 random present "
-        f"states per future.")
-    reach = [SPEED * (args.tau - s) for s in s1.starts]
+        f"{s1.starts[0]:.1f} s); the earliest catch any loop could make is at {head['first']:.2f} s, after "
+        f"tau = {tau:g} s. This file's catch and DP agree with bench_stress's catch and with `solve_exact` from "
+        f"20 random present states per future.")
+    reach = [SPEED * (tau - s) for s in s1.starts]
     named = {"both hold over their pads": list(s1.pads),
              "both fly north": [(p[0], p[1] + r) for p, r in zip(s1.pads, reach)],
              "both fly south": [(p[0], p[1] - r) for p, r in zip(s1.pads, reach)],
              "one north, one south": [(s1.pads[0][0], s1.pads[0][1] + reach[0]),
                                       (s1.pads[1][0], s1.pads[1][1] - reach[1])]}
     say("- Best a loop can then do, worst of S and S', by where its vehicles are at tau: " + "; ".join(
-        f"{name} {worst_ratio_at(pts, s1, s2, args.tau, SPEED):.3f}" for name, pts in named.items()) + ".")
-    u = max(math.hypot(*lg["velocity"]) for scn in (s_scn, s2_scn) for tl in scn.sim["targets"].values()
-            for lg in tl["legs"])
-    out = bound(s1, s2, args.tau, SPEED, u, args.cell_m)
+        f"{name} {worst_ratio_at(pts, s1, s2, tau, SPEED):.3f}" for name, pts in named.items()) + ".")
     (x1, y1), (x2, y2) = out["upper_at"]
     say(f"- **Any loop: worst of S and S' >= {out['bound']:.3f} x clairvoyant** (branch and bound to "
         f"{out['cell_m']:.3f} m cells, {out['pairs']} cell pairs open at the end). The best positions found, "
         f"({x1:.1f}, {y1:.1f}) and ({x2:.1f}, {y2:.1f}) at tau, give {out['upper']:.3f}: the least worst ratio lies "
         f"between the two.")
+    if args.jitter:
+        found = [certify(*futures(args.tau, args.dist_m, args.spread_m, flee_mps=args.flee_mps, jitter=k),
+                         args.cell_m, log=lambda _m: None) for k in range(args.jitter)]
+        bounds = sorted(f["bound"] for f in found)
+        say(f"- The same pair perturbed ({args.jitter} seeds, `--jitter`: every start moved up to 10 m each way, "
+            f"speeds 3.5-4 m/s, manoeuvres at 23-25 s, turns of 140-150 degrees): bound least {bounds[0]:.3f}, "
+            f"median {bounds[len(bounds) // 2]:.3f}, most {bounds[-1]:.3f}; above 1.10 on {sum(b > 1.10 for b in bounds)} "
+            f"of {len(bounds)}.")
     if not args.no_fly:
         flown = []
         for scn in (s_scn, s2_scn):
@@ -404,7 +443,10 @@ the first 24 s. Whatever a loop has done by then, on one of the two its makespan
 bound times the clairvoyant optimum, even if it is granted perfect knowledge of the present, re-plans
 that take no time, point catches and, from 24 s on, the knowledge of which future it is in. The
 bound is certified (the docstring of bench/bench_causal_bound.py has the argument and the
-Lipschitz constant it rests on). It does not say how close a loop can come on the bench's own 72
+Lipschitz constant it rests on). The perturbed copies show that the pair is no knife edge: most
+of its neighbours in the family are bounded above 1.10 too (each bound stops at 2.125 m cells
+and lies below that copy's true least worst ratio, so a copy under 1.10 is a looser bound, not a
+loop that does better). It does not say how close a loop can come on the bench's own 72
 seeds: there, a loop that hedged better than this one might do better, and the informed reactive
 planner (section "Informed reactive planner vs clairvoyant"), which plans on present velocities
 alone, is one causal loop, not the best one."""

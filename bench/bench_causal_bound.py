@@ -1,7 +1,7 @@
 """What no loop can reach (issue 13): a certified lower bound on realised/clairvoyant for any loop
 that does not know the future, on a pair of scenarios of the stress family.
 
-    .venv/bin/python bench/bench_causal_bound.py [--cell-m 2.2] [--tau 24] [--dist-m 80] [--jitter 10]
+    .venv/bin/python bench/bench_causal_bound.py [--cell-m 0.6] [--tau 24] [--dist-m 80] [--jitter 10]
                                                  [--spread-m 180] [--flee-mps 3.5] [--no-fly] [--no-write]
 
 The stress bench (bench_stress.py) scores the loop against the clairvoyant optimum: the exact plan
@@ -31,10 +31,10 @@ catch delayed by dt starts the next leg from at most u dt away, dt late: at most
 (v + u) dt / (v - u) later; the return home adds u / v of the last delay; L = 1 / v for a vehicle
 that only flies home). Over a pair of cells, the value at their centres with every route made
 faster by its L times the cells' half-diagonal is a lower bound; pairs whose lower bound is above
-the best value found at a reachable pair of points cannot hold the minimum and are dropped, the
-others split in four each way, until the cells are `--cell-m` wide; the bound is the least lower
-bound left. Everything here is this file's own: the
-catch (closed form, leg by leg, as bench_stress.catch_on_track but over arrays), the subset DP
+the best value found at a reachable pair of points cannot hold the minimum and are dropped, as are
+cells that do not touch their vehicle's disk; the others split in four each way, until the cells
+are `--cell-m` wide; the bound is the least lower bound left. Everything here is this file's own:
+the catch (closed form, leg by leg, as bench_stress.catch_on_track but over arrays), the subset DP
 over orders, and the clairvoyant value, which is cross-checked against the project's `solve_exact`.
 
 The scenario (`futures()`) is a member of the stress family: K = 2 vehicles at 10 m/s starting 10
@@ -283,43 +283,58 @@ def children(cells: np.ndarray, cell: float) -> np.ndarray:
     return np.concatenate([cells + (dx, dy) for dx in (-q, q) for dy in (-q, q)])
 
 
+CHUNK = 2_000_000   # cell pairs evaluated at once (memory: a few hundred MB)
+
+
 def bound(s1: Setting, s2: Setting, tau: float, speed: float, u: float, cell_stop: float, log=print) -> dict:
     """The certified min over reachable (p_1, p_2) of max(R_S, R_S'), by branch and bound."""
     n = len(s1.tracks)
     radii = [max(0.0, speed * (tau - s)) for s in s1.starts]
     cell = max(radii) / 4
     cells = [lattice(p, r, cell) for p, r in zip(s1.pads, radii)]
-    rows, cols = [a.ravel() for a in np.meshgrid(np.arange(len(cells[0])), np.arange(len(cells[1])), indexing="ij")]
+    rows, cols = [a.ravel().astype(np.int32) for a in
+                  np.meshgrid(np.arange(len(cells[0])), np.arange(len(cells[1])), indexing="ij")]
     best_upper, best_pair = math.inf, None   # the least max-ratio found at a reachable pair of points, and where
     while True:
         half_diagonal = cell / math.sqrt(2)
-        ratio = lower = None
+        per_future = []
         for st in (s1, s2):
             vals = [route_values(c[:, 0], c[:, 1], tau, st.tracks, st.pads[k], speed) for k, c in enumerate(cells)]
             # within a cell a route of m catches is at most lipschitz(m) x half-diagonal faster than at its centre
             low = [{m: v - lipschitz(bin(m).count("1"), speed, u) * half_diagonal for m, v in vk.items()} for vk in vals]
-            r = fleet_value(*vals, n, rows, cols) / st.clairvoyant
-            lo = fleet_value(*low, n, rows, cols) / st.clairvoyant
-            ratio, lower = (r, lo) if ratio is None else (np.maximum(ratio, r), np.maximum(lower, lo))
+            per_future.append((st.clairvoyant, vals, low))
         reach = [np.hypot(*(c - p).T) <= r + 1e-9 for c, p, r in zip(cells, s1.pads, radii)]
-        at_reach = np.where(reach[0][rows] & reach[1][cols], ratio, np.inf)
-        if float(at_reach.min()) < best_upper:
-            i = int(at_reach.argmin())
-            best_upper, best_pair = float(at_reach[i]), (tuple(cells[0][rows[i]]), tuple(cells[1][cols[i]]))
-        log(f"cell {cell:7.3f} m: {rows.size:>9} cell pairs open, bound >= {float(lower.min()):.4f}, "
+        least, keep = math.inf, np.zeros(rows.size, bool)
+        for start in range(0, rows.size, CHUNK):
+            r_, c_ = rows[start:start + CHUNK], cols[start:start + CHUNK]
+            ratio = np.maximum.reduce([fleet_value(*vals, n, r_, c_) / clair for clair, vals, _ in per_future])
+            lower = np.maximum.reduce([fleet_value(*low, n, r_, c_) / clair for clair, _, low in per_future])
+            at_reach = np.where(reach[0][r_] & reach[1][c_], ratio, np.inf)
+            if float(at_reach.min()) < best_upper:
+                i = int(at_reach.argmin())
+                best_upper, best_pair = float(at_reach[i]), (tuple(cells[0][r_[i]]), tuple(cells[1][c_[i]]))
+            least = min(least, float(lower.min()))
+            # (a pair whose lower bound is above a value found at reachable points cannot hold the min)
+            keep[start:start + CHUNK] = lower < best_upper
+        log(f"cell {cell:7.3f} m: {rows.size:>10} cell pairs open, bound >= {least:.4f}, "
             f"best reachable pair {best_upper:.4f}")
-        keep = lower < best_upper       # (a pair whose lower bound is above a reachable value cannot hold the min)
         if cell <= cell_stop or not keep.any():
             # (a pair pruned earlier held nothing below the best value then found, which this does not exceed)
-            return {"bound": min(float(lower.min()), best_upper), "upper": best_upper, "upper_at": best_pair, "cell_m": cell,
+            return {"bound": min(least, best_upper), "upper": best_upper, "upper_at": best_pair, "cell_m": cell,
                     "pairs": int(rows.size)}
         rows, cols = rows[keep], cols[keep]
         used = [np.unique(rows), np.unique(cols)]
-        rows, cols = np.searchsorted(used[0], rows), np.searchsorted(used[1], cols)
+        rows, cols = np.searchsorted(used[0], rows).astype(np.int32), np.searchsorted(used[1], cols).astype(np.int32)
         # children() stacks four shifted copies of the parents: child b of parent i is i + b * len(parents)
-        rows = np.concatenate([rows + b * len(used[0]) for b in range(4) for _ in range(4)])
-        cols = np.concatenate([cols + b * len(used[1]) for _ in range(4) for b in range(4)])
+        rows = np.concatenate([rows + np.int32(b * len(used[0])) for b in range(4) for _ in range(4)])
+        cols = np.concatenate([cols + np.int32(b * len(used[1])) for _ in range(4) for b in range(4)])
         cells, cell = [children(c[idx], cell) for c, idx in zip(cells, used)], cell / 2
+        # a child cell that does not touch its vehicle's disk holds no reachable point: drop it and its pairs
+        touch = [np.hypot(*(c - p).T) <= r + cell / math.sqrt(2) for c, p, r in zip(cells, s1.pads, radii)]
+        both = touch[0][rows] & touch[1][cols]
+        new_index = [np.cumsum(t).astype(np.int32) - 1 for t in touch]
+        rows, cols = new_index[0][rows[both]], new_index[1][cols[both]]
+        cells = [c[t] for c, t in zip(cells, touch)]
 
 
 def worst_ratio_at(points: list[tuple[float, float]], s1: Setting, s2: Setting, tau: float, speed: float) -> float:
@@ -374,7 +389,7 @@ def certify(s_scn: Scenario, s2_scn: Scenario, cell_m: float, log=print) -> dict
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--cell-m", type=float, default=2.2, help="stop splitting at cells this wide")
+    ap.add_argument("--cell-m", type=float, default=0.6, help="stop splitting at cells this wide")
     ap.add_argument("--tau", type=float, default=24.0, help="when the futures part (s)")
     ap.add_argument("--dist-m", type=float, default=80.0, help="the clusters' distance north and south of the centre")
     ap.add_argument("--spread-m", type=float, default=180.0, help="the distance between a cluster's two targets")
@@ -443,10 +458,10 @@ the first 24 s. Whatever a loop has done by then, on one of the two its makespan
 bound times the clairvoyant optimum, even if it is granted perfect knowledge of the present, re-plans
 that take no time, point catches and, from 24 s on, the knowledge of which future it is in. The
 bound is certified (the docstring of bench/bench_causal_bound.py has the argument and the
-Lipschitz constant it rests on). The perturbed copies show that the pair is no knife edge: most
-of its neighbours in the family are bounded above 1.10 too (each bound stops at 2.125 m cells
-and lies below that copy's true least worst ratio, so a copy under 1.10 is a looser bound, not a
-loop that does better). It does not say how close a loop can come on the bench's own 72
+Lipschitz constant it rests on). The perturbed copies show that the pair is no knife edge: each
+of ten neighbours in the family is bounded above 1.10 too. On this pair the loop itself (1.242
+with mock legs, its worst of the two) is within the least worst ratio's bracket, 1.240-1.244:
+there it does as well as any loop can. It does not say how close a loop can come on the bench's own 72
 seeds: there, a loop that hedged better than this one might do better, and the informed reactive
 planner (section "Informed reactive planner vs clairvoyant"), which plans on present velocities
 alone, is one causal loop, not the best one."""

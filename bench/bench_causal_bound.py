@@ -461,7 +461,8 @@ bound is certified (the docstring of bench/bench_causal_bound.py has the argumen
 Lipschitz constant it rests on). The perturbed copies show that the pair is no knife edge: each
 of ten neighbours in the family is bounded above 1.10 too. On this pair the loop itself (1.242
 with mock legs, its worst of the two) is within the least worst ratio's bracket, 1.240-1.244:
-there it does as well as any loop can. It does not say how close a loop can come on the bench's own 72
+there it does about as well as any loop can (its capture radius is a small help the point-catch
+bound does not get). It does not say how close a loop can come on the bench's own 72
 seeds: there, a loop that hedged better than this one might do better, and the informed reactive
 planner (section "Informed reactive planner vs clairvoyant"), which plans on present velocities
 alone, is one causal loop, not the best one."""

@@ -228,6 +228,14 @@ def fleet_value(v1: dict[int, np.ndarray], v2: dict[int, np.ndarray], n: int,
     return out
 
 
+def fleet_time(points, starts, tracks: list, homes, speed: float) -> float:
+    """The optimum makespan with vehicle k at points[k] from time starts[k]: every target caught and
+    every vehicle home (K = 2)."""
+    vals = [route_values(np.array([p[0]]), np.array([p[1]]), t, tracks, home, speed)
+            for p, t, home in zip(points, starts, homes)]
+    return float(fleet_value(*vals, len(tracks))[0, 0])
+
+
 # -- the scenario's numbers ---------------------------------------------------------------------
 
 @dataclasses.dataclass(frozen=True)
@@ -244,9 +252,7 @@ def setting(scn: Scenario) -> Setting:
     tracks = [true_track(scn, t.id) for t in scn.targets]
     pads = [tuple(v.start) for v in scn.vehicles]
     starts = [T0_S + vehicle_altitude(scn, v.id) / CLIMB for v in scn.vehicles]
-    values = [route_values(np.array([p[0]]), np.array([p[1]]), s, tracks, tuple(v.home_point), v.speed_mps)
-              for p, s, v in zip(pads, starts, scn.vehicles)]
-    mine = float(fleet_value(values[0], values[1], len(tracks))[0, 0])
+    mine = fleet_time(pads, starts, tracks, [tuple(v.home_point) for v in scn.vehicles], scn.vehicles[0].speed_mps)
     base = problem_from_scenario(scn)
     exact = solve_exact(with_tracks(dataclasses.replace(base, start_time=np.array(starts)),
                                     {t.id: tr for t, tr in zip(scn.targets, tracks)}, before="hold"))
@@ -339,12 +345,7 @@ def bound(s1: Setting, s2: Setting, tau: float, speed: float, u: float, cell_sto
 
 def worst_ratio_at(points: list[tuple[float, float]], s1: Setting, s2: Setting, tau: float, speed: float) -> float:
     """max(R_S, R_S') for the vehicles at `points` at tau: what a loop that put them there gets at best."""
-    out = 0.0
-    for st in (s1, s2):
-        vals = [route_values(np.array([p[0]]), np.array([p[1]]), tau, st.tracks, st.pads[k], speed)
-                for k, p in enumerate(points)]
-        out = max(out, float(fleet_value(*vals, len(st.tracks))[0, 0]) / st.clairvoyant)
-    return out
+    return max(fleet_time(points, [tau] * len(points), st.tracks, st.pads, speed) / st.clairvoyant for st in (s1, s2))
 
 
 def self_check(scn: Scenario, st: Setting, tau: float, speed: float, rng: np.random.Generator, points: int = 20) -> None:
@@ -361,9 +362,7 @@ def self_check(scn: Scenario, st: Setting, tau: float, speed: float, rng: np.ran
         for pad, s in zip(st.pads, st.starts):
             r, a = speed * max(0.0, tau - s) * math.sqrt(rng.uniform()), rng.uniform(0, 2 * math.pi)
             where.append((pad[0] + r * math.cos(a), pad[1] + r * math.sin(a)))
-        vals = [route_values(np.array([p[0]]), np.array([p[1]]), tau, st.tracks, st.pads[k], speed)
-                for k, p in enumerate(where)]
-        mine = float(fleet_value(*vals, len(st.tracks))[0, 0])
+        mine = fleet_time(where, [tau] * len(where), st.tracks, st.pads, speed)
         present = dataclasses.replace(base, start=np.array(where), start_time=np.full(len(where), tau))
         exact = solve_exact(with_tracks(present, tracks, before="hold"))
         assert exact.status == "optimal" and abs(exact.value - mine) <= 1e-9 * mine, (exact.value, mine)

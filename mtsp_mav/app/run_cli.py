@@ -101,6 +101,16 @@ def _run(coro) -> dict[str, Any]:
         raise UsageError(str(exc).splitlines()[0] if str(exc) else "a wait timed out") from None
 
 
+def _flyable(path: str, what: str):
+    """The scenario at `path`, refused before any vehicle is touched unless missions can be made from
+    it and its `sim:` section is one `demo` takes; and its folder (the sim section's relative files)."""
+    scenario = load_scenario(path)
+    _need_origin(scenario, what)
+    base_dir = Path(path).parent
+    check_sim(scenario, base_dir=base_dir)   # (run ignores sim:, but one file has one rule; --sitl checks before any copter)
+    return scenario, base_dir
+
+
 def _need_origin(scenario, what: str) -> None:
     """Before any vehicle is touched: the scenario must be one that missions can be made from."""
     from ..core.problem import problem_from_scenario
@@ -183,10 +193,7 @@ def _exit_status(summary: dict[str, Any]) -> int:
 
 def cmd_demo(args: argparse.Namespace) -> int:
     from .runner import RunOptions, run_with_mocks
-    scenario = load_scenario(args.scenario)
-    _need_origin(scenario, "demo")
-    base_dir = Path(args.scenario).parent
-    check_sim(scenario, base_dir=base_dir)   # (before --sitl starts any copter; the mock fleet would refuse it later)
+    scenario, base_dir = _flyable(args.scenario, "demo")
     journal, png = _paths(args, scenario.name)
     opts = RunOptions("demo", journal, base_dir=base_dir, seed=args.seed, quiet=args.quiet)
     if args.sitl is not None:
@@ -207,10 +214,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
 def cmd_replay(args: argparse.Namespace) -> int:
     from .runner import RunOptions, run_live, run_with_mocks
     from ..adapters.track_files import read_tracks
-    scenario = load_scenario(args.scenario)
-    _need_origin(scenario, "replay")
-    base_dir = Path(args.scenario).parent
-    check_sim(scenario, base_dir=base_dir)   # as run (with --vehicle) and as the mock fleet (without) would
+    scenario, base_dir = _flyable(args.scenario, "replay")
     try:
         reports = read_tracks(args.tracks, scenario, allow_new=True)
     except OSError as exc:   # (a TrackFileError is an MtspError, which `main` reports)
@@ -229,10 +233,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     from ..adapters.link.connection import LinkError, check_url
     from ..adapters.link.signing import command_line_signing, load_key
     from .runner import RunOptions, run_live
-    scenario = load_scenario(args.scenario)
-    _need_origin(scenario, "run")
-    # run ignores sim:, but one file has one rule: refused as (and where) demo refuses it
-    check_sim(scenario, base_dir=Path(args.scenario).parent)
+    scenario, _ = _flyable(args.scenario, "run")
     urls = _vehicle_urls(args.vehicle, scenario)
     missing = [v.id for v in scenario.vehicles if v.sysid not in urls]
     if missing:

@@ -26,7 +26,8 @@ manoeuvre model (each target manoeuvres as a Poisson process of `--hedge-rate` p
 the next `--hedge-horizon` seconds; each manoeuvre is a stop, a turn uniform in +-180 degrees, or a
 speed change of x0.5-1.5, equally likely), solves each future exactly for a candidate plan, and
 flies the candidate with the least mean makespan over the M futures (orders kept, re-timed on
-each) among those within `--hedge-slack` of the optimum on present velocities.
+each; `--hedge-by worst`: the least worst makespan, a minimax choice) among those within
+`--hedge-slack` of the optimum on present velocities.
 """
 from __future__ import annotations
 
@@ -95,6 +96,7 @@ class Hedge:
     horizon_s: float = 40.0
     slack: float = 0.01
     seed: int = 0
+    by: str = "mean"     # or "worst": what a candidate is judged by over the futures
 
 
 def sampled_future(p: Problem, t: float, rng: random.Random, hedge: Hedge) -> Problem:
@@ -140,7 +142,8 @@ def hedged_plan(p: Problem, t: float, rng: random.Random, hedge: Hedge) -> Plan:
     mine = _index_orders(nominal, p)
     candidates = {mine} | {_index_orders(solve_exact(f), f) for f in futures}
     close = [c for c in sorted(candidates) if orders_value(p, c) <= (1 + hedge.slack) * nominal.value]
-    best = min(close, key=lambda c: statistics.fmean(orders_value(f, c) for f in futures))
+    judge = statistics.fmean if hedge.by == "mean" else max
+    best = min(close, key=lambda c: judge([orders_value(f, c) for f in futures]))
     if best == mine:
         return nominal
     return build_plan(p, [list(o) for o in best], method="hedged", lower_bound=0.0, solve_seconds=0.0)
@@ -241,10 +244,12 @@ def main() -> None:
     ap.add_argument("--hedge-rate", type=float, default=Hedge.rate_per_s, help="manoeuvres per target per second")
     ap.add_argument("--hedge-horizon", type=float, default=Hedge.horizon_s, help="seconds ahead that manoeuvres are drawn")
     ap.add_argument("--hedge-slack", type=float, default=Hedge.slack, help="candidates within this fraction of the optimum")
+    ap.add_argument("--hedge-by", choices=("mean", "worst"), default=Hedge.by,
+                    help="judge a candidate by its mean or its worst makespan over the futures")
     ap.add_argument("--jobs", type=int, default=1)
     ap.add_argument("--no-write", action="store_true")
     args = ap.parse_args()
-    hedge = Hedge(args.hedge, args.hedge_rate, args.hedge_horizon, args.hedge_slack)
+    hedge = Hedge(args.hedge, args.hedge_rate, args.hedge_horizon, args.hedge_slack, by=args.hedge_by)
     jobs = [(seed, tuned, hedge) for seed in range(args.scenarios) for tuned in (False, True)]
     with ProcessPoolExecutor(args.jobs) as pool:
         rows = []
@@ -257,7 +262,8 @@ def main() -> None:
     command = f".venv/bin/python bench/bench_online_floor.py --scenarios {args.scenarios}"
     if hedge.samples:
         command += (f" --hedge {hedge.samples} --hedge-rate {hedge.rate_per_s:g} --hedge-horizon {hedge.horizon_s:g}"
-                    f" --hedge-slack {hedge.slack:g} --jobs {args.jobs}")
+                    f" --hedge-slack {hedge.slack:g}" + (f" --hedge-by {hedge.by}" if hedge.by != "mean" else "")
+                    + f" --jobs {args.jobs}")
     body = report(rows, command, bool(hedge.samples))
     print(body)
     if not args.no_write:

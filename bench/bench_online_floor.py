@@ -1,7 +1,7 @@
 """What not knowing the future costs by itself (issue 13): the stress scenarios flown by an ideal
 reactive planner, against the clairvoyant optimum.
 
-    .venv/bin/python bench/bench_online_floor.py [--scenarios 36] [--no-write]
+    .venv/bin/python bench/bench_online_floor.py [--scenarios 36] [--hedge M ... | --delay S] [--jobs J] [--no-write]
 
 The closed loop is judged against the clairvoyant optimum (the exact plan made knowing every
 target's whole true track in advance). Part of any gap is not the loop's fault: a target that
@@ -28,6 +28,11 @@ speed change of x0.5-1.5, equally likely), solves each future exactly for a cand
 flies the candidate with the least mean makespan over the M futures (orders kept, re-timed on
 each; `--hedge-by worst`: the least worst makespan, a minimax choice) among those within
 `--hedge-slack` of the optimum on present velocities.
+
+`--delay S` flies the same planner beside it with one handicap: it sees each manoeuvre S seconds
+after it happens (as a loop on reports must), re-plans then from the true present, and until then
+its vehicles fly the plan made before; a planned catch of a target that has turned meanwhile finds
+nothing there and the target stays to be caught.
 """
 from __future__ import annotations
 
@@ -149,10 +154,13 @@ def hedged_plan(p: Problem, t: float, rng: random.Random, hedge: Hedge) -> Plan:
     return build_plan(p, [list(o) for o in best], method="hedged", lower_bound=0.0, solve_seconds=0.0)
 
 
-def informed_reactive(base: Problem, tracks, starts: np.ndarray, hedge: Hedge = Hedge()) -> tuple[float, int]:
-    """(makespan, plans made) of the informed reactive planner on the true tracks."""
+def informed_reactive(base: Problem, tracks, starts: np.ndarray, hedge: Hedge = Hedge(),
+                      delay_s: float = 0.0) -> tuple[float, int]:
+    """(makespan, plans made) of the informed reactive planner on the true tracks; with `delay_s`,
+    each manoeuvre is seen that long after it happens, and the vehicles fly the plan made before it
+    until then (a planned catch of a target that has turned meanwhile finds nothing there)."""
     t = float(starts.min())
-    events = sorted({p[0] for tr in tracks.values() for p in tr[1:-1] if p[0] > t})
+    events = sorted({p[0] + delay_s for tr in tracks.values() for p in tr[1:-1] if p[0] > t})
     left = list(base.target_ids)
     where, ready = base.start.copy(), starts.astype(np.float64).copy()
     plans, rng = 0, random.Random(hedge.seed)
@@ -161,9 +169,9 @@ def informed_reactive(base: Problem, tracks, starts: np.ndarray, hedge: Hedge = 
         plans += 1
         assert plan.status == "optimal" or hedge.samples, plan.status
         nxt = next((e for e in events if e > t), None)
-        if nxt is None:
+        if nxt is None:   # every manoeuvre is behind: the plan's catches are all real
             return plan.value, plans
-        done = {vis.target for r in plan.routes for vis in r.visits if vis.time_s <= nxt}
+        done = {vis.target for r in plan.routes for vis in r.visits if vis.time_s <= nxt and _real(tracks, vis)}
         if done >= set(left):   # all caught before the next manoeuvre; the flights home do not depend on targets
             return plan.value, plans
         left = [tid for tid in left if tid not in done]
@@ -174,9 +182,16 @@ def informed_reactive(base: Problem, tracks, starts: np.ndarray, hedge: Hedge = 
         t = nxt
 
 
-def run(seed: int, tuned: bool, hedge: Hedge = Hedge()) -> dict:
+def _real(tracks, vis) -> bool:
+    """Whether the target truly is where the plan meets it (not if it manoeuvred since the plan)."""
+    e, n = _at(tracks[vis.target], vis.time_s)
+    return math.hypot(e - vis.position[0], n - vis.position[1]) < 1e-3
+
+
+def run(seed: int, tuned: bool, hedge: Hedge = Hedge(), delay_s: float = 0.0) -> dict:
     """One scenario: the clairvoyant optimum, the informed reactive planner on present velocities
-    and, if the hedge samples, hedged too (`hedged`)."""
+    and, if the hedge samples, hedged too (`hedged`), and if `delay_s`, seeing each manoeuvre late
+    (`delayed`)."""
     scn = make_scenario(seed, tuned)
     tracks = {t.id: true_track(scn, t.id) for t in scn.targets}
     starts = np.array([T0_S + vehicle_altitude(scn, v.id) / CLIMB for v in scn.vehicles])
@@ -189,13 +204,15 @@ def run(seed: int, tuned: bool, hedge: Hedge = Hedge()) -> dict:
            "reactive": value, "plans": plans}
     if hedge.samples:
         row["hedged"], _ = informed_reactive(base, tracks, starts, dataclasses.replace(hedge, seed=1000 + seed))
-    for key in ("reactive", "hedged"):
+    if delay_s:
+        row["delayed"], _ = informed_reactive(base, tracks, starts, delay_s=delay_s)
+    for key in ("reactive", "hedged", "delayed"):
         if key in row:   # a strategy cannot beat the optimum
             assert row[key] >= clair.value - 1e-6 * clair.value, (seed, key, row[key], clair.value)
     return row
 
 
-def _run_job(job: tuple[int, bool, Hedge]) -> dict:
+def _run_job(job: tuple[int, bool, Hedge, float]) -> dict:
     return run(*job)
 
 
@@ -209,10 +226,14 @@ def _summary(ratios: list[float]) -> str:
             f"{sum(x > 1.10 for x in ratios)}")
 
 
-def report(rows: list[dict], command: str, hedged: bool) -> str:
-    """The RESULTS section: the ratio by settings (and hedged beside it), then the worst runs."""
+VARIANT_NAMES = {"hedged": "hedged", "delayed": "manoeuvres seen late"}
+
+
+def report(rows: list[dict], command: str, variant: str | None = None) -> str:
+    """The RESULTS section: the ratio by settings (and the variant, "hedged" or "delayed", beside it),
+    then the worst runs or the runs the variant moved most."""
     lines = [machine_line(), "", f"Command: `{command}`", ""]
-    if not hedged:
+    if variant is None:
         lines += ["| settings | scenarios | informed reactive / clairvoyant: median | worst | above 1.10 |",
                   "|---|---:|---:|---:|---:|"]
         for tuned in (False, True):
@@ -225,14 +246,14 @@ def report(rows: list[dict], command: str, hedged: bool) -> str:
     lines += ["| settings | planner | median | mean | worst | above 1.10 |", "|---|---|---:|---:|---:|---:|"]
     for name, pick in (("default", [False]), ("tuned", [True]), ("all", [False, True])):
         sub = [r for r in rows if r["tuned"] in pick]
-        for planner, key in (("present velocities", "reactive"), ("hedged", "hedged")):
+        for planner, key in (("present velocities", "reactive"), (VARIANT_NAMES[variant], variant)):
             lines.append(f"| {name} | {planner} | {_summary([r[key] / r['clairvoyant'] for r in sub])} |")
-    better = sum(r["hedged"] < r["reactive"] - 1e-6 for r in rows)
-    worse = sum(r["hedged"] > r["reactive"] + 1e-6 for r in rows)
-    moved = sorted(rows, key=lambda r: -abs(r["hedged"] - r["reactive"]) / r["clairvoyant"])[:8]
-    lines += ["", f"Hedged against present velocities: {better} runs better, {worse} worse, "
+    better = sum(r[variant] < r["reactive"] - 1e-6 for r in rows)
+    worse = sum(r[variant] > r["reactive"] + 1e-6 for r in rows)
+    moved = sorted(rows, key=lambda r: -abs(r[variant] - r["reactive"]) / r["clairvoyant"])[:8]
+    lines += ["", f"{VARIANT_NAMES[variant].capitalize()} against present velocities: {better} runs better, {worse} worse, "
               f"{len(rows) - better - worse} the same. Moved most: "
-              + ", ".join(f"{_label(r)} {r['reactive'] / r['clairvoyant']:.3f} -> {r['hedged'] / r['clairvoyant']:.3f}"
+              + ", ".join(f"{_label(r)} {r['reactive'] / r['clairvoyant']:.3f} -> {r[variant] / r['clairvoyant']:.3f}"
                           for r in moved) + "."]
     return "\n".join(lines)
 
@@ -246,29 +267,37 @@ def main() -> None:
     ap.add_argument("--hedge-slack", type=float, default=Hedge.slack, help="candidates within this fraction of the optimum")
     ap.add_argument("--hedge-by", choices=("mean", "worst"), default=Hedge.by,
                     help="judge a candidate by its mean or its worst makespan over the futures")
+    ap.add_argument("--delay", type=float, default=0.0, metavar="S",
+                    help="also fly the planner seeing each manoeuvre S seconds after it happens")
     ap.add_argument("--jobs", type=int, default=1)
     ap.add_argument("--no-write", action="store_true")
     args = ap.parse_args()
+    if args.delay < 0 or (args.delay and args.hedge):
+        ap.error("--delay: a non-negative number of seconds, and not with --hedge")
     hedge = Hedge(args.hedge, args.hedge_rate, args.hedge_horizon, args.hedge_slack, by=args.hedge_by)
-    jobs = [(seed, tuned, hedge) for seed in range(args.scenarios) for tuned in (False, True)]
+    variant = "hedged" if hedge.samples else "delayed" if args.delay else None
+    jobs = [(seed, tuned, hedge, args.delay) for seed in range(args.scenarios) for tuned in (False, True)]
     with ProcessPoolExecutor(args.jobs) as pool:
         rows = []
         for r in pool.map(_run_job, jobs):
             rows.append(r)
             print(f"{_label(r)}: K={r['k']} n={r['n']} clairvoyant {r['clairvoyant']:.2f} reactive {r['reactive']:.2f} "
                   f"ratio {r['reactive'] / r['clairvoyant']:.3f}"
-                  + (f" hedged {r['hedged'] / r['clairvoyant']:.3f}" if hedge.samples else "")
+                  + (f" {variant} {r[variant] / r['clairvoyant']:.3f}" if variant else "")
                   + f" ({r['plans']} plans)", file=sys.stderr, flush=True)
     command = f".venv/bin/python bench/bench_online_floor.py --scenarios {args.scenarios}"
     if hedge.samples:
         command += (f" --hedge {hedge.samples} --hedge-rate {hedge.rate_per_s:g} --hedge-horizon {hedge.horizon_s:g}"
                     f" --hedge-slack {hedge.slack:g}" + (f" --hedge-by {hedge.by}" if hedge.by != "mean" else "")
                     + f" --jobs {args.jobs}")
-    body = report(rows, command, bool(hedge.samples))
+    if args.delay:
+        command += f" --delay {args.delay:g} --jobs {args.jobs}"
+    body = report(rows, command, variant)
     print(body)
     if not args.no_write:
-        replace_section("Informed reactive planner, hedged against manoeuvres" if hedge.samples
-                        else "Informed reactive planner vs clairvoyant", body)
+        replace_section({"hedged": "Informed reactive planner, hedged against manoeuvres",
+                         "delayed": "Informed reactive planner, manoeuvres seen late",
+                         None: "Informed reactive planner vs clairvoyant"}[variant], body)
 
 
 if __name__ == "__main__":

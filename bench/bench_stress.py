@@ -2,7 +2,7 @@
 the clairvoyant optimum does it end?
 
     .venv/bin/python bench/bench_stress.py [--quick] [--scenarios N] [--first-seed S] [--jobs J]
-                                           [--noise-m M] [--no-write]
+                                           [--noise-m M] [--draws R] [--settings S] [--no-write]
 
 Scenarios (`make_scenario(seed)`): K = 2-5 vehicles at 10 m/s starting 10 m apart at the centre
 of a 400 m square, n = 4-12 targets placed uniformly in it (at least 40 m from the centre) at
@@ -35,6 +35,11 @@ the same as one process's); `--noise-m M` reports the targets with M m of noise 
 1 m, both as mocks and in the CSV (0: the true positions, what the loop loses to noise). A run at
 another noise, or on seeds other than 0-35 (`--first-seed`, `--scenarios`, `--quick`: cases the
 loop was not tuned on), writes its own section of RESULTS.md beside the benchmark's.
+
+`--draws R` flies every run R times with different noise (the mock targets' and links' seeds and
+the CSV's noise: seed + 1000 r for draw r; draw 0 is the benchmark's own run) and reports how far
+one run's ratio moves with the noise alone: the tracks, settings and start are the same in every
+draw. `--settings default` or `tuned` flies only those.
 
 Every claimed catch is also scored against the truth: the mock vehicles' true positions, sampled
 at every tick of the stepped clock, against the targets' true tracks. A *false catch* is a claim
@@ -244,10 +249,13 @@ def reassignments(records) -> int:
     return moved
 
 
-def run_one(seed: int, tuned: bool, source: str, noise_m: float = NOISE_M, scn: Scenario | None = None) -> dict:
-    """One stress run (`scn`: fly this scenario instead of the seed's own; the seed still seeds the run)."""
+def run_one(seed: int, tuned: bool, source: str, noise_m: float = NOISE_M, scn: Scenario | None = None,
+            draw: int = 0) -> dict:
+    """One stress run (`scn`: fly this scenario instead of the seed's own; the seed still seeds the run;
+    `draw` r > 0: the same run with other noise, seeded seed + 1000 r)."""
     import json
     scn = scn or make_scenario(seed, tuned, noise_m)
+    noise_seed = seed + 1000 * draw
     tracks = {t.id: true_track(scn, t.id) for t in scn.targets}
     samples: dict[str, list[tuple[float, float, float]]] = {v.id: [] for v in scn.vehicles}
     fleet_box = []
@@ -259,10 +267,10 @@ def run_one(seed: int, tuned: bool, source: str, noise_m: float = NOISE_M, scn: 
                 samples[vid].append((snap.t, snap.position[0], snap.position[1]))
     with tempfile.TemporaryDirectory() as tmp:
         opts = RunOptions(mode="demo" if source == "legs" else "replay", journal_path=Path(tmp) / "j.jsonl",
-                          seed=seed, quiet=True, on_tick=sample)
+                          seed=noise_seed, quiet=True, on_tick=sample)
         if source == "csv":
             csv = Path(tmp) / "tracks.csv"
-            write_csv(scn, tracks, csv, seed, noise_m)
+            write_csv(scn, tracks, csv, noise_seed, noise_m)
             opts = dataclasses.replace(opts, recorded=read_tracks(csv, scn, allow_new=True))
         wall = time.perf_counter()
         summary = asyncio.run(run_with_mocks(scn, opts, prepare=fleet_box.append))
@@ -278,7 +286,7 @@ def run_one(seed: int, tuned: bool, source: str, noise_m: float = NOISE_M, scn: 
     from bench_online_floor import informed_reactive   # (that bench builds on this one's scenarios)
     reactive, _ = informed_reactive(dataclasses.replace(base, start_time=starts), tracks, starts)
     caught = sum(1 for t in summary["targets"] if t["caught_by"])
-    return {"seed": seed, "tuned": tuned, "source": source, "k": len(scn.vehicles), "n": len(scn.targets),
+    return {"seed": seed, "tuned": tuned, "source": source, "draw": draw, "k": len(scn.vehicles), "n": len(scn.targets),
             "caught": caught, "realised": summary["makespan_realised"], "clairvoyant": clair.value, "reactive": reactive,
             "clair_status": clair.status, "replans": len(summary["replans"]) - 1, "wall": wall,
             "reassigned": reassignments(records),
@@ -308,13 +316,15 @@ def _stats(rows: list[dict]) -> str:
             f"above 1.10: {sum(1 for x in ratios if x > 1.10)}")
 
 
-def _run_spec(spec: tuple[int, bool, str, float]) -> dict:
-    return run_one(*spec)
+def _run_spec(spec: tuple[int, bool, str, float, int]) -> dict:
+    seed, tuned, source, noise_m, draw = spec
+    return run_one(seed, tuned, source, noise_m, draw=draw)
 
 
 def _run_name(r: dict) -> str:
     """A run as the output names it: seed, settings and target source ("seed 6 default csv")."""
-    return f"seed {r['seed']} {'tuned' if r['tuned'] else 'default'} {r['source']}"
+    return (f"seed {r['seed']} {'tuned' if r['tuned'] else 'default'} {r['source']}"
+            + (f" draw {r['draw']}" if r.get("draw") else ""))
 
 
 def _line(r: dict) -> str:
@@ -334,11 +344,14 @@ def main() -> None:
     ap.add_argument("--jobs", type=int, default=1, help="runs in parallel processes (stepped clocks: same results)")
     ap.add_argument("--noise-m", type=float, default=NOISE_M,
                     help=f"report noise per axis, m (default {NOISE_M:g}; others write their own section)")
+    ap.add_argument("--draws", type=int, default=1, help="noise draws per run (draw 0 is the benchmark's own)")
+    ap.add_argument("--settings", choices=("both", "default", "tuned"), default="both")
     ap.add_argument("--no-write", action="store_true")
     args = ap.parse_args()
     count = args.scenarios or (12 if args.quick else 36)
-    specs = [(seed, tuned, source, args.noise_m) for seed in range(args.first_seed, args.first_seed + count)
-             for tuned in (False, True) for source in ("legs", "csv")]
+    settings = {"both": (False, True), "default": (False,), "tuned": (True,)}[args.settings]
+    specs = [(seed, tuned, source, args.noise_m, draw) for seed in range(args.first_seed, args.first_seed + count)
+             for tuned in settings for source in ("legs", "csv") for draw in range(max(1, args.draws))]
     rows = []
     with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
         for r in pool.map(_run_spec, specs):
@@ -346,21 +359,32 @@ def main() -> None:
             print(_line(r), file=sys.stderr, flush=True)
     flags = ((" --quick" if args.quick else "") + (f" --scenarios {args.scenarios}" if args.scenarios else "")
              + (f" --first-seed {args.first_seed}" if args.first_seed else "") + (f" --jobs {args.jobs}" if args.jobs > 1 else "")
-             + (f" --noise-m {args.noise_m:g}" if args.noise_m != NOISE_M else ""))
+             + (f" --noise-m {args.noise_m:g}" if args.noise_m != NOISE_M else "")
+             + (f" --draws {args.draws}" if args.draws > 1 else "")
+             + (f" --settings {args.settings}" if args.settings != "both" else ""))
+    if args.draws > 1:
+        body = "\n".join([machine_line(), "", f"Command: `.venv/bin/python bench/bench_stress.py{flags}` ({count} "
+                          f"scenarios, seeds {args.first_seed}-{args.first_seed + count - 1}, report noise "
+                          f"{args.noise_m:g} m)", "", _draws_report(rows, args.draws)])
+        print(body)
+        if not args.no_write:
+            replace_section(_section(args.first_seed, count, args.noise_m) + f", {args.draws} noise draws"
+                            + ("" if args.settings == "both" else f", {args.settings} settings"), body)
+        return
     lines = [machine_line(), "",
              f"Command: `.venv/bin/python bench/bench_stress.py{flags}` ({count} scenarios, seeds "
-             f"{args.first_seed}-{args.first_seed + count - 1}, 4 runs each, report noise {args.noise_m:g} m)", "",
+             f"{args.first_seed}-{args.first_seed + count - 1}, {2 * len(settings)} runs each, report noise {args.noise_m:g} m)", "",
              "See the docstring of bench/bench_stress.py for the scenarios, the clairvoyant reference "
              "(exact DP on the true tracks, certified optimal, re-timed by the bench's own catch code) and the "
              "informed reactive planner (bench_online_floor.py; section \"Informed reactive planner vs clairvoyant\").", "",
              "| settings | targets | result |", "|---|---|---|"]
-    for tuned in (False, True):
+    for tuned in settings:
         for source in ("legs", "csv"):
             sel = [r for r in rows if r["tuned"] == tuned and r["source"] == source]
             lines.append(f"| {'tuned' if tuned else 'default'} | {source} | {_stats(sel)} |")
-    lines += ["", f"All default runs: {_stats([r for r in rows if not r['tuned']])}.",
-              f"All tuned runs: {_stats([r for r in rows if r['tuned']])}.",
-              f"All runs: {_stats(rows)}; realised/clairvoyant mean {_mean_ratio(rows):.3f}.", "",
+    lines += [""] + [f"All {'tuned' if tuned else 'default'} runs: {_stats([r for r in rows if r['tuned'] == tuned])}."
+                     for tuned in settings]
+    lines += [f"All runs: {_stats(rows)}; realised/clairvoyant mean {_mean_ratio(rows):.3f}.", "",
               "Runs not complete or worse than 1.10: " + (", ".join(
                   f"{_run_name(r)} ({r['caught']}/{r['n']}, {'-' if not r['realised'] else '%.3f' % (r['realised'] / r['clairvoyant'])}; "
                   f"informed reactive {r['reactive'] / r['clairvoyant']:.3f})"
@@ -377,7 +401,40 @@ def main() -> None:
     body = "\n".join(lines)
     print(body)
     if not args.no_write:
-        replace_section(_section(args.first_seed, count, args.noise_m), body)
+        replace_section(_section(args.first_seed, count, args.noise_m)
+                        + ("" if args.settings == "both" else f", {args.settings} settings"), body)
+
+
+def _draws_report(rows: list[dict], draws: int) -> str:
+    """How far a run's ratio moves with the noise alone: per run (seed, settings, source), its draws."""
+    cells: dict[tuple, list[dict]] = {}
+    for r in rows:
+        cells.setdefault((r["seed"], r["tuned"], r["source"]), []).append(r)
+    lines = ["| settings | targets | runs | draws complete | targets caught | draw 0: worst | median of a run's "
+             "spread (max - min) | widest spread | worst draw | worst median of a run's draws | runs with every "
+             "draw above 1.10 | runs with some draw above 1.10 |", "|---|---|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|"]
+    for tuned in sorted({k[1] for k in cells}):
+        for source in ("legs", "csv"):
+            group = {k: v for k, v in cells.items() if k[1] == tuned and k[2] == source}
+            if not group:
+                continue
+            ratios = {k: [r["realised"] / r["clairvoyant"] for r in v if r in _complete(v)] for k, v in group.items()}
+            full = {k: x for k, x in ratios.items() if len(x) == draws}
+            if not full:
+                lines.append(f"| {'tuned' if tuned else 'default'} | {source} | {len(group)} | no run complete in every draw |")
+                continue
+            spread = {k: max(x) - min(x) for k, x in full.items()}
+            widest = max(spread, key=spread.get)
+            first = [r["realised"] / r["clairvoyant"] for v in group.values() for r in _complete(v) if r["draw"] == 0]
+            lines.append(
+                f"| {'tuned' if tuned else 'default'} | {source} | {len(group)} | "
+                f"{sum(len(x) for x in ratios.values())}/{sum(len(v) for v in group.values())} | "
+                f"{sum(r['caught'] for v in group.values() for r in v)}/{sum(r['n'] for v in group.values() for r in v)} | "
+                f"{max(first):.3f} | {statistics.median(spread.values()):.3f} | {spread[widest]:.3f} (seed {widest[0]}: "
+                f"{min(full[widest]):.3f}-{max(full[widest]):.3f}) | {max(max(x) for x in full.values()):.3f} | "
+                f"{max(statistics.median(x) for x in full.values()):.3f} | {sum(min(x) > 1.10 for x in full.values())} | "
+                f"{sum(max(x) > 1.10 for x in full.values())} |")
+    return "\n".join(lines)
 
 
 def _section(first_seed: int, count: int, noise_m: float) -> str:

@@ -288,10 +288,11 @@ def main() -> None:
     command = f".venv/bin/python bench/bench_online_floor.py --scenarios {args.scenarios}"
     if hedge.samples:
         command += (f" --hedge {hedge.samples} --hedge-rate {hedge.rate_per_s:g} --hedge-horizon {hedge.horizon_s:g}"
-                    f" --hedge-slack {hedge.slack:g}" + (f" --hedge-by {hedge.by}" if hedge.by != "mean" else "")
-                    + f" --jobs {args.jobs}")
+                    f" --hedge-slack {hedge.slack:g}" + (f" --hedge-by {hedge.by}" if hedge.by != "mean" else ""))
     if args.delay:
-        command += f" --delay {args.delay:g} --jobs {args.jobs}"
+        command += f" --delay {args.delay:g}"
+    if variant:
+        command += f" --jobs {args.jobs}"
     body = report(rows, command, variant)
     print(body)
     if not args.no_write:

@@ -368,8 +368,7 @@ def main() -> None:
                           f"{args.noise_m:g} m)", "", _draws_report(rows, args.draws)])
         print(body)
         if not args.no_write:
-            replace_section(_section(args.first_seed, count, args.noise_m) + f", {args.draws} noise draws"
-                            + ("" if args.settings == "both" else f", {args.settings} settings"), body)
+            replace_section(_section(args.first_seed, count, args.noise_m, args.draws, args.settings), body)
         return
     lines = [machine_line(), "",
              f"Command: `.venv/bin/python bench/bench_stress.py{flags}` ({count} scenarios, seeds "
@@ -401,8 +400,7 @@ def main() -> None:
     body = "\n".join(lines)
     print(body)
     if not args.no_write:
-        replace_section(_section(args.first_seed, count, args.noise_m)
-                        + ("" if args.settings == "both" else f", {args.settings} settings"), body)
+        replace_section(_section(args.first_seed, count, args.noise_m, args.draws, args.settings), body)
 
 
 def _draws_report(rows: list[dict], draws: int) -> str:
@@ -418,14 +416,15 @@ def _draws_report(rows: list[dict], draws: int) -> str:
             group = {k: v for k, v in cells.items() if k[1] == tuned and k[2] == source}
             if not group:
                 continue
-            ratios = {k: [r["realised"] / r["clairvoyant"] for r in v if r in _complete(v)] for k, v in group.items()}
+            done = {k: _complete(v) for k, v in group.items()}
+            ratios = {k: [r["realised"] / r["clairvoyant"] for r in v] for k, v in done.items()}
             full = {k: x for k, x in ratios.items() if len(x) == draws}
             if not full:
                 lines.append(f"| {'tuned' if tuned else 'default'} | {source} | {len(group)} | no run complete in every draw |")
                 continue
             spread = {k: max(x) - min(x) for k, x in full.items()}
             widest = max(spread, key=spread.get)
-            first = [r["realised"] / r["clairvoyant"] for v in group.values() for r in _complete(v) if r["draw"] == 0]
+            first = [r["realised"] / r["clairvoyant"] for v in done.values() for r in v if r["draw"] == 0]
             lines.append(
                 f"| {'tuned' if tuned else 'default'} | {source} | {len(group)} | "
                 f"{sum(len(x) for x in ratios.values())}/{sum(len(v) for v in group.values())} | "
@@ -437,14 +436,18 @@ def _draws_report(rows: list[dict], draws: int) -> str:
     return "\n".join(lines)
 
 
-def _section(first_seed: int, count: int, noise_m: float) -> str:
-    """The RESULTS.md section a run writes: the 36 seeds from 0 at 1 m of noise are the benchmark's
-    own; other seeds or another noise write beside it, not over it."""
+def _section(first_seed: int, count: int, noise_m: float, draws: int = 1, settings: str = "both") -> str:
+    """The RESULTS.md section a run writes: the 36 seeds from 0 at 1 m of noise, one draw, both
+    settings are the benchmark's own; other seeds, noise, draws or settings write beside it, not over it."""
     name = "Closed-loop stress"
     if (first_seed, count) != (0, 36):
         name += f", seeds {first_seed}-{first_seed + count - 1}"
     if noise_m != NOISE_M:
         name += f", report noise {noise_m:g} m"
+    if draws > 1:
+        name += f", {draws} noise draws"
+    if settings != "both":
+        name += f", {settings} settings"
     return name
 
 

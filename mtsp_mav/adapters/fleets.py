@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from ..core.errors import UsageError
+from .files import load_scenario
 from ..core.scenario import Scenario
 
 GROUP = "mtsp_mav.fleets"
@@ -41,3 +42,10 @@ def check_sim(scenario: Scenario, *, base_dir: str | Path, name: str = "mock") -
     check = getattr(cls, "check", None)
     if check is not None:
         check(scenario, base_dir=base_dir)
+
+
+def load_checked(path: str | Path) -> Scenario:
+    """The scenario file at `path`, its `sim:` section checked (`check_sim`) against the file's folder."""
+    scenario = load_scenario(path)
+    check_sim(scenario, base_dir=Path(path).parent)
+    return scenario

@@ -11,8 +11,8 @@ import sys
 from pathlib import Path
 from typing import NoReturn, Sequence
 
-from ..adapters.files import load_scenario, read_text
-from ..adapters.fleets import check_sim
+from ..adapters.files import read_text
+from ..adapters.fleets import load_checked
 from ..core.errors import MtspError, UsageError
 from ..core.text import parse_json
 from .argtypes import int_range, positive_float
@@ -30,8 +30,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     from ..core.problem import problem_from_scenario
     from .report import plan_table
 
-    scenario = load_scenario(args.scenario)
-    check_sim(scenario, base_dir=Path(args.scenario).parent)   # a sim: section demo refuses is refused here too
+    scenario = load_checked(args.scenario)   # a sim: section demo refuses is refused here too
     params = params_from_scenario(scenario, method=args.method, time_limit_s=args.time_limit, solver=args.solver,
                                   breakpoints=getattr(args, "breakpoints", None), seed=getattr(args, "seed", None))
     if args.plot is not None:
@@ -101,8 +100,7 @@ def _cmd_export(args: argparse.Namespace) -> int:
                              f"(for the origin and the vehicles)")
         from ..core.evaluate import plan_misfit
         from ..core.problem import problem_from_scenario
-        scenario = load_scenario(args.scenario)
-        check_sim(scenario, base_dir=Path(args.scenario).parent)
+        scenario = load_checked(args.scenario)
         try:
             plan = plan_from_dict(doc)
         except (KeyError, TypeError, ValueError, IndexError) as exc:
@@ -116,8 +114,7 @@ def _cmd_export(args: argparse.Namespace) -> int:
         from ..adapters.planning import solve
         from ..core.planners import params_from_scenario
         from ..core.problem import problem_from_scenario
-        scenario = load_scenario(source)
-        check_sim(scenario, base_dir=source.parent)
+        scenario = load_checked(source)
         if scenario.anchor is None:     # refuse before spending time planning
             raise UsageError(f"scenario {scenario.name}: no origin, so its local plan cannot become a mission "
                              f"(add origin: {{lat: .., lon: .., alt: ..}})")

@@ -12,6 +12,8 @@ and five constant-velocity mock targets stepped on mission time (`runner.targets
 - Re-plan latency: wall seconds from a re-plan's start to its last upload acknowledged; and, for
   a flying copter, mission seconds from the re-plan's start to the loop's journalled confirmation
   of the item it set current (MISSION_CURRENT, seen on a later tick of `supervisor.step`).
+- Confirmation wait: mission seconds from each catch's pass to the end of the pursuit that made it
+  (the copter stays on its target until the pass is confirmed).
 - Clairvoyant: `solve_exact` on the same vehicles starting where and when they really started
   (their takeoff accepted), plus their climb at the mission's climb rate, with the targets'
   true constant-velocity motion; realised = the last copter back within 3 m of home.
@@ -40,6 +42,7 @@ from mtsp_mav.app.runner import RunOptions, run_live, targets_follow  # noqa: E4
 from mtsp_mav.core.scenario import scenario_from_dict  # noqa: E402
 from mtsp_mav.adapters.sitl import Px4Fleet, SitlFleet, SitlSpec, find_launcher, find_px4_launcher, free_udp_port  # noqa: E402
 from mtsp_mav.core.geodesy import Origin  # noqa: E402
+from journal_figures import confirmation_waits  # noqa: E402
 from results import machine_line, replace_section  # noqa: E402
 
 HOME = Origin(-35.363261, 149.165230, 584.0)
@@ -143,7 +146,8 @@ def one_run(launcher: Path, targets, speedup: float, px4: bool = False) -> dict:
     return {"caught": sum(t["caught_by"] is not None for t in summary["targets"]), "n": len(targets),
             "armable_s": max(started.values()) - start_t, "realised": realised, "clairvoyant": best.value,
             "ratio": realised / best.value if realised else None, "uploads": uploads, "replans": replans,
-            "confirms": confirm_latencies(records), "wall_s": wall, "mission_s": records[-1]["t"]}
+            "confirms": confirm_latencies(records),
+            "waits": confirmation_waits(records), "wall_s": wall, "mission_s": records[-1]["t"]}
 
 
 def main() -> int:
@@ -162,10 +166,11 @@ def main() -> int:
     for k in range(args.runs):
         r = one_run(launcher, TARGET_SETS[k % len(TARGET_SETS)], speedup, args.px4)
         rows.append(r)
-        print(json.dumps({key: v for key, v in r.items() if key not in ("uploads", "replans", "confirms")}), flush=True)
+        print(json.dumps({key: v for key, v in r.items() if key not in ("uploads", "replans", "confirms", "waits")}), flush=True)
     ups = [u for r in rows for u in r["uploads"]]
     rps = [u for r in rows for u in r["replans"]]
     cfs = [u for r in rows for u in r["confirms"]]
+    waits = [u for r in rows for u in r["waits"]]
     firmware = "PX4 SITL (SIH quad X, real time)" if args.px4 else f"ArduCopter SITL at --speedup {speedup:g}"
     command = "--px4" if args.px4 else f"--speedup {speedup:g}"
     ratios = [r["ratio"] for r in rows if r["ratio"]]
@@ -187,6 +192,10 @@ def main() -> int:
         lines.append(f"Re-plan start to a flying copter's set item confirmed through MISSION_CURRENT (mission s, "
                      f"seen on the loop's later ticks): {len(cfs)}, median {statistics.median(cfs):.2f}, "
                      f"worst {max(cfs):.2f}.")
+    if waits:
+        lines.append(f"Pass to the end of its pursuit (the catch confirmed; mission s): {len(waits)} catches, "
+                     f"median {statistics.median(waits):.2f}, worst {max(waits):.2f}, "
+                     f"{sum(waits) / len(rows):.1f} s a run.")
     if ratios:
         lines.append(f"Realised / clairvoyant: median {statistics.median(ratios):.3f}, worst {max(ratios):.3f}.")
     text = "\n".join(lines)

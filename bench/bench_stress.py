@@ -48,7 +48,9 @@ the capture radius (by more than 5 cm, the sampling's own error); a *late claim*
 some vehicle truly came within the capture radius of more than 3 s before the loop claimed it (a
 real pass the loop did not count). Each claim also says how likely its pass was within the radius
 on its evidence (at least P_CONFIRM, 0.8); the false catches those probabilities expect are the
-sum of 1 - p over the claims, beside the false catches counted.
+sum of 1 - p over the claims, beside the false catches counted. The *confirmation wait* is the
+mission time from a catch's pass to the end of the pursuit that made it (the vehicle stays on its
+target until the pass is confirmed): its median over the catches, and its total per run.
 """
 from __future__ import annotations
 
@@ -77,6 +79,7 @@ from mtsp_mav.app.runner import RunOptions, run_with_mocks  # noqa: E402
 from mtsp_mav.core.scenario import Scenario, scenario_from_dict  # noqa: E402
 from mtsp_mav.adapters.track_files import read_tracks  # noqa: E402
 
+from journal_figures import confirmation_waits  # noqa: E402
 from results import machine_line, replace_section  # noqa: E402
 
 SPEED, HALF, WINDOW_S, RATE_HZ, NOISE_M, CLIMB = 10.0, 200.0, 40.0, 2.0, 1.0, 3.0
@@ -289,7 +292,7 @@ def run_one(seed: int, tuned: bool, source: str, noise_m: float = NOISE_M, scn: 
     return {"seed": seed, "tuned": tuned, "source": source, "draw": draw, "k": len(scn.vehicles), "n": len(scn.targets),
             "caught": caught, "realised": summary["makespan_realised"], "clairvoyant": clair.value, "reactive": reactive,
             "clair_status": clair.status, "replans": len(summary["replans"]) - 1, "wall": wall,
-            "reassigned": reassignments(records),
+            "reassigned": reassignments(records), "waits": confirmation_waits(records),
             "by_report": sum(1 for t in summary["targets"] if t.get("evidence") == "report"),
             "unusable": [v["id"] for v in summary["vehicles"] if v.get("unusable")], **truth}
 
@@ -309,11 +312,20 @@ def _stats(rows: list[dict]) -> str:
     ratio += f" (informed reactive planner: median {statistics.median(floor):.3f}, worst {floor[-1]:.3f})"
     return (f"{caught}/{total} targets caught ({100.0 * caught / total:.1f} %), {len(full)}/{len(rows)} runs "
             f"complete; realised/clairvoyant {ratio}; re-plans median {statistics.median(r['replans'] for r in rows):.0f}; "
-            f"targets reassigned {sum(r['reassigned'] for r in rows)}; "
+            f"targets reassigned {sum(r['reassigned'] for r in rows)}; {_waits(rows)}; "
             f"false catches {sum(r['false_catches'] for r in rows)} ({sum(r['expected_false'] for r in rows):.1f} "
             f"expected by the claims' own probabilities; worst true approach "
             f"{max(r['worst_approach'] for r in rows):.2f} m), late claims {sum(r['late_claims'] for r in rows)}; "
             f"above 1.10: {sum(1 for x in ratios if x > 1.10)}")
+
+
+def _waits(rows: list[dict]) -> str:
+    """The confirmation wait (`journal_figures.confirmation_waits`) over the runs' catches."""
+    waits = [w for r in rows for w in r.get("waits", ())]
+    if not waits:
+        return "no pursuit ended in a catch"
+    return (f"pass to pursuit's end median {statistics.median(waits):.2f} s, "
+            f"{sum(waits) / len(rows):.1f} s a run")
 
 
 def _run_spec(spec: tuple[int, bool, str, float, int]) -> dict:

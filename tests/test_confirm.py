@@ -159,3 +159,34 @@ def test_home_is_nothing_left_to_catch_and_within_the_home_radius():
     assert not confirm.home(True, False, (3.0, 0.1), (0.0, 0.0))    # 3.002 m
     assert not confirm.home(True, True, (0.0, 0.0), (0.0, 0.0))     # targets left on its route
     assert not confirm.home(False, False, (0.0, 0.0), (0.0, 0.0))   # never started: on its pad, not home
+
+
+def test_a_pass_releases_its_pursuit_before_reports_after_it_confirm_it():
+    # a still target at (3, 1) reported exactly from 9.0 to 10.5 s; "a" pursues it along north = 0 from
+    # t = 10 and passes 1 m from it (x = 3, t = 10.3); capture radius 1.2 m
+    sightings = {"T": [(9.0 + k / 2, 3.0, 1.0) for k in range(4)]}
+    a = Flown("a", 10.0, ((10.0, 0.0, 0.0), (10.2, 2.0, 0.0), (10.4, 4.0, 0.0), (10.6, 6.0, 0.0)))
+    fresh = _reports([10.5], 3.0, 1.0)
+    got = confirm.pursuit_passes(fresh, [a], {"a": "T"}, sightings=sightings, radius_m=1.2)
+    assert got == [Catch("T", "a", pytest.approx(1.0), pytest.approx(10.2), 1.0)]
+    # the catch itself waits for JUDGE_AFTER_S of reports after the pass: with reports to 10.5 s only
+    # the fix pair 10.0-10.2 is judged (1.41 m from the target at its end), so no catch yet
+    kw = dict(caught_by={"T": "a"}, settled=set(), velocity={}, noise_m={"test": 3.0}, radius_m=1.2)
+    assert catch.JUDGE_AFTER_S == 0.5
+    assert confirm.by_reports(fresh, [a], sightings=sightings, **kw) == []
+    later = {"T": sightings["T"] + [(11.0, 3.0, 1.0)]}
+    assert [c.distance_m for c in confirm.by_reports(_reports([11.0], 3.0, 1.0), [a], sightings=later, **kw)] \
+        == [pytest.approx(1.0)]
+    # a vehicle pursuing another target, or none, is not released by T's reports; nor by a pass 1 m off
+    # with a 0.9 m radius
+    assert confirm.pursuit_passes(fresh, [a], {"a": "U"}, sightings=sightings, radius_m=1.2) == []
+    assert confirm.pursuit_passes(fresh, [a], {}, sightings=sightings, radius_m=1.2) == []
+    assert confirm.pursuit_passes(fresh, [a], {"a": "T"}, sightings=sightings, radius_m=0.9) == []
+
+
+def test_a_pass_not_confirmed_in_time_is_a_miss():
+    assert confirm.PASS_CONFIRM_S == 2.0
+    passed = {"T1": ("a", 5.0), "T2": ("b", 6.0)}
+    assert confirm.unconfirmed(passed, 6.9) == []
+    assert confirm.unconfirmed(passed, 7.0) == ["T1"]
+    assert confirm.unconfirmed(passed, 8.5) == ["T1", "T2"]

@@ -180,16 +180,72 @@ def test_a_replan_during_a_pursuit_leaves_the_vehicle_pursuing(tmp_path):
     vehicle at the mission (AUTO) and the pursuit took it back (GUIDED) a tick later, at every
     upload (the stress bench: every second of a 4 s pursuit). Here T1, the target after T2, turns
     at 21 s while the vehicle closes on T2: the new missions go up and the vehicle stays on T2,
-    in GUIDED, until T2 is caught."""
+    in GUIDED, until its pass of T2 releases it (the catch is confirmed after)."""
     scn = scenario()   # the vehicle goes for T2, then T1
     doc = scn.model_dump(by_alias=True, exclude_none=True)
     doc["sim"]["targets"]["T1"]["legs"] = [{"t": 0, "velocity": [0.0, 0.5]}, {"t": 21, "velocity": [3.0, 0.0]}]
     scn = scenario_from_dict(doc)
     summary, records, truth, fleet = run(scn, tmp_path)
     begin = next(i for i, r in enumerate(records) if r["event"] == "pursuit" and r["begin"] and r["target"] == "T2")
-    caught = next(i for i, r in enumerate(records) if r["event"] == "catch" and r["target"] == "T2")
-    during = [r for r in records[begin + 1:caught] if r.get("vehicle") == "a"]   # (the journal's order)
+    end = next(i for i, r in enumerate(records) if r["event"] == "pursuit" and not r["begin"] and r["target"] == "T2")
+    assert any(r["event"] == "pass" and r["target"] == "T2" and r["t"] == records[end]["t"] for r in records)
+    during = [r for r in records[begin + 1:end] if r.get("vehicle") == "a"]   # (the journal's order)
     assert [r for r in during if r["event"] == "upload" and r["ok"]], "no upload during the pursuit: nothing tested"
     assert not [r for r in during if r["event"] == "command" and r["command"].startswith("mode")], during
     assert not [r for r in during if r["event"] == "pursuit"], during
+    assert_all_caught_for_real(summary, records, truth, fleet)
+
+
+def _closest(truth, fleet, vehicle, target):
+    """The tick of the vehicle's least true distance to the target."""
+    return min(truth, key=lambda k: math.dist(truth[k][vehicle], fleet.target_position(target, k)))
+
+
+def test_a_pursuing_vehicle_leaves_its_target_at_the_pass(tmp_path):
+    """Issue 13: a pursuing copter stayed on its target, at the target's speed, from the pass until
+    reports 0.5 s after it had confirmed the catch (0.5-1 s a catch, 6 s over a stress run). The
+    pass now releases it to its next item at once; the catch is still confirmed by those reports."""
+    summary, records, truth, fleet = run(scenario(), tmp_path)
+    for tid in ("T2", "T1"):   # (T2 first, then T1, then home)
+        tp = _closest(truth, fleet, "a", tid)
+        t_next = min(truth, key=lambda k: abs(k - (tp + 0.6)))
+        assert math.dist(truth[tp]["a"], truth[t_next]["a"]) >= 4.0, (tid, tp)   # 6 m at its 10 m/s
+    assert {r["target"] for r in records if r["event"] == "pass"} == {"T1", "T2"}
+    assert {r["target"]: r["evidence"] for r in records if r["event"] == "catch"} == {"T1": "report", "T2": "report"}
+    assert_all_caught_for_real(summary, records, truth, fleet)
+
+
+class _Jumped:
+    """A target's motion displaced by `offset` from `t_s` on: the pass its vehicle made was not a catch."""
+
+    def __init__(self, motion, t_s, offset):
+        self.motion, self.t_s, self.offset = motion, t_s, offset
+
+    def position(self, t):
+        e, n = self.motion.position(t)
+        return (e + self.offset[0], n + self.offset[1]) if t >= self.t_s else (e, n)
+
+    def velocity(self, t):
+        return self.motion.velocity(t)
+
+
+def test_a_pass_the_reports_after_it_do_not_confirm_is_a_miss_and_the_target_is_flown_at_again(tmp_path):
+    """Released at the pass, the vehicle is not credited with the catch until reports after the pass
+    confirm it. Here T2 is 8 m further north from the moment the pass released the vehicle: the
+    reports after it do not put the pass within the radius, so it is a miss, T2 goes back into the
+    plan and is caught for real later."""
+    jumped = []
+
+    def jump(sup, fleet):
+        if "T2" in sup.passed and not jumped:
+            jumped.append(sup.t)
+            sim = fleet.targets["T2"].sim
+            sim.motion = _Jumped(sim.motion, sup.t, (0.0, 8.0))
+    summary, records, truth, fleet = run_supervised(scenario(), tmp_path, then=jump)
+    assert jumped, "T2 was never passed: nothing tested"
+    misses = [r for r in records if r["event"] == "miss" and r["target"] == "T2"]
+    assert misses and misses[0]["why"] == "pass not confirmed"
+    assert misses[0]["t"] == pytest.approx(jumped[0] + 2.0, abs=0.21)   # PASS_CONFIRM_S, to the tick
+    catch = next(r for r in records if r["event"] == "catch" and r["target"] == "T2")
+    assert catch["t"] > misses[0]["t"]
     assert_all_caught_for_real(summary, records, truth, fleet)

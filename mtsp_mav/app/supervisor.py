@@ -154,6 +154,7 @@ class Supervisor:
         self.sightings: dict[str, deque[catch_test.Sighting]] = {}   # each target's recent usable reports
         self.last_command_error: dict[str, str] = {}
         self.suspended: set[str] = set()   # flagged for silence: out of the plan until heard again
+        self.passed: dict[str, tuple[str, float]] = {}   # target -> (vehicle, when): pass released a pursuit, unconfirmed
         self.t_start = 0.0
         self.last_replan_t = -math.inf
         self.on_tick = on_tick
@@ -332,7 +333,8 @@ class Supervisor:
     # -- confirm -----------------------------------------------------------------------------------
     def _confirm(self) -> None:
         """Lost and recovered links, then each vehicle's catches, misses and return home, then the catches
-        this tick's reports confirm, then silent targets: decided in `core.confirm`, applied here."""
+        this tick's reports confirm and the passes that end a pursuit, then passes left unconfirmed and
+        silent targets: decided in `core.confirm`, applied here."""
         evidence = self._evidence()
         for f in self.fly.values():
             v = self._state(f)
@@ -351,6 +353,7 @@ class Supervisor:
             self._check_reached(f, v, evidence.targets)
             self._check_home(f, (v.east_m, v.north_m))
         self._confirm_by_reports(evidence.radius_m)
+        self._expire_passes()
         self._check_silent_targets()
 
     def _evidence(self) -> confirm.Evidence:
@@ -365,7 +368,7 @@ class Supervisor:
         fixes = confirm.new_fixes(v.track, None if f.last_pos is None else f.last_pos_t)
         last, catches = confirm.sweep(f.id, last, fixes, started=f.started, step_s=self.driver.step_s,
                                       speed_mps=self.scenario.vehicle(f.id).speed_mps, evidence=evidence,
-                                      caught=set(self.out.caught))
+                                      caught=self._done())
         if last is not None:
             f.last_pos, f.last_pos_t = (last[1], last[2]), last[0]
         for c in catches:
@@ -394,11 +397,28 @@ class Supervisor:
             if est is not None:
                 velocity[tid] = (est.vel_east_mps, est.vel_north_mps)
         settled = set(self.out.dropped) | {t for t, e in self.out.evidence.items() if e == "report"}
-        caught_by = {t: by for t, (by, _at) in self.out.caught.items()}
+        caught_by = {t: by for t, (by, _at) in {**self.out.caught, **self.passed}.items()}
         noise = {r.source: self.estimator.config.noise(r.source).pos_sigma_m for r in fresh}   # (a report's own)
         for c in confirm.by_reports(fresh, self._flown(), sightings=self.sightings, caught_by=caught_by,
                                     settled=settled, velocity=velocity, noise_m=noise, radius_m=radius):
             self._confirmed(c, self.fly[c.vehicle])
+        pursuing = {f.id: f.pursuing for f in self.fly.values()
+                    if f.pursuing is not None and f.pursuing not in self._done()}
+        for c in confirm.pursuit_passes(fresh, self._flown(), pursuing, sightings=self.sightings, radius_m=radius):
+            if c.target in self.passed:   # (two vehicles pursuing one target: the first pass counts)
+                continue
+            self.passed[c.target] = (c.vehicle, self.t)
+            self.journal.write("pass", self.t, target=c.target, vehicle=c.vehicle, t_pass=c.t_s,
+                               distance_m=c.distance_m, probability=c.probability)
+
+    def _expire_passes(self) -> None:
+        """A pass that released a pursuit and was not confirmed in time (`confirm.unconfirmed`) is a
+        miss: the target goes back into the plan, and its vehicle's next upload is forced."""
+        for tid in confirm.unconfirmed(self.passed, self.t):
+            vid, _at = self.passed.pop(tid)
+            self.fly[vid].missed = True
+            self.journal.write("miss", self.t, target=tid, vehicle=vid, why="pass not confirmed")
+            self.pending.append(Reason(f"{vid}'s pass of {tid} not confirmed", forced=True))
 
     def _flown(self) -> list[confirm.Flown]:
         """The started vehicles still heard, with their fixes up to the last one swept (a report may
@@ -414,6 +434,7 @@ class Supervisor:
 
     def _confirmed(self, c: confirm.Catch, f: Flying) -> None:
         tid = c.target
+        self.passed.pop(tid, None)
         if tid not in self.out.caught:   # (journalled at the pass, which was up to a fit window ago)
             self._record_catch(c, f, "report")
         else:
@@ -455,7 +476,7 @@ class Supervisor:
         if f.mission is None:
             return
         reached = [row.target_id for seq, _t in new if (row := f.mission.target_of(seq)) is not None]
-        result = confirm.misses(f.reached_at, reached, self.t, caught=self.out.caught, targets=targets,
+        result = confirm.misses(f.reached_at, reached, self.t, caught=self._done(), targets=targets,
                                 pursuing=f.pursuing)
         f.reached_at = dict(result.waiting)
         for tid in result.missed:
@@ -488,7 +509,11 @@ class Supervisor:
 
     def _remaining_targets(self) -> list[str]:
         return [t for t in self.known_targets if t not in self.out.caught and t not in self.out.dropped
-                and t not in self.suspended]
+                and t not in self.suspended and t not in self.passed]
+
+    def _done(self) -> set[str]:
+        """The targets no vehicle is sent at: caught, or passed and being confirmed."""
+        return set(self.out.caught) | set(self.passed)
 
     # -- decide ------------------------------------------------------------------------------------
     def _triggers(self) -> list[Reason]:
@@ -498,7 +523,7 @@ class Supervisor:
         if self.t - self.last_replan_t < self.cfg.min_replan_interval_s:
             return reasons
         return reasons + triggers.replan_reasons(self.t, self.plan, self._targets_now(), self._flights(),
-                                                 caught=self.out.caught, drift_threshold_m=self.cfg.drift_threshold_m)
+                                                 caught=self._done(), drift_threshold_m=self.cfg.drift_threshold_m)
 
     def _flights(self) -> list[triggers.Flight]:
         """Every vehicle as the triggers see it."""
@@ -623,7 +648,7 @@ class Supervisor:
                 f.route = r
                 continue
             flying = None if f.mission is None else [(t.target_id, t.east, t.north) for t in f.mission.targets
-                                                     if t.target_id not in self.out.caught]
+                                                     if t.target_id not in self._done()]
             if not needs_upload(flying, r, moving if f.started else still, failed=f.upload_failed_at is not None,
                                 missed=f.missed or self._flew_past(f)):
                 f.route = r   # (its mission is unchanged within the tolerance: `triggers.aimed` keeps its points)
@@ -658,7 +683,7 @@ class Supervisor:
                     self._failed(f, f"upload failed: {res}")
                 continue
             f.upload_failed_at, f.failures, f.missed = None, 0, False
-            keep = keeps_pursuit(f.pursuing, routes[vid], self.out.caught)
+            keep = keeps_pursuit(f.pursuing, routes[vid], self._done())
             if not keep:
                 f.pursuing = None   # the new mission takes over (pursuit resumes if its next target is close)
             f.mission, f.route = m, routes[vid]
@@ -736,7 +761,7 @@ class Supervisor:
             if f.lost or not f.started or v is None or v.east_m is None or f.route is None or f.mission is None \
                     or self._starting(f):
                 continue
-            caught = set(self.out.caught)
+            caught = self._done()
             if f.pursuing is not None and (f.pursuing in caught or f.pursuing not in targets):
                 await self._end_pursuit(f, caught)
                 continue
@@ -937,7 +962,8 @@ class Supervisor:
 
     # -- finish ------------------------------------------------------------------------------------
     def _finished(self) -> bool:
-        if self._remaining_targets() and any(not f.lost and f.unusable is None for f in self.fly.values()):
+        if (self._remaining_targets() or self.passed) and any(not f.lost and f.unusable is None
+                                                               for f in self.fly.values()):
             return False
         return all(f.lost or f.unusable or f.home_time is not None or not f.started for f in self.fly.values())
 

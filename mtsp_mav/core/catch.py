@@ -216,14 +216,15 @@ class FitPass:
     probability: float
 
 
-def fit_near_path(fixes: Sequence[Fix], fit: LocalFit, speed_mps: float, capture_radius_m: float) -> FitPass | None:
+def fit_near_path(fixes: Sequence[Fix], fit: LocalFit, speed_mps: float, capture_radius_m: float,
+                  judge_after_s: float = JUDGE_AFTER_S) -> FitPass | None:
     """The vehicle's likeliest catch of the fitted target over the fix pairs the fit covers (from its
-    first report to JUDGE_AFTER_S before its last: a line fitted up to a pass would carry the old
+    first report to `judge_after_s` before its last: a line fitted up to a pass would carry the old
     motion through a turn made there); None when no fix pair is in that span. It is a catch when its
     probability is at least P_CONFIRM."""
     best: FitPass | None = None
     for (t0, e0, n0), (t1, e1, n1) in zip(fixes, fixes[1:]):
-        if t1 < fit.t_first_s or t0 > fit.t_last_s - JUDGE_AFTER_S or not 0 < t1 - t0 <= MAX_SWEEP_S:
+        if t1 < fit.t_first_s or t0 > fit.t_last_s - judge_after_s or not 0 < t1 - t0 <= MAX_SWEEP_S:
             continue
         q0, q1 = fit.at(t0), fit.at(t1)
         d = closest_approach((e0, n0), (e1, n1), q0, q1) - sweep_allowance((e0, n0), (e1, n1), t1 - t0, speed_mps)

@@ -20,6 +20,7 @@ from .target_report import TargetReport
 
 MISS_GRACE_S = 1.0        # after reaching an intercept point, how long a catch may still come
 HOME_RADIUS_M = 3.0       # a vehicle with nothing left to catch this close to its home point is home
+PASS_CONFIRM_S = 2.0      # a pass that released a pursuit and is not confirmed this long after is a miss
 
 
 @dataclass(frozen=True)
@@ -146,16 +147,17 @@ def _since(fixes: Sequence[Fix], since_s: float) -> list[Fix]:
 
 
 def by_fit(tid: str, end_s: float, sightings: Sequence[Sighting], flown: Sequence[Flown],
-           radius_m: float) -> Catch | None:
+           radius_m: float, judge_after_s: float = catch_test.JUDGE_AFTER_S) -> Catch | None:
     """The first vehicle whose path the target's reports in the fit window ending at `end_s`, fitted
     with a line (`catch.fit_reports`, its scatter measured), put within the radius with at least
-    P_CONFIRM; None without enough reports for a fit, or with no such pass."""
+    P_CONFIRM, over a pass with `judge_after_s` of those reports after it; None without enough
+    reports for a fit, or with no such pass."""
     fit = catch_test.fit_reports([x for x in sightings if end_s - catch_test.FIT_WINDOW_S <= x[0] <= end_s])
     if fit is None:
         return None
     since = fit.t_first_s - catch_test.MAX_SWEEP_S
     for f in flown:
-        near = catch_test.fit_near_path(_since(f.fixes, since), fit, f.speed_mps, radius_m)
+        near = catch_test.fit_near_path(_since(f.fixes, since), fit, f.speed_mps, radius_m, judge_after_s)
         if near is not None and near.probability >= catch_test.P_CONFIRM:
             return Catch(tid, f.id, near.distance_m, near.t_s, near.probability)
     return None
@@ -201,6 +203,33 @@ def by_reports(fresh: Sequence[TargetReport], flown: Sequence[Flown], *, sightin
         if found is not None:
             out.append(found)
     return out
+
+
+def pursuit_passes(fresh: Sequence[TargetReport], flown: Sequence[Flown], pursuing: Mapping[str, str], *,
+                   sightings: Mapping[str, Sequence[Sighting]], radius_m: float) -> list[Catch]:
+    """The passes that end a close-in pursuit before they are confirmed: a pursuing vehicle (`pursuing`:
+    vehicle -> target) whose path this tick's reports of its target, fitted with a line, put within
+    the radius with at least P_CONFIRM, the pass judged on the reports up to it (no reports after it
+    yet). Such a pass releases the vehicle to its next target; it is a catch only once `by_reports`
+    confirms it with JUDGE_AFTER_S of reports after it (a turn made at the pass shows in them)."""
+    out = []
+    for f in flown:
+        tid = pursuing.get(f.id)
+        times = [r.t_s for r in fresh if r.target == tid]
+        if tid is None or not times:
+            continue
+        found = next((c for end in fit_ends(times)
+                      if (c := by_fit(tid, end, sightings.get(tid, ()), [f], radius_m, 0.0)) is not None), None)
+        if found is not None:
+            out.append(found)
+    return out
+
+
+def unconfirmed(passed: Mapping[str, tuple[str, float]], t_s: float) -> list[str]:
+    """The passes (target -> (vehicle, mission time it released the pursuit)) still not confirmed
+    PASS_CONFIRM_S later: JUDGE_AFTER_S of reports after the pass, at 2 Hz or more, had their chance
+    to confirm them (a report every second and a half at worst)."""
+    return [tid for tid, (_vid, at) in passed.items() if t_s - at >= PASS_CONFIRM_S]
 
 
 def misses(waiting: Mapping[str, float], reached: Sequence[str], t_s: float, *, caught: Container[str],

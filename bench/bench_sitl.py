@@ -193,7 +193,7 @@ def main() -> int:
                      f"seen on the loop's later ticks): {len(cfs)}, median {statistics.median(cfs):.2f}, "
                      f"worst {max(cfs):.2f}.")
     if waits:
-        lines.append(f"Pass to the end of its pursuit (the catch confirmed; mission s): {len(waits)} catches, "
+        lines.append(f"Pass to the end of its pursuit (mission s): {len(waits)} catches, "
                      f"median {statistics.median(waits):.2f}, worst {max(waits):.2f}, "
                      f"{sum(waits) / len(rows):.1f} s a run.")
     if ratios:

@@ -1,4 +1,5 @@
 """Pure catch confirmation: which passes over a tick's fixes are catches, which reports confirm one,
+which passes release a pursuit before they are confirmed (and which of those stayed unconfirmed),
 which intercept points reached were misses, and which vehicle is home.
 
 The supervisor gathers the state (the vehicles' position fixes, the targets' estimates as `TargetNow`
@@ -227,8 +228,8 @@ def pursuit_passes(fresh: Sequence[TargetReport], flown: Sequence[Flown], pursui
 
 def unconfirmed(passed: Mapping[str, tuple[str, float]], t_s: float) -> list[str]:
     """The passes (target -> (vehicle, mission time it released the pursuit)) still not confirmed
-    PASS_CONFIRM_S later: JUDGE_AFTER_S of reports after the pass, at 2 Hz or more, had their chance
-    to confirm them (a report every second and a half at worst)."""
+    PASS_CONFIRM_S later. At 2 Hz the report that completes JUDGE_AFTER_S after the pass comes
+    0.5-1 s after it; the rest is slack for a report lost on the way."""
     return [tid for tid, (_vid, at) in passed.items() if t_s - at >= PASS_CONFIRM_S]
 
 

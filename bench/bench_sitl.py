@@ -13,7 +13,7 @@ and five constant-velocity mock targets stepped on mission time (`runner.targets
   a flying copter, mission seconds from the re-plan's start to the loop's journalled confirmation
   of the item it set current (MISSION_CURRENT, seen on a later tick of `supervisor.step`).
 - Confirmation wait: mission seconds from each catch's pass to the end of the pursuit that made it
-  (the copter stays on its target until the pass is confirmed).
+  (what the copter still spends on its target after the pass; `journal_figures`).
 - Clairvoyant: `solve_exact` on the same vehicles starting where and when they really started
   (their takeoff accepted), plus their climb at the mission's climb rate, with the targets'
   true constant-velocity motion; realised = the last copter back within 3 m of home.

@@ -49,8 +49,8 @@ some vehicle truly came within the capture radius of more than 3 s before the lo
 real pass the loop did not count). Each claim also says how likely its pass was within the radius
 on its evidence (at least P_CONFIRM, 0.8); the false catches those probabilities expect are the
 sum of 1 - p over the claims, beside the false catches counted. The *confirmation wait* is the
-mission time from a catch's pass to the end of the pursuit that made it (the vehicle stays on its
-target until the pass is confirmed): its median over the catches, and its total per run.
+mission time from a catch's pass to the end of the pursuit that made it (what the vehicle still
+spends on its target after the pass): its median over the catches, and its total per run.
 """
 from __future__ import annotations
 
@@ -321,7 +321,7 @@ def _stats(rows: list[dict]) -> str:
 
 def _waits(rows: list[dict]) -> str:
     """The confirmation wait (`journal_figures.confirmation_waits`) over the runs' catches."""
-    waits = [w for r in rows for w in r.get("waits", ())]
+    waits = [w for r in rows for w in r["waits"]]
     if not waits:
         return "no pursuit ended in a catch"
     return (f"pass to pursuit's end median {statistics.median(waits):.2f} s, "

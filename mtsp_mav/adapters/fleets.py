@@ -8,8 +8,8 @@ from pathlib import Path
 from typing import Any
 
 from ..core.errors import UsageError
-from .files import load_scenario
 from ..core.scenario import Scenario
+from .files import load_scenario
 
 GROUP = "mtsp_mav.fleets"
 

@@ -402,8 +402,8 @@ class Supervisor:
         for c in confirm.by_reports(fresh, self._flown(), sightings=self.sightings, caught_by=caught_by,
                                     settled=settled, velocity=velocity, noise_m=noise, radius_m=radius):
             self._confirmed(c, self.fly[c.vehicle])
-        pursuing = {f.id: f.pursuing for f in self.fly.values()
-                    if f.pursuing is not None and f.pursuing not in self._done()}
+        done = self._done()
+        pursuing = {f.id: f.pursuing for f in self.fly.values() if f.pursuing is not None and f.pursuing not in done}
         for c in confirm.pursuit_passes(fresh, self._flown(), pursuing, sightings=self.sightings, radius_m=radius):
             if c.target in self.passed:   # (two vehicles pursuing one target: the first pass counts)
                 continue

@@ -216,8 +216,8 @@ def pursuit_passes(fresh: Sequence[TargetReport], flown: Sequence[Flown], pursui
     out = []
     for f in flown:
         tid = pursuing.get(f.id)
-        times = [r.t_s for r in fresh if r.target == tid]
-        if tid is None or not times:
+        times = [] if tid is None else [r.t_s for r in fresh if r.target == tid]
+        if not times:
             continue
         found = next((c for end in fit_ends(times)
                       if (c := by_fit(tid, end, sightings.get(tid, ()), [f], radius_m, 0.0)) is not None), None)

@@ -47,8 +47,9 @@ whose true closest approach (within 1.5 s of the claim, swept linearly between s
 the capture radius (by more than 5 cm, the sampling's own error); a *late claim* is a target that
 some vehicle truly came within the capture radius of more than 3 s before the loop claimed it (a
 real pass the loop did not count). Each claim also says how likely its pass was within the radius
-on its evidence (at least P_CONFIRM, 0.8); the false catches those probabilities expect are the
-sum of 1 - p over the claims, beside the false catches counted. The *confirmation wait* is the
+on its evidence (at least `mission.confirm_probability`, 0.8 unless `--confirm-probability`
+sets another); the false catches those probabilities expect are the sum of 1 - p over the claims,
+beside the false catches counted. The *confirmation wait* is the
 mission time from a catch's pass to the end of the pursuit that made it (what the vehicle still
 spends on its target after the pass): its median over the catches, and its total per run.
 """
@@ -88,7 +89,10 @@ HORIZON_S = 1.0e4
 RECORD_S = 240.0   # the CSV recordings last this long (the 120 s before 2026-12-17 ran out under seed 19 default csv)
 
 
-def make_scenario(seed: int, tuned: bool = False, noise_m: float = NOISE_M) -> Scenario:
+def make_scenario(seed: int, tuned: bool = False, noise_m: float = NOISE_M,
+                  confirm_probability: float | None = None) -> Scenario:
+    """The seed's scenario under the default or tuned settings (`confirm_probability`: the catch
+    rule's `mission.confirm_probability` instead of its default)."""
     rng = random.Random(seed)
     k, n = rng.randint(2, 5), rng.randint(4, 12)
     vehicles = [{"id": f"uav{i + 1}", "sysid": i + 1, "speed": SPEED, "start": [10.0 * i - 5.0 * (k - 1), 0.0],
@@ -129,6 +133,8 @@ def make_scenario(seed: int, tuned: bool = False, noise_m: float = NOISE_M) -> S
                    "targets": sim_targets}}
     if tuned:
         doc.update(TUNED)
+    if confirm_probability is not None:
+        doc["mission"] = {**doc.get("mission", {}), "confirm_probability": confirm_probability}
     return scenario_from_dict(doc)
 
 
@@ -253,11 +259,11 @@ def reassignments(records) -> int:
 
 
 def run_one(seed: int, tuned: bool, source: str, noise_m: float = NOISE_M, scn: Scenario | None = None,
-            draw: int = 0) -> dict:
+            draw: int = 0, confirm_probability: float | None = None) -> dict:
     """One stress run (`scn`: fly this scenario instead of the seed's own; the seed still seeds the run;
     `draw` r > 0: the same run with other noise, seeded seed + 1000 r)."""
     import json
-    scn = scn or make_scenario(seed, tuned, noise_m)
+    scn = scn or make_scenario(seed, tuned, noise_m, confirm_probability)
     noise_seed = seed + 1000 * draw
     tracks = {t.id: true_track(scn, t.id) for t in scn.targets}
     samples: dict[str, list[tuple[float, float, float]]] = {v.id: [] for v in scn.vehicles}
@@ -328,9 +334,9 @@ def _waits(rows: list[dict]) -> str:
             f"{sum(waits) / len(rows):.1f} s a run")
 
 
-def _run_spec(spec: tuple[int, bool, str, float, int]) -> dict:
-    seed, tuned, source, noise_m, draw = spec
-    return run_one(seed, tuned, source, noise_m, draw=draw)
+def _run_spec(spec: tuple[int, bool, str, float, int, float | None]) -> dict:
+    seed, tuned, source, noise_m, draw, confirm_probability = spec
+    return run_one(seed, tuned, source, noise_m, draw=draw, confirm_probability=confirm_probability)
 
 
 def _run_name(r: dict) -> str:
@@ -358,11 +364,13 @@ def main() -> None:
                     help=f"report noise per axis, m (default {NOISE_M:g}; others write their own section)")
     ap.add_argument("--draws", type=int, default=1, help="noise draws per run (draw 0 is the benchmark's own)")
     ap.add_argument("--settings", choices=("both", "default", "tuned"), default="both")
+    ap.add_argument("--confirm-probability", type=float, default=None,
+                    help="mission.confirm_probability for every run (default: the settings' own; others write their own section)")
     ap.add_argument("--no-write", action="store_true")
     args = ap.parse_args()
     count = args.scenarios or (12 if args.quick else 36)
     settings = {"both": (False, True), "default": (False,), "tuned": (True,)}[args.settings]
-    specs = [(seed, tuned, source, args.noise_m, draw) for seed in range(args.first_seed, args.first_seed + count)
+    specs = [(seed, tuned, source, args.noise_m, draw, args.confirm_probability) for seed in range(args.first_seed, args.first_seed + count)
              for tuned in settings for source in ("legs", "csv") for draw in range(max(1, args.draws))]
     rows = []
     with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
@@ -373,14 +381,16 @@ def main() -> None:
              + (f" --first-seed {args.first_seed}" if args.first_seed else "") + (f" --jobs {args.jobs}" if args.jobs > 1 else "")
              + (f" --noise-m {args.noise_m:g}" if args.noise_m != NOISE_M else "")
              + (f" --draws {args.draws}" if args.draws > 1 else "")
-             + (f" --settings {args.settings}" if args.settings != "both" else ""))
+             + (f" --settings {args.settings}" if args.settings != "both" else "")
+             + (f" --confirm-probability {args.confirm_probability:g}" if args.confirm_probability is not None else ""))
     if args.draws > 1:
         body = "\n".join([machine_line(), "", f"Command: `.venv/bin/python bench/bench_stress.py{flags}` ({count} "
                           f"scenarios, seeds {args.first_seed}-{args.first_seed + count - 1}, report noise "
                           f"{args.noise_m:g} m)", "", _draws_report(rows, args.draws)])
         print(body)
         if not args.no_write:
-            replace_section(_section(args.first_seed, count, args.noise_m, args.draws, args.settings), body)
+            replace_section(_section(args.first_seed, count, args.noise_m, args.draws, args.settings,
+                                     args.confirm_probability), body)
         return
     lines = [machine_line(), "",
              f"Command: `.venv/bin/python bench/bench_stress.py{flags}` ({count} scenarios, seeds "
@@ -412,7 +422,8 @@ def main() -> None:
     body = "\n".join(lines)
     print(body)
     if not args.no_write:
-        replace_section(_section(args.first_seed, count, args.noise_m, args.draws, args.settings), body)
+        replace_section(_section(args.first_seed, count, args.noise_m, args.draws, args.settings,
+                                 args.confirm_probability), body)
 
 
 def _draws_report(rows: list[dict], draws: int) -> str:
@@ -448,9 +459,11 @@ def _draws_report(rows: list[dict], draws: int) -> str:
     return "\n".join(lines)
 
 
-def _section(first_seed: int, count: int, noise_m: float, draws: int = 1, settings: str = "both") -> str:
+def _section(first_seed: int, count: int, noise_m: float, draws: int = 1, settings: str = "both",
+             confirm_probability: float | None = None) -> str:
     """The RESULTS.md section a run writes: the 36 seeds from 0 at 1 m of noise, one draw, both
-    settings are the benchmark's own; other seeds, noise, draws or settings write beside it, not over it."""
+    settings at their own confirm probability are the benchmark's own; other seeds, noise, draws,
+    settings or confirm probability write beside it, not over it."""
     name = "Closed-loop stress"
     if (first_seed, count) != (0, 36):
         name += f", seeds {first_seed}-{first_seed + count - 1}"
@@ -460,6 +473,8 @@ def _section(first_seed: int, count: int, noise_m: float, draws: int = 1, settin
         name += f", {draws} noise draws"
     if settings != "both":
         name += f", {settings} settings"
+    if confirm_probability is not None:
+        name += f", confirm probability {confirm_probability:g}"
     return name
 
 

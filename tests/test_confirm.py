@@ -15,8 +15,12 @@ def _still(tid: str, east: float, north: float) -> TargetNow:
     return TargetNow(tid, 0.0, east, north, 0.0, 0.0)
 
 
+def _rule(radius_m: float, probability: float = 0.8) -> catch.CatchRule:
+    return catch.CatchRule(radius_m, probability)
+
+
 def _evidence(targets, sigma=0.0, sightings=None, radius=2.0) -> Evidence:
-    return Evidence({t.id: t for t in targets}, {t.id: sigma for t in targets}, sightings or {}, radius)
+    return Evidence({t.id: t for t in targets}, {t.id: sigma for t in targets}, sightings or {}, _rule(radius))
 
 
 def _east(t0: float, t1: float, hz: float = 5.0):
@@ -31,7 +35,7 @@ def test_a_straight_sweep_catches_exactly_the_targets_within_the_radius():
     assert got == [Catch("near", "a", pytest.approx(1.5), 0.2, 1.0)]   # (exact evidence: certain)
     assert confirm.swept_catches("a", (0.0, 0.0, 0.0), (0.2, 2.0, 0.0), 10.0, ev, caught={"near"}) == []
     # a target never heard (prior only) is not caught however close its guess
-    never = Evidence(ev.targets, {"near": None, "far": None}, {}, 2.0)
+    never = Evidence(ev.targets, {"near": None, "far": None}, {}, _rule(2.0))
     assert confirm.swept_catches("a", (0.0, 0.0, 0.0), (0.2, 2.0, 0.0), 10.0, never, caught=set()) == []
 
 
@@ -42,11 +46,11 @@ def test_a_catch_says_how_likely_the_pass_was_within_the_radius():
     ev = _evidence([_still("near", 1.0, 1.5)], sigma=0.5)
     [got] = confirm.swept_catches("a", (0.0, 0.0, 0.0), (0.2, 2.0, 0.0), 10.0, ev, caught=set())
     assert got.probability == pytest.approx(rice.cdf(2.0 / 0.5, 1.5 / 0.5), abs=1e-6)
-    assert got.probability >= catch.P_CONFIRM
+    assert got.probability >= 0.8
     # one report 1.5 m from the path with 0.4 m of noise confirms with its own probability
     a = Flown("a", 10.0, ((10.0, 0.0, 0.0), (10.2, 2.0, 0.0), (10.4, 4.0, 0.0)))
     [c] = confirm.by_reports(_reports([10.3], 3.0, 1.5, source="s"), [a], sightings={"T": [(10.3, 3.0, 1.5)]},
-                             caught_by={}, settled=set(), velocity={"T": (0.0, 0.0)}, noise_m={"s": 0.4}, radius_m=2.0)
+                             caught_by={}, settled=set(), velocity={"T": (0.0, 0.0)}, noise_m={"s": 0.4}, rule=_rule(2.0))
     assert c.probability == pytest.approx(rice.cdf(2.0 / 0.4, 1.5 / 0.4), abs=1e-6)
 
 
@@ -112,7 +116,7 @@ def test_reports_fitted_along_a_path_confirm_the_pass_and_name_its_vehicle():
     a = Flown("a", 10.0, ((10.0, 0.0, 0.0), (10.2, 2.0, 0.0), (10.4, 4.0, 0.0), (10.6, 6.0, 0.0)))
     b = Flown("b", 10.0, tuple((t, e, 50.0) for t, e, _ in a.fixes))
     fresh = _reports(times[-2:], 3.0, 1.0)
-    kw = dict(sightings=sightings, caught_by={}, settled=set(), velocity={}, noise_m={"test": 3.0}, radius_m=2.0)
+    kw = dict(sightings=sightings, caught_by={}, settled=set(), velocity={}, noise_m={"test": 3.0}, rule=_rule(2.0))
     got = confirm.by_reports(fresh, [b, a], **kw)
     assert len(got) == 1 and got[0].target == "T" and got[0].vehicle == "a"
     assert got[0].distance_m == pytest.approx(1.0) and got[0].t_s in (10.2, 10.4)
@@ -120,7 +124,7 @@ def test_reports_fitted_along_a_path_confirm_the_pass_and_name_its_vehicle():
     assert confirm.by_reports(fresh, [b, a], **{**kw, "caught_by": {"T": "b"}}) == []
     assert confirm.by_reports(fresh, [b, a], **{**kw, "settled": {"T"}}) == []
     # a radius under the pass's 1 m: no confirmation (the single reports, 3 m noise, cannot either)
-    assert confirm.by_reports(fresh, [b, a], **{**kw, "radius_m": 0.9}) == []
+    assert confirm.by_reports(fresh, [b, a], **{**kw, "rule": _rule(0.9)}) == []
 
 
 def test_one_report_near_the_path_confirms_when_too_few_for_a_fit():
@@ -129,15 +133,15 @@ def test_one_report_near_the_path_confirms_when_too_few_for_a_fit():
     fresh = _reports([10.3], 3.0, 1.5, source="exact")
     kw = dict(sightings={"T": [(10.3, 3.0, 1.5)]}, caught_by={}, settled=set(), velocity={"T": (0.0, 0.0)},
               noise_m={"exact": 0.0})
-    assert confirm.by_reports(fresh, [a], radius_m=2.0, **kw) == [Catch("T", "a", pytest.approx(1.5), 10.2, 1.0)]
-    assert confirm.by_reports(fresh, [a], radius_m=1.4, **kw) == []
+    assert confirm.by_reports(fresh, [a], rule=_rule(2.0), **kw) == [Catch("T", "a", pytest.approx(1.5), 10.2, 1.0)]
+    assert confirm.by_reports(fresh, [a], rule=_rule(1.4), **kw) == []
     # moving north at 1 m/s the report is carried along: the same time matters, not only the same place
     # (over 10.2..10.4 the offset is (1 - 2s, 1.4 + 0.2s), least at s = 3.44 / 8.08)
-    moved = confirm.by_reports(fresh, [a], radius_m=2.0, **{**kw, "velocity": {"T": (0.0, 1.0)}})
+    moved = confirm.by_reports(fresh, [a], rule=_rule(2.0), **{**kw, "velocity": {"T": (0.0, 1.0)}})
     s = 3.44 / 8.08
     assert [c.distance_m for c in moved] == [pytest.approx(math.hypot(1 - 2 * s, 1.4 + 0.2 * s))]
     # a vehicle with no fixes swept confirms nothing
-    assert confirm.by_reports(fresh, [Flown("a", 10.0, ())], radius_m=2.0, **kw) == []
+    assert confirm.by_reports(fresh, [Flown("a", 10.0, ())], rule=_rule(2.0), **kw) == []
 
 
 def test_an_intercept_point_reached_without_a_catch_is_a_miss_after_the_grace():
@@ -167,11 +171,11 @@ def test_a_pass_releases_its_pursuit_before_reports_after_it_confirm_it():
     sightings = {"T": [(9.0 + k / 2, 3.0, 1.0) for k in range(4)]}
     a = Flown("a", 10.0, ((10.0, 0.0, 0.0), (10.2, 2.0, 0.0), (10.4, 4.0, 0.0), (10.6, 6.0, 0.0)))
     fresh = _reports([10.5], 3.0, 1.0)
-    got = confirm.pursuit_passes(fresh, [a], {"a": "T"}, sightings=sightings, radius_m=1.2)
+    got = confirm.pursuit_passes(fresh, [a], {"a": "T"}, sightings=sightings, rule=_rule(1.2))
     assert got == [Catch("T", "a", pytest.approx(1.0), pytest.approx(10.2), 1.0)]
     # the catch itself waits for JUDGE_AFTER_S of reports after the pass: with reports to 10.5 s only
     # the fix pair 10.0-10.2 is judged (1.41 m from the target at its end), so no catch yet
-    kw = dict(caught_by={"T": "a"}, settled=set(), velocity={}, noise_m={"test": 3.0}, radius_m=1.2)
+    kw = dict(caught_by={"T": "a"}, settled=set(), velocity={}, noise_m={"test": 3.0}, rule=_rule(1.2))
     assert catch.JUDGE_AFTER_S == 0.5
     assert confirm.by_reports(fresh, [a], sightings=sightings, **kw) == []
     later = {"T": sightings["T"] + [(11.0, 3.0, 1.0)]}
@@ -179,9 +183,9 @@ def test_a_pass_releases_its_pursuit_before_reports_after_it_confirm_it():
         == [pytest.approx(1.0)]
     # a vehicle pursuing another target, or none, is not released by T's reports; nor by a pass 1 m off
     # with a 0.9 m radius
-    assert confirm.pursuit_passes(fresh, [a], {"a": "U"}, sightings=sightings, radius_m=1.2) == []
-    assert confirm.pursuit_passes(fresh, [a], {}, sightings=sightings, radius_m=1.2) == []
-    assert confirm.pursuit_passes(fresh, [a], {"a": "T"}, sightings=sightings, radius_m=0.9) == []
+    assert confirm.pursuit_passes(fresh, [a], {"a": "U"}, sightings=sightings, rule=_rule(1.2)) == []
+    assert confirm.pursuit_passes(fresh, [a], {}, sightings=sightings, rule=_rule(1.2)) == []
+    assert confirm.pursuit_passes(fresh, [a], {"a": "T"}, sightings=sightings, rule=_rule(0.9)) == []
 
 
 def test_a_pass_not_confirmed_in_time_is_a_miss():

@@ -11,7 +11,10 @@ from mtsp_mav.core.plan import Plan, Route, Visit
 from mtsp_mav.core.replan import (ON_GROUND_M, TargetNow, VehicleNow, adoption_margin_s, at_mission_altitude,
                                   choose_plan, drifted, flight_phase, keeps_pursuit, landed_with_work, link_silent,
                                   needs_start, needs_upload, present_scenario)
-from mtsp_mav.core.scenario import scenario_from_dict
+from mtsp_mav.core.scenario import MissionConfig, scenario_from_dict
+
+
+RULE = catch.CatchRule(2.0, MissionConfig().confirm_probability)   # the default catch rule with a 2 m radius
 
 
 def test_sweep_allowance_is_zero_on_a_straight_leg_and_the_corner_distance_through_a_turn():
@@ -25,11 +28,11 @@ def test_sweep_allowance_is_zero_on_a_straight_leg_and_the_corner_distance_throu
 
 def test_a_catch_needs_a_confirmed_estimate():
     near = catch.Pass(distance_m=0.5, sweep_m=0.0, sigma_m=math.inf)   # never heard: prior only
-    assert not catch.caught(near, 2.0)
-    assert not catch.caught(catch.Pass(0.5, 0.0, 2.5), 2.0)           # silent long enough to be vaguer than 2 m
-    assert catch.caught(catch.Pass(0.5, 0.0, 0.4), 2.0)
+    assert not catch.caught(near, RULE)
+    assert not catch.caught(catch.Pass(0.5, 0.0, 2.5), RULE)           # silent long enough to be vaguer than 2 m
+    assert catch.caught(catch.Pass(0.5, 0.0, 0.4), RULE)
     # issue 17: passes 79 m and 104 m from the vehicle are never catches
-    assert not catch.caught(catch.Pass(79.0, 1.0, 1.9), 2.0)
+    assert not catch.caught(catch.Pass(79.0, 1.0, 1.9), RULE)
 
 
 def test_within_probability_is_the_rice_cdf():
@@ -51,20 +54,24 @@ def test_within_probability_is_the_rice_cdf():
 
 
 def test_a_pass_is_a_catch_when_it_came_within_the_radius_with_the_confirming_probability():
-    assert catch.P_CONFIRM == 0.8
+    assert RULE.probability == 0.8
     # certain evidence: exactly distance - sweep <= radius
-    assert catch.caught(catch.Pass(2.7, 0.7, 0.0), 2.0) and not catch.caught(catch.Pass(2.75, 0.7, 0.0), 2.0)
+    assert catch.caught(catch.Pass(2.7, 0.7, 0.0), RULE) and not catch.caught(catch.Pass(2.75, 0.7, 0.0), RULE)
     # uncertain evidence: Monte Carlo decides (cases well away from the threshold)
     rng = np.random.default_rng(11)
     for d, sweep, sigma in ((1.2, 0.0, 1.0), (2.1, 0.0, 0.5), (1.0, 0.5, 0.6), (0.0, 0.0, 1.9), (1.6, 0.3, 0.2),
                             (0.9, 0.0, 0.5), (0.0, 0.0, 1.0)):
         e = rng.normal(0.0, sigma, (100_000, 2))
         mc = float(np.mean(np.hypot(d - sweep + e[:, 0], e[:, 1]) <= 2.0))
-        assert abs(mc - catch.P_CONFIRM) > 0.03, (d, sigma, mc)
-        assert catch.caught(catch.Pass(d, sweep, sigma), 2.0) == (mc > catch.P_CONFIRM), (d, sweep, sigma, mc)
+        for rule in (RULE, catch.CatchRule(2.0, 0.95)):   # (mission.confirm_probability: 0.95)
+            assert abs(mc - rule.probability) > 0.01, (d, sigma, mc)
+            assert catch.caught(catch.Pass(d, sweep, sigma), rule) == (mc > rule.probability), (d, sweep, sigma, mc)
+    # a pass right through an estimate 1 m vague per axis is within 2 m with 0.86 (Rayleigh): a catch at the
+    # default 0.8, not when the operator asks for 0.95
+    assert catch.caught(catch.Pass(0.0, 0.0, 1.0), RULE) and not catch.caught(catch.Pass(0.0, 0.0, 1.0), catch.CatchRule(2.0, 0.95))
     # issue 13 truth scoring: a pass 3.1 m from the estimate through a turn (sweep 0.7 m, sigma 0.3 m) was
     # a catch under the old allowance (2 + 0.7 + 2 x 0.3 = 3.3 m); it more likely came 2.4 m close: not one
-    assert not catch.caught(catch.Pass(3.1, 0.7, 0.3), 2.0)
+    assert not catch.caught(catch.Pass(3.1, 0.7, 0.3), RULE)
 
 
 def test_a_report_confirms_a_pass_near_the_flown_path():

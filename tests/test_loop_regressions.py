@@ -12,13 +12,13 @@ pytestmark = pytest.mark.udp   # real MAVLink over loopback UDP
 ORIGIN = {"lat": 47.397742, "lon": 8.545594, "alt": 488.0}
 
 
-def scenario(vehicles=None, targets=None, targets_sim=None, **sim):
+def scenario(vehicles=None, targets=None, targets_sim=None, mission=None, **sim):
     vehicles = vehicles or [{"id": "a", "sysid": 1, "speed": 10.0, "start": [0, 0], "autopilot": "ardupilot"}]
     targets = targets or [{"id": "T1", "sysid": 101, "position": [150, 0], "velocity": [0.0, 0.5]},
                           {"id": "T2", "sysid": 102, "position": [120, 60], "velocity": [-0.5, 0.0]}]
     return scenario_from_dict({
         "name": "loop-regression", "origin": ORIGIN, "vehicles": vehicles, "targets": targets,
-        "supervisor": {"max_duration": 200.0},
+        "supervisor": {"max_duration": 200.0}, "mission": mission or {},
         "sim": {"seed": 5, "vehicles": {v["id"]: {"climb_rate": 3.0} for v in vehicles},
                 "targets": {t["id"]: targets_sim or {"rate_hz": 2, "noise_m": 1.0} for t in targets}, **sim}})
 
@@ -248,4 +248,20 @@ def test_a_pass_the_reports_after_it_do_not_confirm_is_a_miss_and_the_target_is_
     assert misses[0]["t"] == pytest.approx(jumped[0] + 2.0, abs=0.21)   # PASS_CONFIRM_S, to the tick
     catch = next(r for r in records if r["event"] == "catch" and r["target"] == "T2")
     assert catch["t"] > misses[0]["t"]
+    assert_all_caught_for_real(summary, records, truth, fleet)
+
+
+def test_a_confirm_probability_the_operator_raises_holds_for_every_pass_and_catch(tmp_path):
+    """`mission.confirm_probability` is the catch rule's probability everywhere the loop judges a
+    pass: with 1.5 m report noise the default 0.8 credits catches the evidence puts within the
+    radius with under 0.95; asked for 0.95, every pass that releases a pursuit and every catch is at
+    least that likely, and every target is still caught, for real."""
+    noisy = {"rate_hz": 2, "noise_m": 1.5}
+    _s, default, _t, _f = run_supervised(scenario(targets_sim=noisy), tmp_path, name="default")
+    assert min(r["probability"] for r in default if r["event"] == "catch") < 0.95   # (else nothing is tested)
+    summary, records, truth, fleet = run_supervised(scenario(targets_sim=noisy, mission={"confirm_probability": 0.95}),
+                                                    tmp_path, name="strict")
+    judged = [r for r in records if r["event"] in ("catch", "pass")]
+    assert {r["target"] for r in judged if r["event"] == "catch"} == {"T1", "T2"}
+    assert all(r["probability"] >= 0.95 for r in judged), judged
     assert_all_caught_for_real(summary, records, truth, fleet)

@@ -60,6 +60,13 @@ BAD = [
     ("origin latitude", _mutate(["origin"], {"lat": 95.0, "lon": 8.0}), ["origin.lat"]),
     # numpy's generators refuse it: only the methods that run the heuristic failed, with a line naming no field
     ("negative seed", _mutate(["planner"], {"seed": -1}), ["planner.seed", "greater than or equal to 0"]),
+    # a probability at 1 only exact evidence reaches; under 0.5 a pass more likely outside would count
+    ("confirm probability 1", _mutate(["mission"], {"confirm_probability": 1.0}),
+     ["mission.confirm_probability", "less than 1"]),
+    ("confirm probability 0.3", _mutate(["mission"], {"confirm_probability": 0.3}),
+     ["mission.confirm_probability", "greater than or equal to 0.5"]),
+    ("confirm probability percent", _mutate(["mission"], {"confirm_probability": "95%"}),
+     ["mission.confirm_probability", "number"]),
 ]
 
 

@@ -352,15 +352,16 @@ class Supervisor:
             self._sweep(f, v, evidence)
             self._check_reached(f, v, evidence.targets)
             self._check_home(f, (v.east_m, v.north_m))
-        self._confirm_by_reports(evidence.radius_m)
+        self._confirm_by_reports(evidence.rule)
         self._expire_passes()
         self._check_silent_targets()
 
     def _evidence(self) -> confirm.Evidence:
         """What this tick's passes are judged against (`confirm.Evidence`)."""
         targets = self._targets_now()
+        mcfg = self.scenario.mission
         return confirm.Evidence(targets, {tid: self._sigma(tid) for tid in targets}, self.sightings,
-                                self.scenario.mission.capture_radius_m)
+                                catch_test.CatchRule(mcfg.capture_radius_m, mcfg.confirm_probability))
 
     def _sweep(self, f: Flying, v: VehicleState, evidence: confirm.Evidence) -> None:
         """Sweep the vehicle's fixes since the last one swept (`confirm.sweep`) and record its catches."""
@@ -386,7 +387,7 @@ class Supervisor:
         self.pending.append(Reason(f"link to {f.id} back", forced=True))
         return True
 
-    def _confirm_by_reports(self, radius: float) -> None:
+    def _confirm_by_reports(self, rule: catch_test.CatchRule) -> None:
         """This tick's reports near a started vehicle's flown path confirm catches (`confirm.by_reports`)."""
         fresh, self.fresh = self.fresh, []
         if not fresh:
@@ -400,11 +401,11 @@ class Supervisor:
         caught_by = {t: by for t, (by, _at) in {**self.out.caught, **self.passed}.items()}
         noise = {r.source: self.estimator.config.noise(r.source).pos_sigma_m for r in fresh}   # (a report's own)
         for c in confirm.by_reports(fresh, self._flown(), sightings=self.sightings, caught_by=caught_by,
-                                    settled=settled, velocity=velocity, noise_m=noise, radius_m=radius):
+                                    settled=settled, velocity=velocity, noise_m=noise, rule=rule):
             self._confirmed(c, self.fly[c.vehicle])
         done = self._done()
         pursuing = {f.id: f.pursuing for f in self.fly.values() if f.pursuing is not None and f.pursuing not in done}
-        for c in confirm.pursuit_passes(fresh, self._flown(), pursuing, sightings=self.sightings, radius_m=radius):
+        for c in confirm.pursuit_passes(fresh, self._flown(), pursuing, sightings=self.sightings, rule=rule):
             if c.target in self.passed:   # (two vehicles pursuing one target: the first pass counts)
                 continue
             self.passed[c.target] = (c.vehicle, self.t)

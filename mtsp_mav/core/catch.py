@@ -12,8 +12,9 @@ pass, so the test allows for exactly what they can hide and no more:
 - *Position uncertainty*: the target is where its evidence (a line fitted to its reports, the
   filter's estimate, or one report) says, up to a Gaussian error of the evidence's per-axis
   sigma. A pass measured `d` metres from the evidence (the sweep taken off) is a catch when the
-  vehicle came within the capture radius with probability P(|offset + error| <= radius) >=
-  P_CONFIRM (0.8; the Rice distribution's CDF, `within_probability`). With no uncertainty that is `d <= radius`; a vague
+  vehicle came within the capture radius with probability P(|offset + error| <= radius) at
+  least the rule's probability (`CatchRule`: `mission.confirm_probability`, 0.8 by default;
+  the Rice distribution's CDF, `within_probability`). With no uncertainty that is `d <= radius`; a vague
   estimate cannot make a distant pass a catch, and a pass right through a vague estimate is not
   one either. (The rule before issue 13's truth scoring, `d <= radius + sweep + 2 sigma`, accepted
   any pass the evidence did not rule out: scored against the mocks' true positions, most of its
@@ -45,7 +46,6 @@ import numpy as np
 from .replan import closest_approach
 
 ESTIMATE_SIGMAS = 2.0     # the re-plan hysteresis: a gain the estimate's sigma cannot explain (replan.adoption_margin_s)
-P_CONFIRM = 0.8           # a pass is a catch when the vehicle came within the radius with at least this probability
 REPORT_WINDOW_S = 1.0     # a report within this long of a pass may confirm it
 MAX_SWEEP_S = 1.0         # mission seconds between two fixes over which a pass may be interpolated
 
@@ -56,6 +56,17 @@ SIGMA_CONFIDENCE = 0.9    # a fit judges with this upper confidence bound of the
 
 Fix = tuple[float, float, float]   # (t, east, north) of a vehicle
 Sighting = tuple[float, float, float]   # (t, east, north) of a target's report
+
+
+@dataclass(frozen=True)
+class CatchRule:
+    """What a catch is: the vehicle came within `radius_m` of the target with at least `probability`
+    on the evidence (`mission.capture_radius` and `mission.confirm_probability`). A higher
+    probability credits fewer passes that were really just outside the radius, and makes the
+    pursuit close in further before it lets a target go."""
+
+    radius_m: float
+    probability: float
 
 
 @dataclass(frozen=True)
@@ -114,14 +125,14 @@ def pass_probability(p: Pass, capture_radius_m: float) -> float:
     return within_probability(max(0.0, p.distance_m - p.sweep_m), p.sigma_m, capture_radius_m)
 
 
-def within(p: Pass, capture_radius_m: float) -> bool:
-    """Whether the vehicle came within the capture radius on this pass with at least P_CONFIRM."""
-    return pass_probability(p, capture_radius_m) >= P_CONFIRM
+def within(p: Pass, rule: CatchRule) -> bool:
+    """Whether the vehicle came within the capture radius on this pass with at least the rule's probability."""
+    return pass_probability(p, rule.radius_m) >= rule.probability
 
 
-def caught(p: Pass, capture_radius_m: float) -> bool:
+def caught(p: Pass, rule: CatchRule) -> bool:
     """The catch test: a confirmed estimate, passed within the capture radius and the uncertainty."""
-    return confirmed_estimate(p.sigma_m, capture_radius_m) and within(p, capture_radius_m)
+    return confirmed_estimate(p.sigma_m, rule.radius_m) and within(p, rule)
 
 
 def report_near_path(fixes: Sequence[Fix], report_t: float, report_en: Sequence[float],
@@ -221,7 +232,7 @@ def fit_near_path(fixes: Sequence[Fix], fit: LocalFit, speed_mps: float, capture
     """The vehicle's likeliest catch of the fitted target over the fix pairs the fit covers (from its
     first report to `judge_after_s` before its last: a line fitted up to a pass would carry the old
     motion through a turn made there); None when no fix pair is in that span. It is a catch when its
-    probability is at least P_CONFIRM."""
+    probability is at least the rule's (`CatchRule`)."""
     best: FitPass | None = None
     for (t0, e0, n0), (t1, e1, n1) in zip(fixes, fixes[1:]):
         if t1 < fit.t_first_s or t0 > fit.t_last_s - judge_after_s or not 0 < t1 - t0 <= MAX_SWEEP_S:

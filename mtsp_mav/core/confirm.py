@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from typing import AbstractSet, Container, Mapping, Sequence
 
 from . import catch as catch_test
-from .catch import Fix, Sighting
+from .catch import CatchRule, Fix, Sighting
 from .replan import TargetNow, closest_approach
 from .target_report import TargetReport
 
@@ -28,7 +28,7 @@ PASS_CONFIRM_S = 2.0      # a pass that released a pursuit and is not confirmed 
 class Catch:
     """A pass judged a catch (or the confirmation of one): which target, by which vehicle, how far from
     the evidence (metres), when (mission seconds, the time of the pass), and how likely it is, on that
-    evidence, that the vehicle came within the capture radius (at least P_CONFIRM)."""
+    evidence, that the vehicle came within the capture radius (at least the rule's probability)."""
 
     target: str
     vehicle: str
@@ -40,12 +40,13 @@ class Catch:
 @dataclass(frozen=True)
 class Evidence:
     """What a tick's passes are judged against: every target still to catch at its estimate, the
-    estimate's per-axis sigma (None: never heard, prior only), and each target's recent reports."""
+    estimate's per-axis sigma (None: never heard, prior only), each target's recent reports, and
+    the catch rule."""
 
     targets: Mapping[str, TargetNow]
     sigmas: Mapping[str, float | None]
     sightings: Mapping[str, Sequence[Sighting]]
-    radius_m: float
+    rule: CatchRule
 
 
 @dataclass(frozen=True)
@@ -107,8 +108,8 @@ def swept_catches(vehicle: str, prev: Fix, fix: Fix, speed_mps: float, evidence:
         sigma = evidence.sigmas.get(tid)
         d = closest_approach(p0, p1, est.at(prev[0]), est.at(fix[0]))
         judged = catch_test.Pass(d, sweep, sigma if sigma is not None else math.inf)
-        if not reports_judge(evidence.sightings.get(tid, ()), fix[0]) and catch_test.caught(judged, evidence.radius_m):
-            out.append(Catch(tid, vehicle, d, fix[0], catch_test.pass_probability(judged, evidence.radius_m)))
+        if not reports_judge(evidence.sightings.get(tid, ()), fix[0]) and catch_test.caught(judged, evidence.rule):
+            out.append(Catch(tid, vehicle, d, fix[0], catch_test.pass_probability(judged, evidence.rule.radius_m)))
     return out
 
 
@@ -148,24 +149,24 @@ def _since(fixes: Sequence[Fix], since_s: float) -> list[Fix]:
 
 
 def by_fit(tid: str, end_s: float, sightings: Sequence[Sighting], flown: Sequence[Flown],
-           radius_m: float, judge_after_s: float = catch_test.JUDGE_AFTER_S) -> Catch | None:
+           rule: CatchRule, judge_after_s: float = catch_test.JUDGE_AFTER_S) -> Catch | None:
     """The first vehicle whose path the target's reports in the fit window ending at `end_s`, fitted
-    with a line (`catch.fit_reports`, its scatter measured), put within the radius with at least
-    P_CONFIRM, over a pass with `judge_after_s` of those reports after it; None without enough
-    reports for a fit, or with no such pass."""
+    with a line (`catch.fit_reports`, its scatter measured), put within the rule's radius with at
+    least its probability, over a pass with `judge_after_s` of those reports after it; None without
+    enough reports for a fit, or with no such pass."""
     fit = catch_test.fit_reports([x for x in sightings if end_s - catch_test.FIT_WINDOW_S <= x[0] <= end_s])
     if fit is None:
         return None
     since = fit.t_first_s - catch_test.MAX_SWEEP_S
     for f in flown:
-        near = catch_test.fit_near_path(_since(f.fixes, since), fit, f.speed_mps, radius_m, judge_after_s)
-        if near is not None and near.probability >= catch_test.P_CONFIRM:
+        near = catch_test.fit_near_path(_since(f.fixes, since), fit, f.speed_mps, rule.radius_m, judge_after_s)
+        if near is not None and near.probability >= rule.probability:
             return Catch(tid, f.id, near.distance_m, near.t_s, near.probability)
     return None
 
 
 def by_report(r: TargetReport, vel_en: tuple[float, float], noise_m: float, flown: Sequence[Flown],
-              radius_m: float) -> Catch | None:
+              rule: CatchRule) -> Catch | None:
     """The first vehicle whose path passed within the radius of one report, carried along the
     estimated velocity, with the report's own noise as sigma (`catch.report_near_path`)."""
     since = r.t_s - catch_test.REPORT_WINDOW_S - catch_test.MAX_SWEEP_S
@@ -173,15 +174,15 @@ def by_report(r: TargetReport, vel_en: tuple[float, float], noise_m: float, flow
         near = catch_test.report_near_path(_since(f.fixes, since), r.t_s, (r.east_m, r.north_m), vel_en, f.speed_mps)
         if near is None:
             continue
-        probability = catch_test.pass_probability(catch_test.Pass(near[0], 0.0, noise_m), radius_m)
-        if probability >= catch_test.P_CONFIRM:
+        probability = catch_test.pass_probability(catch_test.Pass(near[0], 0.0, noise_m), rule.radius_m)
+        if probability >= rule.probability:
             return Catch(r.target, f.id, max(0.0, near[0]), near[1], probability)
     return None
 
 
 def by_reports(fresh: Sequence[TargetReport], flown: Sequence[Flown], *, sightings: Mapping[str, Sequence[Sighting]],
                caught_by: Mapping[str, str], settled: Container[str], velocity: Mapping[str, tuple[float, float]],
-               noise_m: Mapping[str, float], radius_m: float) -> list[Catch]:
+               noise_m: Mapping[str, float], rule: CatchRule) -> list[Catch]:
     """The catches a tick's reports confirm, one at most per target, in the order the targets were
     first reported: reports near a started vehicle's flown path make a catch confirmed by a report, or
     one made on prediction so (then only the vehicle that made it can confirm it). The recent reports
@@ -196,21 +197,21 @@ def by_reports(fresh: Sequence[TargetReport], flown: Sequence[Flown], *, sightin
         by = caught_by.get(tid)
         may = [f for f in flown if by is None or f.id == by]
         found = next((c for end in fit_ends([r.t_s for r in reports])
-                      if (c := by_fit(tid, end, sightings.get(tid, ()), may, radius_m)) is not None), None)
+                      if (c := by_fit(tid, end, sightings.get(tid, ()), may, rule)) is not None), None)
         if found is None:
             vel = velocity.get(tid, (0.0, 0.0))
             found = next((c for r in reports
-                          if (c := by_report(r, vel, noise_m[r.source], may, radius_m)) is not None), None)
+                          if (c := by_report(r, vel, noise_m[r.source], may, rule)) is not None), None)
         if found is not None:
             out.append(found)
     return out
 
 
 def pursuit_passes(fresh: Sequence[TargetReport], flown: Sequence[Flown], pursuing: Mapping[str, str], *,
-                   sightings: Mapping[str, Sequence[Sighting]], radius_m: float) -> list[Catch]:
+                   sightings: Mapping[str, Sequence[Sighting]], rule: CatchRule) -> list[Catch]:
     """The passes that end a close-in pursuit before they are confirmed: a pursuing vehicle (`pursuing`:
     vehicle -> target) whose path this tick's reports of its target, fitted with a line, put within
-    the radius with at least P_CONFIRM, the pass judged on the reports up to it (no reports after it
+    the rule's radius with at least its probability, the pass judged on the reports up to it (no reports after it
     yet). Such a pass releases the vehicle to its next target; it is a catch only once `by_reports`
     confirms it with JUDGE_AFTER_S of reports after it (a turn made at the pass shows in them)."""
     out = []
@@ -220,7 +221,7 @@ def pursuit_passes(fresh: Sequence[TargetReport], flown: Sequence[Flown], pursui
         if not times:
             continue
         found = next((c for end in fit_ends(times)
-                      if (c := by_fit(tid, end, sightings.get(tid, ()), [f], radius_m, 0.0)) is not None), None)
+                      if (c := by_fit(tid, end, sightings.get(tid, ()), [f], rule, 0.0)) is not None), None)
         if found is not None:
             out.append(found)
     return out

@@ -139,6 +139,9 @@ class MissionConfig(_Model):
     """How plans become MAVLink missions."""
 
     capture_radius_m: PositiveLength = Field(2.0, alias="capture_radius")
+    # a pass is a catch when it came within capture_radius with at least this probability (catch.CatchRule);
+    # below 0.5 a pass more likely outside than in would count, and at 1 only exact evidence could
+    confirm_probability: Annotated[float, Strict(), Field(allow_inf_nan=False, ge=0.5, lt=1.0)] = 0.8
     acceptance_radius_m: PositiveLength | None = Field(None, alias="acceptance_radius")   # waypoint radius; default capture_radius
     finish: Literal["rtl", "land", "loiter"] = "rtl"
     altitude_step_m: AltitudeStep = Field(0.0, alias="altitude_step")

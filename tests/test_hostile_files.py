@@ -330,6 +330,10 @@ WRONG_SHAPES = [
     ('{"event": "summary", "targets": "x", "vehicles": []}', "targets"),
     ('{"event": "link_lost", "vehicle": ["v2"]}', "vehicle"),
     ('{"event": "summary", "targets": [], "vehicles": [], "makespan_planned": 1e309}', "makespan_planned"),
+    # a probability is one: the summary prints it and sums 1 - p
+    ('{"event": "catch", "target": "t1", "t": 1, "vehicle": "v1", "probability": 1.5}', "probability"),
+    ('{"event": "catch_confirmed", "target": "t1", "vehicle": "v1", "probability": "high"}', "probability"),
+    ('{"event": "summary", "targets": [{"id": "t1", "probability": -0.1}], "vehicles": []}', "targets[0].probability"),
 ]
 
 

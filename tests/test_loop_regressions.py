@@ -261,7 +261,11 @@ def test_a_confirm_probability_the_operator_raises_holds_for_every_pass_and_catc
     assert min(r["probability"] for r in default if r["event"] == "catch") < 0.95   # (else nothing is tested)
     summary, records, truth, fleet = run_supervised(scenario(targets_sim=noisy, mission={"confirm_probability": 0.95}),
                                                     tmp_path, name="strict")
-    judged = [r for r in records if r["event"] in ("catch", "pass")]
+    judged = [r for r in records if r["event"] in ("catch", "pass", "catch_confirmed")]
     assert {r["target"] for r in judged if r["event"] == "catch"} == {"T1", "T2"}
     assert all(r["probability"] >= 0.95 for r in judged), judged
     assert_all_caught_for_real(summary, records, truth, fleet)
+    # the summary says how sure each catch is (its latest evidence's) and what the run's claims expect
+    latest = {r["target"]: r["probability"] for r in judged if r["event"] != "pass"}
+    assert {t["id"]: t["probability"] for t in summary["targets"]} == latest
+    assert summary["expected_false_catches"] == pytest.approx(sum(1 - p for p in latest.values()))

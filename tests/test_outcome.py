@@ -1,7 +1,9 @@
 """End-of-run judgement (core/outcome.py): why a target was not caught, how each vehicle ended, the
 realised makespan; each case built by hand, its phrase or number known in advance."""
-from mtsp_mav.core.outcome import (RunEnd, VehicleEnd, end_state, makespan_realised, planned_for, target_rows,
-                                   vehicle_rows, why_not_caught)
+import pytest
+
+from mtsp_mav.core.outcome import (RunEnd, VehicleEnd, end_state, expected_false, makespan_realised, planned_for,
+                                   target_rows, vehicle_rows, why_not_caught)
 from mtsp_mav.core.plan import Plan, Route, Visit
 
 PLAN = Plan("s", "makespan", 50.0, 0.0, "feasible", "kept", 0.0,
@@ -10,8 +12,8 @@ PLAN = Plan("s", "makespan", 50.0, 0.0, "feasible", "kept", 0.0,
 
 
 def _end(vehicles=(VehicleEnd("a", True), VehicleEnd("b", True)), **kw) -> RunEnd:
-    base = dict(t_s=119.6, targets=("T1", "T2", "T3"), caught={}, evidence={}, dropped={}, flagged={},
-                suspended=set(), heard=set(), plan=PLAN, vehicles=tuple(vehicles))
+    base = dict(t_s=119.6, targets=("T1", "T2", "T3"), caught={}, evidence={}, probability={}, dropped={},
+                flagged={}, suspended=set(), heard=set(), plan=PLAN, vehicles=tuple(vehicles))
     return RunEnd(**{**base, **kw})
 
 
@@ -44,11 +46,12 @@ def test_how_a_vehicle_ended():
 
 
 def test_the_summary_rows_and_the_realised_makespan():
-    end = _end(caught={"T1": ("a", 10.5)}, evidence={"T1": "report"}, dropped={"T3": 40.0}, heard={"T1", "T3"},
+    end = _end(caught={"T1": ("a", 10.5)}, evidence={"T1": "report"}, probability={"T1": 0.93}, dropped={"T3": 40.0},
+               heard={"T1", "T3"},
                vehicles=[VehicleEnd("a", True, home_time=80.0),
                          VehicleEnd("b", True, unusable="refused", home_time=91.0)])
     assert target_rows(end) == [
-        {"id": "T1", "caught_by": "a", "time": 10.5, "evidence": "report"},
+        {"id": "T1", "caught_by": "a", "time": 10.5, "evidence": "report", "probability": 0.93},
         {"id": "T2", "caught_by": None, "time": None, "why": "its vehicle b cannot be used: refused"},
         {"id": "T3", "caught_by": None, "time": None, "why": "dropped: silent", "dropped_at": 40.0}]
     assert vehicle_rows(end) == [
@@ -56,3 +59,9 @@ def test_the_summary_rows_and_the_realised_makespan():
         {"id": "b", "home_time": 91.0, "lost": False, "flown": True, "state": "home", "unusable": "refused"}]
     assert makespan_realised(end) == 91.0
     assert makespan_realised(_end()) is None
+
+
+def test_the_false_catches_a_run_expects_are_the_sum_of_its_catches_doubts():
+    # three catches claimed at 0.9, 0.8 and 1.0: one in ten, one in five and never false
+    assert expected_false([0.9, 0.8, 1.0]) == pytest.approx(0.3)
+    assert expected_false([]) == 0.0

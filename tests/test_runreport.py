@@ -46,12 +46,15 @@ def _write_run(path, *, finished: bool = True):
             if k == 7:
                 j.write("link_lost", t, vehicle="v2")
             if k == 11:
-                j.write("catch", t, target="t1", vehicle="v1", distance_m=1.2)
+                j.write("catch", t, target="t1", vehicle="v1", distance_m=1.2, probability=0.9, evidence="prediction")
+            if k == 12:   # a report confirms it: the summary's probability is the report's
+                j.write("catch_confirmed", t, target="t1", vehicle="v1", by="report", probability=0.875)
         j.write("target_timeout", 20.0, target="t2", action="flag")
         j.write("home", 22.5, vehicle="v1")
         if finished:
-            j.write("summary", 22.5, targets=[{"id": "t1", "caught_by": "v1", "time": 11.0},
+            j.write("summary", 22.5, targets=[{"id": "t1", "caught_by": "v1", "time": 11.0, "probability": 0.875},
                                               {"id": "t2", "caught_by": None, "time": None}],
+                    expected_false_catches=0.125,
                     vehicles=[{"id": "v1", "home_time": 22.5, "lost": False},
                               {"id": "v2", "home_time": None, "lost": True}],
                     replans=[{"t": 4.0, "reasons": ["drift t1 6.0 m > 5.0 m"]}],
@@ -60,7 +63,9 @@ def _write_run(path, *, finished: bool = True):
 
 
 EXPECTED = {
-    "targets": [{"id": "t1", "caught_by": "v1", "time": 11.0}, {"id": "t2", "caught_by": None, "time": None}],
+    "targets": [{"id": "t1", "caught_by": "v1", "time": 11.0, "probability": 0.875},
+                {"id": "t2", "caught_by": None, "time": None}],
+    "expected_false_catches": 0.125,   # (1 - 0.875, exact in binary)
     "vehicles": [{"id": "v1", "home_time": 22.5, "lost": False}, {"id": "v2", "home_time": None, "lost": True}],
     "replans": [{"t": 4.0, "reasons": ["drift t1 6.0 m > 5.0 m"]}],
     "makespan_planned": 23.5, "makespan_realised": 22.5,
@@ -82,7 +87,8 @@ def test_print_summary_tables():
     print_summary({**EXPECTED, "scenario": "synthetic", "complete": False}, Console(file=out, width=120))
     text = out.getvalue()
     for needle in ("synthetic: targets (rebuilt from", "the run did not finish", "t1", "v1", "11.00", "not caught", "LOST",
-                   "drift t1 6.0 m > 5.0 m", "makespan planned 23.500 s, realised 22.500 s"):
+                   "drift t1 6.0 m > 5.0 m", "makespan planned 23.500 s, realised 22.500 s", "P within radius", "0.875",
+                   "expected false catches (the sum of 1 - P over the catches): 0.12"):
         assert needle in text, needle
 
 

@@ -12,6 +12,8 @@ from typing import Any, Iterable
 from rich.console import Console
 from rich.table import Table
 
+from ..core.outcome import expected_false
+
 Record = dict[str, Any]
 
 
@@ -45,6 +47,10 @@ def summary_from_journal(records: list[Record]) -> dict[str, Any]:
     caught: dict[str, Record] = {}
     for c in _events(records, "catch"):
         caught.setdefault(c["target"], c)
+    probability = {t: c["probability"] for t, c in caught.items() if c.get("probability") is not None}
+    for c in _events(records, "catch_confirmed"):   # (a report's confirmation of a catch on prediction)
+        if c["target"] in caught and c.get("probability") is not None:
+            probability[c["target"]] = c["probability"]
     home = {h["vehicle"]: h["t"] for h in _events(records, "home")}
     lost: set[str] = set()   # lost at the end: a link_lost not followed by a link_back
     for x in (r for r in records if r.get("event") in ("link_lost", "link_back")):
@@ -53,7 +59,9 @@ def summary_from_journal(records: list[Record]) -> dict[str, Any]:
     return {
         "scenario": start.get("scenario"),
         "targets": [{"id": t, "caught_by": caught[t]["vehicle"] if t in caught else None,
-                     "time": caught[t]["t"] if t in caught else None} for t in target_ids],
+                     "time": caught[t]["t"] if t in caught else None,
+                     **({"probability": probability[t]} if t in probability else {})} for t in target_ids],
+        "expected_false_catches": expected_false(probability.values()),
         "vehicles": [{"id": v, "home_time": home.get(v), "lost": v in lost} for v in vehicle_ids],
         "replans": [{"t": r["t"], "reasons": list(r.get("reasons") or [])} for r in _events(records, "replan")],
         "makespan_planned": _plan_makespan(plans[-1]) if plans else None,
@@ -72,14 +80,19 @@ def print_summary(summary: dict[str, Any], console: Console | None = None) -> No
     console = console or Console()
     name = summary.get("scenario") or "run"
     note = "" if summary.get("complete", True) else " (rebuilt from events: the run did not finish)"
-    targets = Table(title=f"{name}: targets{note}", title_justify="left")
-    for col, just in (("target", "left"), ("caught by", "left"), ("time s", "right")):
+    title = f"{name}: targets{note}"
+    targets = Table(title=title, title_justify="left", min_width=len(title))   # (a title wider than its table wraps)
+    for col, just in (("target", "left"), ("caught by", "left"), ("time s", "right"), ("P within radius", "right")):
         targets.add_column(col, justify=just)   # type: ignore[arg-type]
     for t in summary.get("targets") or []:   # with what confirmed the catch (report, prediction), or why not
         how = t.get("evidence") or t.get("why")
         who = _s(t.get("caught_by")) if t.get("caught_by") else "not caught"
-        targets.add_row(str(t["id"]), f"{who} ({how})" if how else who, _s(t.get("time")))
+        targets.add_row(str(t["id"]), f"{who} ({how})" if how else who, _s(t.get("time")),
+                        _s(t.get("probability") if t.get("caught_by") else None, "{:.3f}"))
     console.print(targets)
+    if summary.get("expected_false_catches") is not None:
+        doubt = summary["expected_false_catches"]
+        console.print(f"expected false catches (the sum of 1 - P over the catches): {doubt:.2f}")
     vehicles = Table(title="vehicles", title_justify="left")
     for col, just in (("vehicle", "left"), ("home at s", "right"), ("link", "left"), ("at the end", "left")):
         vehicles.add_column(col, justify=just)   # type: ignore[arg-type]

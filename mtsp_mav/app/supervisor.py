@@ -126,6 +126,7 @@ class Outcome:
 
     caught: dict[str, tuple[str, float]] = field(default_factory=dict)
     evidence: dict[str, str] = field(default_factory=dict)   # target -> "report" | "prediction"
+    probability: dict[str, float] = field(default_factory=dict)   # target -> the catch's, on its latest evidence
     dropped: dict[str, float] = field(default_factory=dict)
     flagged: dict[str, float] = field(default_factory=dict)
     replans: list[dict[str, Any]] = field(default_factory=list)
@@ -440,12 +441,15 @@ class Supervisor:
             self._record_catch(c, f, "report")
         else:
             self.out.evidence[tid] = "report"
-            self.journal.write("catch_confirmed", self.t, target=tid, vehicle=f.id, by="report")
+            self.out.probability[tid] = c.probability
+            self.journal.write("catch_confirmed", self.t, target=tid, vehicle=f.id, by="report",
+                               probability=c.probability)
 
     def _record_catch(self, c: confirm.Catch, f: Flying, evidence: str) -> None:
         tid, at = c.target, c.t_s
         self.out.caught[tid] = (f.id, at)
         self.out.evidence[tid] = evidence
+        self.out.probability[tid] = c.probability
         self.journal.write("catch", at, target=tid, vehicle=f.id, distance_m=c.distance_m,
                            probability=c.probability, evidence=evidence)
         self.log(f"t={self.t:7.1f}s  {f.id} caught {tid} ({evidence})")
@@ -982,7 +986,8 @@ class Supervisor:
         """The run as it stopped, for its summary's judgement (`core.outcome`)."""
         vehicles = tuple(outcome.VehicleEnd(f.id, self.flown(f), f.lost, f.unusable, f.home_time,
                                             self.end_states.get(f.id)) for f in self.fly.values())
-        return outcome.RunEnd(self.t, tuple(self.known_targets), self.out.caught, self.out.evidence, self.out.dropped,
+        return outcome.RunEnd(self.t, tuple(self.known_targets), self.out.caught, self.out.evidence,
+                              self.out.probability, self.out.dropped,
                               self.out.flagged, self.suspended, set(self.last_report), self.plan, vehicles)
 
     def _summary(self, stopped: str = "done") -> dict[str, Any]:
@@ -991,6 +996,8 @@ class Supervisor:
         summary = {
             "scenario": self.scenario.name,
             "targets": outcome.target_rows(end),
+            "expected_false_catches": outcome.expected_false(end.probability[t] for t in end.caught
+                                                             if t in end.probability),
             "vehicles": outcome.vehicle_rows(end),
             "stopped": stopped,
             "replans": self.out.replans,

@@ -18,6 +18,7 @@ from .errors import InputError
 from .scenario import describe_error
 
 Num = Annotated[float, Strict(), Field(allow_inf_nan=False)]
+Probability = Annotated[float, Strict(), Field(allow_inf_nan=False, ge=0.0, le=1.0)]
 Id = Annotated[str, Strict()]
 Pair = Annotated[list[Num], Field(min_length=2)]
 Point = Annotated[list[Num], Field(min_length=2, max_length=2)]   # a vertex, drawn as east, north
@@ -72,6 +73,11 @@ class Catch(_Position):   # (not a _Targeted: its vehicle is required, and named
     target: Id
     t: Num
     vehicle: Id
+    probability: Probability | None = None
+
+
+class CatchConfirmed(_Targeted):
+    probability: Probability | None = None
 
 
 class Home(_Record):
@@ -102,6 +108,7 @@ class _SummaryTarget(_Open):
     id: Id
     caught_by: Id | None = None
     time: Num | None = None
+    probability: Probability | None = None
 
 
 class _SummaryVehicle(_Open):
@@ -122,12 +129,13 @@ class Summary(_Record):
     replans: list[_SummaryReplan] | None = None
     makespan_planned: Num | None = None
     makespan_realised: Num | None = None
+    expected_false_catches: Num | None = None
 
 
 MODELS: dict[str, type[BaseModel]] = {
     "start": Start, "report": Report, "estimate": _Targeted, "miss": _Targeted, "target_timeout": _Targeted,
-    "vehicle": VehicleAt, "catch": Catch, "home": Home, "link_lost": LinkLost, "link_back": LinkLost, "plan": PlanEvent,
-    "replan": Replan, "summary": Summary,
+    "vehicle": VehicleAt, "catch": Catch, "catch_confirmed": CatchConfirmed, "home": Home, "link_lost": LinkLost,
+    "link_back": LinkLost, "plan": PlanEvent, "replan": Replan, "summary": Summary,
 }
 
 

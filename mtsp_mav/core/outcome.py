@@ -8,7 +8,7 @@ run stopped is an argument.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import AbstractSet, Any, Mapping
+from typing import AbstractSet, Any, Iterable, Mapping
 
 from .plan import Plan
 
@@ -33,6 +33,7 @@ class RunEnd:
     targets: tuple[str, ...]
     caught: Mapping[str, tuple[str, float]]   # target -> (vehicle, mission time)
     evidence: Mapping[str, str]               # target -> "report" | "prediction"
+    probability: Mapping[str, float]          # target -> how likely the catch's evidence puts its pass within the radius
     dropped: Mapping[str, float]
     flagged: Mapping[str, float]
     suspended: AbstractSet[str]               # flagged for silence, set aside until heard again
@@ -74,10 +75,11 @@ def end_state(v: VehicleEnd) -> str:
 
 
 def target_rows(end: RunEnd) -> list[dict[str, Any]]:
-    """The summary's row of each target: who caught it when and on what evidence, or why not."""
+    """The summary's row of each target: who caught it when, on what evidence and how surely, or why not."""
     return [{"id": t, "caught_by": end.caught[t][0] if t in end.caught else None,
              "time": end.caught[t][1] if t in end.caught else None,
              **({"evidence": end.evidence[t]} if t in end.evidence else {"why": why_not_caught(end, t)}),
+             **({"probability": end.probability[t]} if t in end.probability else {}),
              **({"dropped_at": end.dropped[t]} if t in end.dropped else {}),
              **({"flagged_at": end.flagged[t]} if t in end.flagged else {})}
             for t in end.targets]
@@ -88,6 +90,12 @@ def vehicle_rows(end: RunEnd) -> list[dict[str, Any]]:
     return [{"id": v.id, "home_time": v.home_time, "lost": v.lost, "flown": v.flown, "state": end_state(v),
              **({"unusable": v.unusable} if v.unusable else {})}
             for v in end.vehicles]
+
+
+def expected_false(probabilities: Iterable[float]) -> float:
+    """How many of a run's catches its own evidence expects to be false: the sum of 1 - p (a catch
+    claimed at 0.9 is a pass outside the radius one time in ten, if the evidence's model is right)."""
+    return sum(1.0 - p for p in probabilities)
 
 
 def makespan_realised(end: RunEnd) -> float | None:

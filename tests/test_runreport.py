@@ -150,3 +150,19 @@ def test_cli_report_picture_that_cannot_be_written(tmp_path, capsys, monkeypatch
     assert main(["report", str(journal), "--json", "--png", str(tmp_path / "x.png")]) == 2
     out = capsys.readouterr()
     assert out.out == "" and out.err == f"mtsp-mav: error: --png: cannot write {tmp_path / 'x.png'} (Permission denied)\n"
+
+
+def test_a_journal_whose_catches_carry_no_probability_expects_nothing_it_cannot_know(tmp_path):
+    """Journals written before catches carried their probability: the rebuilt summary names no
+    expected false catches (not 0), and the printed one says nothing about them."""
+    path = tmp_path / "old.jsonl"
+    with Journal(path) as j:
+        j.write("start", 0.0, scenario="old", vehicles=[{"id": "v1", "home": [0.0, 0.0]}], targets=["t1", "t2"])
+        j.write("catch", 5.0, target="t1", vehicle="v1", distance_m=0.4)
+        j.write("catch", 7.0, target="t2", vehicle="v1", distance_m=0.2, probability=0.95)
+    summary = summary_from_journal(read_journal(path))
+    assert summary["expected_false_catches"] is None
+    assert [t.get("probability") for t in summary["targets"]] == [None, 0.95]
+    out = io.StringIO()
+    print_summary(summary, Console(file=out, width=120))
+    assert "expected false catches" not in out.getvalue() and "0.950" in out.getvalue()

@@ -61,7 +61,8 @@ def summary_from_journal(records: list[Record]) -> dict[str, Any]:
         "targets": [{"id": t, "caught_by": caught[t]["vehicle"] if t in caught else None,
                      "time": caught[t]["t"] if t in caught else None,
                      **({"probability": probability[t]} if t in probability else {})} for t in target_ids],
-        "expected_false_catches": expected_false(probability.values()),
+        # (None when a catch says no probability: a journal written before catches carried one)
+        "expected_false_catches": expected_false(probability.values()) if probability.keys() >= caught.keys() else None,
         "vehicles": [{"id": v, "home_time": home.get(v), "lost": v in lost} for v in vehicle_ids],
         "replans": [{"t": r["t"], "reasons": list(r.get("reasons") or [])} for r in _events(records, "replan")],
         "makespan_planned": _plan_makespan(plans[-1]) if plans else None,

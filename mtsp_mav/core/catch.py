@@ -14,9 +14,9 @@ pass, so the test allows for exactly what they can hide and no more:
   sigma. A pass measured `d` metres from the evidence (the sweep taken off) is a catch when the
   vehicle came within the capture radius with probability P(|offset + error| <= radius) at
   least the rule's probability (`CatchRule`: `mission.confirm_probability`, 0.8 by default;
-  the Rice distribution's CDF, `within_probability`). With no uncertainty that is `d <= radius`; a vague
-  estimate cannot make a distant pass a catch, and a pass right through a vague estimate is not
-  one either. (The rule before issue 13's truth scoring, `d <= radius + sweep + 2 sigma`, accepted
+  the Rice distribution's CDF, `within_probability`). With no uncertainty that is
+  `d <= radius`; a vague estimate cannot make a distant pass a catch, and a pass right through a
+  vague estimate is not one either. (The rule before issue 13's truth scoring, `d <= radius + sweep + 2 sigma`, accepted
   any pass the evidence did not rule out: scored against the mocks' true positions, most of its
   catches with the default 2 m radius were 2.4-4.7 m passes, and each ended the close-in pursuit
   that would have closed them.)

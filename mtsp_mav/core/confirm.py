@@ -211,9 +211,10 @@ def pursuit_passes(fresh: Sequence[TargetReport], flown: Sequence[Flown], pursui
                    sightings: Mapping[str, Sequence[Sighting]], rule: CatchRule) -> list[Catch]:
     """The passes that end a close-in pursuit before they are confirmed: a pursuing vehicle (`pursuing`:
     vehicle -> target) whose path this tick's reports of its target, fitted with a line, put within
-    the rule's radius with at least its probability, the pass judged on the reports up to it (no reports after it
-    yet). Such a pass releases the vehicle to its next target; it is a catch only once `by_reports`
-    confirms it with JUDGE_AFTER_S of reports after it (a turn made at the pass shows in them)."""
+    the rule's radius with at least its probability, the pass judged on the reports up to it (no
+    reports after it yet). Such a pass releases the vehicle to its next target; it is a catch only
+    once `by_reports` confirms it with JUDGE_AFTER_S of reports after it (a turn made at the pass
+    shows in them)."""
     out = []
     for f in flown:
         tid = pursuing.get(f.id)

@@ -269,3 +269,31 @@ def test_a_confirm_probability_the_operator_raises_holds_for_every_pass_and_catc
     latest = {r["target"]: r["probability"] for r in judged if r["event"] != "pass"}
     assert {t["id"]: t["probability"] for t in summary["targets"]} == latest
     assert summary["expected_false_catches"] == pytest.approx(sum(1 - p for p in latest.values()))
+
+
+def test_the_live_view_shows_a_released_vehicle_on_its_next_target_and_the_pass_being_confirmed(tmp_path):
+    """The live view (`run` on real vehicles) follows the loop: once a pass releases the vehicle, its
+    next target is the one after (it is flying there), the pass shows as being confirmed, and each
+    catch shows how sure it is."""
+    import io
+    from rich.console import Console
+    from mtsp_mav.app.liveview import render
+    frames = {}
+
+    def look(sup, _fleet):
+        if "T2" in sup.passed and "passed" not in frames:
+            frames["passed"] = _text(render(sup))
+        if len(sup.out.caught) == 2 and "caught" not in frames:
+            frames["caught"] = (_text(render(sup)), dict(sup.out.probability))
+
+    def _text(group):
+        out = io.StringIO()
+        Console(file=out, width=240).print(group)
+        return out.getvalue()
+    run_supervised(scenario(), tmp_path, then=look)
+    row = next(line for line in frames["passed"].splitlines() if line.strip("│ ").startswith("a "))
+    assert " T1 " in row and " T2 " not in row, row   # (T2, then T1: the route)
+    assert "confirming: T2 (passed by a at" in frames["passed"]
+    text, probability = frames["caught"]
+    for tid, p in probability.items():
+        assert f"{tid} by a at" in text and f"(P {p:.2f})" in text

@@ -17,9 +17,10 @@ def render(sup: Any) -> Group:
     table = Table(title=f"{sup.scenario.name}  t = {sup.t:7.1f} s", title_justify="left")
     for col in ("vehicle", "link", "mode", "armed", "east m", "north m", "alt m", "next target", "ETA s"):
         table.add_column(col, justify="right" if col.endswith(("m", "s")) else "left")
+    done = sup._done()   # (caught, or passed and being confirmed: the vehicle has gone on)
     for f in sup.fly.values():
         v = sup.gs.vehicles.get(f.sysid)
-        ahead = [x for x in (f.route.visits if f.route else ()) if x.target not in sup.out.caught]
+        ahead = [x for x in (f.route.visits if f.route else ()) if x.target not in done]
         nxt = ahead[0] if ahead else None
         state = "lost" if f.lost else ("home" if f.home_time is not None else "ok")
         if v is None:
@@ -30,9 +31,12 @@ def render(sup: Any) -> Group:
                       fmt(v.relative_alt_m), nxt.target if nxt else "home",
                       fmt(nxt.time_s - sup.t) if nxt else "-")
     left = sup._remaining_targets()
-    caught = ", ".join(f"{t} by {v} at {tt:.1f}s" for t, (v, tt) in sup.out.caught.items()) or "none yet"
+    caught = ", ".join(f"{t} by {v} at {tt:.1f}s (P {sup.out.probability[t]:.2f})" if t in sup.out.probability
+                       else f"{t} by {v} at {tt:.1f}s" for t, (v, tt) in sup.out.caught.items()) or "none yet"
+    passed = ", ".join(f"{t} (passed by {v} at {tt:.1f}s)" for t, (v, tt) in sup.passed.items())
     last = sup.out.replans[-1] if sup.out.replans else None
-    lines = [Text(f"targets left: {len(left)} ({', '.join(left) or '-'})   caught: {caught}"),
+    lines = [Text(f"targets left: {len(left)} ({', '.join(left) or '-'})   caught: {caught}"
+                  + (f"   confirming: {passed}" if passed else "")),
              Text(f"re-plans: {len(sup.out.replans)}" + (f"   last at {last['t']:.1f} s: {'; '.join(last['reasons'])}"
                                                         if last else ""))]
     if sup.plan is not None and math.isfinite(sup.plan.value):

@@ -3,6 +3,7 @@ east axis at 10 m/s passes a still target at a known least distance, so whether 
 what evidence and by whom, is known without the project's code."""
 import math
 
+import numpy as np
 import pytest
 
 from mtsp_mav.core import catch, confirm
@@ -194,3 +195,36 @@ def test_a_pass_not_confirmed_in_time_is_a_miss():
     assert confirm.unconfirmed(passed, 6.9) == []
     assert confirm.unconfirmed(passed, 7.0) == ["T1"]
     assert confirm.unconfirmed(passed, 8.5) == ["T1", "T2"]
+
+
+def test_a_target_whose_reports_scatter_too_much_for_any_catch_is_named_unprovable():
+    """A still target reported 9 times over 4 s with a known scatter: the best any pass can be
+    confirmed with is a pass through the fitted line at its mean time, sigma = the scatter's 90 %
+    upper bound (scipy's chi-square, not the project's approximation) over sqrt(9), within 2 m
+    with the Rayleigh CDF."""
+    chi2 = pytest.importorskip("scipy.stats").chi2
+    offsets = [(1.0, -1.0), (-1.0, 1.0), (1.0, 1.0), (-1.0, -1.0), (0.0, 0.0), (1.0, -1.0), (-1.0, 1.0),
+               (1.0, 1.0), (-1.0, -1.0)]
+    times = [10.0 + k / 2 for k in range(9)]
+
+    def best(scale):
+        rows = [(t, 3.0 + scale * de, 1.0 + scale * dn) for t, (de, dn) in zip(times, offsets)]
+        t = np.array(times)
+        res = np.concatenate([np.array([r[i] for r in rows]) - np.polyval(np.polyfit(t, [r[i] for r in rows], 1), t)
+                              for i in (1, 2)])
+        dof = 2 * 9 - 4
+        sigma = math.sqrt((res ** 2).sum() / dof) * math.sqrt(dof / chi2.ppf(0.1, dof)) / 3.0
+        return rows, 1.0 - math.exp(-4.0 / (2.0 * sigma * sigma))
+    rule = _rule(2.0, 0.95)
+    for scale in (1.0, 3.0):
+        rows, p = best(scale)
+        [(tid, weak)] = confirm.unprovable({"T": rows}, ["T"], rule).items()
+        if p >= 0.95 + 0.01:
+            assert weak is None, (scale, p)
+        else:
+            assert p < 0.95 - 0.01 and weak.best_probability == pytest.approx(p, abs=0.01), (scale, p, weak)
+            assert "no pass within 2 m could be confirmed on them at P 0.95" in weak.why()
+    assert best(1.0)[1] > 0.96 and best(3.0)[1] < 0.9   # (both cases are decided: one each way)
+    # reports spanning under three quarters of the window (2.5 s of 4) are not judged at all
+    assert confirm.unprovable({"T": best(3.0)[0][:6]}, ["T"], rule) == {}
+    assert confirm.unprovable({}, ["T"], rule) == {}

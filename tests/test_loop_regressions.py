@@ -297,3 +297,23 @@ def test_the_live_view_shows_a_released_vehicle_on_its_next_target_and_the_pass_
     text, probability = frames["caught"]
     for tid, p in probability.items():
         assert f"{tid} by a at" in text and f"(P {p:.2f})" in text
+
+
+def test_a_target_whose_reports_cannot_confirm_a_catch_is_named_with_the_reason(tmp_path):
+    """Reports scattering 3 m per axis cannot confirm a 2 m catch at P 0.95: the loop says so while
+    it flies (journalled `unprovable`, with the scatter it measured) and the run ends with the
+    target not caught for that reason, naming the settings that would allow it; at the default 0.8
+    the same reports do confirm both catches."""
+    noisy = {"rate_hz": 2, "noise_m": 3.0}
+    summary, records, truth, fleet = run_supervised(
+        scenario(targets_sim=noisy, mission={"confirm_probability": 0.95}), tmp_path, name="strict")
+    weak = {r["target"]: r for r in records if r["event"] == "unprovable"}
+    assert set(weak) == {"T1", "T2"} and all(2.0 < r["scatter_m"] < 4.5 and r["best_probability"] < 0.95
+                                               for r in weak.values()), weak
+    missed = [t for t in summary["targets"] if t["caught_by"] is None]
+    assert missed and summary["stopped"] == "deadline"
+    for t in missed:
+        assert "scatter" in t["why"] and "mission.confirm_probability" in t["why"], t
+    summary, records, truth, fleet = run_supervised(scenario(targets_sim=noisy), tmp_path, name="default")
+    assert all(t["caught_by"] for t in summary["targets"])
+    assert_all_caught_for_real(summary, records, truth, fleet)

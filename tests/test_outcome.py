@@ -36,6 +36,11 @@ def test_why_a_target_was_not_caught():
                           "T3") == "no usable vehicle left"
     assert why_not_caught(_end(), "T3") == "not caught when the run stopped at 120 s"
     assert why_not_caught(_end(), "T2") == "not caught when the run stopped at 120 s (planned for b)"
+    # reports that could not confirm a catch say so, unless its vehicle is gone (the nearer cause)
+    weak = {"T2": "its latest reports scatter 3.5 m per axis: ..."}
+    assert why_not_caught(_end(unprovable=weak), "T2") == weak["T2"]
+    assert why_not_caught(_end(unprovable=weak, vehicles=[VehicleEnd("a", True), VehicleEnd("b", True, lost=True)]),
+                          "T2") == "link to its vehicle b lost"
 
 
 def test_how_a_vehicle_ended():

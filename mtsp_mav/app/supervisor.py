@@ -156,6 +156,8 @@ class Supervisor:
         self.last_command_error: dict[str, str] = {}
         self.suspended: set[str] = set()   # flagged for silence: out of the plan until heard again
         self.passed: dict[str, tuple[str, float]] = {}   # target -> (vehicle, when): pass released a pursuit, unconfirmed
+        self.unprovable: dict[str, confirm.Unprovable] = {}   # targets whose latest reports cannot confirm a catch
+        self.warned_unprovable: set[str] = set()
         self.t_start = 0.0
         self.last_replan_t = -math.inf
         self.on_tick = on_tick
@@ -412,6 +414,22 @@ class Supervisor:
             self.passed[c.target] = (c.vehicle, self.t)
             self.journal.write("pass", self.t, target=c.target, vehicle=c.vehicle, t_pass=c.t_s,
                                distance_m=c.distance_m, probability=c.probability)
+        self._check_provable([t for t in dict.fromkeys(r.target for r in fresh) if t not in done], rule)
+
+    def _check_provable(self, targets: list[str], rule: catch_test.CatchRule) -> None:
+        """Keep which targets' latest reports scatter too much for any catch to be confirmed on them
+        (`confirm.unprovable`; the summary says so of a target not caught), and say it the first time
+        for each (journalled `unprovable`): a run that cannot credit a catch says why while it flies."""
+        for tid, weak in confirm.unprovable(self.sightings, targets, rule).items():
+            if weak is None:
+                self.unprovable.pop(tid, None)
+                continue
+            if tid not in self.unprovable and tid not in self.warned_unprovable:
+                self.warned_unprovable.add(tid)
+                self.journal.write("unprovable", self.t, target=tid, scatter_m=weak.scatter_m,
+                                   best_probability=weak.best_probability, confirm_probability=rule.probability)
+                self.log(f"t={self.t:7.1f}s  {tid}: {weak.why()}")
+            self.unprovable[tid] = weak
 
     def _expire_passes(self) -> None:
         """A pass that released a pursuit and was not confirmed in time (`confirm.unconfirmed`) is a
@@ -988,7 +1006,8 @@ class Supervisor:
                                             self.end_states.get(f.id)) for f in self.fly.values())
         return outcome.RunEnd(self.t, tuple(self.known_targets), self.out.caught, self.out.evidence,
                               self.out.probability, self.out.dropped,
-                              self.out.flagged, self.suspended, set(self.last_report), self.plan, vehicles)
+                              self.out.flagged, self.suspended, set(self.last_report), self.plan, vehicles,
+                              {tid: weak.why() for tid, weak in self.unprovable.items()})
 
     def _summary(self, stopped: str = "done") -> dict[str, Any]:
         """The summary of the run, journalled and returned."""

@@ -216,6 +216,13 @@ def fit_reports(sightings: Sequence[Sighting]) -> LocalFit | None:
     return LocalFit(tm, em, nm, ve, vn, resid, len(a), sxx, float(t.min()), float(t.max()))
 
 
+def best_probability(fit: LocalFit, radius_m: float) -> float:
+    """The most any pass can be confirmed with on this fit: one right through the fitted line where
+    the line is best known (its mean time, where the sigma is the scatter's bound over sqrt(n)).
+    Below the catch rule's probability no pass can be a catch on reports that scatter so much."""
+    return within_probability(0.0, fit.sigma_bound_at(fit.t_mean_s), radius_m)
+
+
 @dataclass(frozen=True)
 class FitPass:
     """A vehicle's closest approach to a fitted target over one sweep (the sweep subtracted), and

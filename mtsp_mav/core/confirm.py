@@ -22,6 +22,7 @@ from .target_report import TargetReport
 MISS_GRACE_S = 1.0        # after reaching an intercept point, how long a catch may still come
 HOME_RADIUS_M = 3.0       # a vehicle with nothing left to catch this close to its home point is home
 PASS_CONFIRM_S = 2.0      # a pass that released a pursuit and is not confirmed this long after is a miss
+FULL_WINDOW = 0.75        # reports spanning this much of a fit window judge whether a target's catch is provable
 
 
 @dataclass(frozen=True)
@@ -225,6 +226,44 @@ def pursuit_passes(fresh: Sequence[TargetReport], flown: Sequence[Flown], pursui
                       if (c := by_fit(tid, end, sightings.get(tid, ()), [f], rule, 0.0)) is not None), None)
         if found is not None:
             out.append(found)
+    return out
+
+
+@dataclass(frozen=True)
+class Unprovable:
+    """A target whose latest reports scatter so much (`scatter_m` per axis, measured by a fit) that
+    no pass within the radius could be confirmed with the rule's probability: at best
+    `best_probability`."""
+
+    scatter_m: float
+    best_probability: float
+    rule: CatchRule
+
+    def why(self) -> str:
+        """The phrase for the summary and the log: what stops the catch, and what would allow it."""
+        return (f"its latest reports scatter {self.scatter_m:.1f} m per axis: no pass within "
+                f"{self.rule.radius_m:g} m could be confirmed on them at P {self.rule.probability:g} (at best "
+                f"{self.best_probability:.2f}); a larger mission.capture_radius or a lower "
+                f"mission.confirm_probability would allow it")
+
+
+def unprovable(sightings: Mapping[str, Sequence[Sighting]], targets: Sequence[str], rule: CatchRule
+               ) -> dict[str, Unprovable | None]:
+    """For each of `targets` whose reports fill the fit window ending at its latest report (they span
+    at least FULL_WINDOW of it): an `Unprovable` when even a pass right through the fitted line
+    could not reach the rule's probability (`catch.best_probability`), else None. Targets with
+    fewer reports are left out: a fit of a few reports is vague whatever their noise."""
+    out: dict[str, Unprovable | None] = {}
+    for tid in targets:
+        rows = sightings.get(tid, ())
+        if not rows:
+            continue
+        end = rows[-1][0]
+        fit = catch_test.fit_reports([x for x in rows if end - catch_test.FIT_WINDOW_S <= x[0] <= end])
+        if fit is None or fit.t_last_s - fit.t_first_s < FULL_WINDOW * catch_test.FIT_WINDOW_S:
+            continue
+        best = catch_test.best_probability(fit, rule.radius_m)
+        out[tid] = Unprovable(fit.resid_sigma_m, best, rule) if best < rule.probability else None
     return out
 
 

@@ -7,7 +7,7 @@ run stopped is an argument.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import AbstractSet, Any, Iterable, Mapping
 
 from .plan import Plan
@@ -40,6 +40,7 @@ class RunEnd:
     heard: AbstractSet[str]                   # targets with an accepted report
     plan: Plan | None
     vehicles: tuple[VehicleEnd, ...]
+    unprovable: Mapping[str, str] = field(default_factory=dict)   # target -> why its reports cannot confirm one
 
 
 def planned_for(plan: Plan | None, tid: str) -> str | None:
@@ -62,6 +63,8 @@ def why_not_caught(end: RunEnd, tid: str) -> str:
         return f"link to its vehicle {f.id} lost"
     if not any(not g.lost and g.unusable is None for g in end.vehicles):
         return "no usable vehicle left"
+    if tid in end.unprovable:
+        return end.unprovable[tid]
     return f"not caught when the run stopped at {end.t_s:.0f} s" + (f" (planned for {owner})" if owner else "")
 
 

@@ -228,3 +228,23 @@ def test_a_target_whose_reports_scatter_too_much_for_any_catch_is_named_unprovab
     # reports spanning under three quarters of the window (2.5 s of 4) are not judged at all
     assert confirm.unprovable({"T": best(3.0)[0][:6]}, ["T"], rule) == {}
     assert confirm.unprovable({}, ["T"], rule) == {}
+
+
+def test_a_sparse_feed_is_fitted_over_its_last_reports_and_a_gap_in_a_fast_one_is_not_bridged():
+    # 0.5 Hz: never more than 2 reports in 4 s, so the fit takes the last 4 (6 s); a catch is provable
+    slow = [(10.0 + 2 * k, 3.0, 1.0) for k in range(6)]
+    assert catch.fit_window(slow, 20.0) == slow[-4:]
+    assert catch.fit_window(slow, 20.9) == slow[-4:]
+    # ... but not once they reach back more than 12 s (a feed that stopped)
+    assert catch.fit_window(slow, 14.0 + 12.1) == []
+    # 2 Hz with a 5 s dropout: the 4 s after it hold 2 reports; the median interval (0.5 s) says the
+    # feed is fast, so no line is drawn across the gap
+    fast = [(10.0 + k / 2, 3.0, 1.0) for k in range(8)] + [(18.5, 3.0, 1.0), (19.0, 3.0, 1.0)]
+    assert catch.fit_window(fast, 19.0) == fast[-2:]
+    assert catch.fit_window(fast, 13.5) == fast[:8]        # (a full window: as it always was)
+    assert confirm.reports_judge(slow, 20.0) and not confirm.reports_judge(fast, 19.0)
+    # an exact sparse feed confirms a pass 1 m from a still target at (3, 1), as a fast one would
+    a = Flown("a", 10.0, tuple((19.0 + k / 5, 10.0 * k / 5 - 7.0, 0.0) for k in range(11)))   # x = 3 at t = 20
+    [c] = confirm.by_reports(_reports([22.0], 3.0, 1.0), [a], sightings={"T": slow + [(22.0, 3.0, 1.0)]},
+                             caught_by={}, settled=set(), velocity={}, noise_m={"test": 3.0}, rule=_rule(2.0))
+    assert c.vehicle == "a" and c.distance_m == pytest.approx(1.0) and c.t_s == pytest.approx(20.0)

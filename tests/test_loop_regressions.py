@@ -317,3 +317,13 @@ def test_a_target_whose_reports_cannot_confirm_a_catch_is_named_with_the_reason(
     summary, records, truth, fleet = run_supervised(scenario(targets_sim=noisy), tmp_path, name="default")
     assert all(t["caught_by"] for t in summary["targets"])
     assert_all_caught_for_real(summary, records, truth, fleet)
+
+
+def test_targets_reported_every_2_s_are_caught_with_the_default_settings(tmp_path):
+    """A slow but accurate feed (0.5 Hz, 0.1 m) never holds 4 reports in a 4 s fit window, and one
+    report judged alone carries the assumed 3 m noise: no catch could be confirmed, and the run
+    chased both targets to its deadline. The fit now takes such a feed's last 4 reports."""
+    summary, records, truth, fleet = run(scenario(targets_sim={"rate_hz": 0.5, "noise_m": 0.1}), tmp_path)
+    assert_all_caught_for_real(summary, records, truth, fleet)
+    assert all(t["evidence"] == "report" for t in summary["targets"])
+    assert not [r for r in records if r["event"] in ("miss", "unprovable")]

@@ -267,10 +267,10 @@ class Supervisor:
                                    alt=v.relative_alt_m, mode=commands.mode_name(v), armed=v.armed, seq=v.mission_seq)
 
     def _sighted(self, r: TargetReport) -> None:
-        """Keep a usable report for the fits that confirm passes (the last few windows' worth)."""
+        """Keep a usable report for the fits that confirm passes (the last MAX_FIT_SPAN_S of them)."""
         rows = self.sightings.setdefault(r.target, deque())
         rows.append((r.t_s, r.east_m, r.north_m))
-        while rows and rows[0][0] < r.t_s - 3 * catch_test.FIT_WINDOW_S:
+        while rows and rows[0][0] < r.t_s - catch_test.MAX_FIT_SPAN_S:
             rows.popleft()
 
     def _reject(self, r: TargetReport, verdict: Verdict) -> None:

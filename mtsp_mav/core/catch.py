@@ -51,6 +51,7 @@ MAX_SWEEP_S = 1.0         # mission seconds between two fixes over which a pass 
 
 FIT_WINDOW_S = 4.0        # a target's reports over this long are fitted with a straight line
 MIN_FIT_REPORTS = 4       # fewer than this (2 degrees of freedom per axis) measure no scatter
+MAX_FIT_SPAN_S = 12.0     # a sparse feed's fit reaches back at most this far for its MIN_FIT_REPORTS
 JUDGE_AFTER_S = 0.5       # a fit judges a pass only with this long of reports after it (a turn shows in them)
 SIGMA_CONFIDENCE = 0.9    # a fit judges with this upper confidence bound of the scatter it measured
 
@@ -195,6 +196,21 @@ def chi2_quantile(dof: int, p: float) -> float:
     and 4 or more degrees of freedom (a fit has at least 4), not in the far lower tail."""
     c = 2.0 / (9.0 * dof)
     return dof * (1.0 - c + NormalDist().inv_cdf(p) * math.sqrt(c)) ** 3
+
+
+def fit_window(sightings: Sequence[Sighting], end_s: float) -> list[Sighting]:
+    """The reports a fit ending at `end_s` is made of: those of the last FIT_WINDOW_S; or, from a
+    sparse feed (its reports typically further apart than FIT_WINDOW_S / MIN_FIT_REPORTS, so that
+    no 4 s ever holds enough of them), its last MIN_FIT_REPORTS, if they reach back no more than
+    MAX_FIT_SPAN_S. A feed with one gap is not sparse: the median interval decides, so a line is
+    never drawn across a dropout of a fast feed, where a turn could hide."""
+    upto = sorted(x for x in sightings if x[0] <= end_s)
+    recent = [x for x in upto if end_s - FIT_WINDOW_S <= x[0]]
+    last = upto[-MIN_FIT_REPORTS:]
+    if len(recent) >= MIN_FIT_REPORTS or len(last) < MIN_FIT_REPORTS or end_s - last[0][0] > MAX_FIT_SPAN_S:
+        return recent
+    gaps = sorted(b[0] - a[0] for a, b in zip(last, last[1:]))
+    return last if gaps[len(gaps) // 2] > FIT_WINDOW_S / MIN_FIT_REPORTS else recent
 
 
 def fit_reports(sightings: Sequence[Sighting]) -> LocalFit | None:

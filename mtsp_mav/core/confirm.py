@@ -91,8 +91,7 @@ def reports_judge(sightings: Sequence[Sighting], t_s: float) -> bool:
     (`by_reports`) instead of the estimate: a fit measures its own scatter, and a filter lagging a
     manoeuvre does not know its bias (stress seed 8: a pass 2.65 m from the estimate within 3 m,
     really 4.19 m from the target)."""
-    window = sum(1 for x in sightings if t_s - catch_test.FIT_WINDOW_S <= x[0] <= t_s)
-    return window >= catch_test.MIN_FIT_REPORTS
+    return len(catch_test.fit_window(sightings, t_s)) >= catch_test.MIN_FIT_REPORTS
 
 
 def swept_catches(vehicle: str, prev: Fix, fix: Fix, speed_mps: float, evidence: Evidence,
@@ -155,7 +154,7 @@ def by_fit(tid: str, end_s: float, sightings: Sequence[Sighting], flown: Sequenc
     with a line (`catch.fit_reports`, its scatter measured), put within the rule's radius with at
     least its probability, over a pass with `judge_after_s` of those reports after it; None without
     enough reports for a fit, or with no such pass."""
-    fit = catch_test.fit_reports([x for x in sightings if end_s - catch_test.FIT_WINDOW_S <= x[0] <= end_s])
+    fit = catch_test.fit_reports(catch_test.fit_window(sightings, end_s))
     if fit is None:
         return None
     since = fit.t_first_s - catch_test.MAX_SWEEP_S
@@ -259,7 +258,7 @@ def unprovable(sightings: Mapping[str, Sequence[Sighting]], targets: Sequence[st
         if not rows:
             continue
         end = rows[-1][0]
-        fit = catch_test.fit_reports([x for x in rows if end - catch_test.FIT_WINDOW_S <= x[0] <= end])
+        fit = catch_test.fit_reports(catch_test.fit_window(rows, end))
         if fit is None or fit.t_last_s - fit.t_first_s < FULL_WINDOW * catch_test.FIT_WINDOW_S:
             continue
         best = catch_test.best_probability(fit, rule.radius_m)

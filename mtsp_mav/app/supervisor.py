@@ -424,7 +424,7 @@ class Supervisor:
             if weak is None:
                 self.unprovable.pop(tid, None)
                 continue
-            if tid not in self.unprovable and tid not in self.warned_unprovable:
+            if tid not in self.warned_unprovable:
                 self.warned_unprovable.add(tid)
                 self.journal.write("unprovable", self.t, target=tid, scatter_m=weak.scatter_m,
                                    best_probability=weak.best_probability, confirm_probability=rule.probability)
@@ -662,6 +662,7 @@ class Supervisor:
         moving = max(still, min(self.cfg.pursuit_range_m / 2, self.cfg.drift_threshold_m))
         changed: dict[str, Mission] = {}
         routes: dict[str, Route] = {}
+        done = self._done()
         for r in plan.routes:
             f = self.fly[r.vehicle]
             if self._starting(f):   # (its start owns it; the mission follows once it is started)
@@ -671,7 +672,7 @@ class Supervisor:
                 f.route = r
                 continue
             flying = None if f.mission is None else [(t.target_id, t.east, t.north) for t in f.mission.targets
-                                                     if t.target_id not in self._done()]
+                                                     if t.target_id not in done]
             if not needs_upload(flying, r, moving if f.started else still, failed=f.upload_failed_at is not None,
                                 missed=f.missed or self._flew_past(f)):
                 f.route = r   # (its mission is unchanged within the tolerance: `triggers.aimed` keeps its points)
@@ -1015,8 +1016,7 @@ class Supervisor:
         summary = {
             "scenario": self.scenario.name,
             "targets": outcome.target_rows(end),
-            "expected_false_catches": outcome.expected_false(end.probability[t] for t in end.caught
-                                                             if t in end.probability),
+            "expected_false_catches": outcome.expected_false(end.probability.values()),   # (caught targets' only)
             "vehicles": outcome.vehicle_rows(end),
             "stopped": stopped,
             "replans": self.out.replans,

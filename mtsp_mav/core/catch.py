@@ -204,10 +204,11 @@ def fit_window(sightings: Sequence[Sighting], end_s: float) -> list[Sighting]:
     no 4 s ever holds enough of them), its last MIN_FIT_REPORTS, if they reach back no more than
     MAX_FIT_SPAN_S. A feed with one gap is not sparse: the median interval decides, so a line is
     never drawn across a dropout of a fast feed, where a turn could hide."""
-    upto = sorted(x for x in sightings if x[0] <= end_s)
-    recent = [x for x in upto if end_s - FIT_WINDOW_S <= x[0]]
-    last = upto[-MIN_FIT_REPORTS:]
-    if len(recent) >= MIN_FIT_REPORTS or len(last) < MIN_FIT_REPORTS or end_s - last[0][0] > MAX_FIT_SPAN_S:
+    recent = [x for x in sightings if end_s - FIT_WINDOW_S <= x[0] <= end_s]
+    if len(recent) >= MIN_FIT_REPORTS:   # (the usual case, on every sweep: no sorting)
+        return recent
+    last = sorted(x for x in sightings if x[0] <= end_s)[-MIN_FIT_REPORTS:]
+    if len(last) < MIN_FIT_REPORTS or end_s - last[0][0] > MAX_FIT_SPAN_S:
         return recent
     gaps = sorted(b[0] - a[0] for a, b in zip(last, last[1:]))
     return last if gaps[len(gaps) // 2] > FIT_WINDOW_S / MIN_FIT_REPORTS else recent
